@@ -1,0 +1,190 @@
+"""The LTL front end on Spot (DESIGN §2).
+
+Formulas are written in Spot's LTL syntax and parsed by Spot. This module
+turns text into a checked :class:`spot.formula` (with errors that give the
+column of a syntax error, name an unknown proposition, or refuse PSL/SERE),
+puts it in negation normal form, and rewrites every LTL operator into the
+operators the tree knows (DESIGN §2)::
+
+    F p = true U p        p W q = (p U q) | G p
+    p R q = q W (p & q)   p M q = q U (p & q)     X[!] p = X p
+
+Spot keeps ``true U p`` as ``F p``; the tree reads ``F p`` as that until.
+
+Examples
+--------
+>>> f = parse("a W !(b | X c)", ap=["a", "b", "c"])
+>>> str(to_tree_form(f))
+'(a U (!b & X!c)) | Ga'
+>>> parse("a U d", ap=["a"])
+Traceback (most recent call last):
+...
+tltcheck.errors.UnknownPropositionError: unknown atomic proposition 'd' (the system defines: a)
+"""
+
+from __future__ import annotations
+
+
+from functools import lru_cache
+from typing import Iterable
+
+import spot
+
+from .errors import FormulaError, UnknownPropositionError
+
+__all__ = [
+    "parse",
+    "nnf",
+    "atoms",
+    "to_tree_form",
+    "is_state_formula",
+    "rename_literals",
+    "formula_size",
+    "TEMPORAL_KINDS",
+]
+
+#: Spot's kind of ``X[!]`` (its Python binding exports no ``op_strong_X`` name).
+_OP_STRONG_X = spot.formula("X[!]a").kind()
+
+#: Spot kinds of the temporal operators (everything that is not boolean or an atom).
+TEMPORAL_KINDS = frozenset(
+    {spot.op_X, _OP_STRONG_X, spot.op_F, spot.op_G, spot.op_U, spot.op_W, spot.op_R, spot.op_M}
+)
+
+
+
+def _syntax_message(text: str, spot_message: str) -> str:
+    """One line from Spot's multi-line diagnostic: column and first message."""
+    lines = [ln for ln in spot_message.splitlines() if ln.strip()]
+    col = None
+    msg = "syntax error"
+    for i, ln in enumerate(lines):
+        if ln.startswith(">>> ") and i + 2 < len(lines) + 1:
+            caret = lines[i + 1] if i + 1 < len(lines) else ""
+            if "^" in caret:
+                col = caret.index("^") - 4 + 1
+                msg = lines[i + 2].strip() if i + 2 < len(lines) else msg
+                break
+    where = f" at column {col}" if col is not None else ""
+    return f"syntax error in formula {text!r}{where}: {msg}"
+
+
+def parse(text: str, ap: Iterable[str] | None = None) -> spot.formula:
+    """Parse an LTL formula with Spot and check it against the propositions ``ap``.
+
+    Parameters
+    ----------
+    text : str
+        A formula in Spot's LTL syntax.
+    ap : iterable of str, optional
+        The propositions the system defines; a formula naming another one is
+        refused. ``None`` accepts any proposition.
+
+    Raises
+    ------
+    FormulaError
+        on a syntax error (with its column) or a PSL/SERE operator.
+    UnknownPropositionError
+        when the formula names a proposition outside ``ap``.
+    """
+    if isinstance(text, spot.formula):
+        f = text
+    else:
+        if not isinstance(text, str) or not text.strip():
+            raise FormulaError("the formula is empty")
+        try:
+            f = spot.formula(text)
+        except SyntaxError as exc:
+            raise FormulaError(_syntax_message(text, str(exc))) from None
+    if not f.is_ltl_formula():
+        raise FormulaError(f"formula {str(f)!r} uses PSL/SERE operators; only LTL is accepted")
+    if ap is not None:
+        known = tuple(ap)
+        for a in atoms(f):
+            if a not in known:
+                raise UnknownPropositionError(a, known)
+    return f
+
+
+def atoms(f: spot.formula) -> list[str]:
+    """Names of the atomic propositions of ``f``, sorted."""
+    return sorted(str(a) for a in spot.atomic_prop_collect(f))
+
+
+def nnf(f: spot.formula) -> spot.formula:
+    """Negation normal form (negations on atoms only; ``-> <-> xor`` expanded)."""
+    return spot.negative_normal_form(f)
+
+
+@lru_cache(maxsize=65536)
+def _tree_form(f: spot.formula) -> spot.formula:
+    k = f.kind()
+    if k in (spot.op_tt, spot.op_ff, spot.op_ap, spot.op_Not):
+        return f
+    kids = [_tree_form(c) for c in f]
+    F = spot.formula
+    if k == spot.op_And:
+        return F.And(kids)
+    if k == spot.op_Or:
+        return F.Or(kids)
+    if k in (spot.op_X, _OP_STRONG_X):
+        # on infinite words the strong and the weak next coincide
+        return F.X(kids[0])
+    if k == spot.op_F:
+        return F.F(kids[0])
+    if k == spot.op_G:
+        return F.G(kids[0])
+    if k == spot.op_U:
+        return F.U(kids[0], kids[1])
+    if k == spot.op_W:
+        p, q = kids
+        return F.Or([F.U(p, q), F.G(p)])
+    if k == spot.op_R:
+        p, q = kids  # p R q = q W (p & q)
+        pq = F.And([p, q])
+        return F.Or([F.U(q, pq), F.G(q)])
+    if k == spot.op_M:
+        p, q = kids  # p M q = q U (p & q)
+        return F.U(q, F.And([p, q]))
+    raise FormulaError(f"operator {f.kindstr()} of {str(f)!r} is not LTL")
+
+
+def to_tree_form(f: spot.formula) -> spot.formula:
+    """NNF over the tree's operators only: ``tt ff a !a & | X U G`` (and ``F``
+    standing for ``true U``)."""
+    return _tree_form(nnf(f))
+
+
+def is_state_formula(f: spot.formula) -> bool:
+    """True when ``f`` has no temporal operator."""
+    return f.is_boolean()
+
+
+def formula_size(f: spot.formula) -> int:
+    """Number of nodes of the formula's syntax DAG counted as a tree."""
+    return 1 + sum(formula_size(c) for c in f)
+
+
+def rename_literals(f: spot.formula, positive: dict[str, str], negative: dict[str, str]) -> spot.formula:
+    """Rename the propositions of an NNF formula by polarity.
+
+    A positive occurrence ``a`` becomes ``positive[a]`` and a negated one
+    ``!a`` becomes ``!negative[a]`` (the inner and outer labellings of a
+    region, DESIGN §7). Propositions in neither map are left alone.
+
+    Examples
+    --------
+    >>> str(rename_literals(parse("a U !a"), {"a": "a_in"}, {"a": "a_out"}))
+    'a_in U !a_out'
+    """
+    f = nnf(f)
+
+    def go(g: spot.formula) -> spot.formula:
+        k = g.kind()
+        if k == spot.op_ap:
+            return spot.formula.ap(positive.get(str(g), str(g)))
+        if k == spot.op_Not:
+            return spot.formula.Not(spot.formula.ap(negative.get(str(g[0]), str(g[0]))))
+        return g.map(go)
+
+    return go(f)

@@ -1,0 +1,105 @@
+"""Plain, JSON-ready records, and writing them safely (DESIGN §8).
+
+Examples
+--------
+>>> import numpy as np
+>>> to_jsonable({"n": np.int64(3), "set": np.array([True, False]), "t": (1, 2)})
+{'n': 3, 'set': [True, False], 't': [1, 2]}
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import platform
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["to_jsonable", "write_json_atomic", "append_jsonl", "machine_info", "mask_to_list"]
+
+
+def to_jsonable(obj: Any) -> Any:
+    """Convert numpy scalars and arrays, tuples, sets and dataclasses to JSON types."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        if hasattr(obj, "to_dict"):
+            return to_jsonable(obj.to_dict())
+        return {f.name: to_jsonable(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, dict):
+        return {str(k): to_jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [to_jsonable(v) for v in obj]
+    if isinstance(obj, (set, frozenset)):
+        return sorted(to_jsonable(v) for v in obj)
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def mask_to_list(mask: np.ndarray) -> list[int]:
+    """Sorted state indices of a boolean mask, as Python ints."""
+    return np.flatnonzero(mask).tolist()
+
+
+def write_json_atomic(path: str | Path, data: Any, indent: int | None = 1) -> None:
+    """Write JSON to ``path`` through a temporary file and a rename, so that a
+    reader never sees a half-written file."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            json.dump(to_jsonable(data), fh, indent=indent)
+            fh.write("\n")
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def append_jsonl(path: str | Path, record: Any) -> None:
+    """Append one record as a line, flushed and synced, so that a killed run
+    keeps every line it finished."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    line = json.dumps(to_jsonable(record), separators=(",", ":")) + "\n"
+    with open(path, "a", encoding="utf-8") as fh:
+        fh.write(line)
+        fh.flush()
+        os.fsync(fh.fileno())
+
+
+def machine_info() -> dict:
+    """What a benchmark record says about the machine it ran on."""
+    import numpy
+
+    info = {
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+        "machine": platform.machine(),
+        "cpus": os.cpu_count(),
+        "numpy": numpy.__version__,
+    }
+    try:
+        import spot
+
+        info["spot"] = spot.version()
+    except Exception:  # pragma: no cover - spot is a dependency
+        pass
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    info["cpu"] = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return info

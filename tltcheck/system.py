@@ -1,0 +1,500 @@
+"""Finite controlled transition systems (DESIGN §1).
+
+A :class:`CTS` holds states ``0..n-1``, inputs ``0..m-1`` and ``Post`` as CSR
+arrays over the pairs ``p = x * m + u``: the successors of pair ``p`` are
+``succ[indptr[p]:indptr[p+1]]``, sorted and without repetition. Labels are a
+boolean matrix (states × propositions). Derived arrays (admissible inputs,
+the reverse CSR used by the fixpoint algorithms) are computed once, lazily.
+
+The explicit JSON format ``tltcheck.cts/1`` is read by :func:`load_system`
+and written by :meth:`CTS.to_dict`; every mistake in a file is reported with
+the file and the field that holds it.
+
+Examples
+--------
+>>> sys = CTS.from_dict({"format": "tltcheck.cts/1", "states": 3, "inputs": 1,
+...                      "ap": ["a"], "labels": {"a": [2]},
+...                      "transitions": [[0, 0, [1, 2]], [1, 0, [2]], [2, 0, [2]]]})
+>>> sys.n_states, sys.n_inputs, sys.n_transitions
+(3, 1, 4)
+>>> sys.post(0, 0).tolist()
+[1, 2]
+>>> sys.deadlocks().tolist()
+[]
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+from typing import Any, Iterable, Mapping, Sequence
+
+import numpy as np
+
+from .errors import InvalidArgument, SystemFormatError
+
+__all__ = ["CTS", "FORMAT_TAG", "load_system"]
+
+FORMAT_TAG = "tltcheck.cts/1"
+
+
+def _index_dtype(bound: int) -> type:
+    return np.int32 if bound < 2**31 - 1 else np.int64
+
+
+@dataclass(frozen=True, eq=False)
+class CTS:
+    """A finite controlled transition system.
+
+    Use the constructors (:meth:`from_edges`, :meth:`from_csr`,
+    :meth:`from_dict`, :func:`load_system`, :meth:`from_networkx`) rather
+    than the raw initialiser: they normalise and validate the arrays.
+
+    Attributes
+    ----------
+    n_states, n_inputs : int
+    indptr : ndarray of int64, shape (n_states * n_inputs + 1,)
+    succ : ndarray of int, successors of each (state, input) pair, sorted, unique
+    labels : ndarray of bool, shape (n_states, len(ap))
+    ap : tuple of str
+    initial : ndarray of int, sorted initial states
+    name : str
+    state_names, input_names : tuple of str or None
+    """
+
+    n_states: int
+    n_inputs: int
+    indptr: np.ndarray
+    succ: np.ndarray
+    labels: np.ndarray
+    ap: tuple[str, ...]
+    initial: np.ndarray
+    name: str = "system"
+    state_names: tuple[str, ...] | None = None
+    input_names: tuple[str, ...] | None = None
+    meta: dict = field(default_factory=dict)
+
+    # ------------------------------------------------------------------ build
+    @classmethod
+    def from_edges(
+        cls,
+        n_states: int,
+        n_inputs: int,
+        src: Sequence[int] | np.ndarray,
+        inp: Sequence[int] | np.ndarray,
+        dst: Sequence[int] | np.ndarray,
+        labels: np.ndarray | Mapping[str, Iterable[int]] | None = None,
+        ap: Sequence[str] | None = None,
+        initial: Iterable[int] | None = None,
+        name: str = "system",
+        state_names: Sequence[str] | None = None,
+        input_names: Sequence[str] | None = None,
+    ) -> "CTS":
+        """Build from parallel arrays of transitions ``src --inp--> dst``.
+
+        Repeated transitions are merged. ``labels`` is either a boolean
+        matrix (states × ``ap``) or a mapping from proposition to states.
+
+        Examples
+        --------
+        >>> s = CTS.from_edges(2, 2, [0, 0, 0], [1, 1, 0], [1, 1, 0], {"a": [1]})
+        >>> s.post(0, 1).tolist(), s.ap
+        ([1], ('a',))
+        """
+        n, m = int(n_states), int(n_inputs)
+        if n < 0 or m < 0:
+            raise InvalidArgument("the numbers of states and inputs must be non-negative")
+        src = np.asarray(src, dtype=np.int64).ravel()
+        inp = np.asarray(inp, dtype=np.int64).ravel()
+        dst = np.asarray(dst, dtype=np.int64).ravel()
+        if not (len(src) == len(inp) == len(dst)):
+            raise InvalidArgument("src, inp and dst must have the same length")
+        for arr, what, bound in ((src, "source state", n), (inp, "input", m), (dst, "successor", n)):
+            if len(arr) and (arr.min() < 0 or arr.max() >= bound):
+                raise InvalidArgument(f"a {what} index is out of range [0, {bound})")
+        P = n * m
+        pair = src * m + inp
+        # one key per transition; unique() both sorts (by pair, then successor) and merges repeats
+        key = np.unique(pair * max(n, 1) + dst)
+        pair_sorted = key // max(n, 1)
+        dst_sorted = (key % max(n, 1)).astype(_index_dtype(n))
+        counts = np.bincount(pair_sorted, minlength=P) if P else np.zeros(0, np.int64)
+        indptr = np.zeros(P + 1, dtype=np.int64)
+        np.cumsum(counts, out=indptr[1:])
+        return cls._assemble(n, m, indptr, dst_sorted, labels, ap, initial, name, state_names, input_names)
+
+    @classmethod
+    def from_csr(
+        cls,
+        n_states: int,
+        n_inputs: int,
+        indptr: np.ndarray,
+        succ: np.ndarray,
+        labels: np.ndarray | Mapping[str, Iterable[int]] | None = None,
+        ap: Sequence[str] | None = None,
+        initial: Iterable[int] | None = None,
+        name: str = "system",
+        state_names: Sequence[str] | None = None,
+        input_names: Sequence[str] | None = None,
+        check: bool = True,
+    ) -> "CTS":
+        """Build from CSR arrays over pairs ``x * n_inputs + u``.
+
+        With ``check`` (the default) the arrays are validated: monotone
+        ``indptr``, successors in range, sorted and unique within each pair.
+        """
+        n, m = int(n_states), int(n_inputs)
+        indptr = np.ascontiguousarray(indptr, dtype=np.int64)
+        succ = np.ascontiguousarray(succ, dtype=_index_dtype(n))
+        if check:
+            if indptr.shape != (n * m + 1,) or indptr[0] != 0 or indptr[-1] != len(succ):
+                raise InvalidArgument("indptr must have n_states * n_inputs + 1 entries, from 0 to len(succ)")
+            if np.any(np.diff(indptr) < 0):
+                raise InvalidArgument("indptr must be non-decreasing")
+            if len(succ) and (succ.min() < 0 or succ.max() >= n):
+                raise InvalidArgument("a successor index is out of range")
+            if len(succ) > 1:
+                same_pair = np.ones(len(succ) - 1, dtype=bool)
+                same_pair[indptr[1:-1][(indptr[1:-1] > 0) & (indptr[1:-1] < len(succ))] - 1] = False
+                if np.any(np.diff(succ.astype(np.int64))[same_pair] <= 0):
+                    raise InvalidArgument("successors of each pair must be sorted and unique")
+        return cls._assemble(n, m, indptr, succ, labels, ap, initial, name, state_names, input_names)
+
+    @classmethod
+    def _assemble(cls, n, m, indptr, succ, labels, ap, initial, name, state_names, input_names) -> "CTS":
+        if labels is None:
+            labels = {}
+        if isinstance(labels, Mapping):
+            names = tuple(ap) if ap is not None else tuple(labels)
+            mat = np.zeros((n, len(names)), dtype=bool)
+            pos = {a: i for i, a in enumerate(names)}
+            for a, states in labels.items():
+                if a not in pos:
+                    raise InvalidArgument(f"label {a!r} is not among the propositions {names}")
+                idx = np.asarray(list(states), dtype=np.int64)
+                if len(idx) and (idx.min() < 0 or idx.max() >= n):
+                    raise InvalidArgument(f"label {a!r} names a state out of range")
+                mat[idx, pos[a]] = True
+        else:
+            mat = np.asarray(labels, dtype=bool)
+            names = tuple(ap) if ap is not None else tuple(f"p{i}" for i in range(mat.shape[1]))
+            if mat.shape != (n, len(names)):
+                raise InvalidArgument(f"labels must have shape ({n}, {len(names)}), not {mat.shape}")
+        if len(set(names)) != len(names):
+            raise InvalidArgument("proposition names must be distinct")
+        init = np.arange(n, dtype=np.int64) if initial is None else np.unique(np.asarray(list(initial), dtype=np.int64))
+        if len(init) and (init.min() < 0 or init.max() >= n):
+            raise InvalidArgument("an initial state is out of range")
+        return cls(
+            n_states=n,
+            n_inputs=m,
+            indptr=indptr,
+            succ=succ,
+            labels=np.ascontiguousarray(mat),
+            ap=names,
+            initial=init,
+            name=str(name),
+            state_names=tuple(state_names) if state_names is not None else None,
+            input_names=tuple(input_names) if input_names is not None else None,
+        )
+
+    # -------------------------------------------------------------- queries
+    @property
+    def n_pairs(self) -> int:
+        """Number of (state, input) pairs, ``n_states * n_inputs``."""
+        return self.n_states * self.n_inputs
+
+    @property
+    def n_transitions(self) -> int:
+        """Number of triples ``(x, u, x')`` of the transition relation."""
+        return int(len(self.succ))
+
+    def post(self, x: int, u: int) -> np.ndarray:
+        """Successors of state ``x`` under input ``u`` (sorted)."""
+        p = int(x) * self.n_inputs + int(u)
+        return self.succ[self.indptr[p] : self.indptr[p + 1]]
+
+    @cached_property
+    def pair_of_edge(self) -> np.ndarray:
+        """The pair index of every entry of :attr:`succ`."""
+        counts = np.diff(self.indptr)
+        return np.repeat(np.arange(self.n_pairs, dtype=_index_dtype(self.n_pairs + 1)), counts)
+
+    @cached_property
+    def pair_nonempty(self) -> np.ndarray:
+        """Boolean array over pairs: ``Post(x, u) != ∅``."""
+        return np.diff(self.indptr) > 0
+
+    @cached_property
+    def admissible(self) -> np.ndarray:
+        """Boolean matrix (states × inputs): ``u ∈ U(x)``."""
+        return self.pair_nonempty.reshape(self.n_states, self.n_inputs)
+
+    def admissible_inputs(self, x: int) -> np.ndarray:
+        """``U(x)`` as a sorted array of input indices."""
+        return np.flatnonzero(self.admissible[int(x)])
+
+    def deadlocks(self) -> np.ndarray:
+        """States with no admissible input (DESIGN §1: they satisfy no formula)."""
+        return np.flatnonzero(~self.admissible.any(axis=1))
+
+    @cached_property
+    def reverse(self) -> tuple[np.ndarray, np.ndarray]:
+        """Reverse CSR: ``(rindptr, rpair)``; the pairs with successor ``y`` are
+        ``rpair[rindptr[y]:rindptr[y+1]]``."""
+        order = np.argsort(self.succ, kind="stable")
+        rpair = self.pair_of_edge[order]
+        counts = np.bincount(self.succ, minlength=self.n_states)
+        rindptr = np.zeros(self.n_states + 1, dtype=np.int64)
+        np.cumsum(counts, out=rindptr[1:])
+        return rindptr, rpair
+
+    def ap_index(self, name: str) -> int:
+        """Column of proposition ``name`` in :attr:`labels`."""
+        try:
+            return self.ap.index(name)
+        except ValueError:
+            raise InvalidArgument(f"unknown atomic proposition {name!r}") from None
+
+    def label_set(self, name: str) -> np.ndarray:
+        """``L⁻¹(name)`` as a boolean mask over states."""
+        return self.labels[:, self.ap_index(name)].copy()
+
+    def label_of(self, x: int) -> frozenset[str]:
+        """``L(x)`` as a set of proposition names."""
+        return frozenset(a for a, v in zip(self.ap, self.labels[int(x)]) if v)
+
+    def state_name(self, x: int) -> str:
+        return self.state_names[x] if self.state_names else str(int(x))
+
+    def input_name(self, u: int) -> str:
+        return self.input_names[u] if self.input_names else str(int(u))
+
+    def with_labels(self, labels: np.ndarray, ap: Sequence[str]) -> "CTS":
+        """The same transitions with another labelling (used when the environment changes)."""
+        return CTS._assemble(
+            self.n_states, self.n_inputs, self.indptr, self.succ, np.asarray(labels, bool), tuple(ap),
+            self.initial, self.name, self.state_names, self.input_names,
+        )
+
+    def summary(self) -> dict:
+        """Sizes as a JSON-ready record."""
+        return {
+            "name": self.name,
+            "states": self.n_states,
+            "inputs": self.n_inputs,
+            "transitions": self.n_transitions,
+            "ap": list(self.ap),
+            "deadlocks": int(len(self.deadlocks())),
+            "initial": int(len(self.initial)),
+        }
+
+    # ------------------------------------------------------------- JSON I/O
+    def to_dict(self) -> dict:
+        """The ``tltcheck.cts/1`` record of this system."""
+        trans = []
+        for p in np.flatnonzero(self.pair_nonempty):
+            x, u = divmod(int(p), self.n_inputs)
+            trans.append([x, u, self.succ[self.indptr[p] : self.indptr[p + 1]].tolist()])
+        out: dict[str, Any] = {
+            "format": FORMAT_TAG,
+            "name": self.name,
+            "states": list(self.state_names) if self.state_names else self.n_states,
+            "inputs": list(self.input_names) if self.input_names else self.n_inputs,
+            "ap": list(self.ap),
+            "labels": {a: np.flatnonzero(self.labels[:, i]).tolist() for i, a in enumerate(self.ap)},
+            "transitions": trans,
+        }
+        if len(self.initial) != self.n_states:
+            out["initial"] = self.initial.tolist()
+        return out
+
+    def save(self, path: str | Path) -> None:
+        """Write the system as ``tltcheck.cts/1`` JSON (atomically)."""
+        from .records import write_json_atomic
+
+        write_json_atomic(path, self.to_dict())
+
+    @classmethod
+    def from_dict(cls, data: Any, source: str = "<dict>") -> "CTS":
+        """Validate and build from a ``tltcheck.cts/1`` record.
+
+        Raises
+        ------
+        SystemFormatError
+            naming ``source`` and the offending field.
+        """
+        return _parse_system(data, source)
+
+    # ------------------------------------------------------------- networkx
+    def to_networkx(self):
+        """A ``networkx.MultiDiGraph``: one edge per transition with attribute
+        ``input``, nodes with attribute ``labels`` (a sorted list of names).
+
+        Examples
+        --------
+        >>> s = CTS.from_edges(2, 1, [0, 1], [0, 0], [1, 1], {"a": [1]})
+        >>> g = s.to_networkx(); CTS.from_networkx(g).post(0, 0).tolist()
+        [1]
+        """
+        import networkx as nx
+
+        g = nx.MultiDiGraph(name=self.name, ap=list(self.ap), inputs=self.n_inputs)
+        init = set(self.initial.tolist())
+        for x in range(self.n_states):
+            g.add_node(x, labels=sorted(self.label_of(x)), initial=x in init, name=self.state_name(x))
+        src = (self.pair_of_edge // max(self.n_inputs, 1)).tolist()
+        inp = (self.pair_of_edge % max(self.n_inputs, 1)).tolist()
+        g.add_edges_from((s, d, {"input": u}) for s, u, d in zip(src, inp, self.succ.tolist()))
+        return g
+
+    @classmethod
+    def from_networkx(cls, g, ap: Sequence[str] | None = None, n_inputs: int | None = None) -> "CTS":
+        """Build from a ``networkx.MultiDiGraph`` (edge attribute ``input``,
+        node attribute ``labels``). Nodes are numbered in ``g.nodes`` order
+        unless they are exactly ``0..n-1``."""
+        nodes = list(g.nodes)
+        if sorted(nodes, key=str) == list(range(len(nodes))) or set(nodes) == set(range(len(nodes))):
+            index = {v: v for v in nodes}
+            names = None
+        else:
+            index = {v: i for i, v in enumerate(nodes)}
+            names = [str(v) for v in nodes]
+        src, inp, dst = [], [], []
+        for s, d, data in g.edges(data=True):
+            if "input" not in data:
+                raise SystemFormatError(f"edge {s!r} -> {d!r} has no 'input' attribute", source="networkx graph")
+            src.append(index[s]); inp.append(int(data["input"])); dst.append(index[d])
+        ap_names = list(ap if ap is not None else g.graph.get("ap", []))
+        labels: dict[str, list[int]] = {a: [] for a in ap_names}
+        for v, data in g.nodes(data=True):
+            for a in data.get("labels", ()):
+                if a not in labels:
+                    if ap is not None or "ap" in g.graph:
+                        raise SystemFormatError(f"node {v!r} has label {a!r}, not a known proposition", source="networkx graph")
+                    labels[a] = []
+                labels[a].append(index[v])
+        m = n_inputs if n_inputs is not None else g.graph.get("inputs", (max(inp) + 1) if inp else 0)
+        init = [index[v] for v, d in g.nodes(data=True) if d.get("initial")] or None
+        return cls.from_edges(len(nodes), m, src, inp, dst, labels, list(labels), init,
+                              g.graph.get("name", "system"), names)
+
+
+# ---------------------------------------------------------------- validation
+def _is_int(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _count_or_names(data: dict, key: str, source: str) -> tuple[int, list[str] | None]:
+    if key not in data:
+        raise SystemFormatError("missing required field", source=source, field=key)
+    v = data[key]
+    if _is_int(v):
+        if v < 0:
+            raise SystemFormatError(f"must be a non-negative count, got {v}", source=source, field=key)
+        return v, None
+    if isinstance(v, list):
+        for i, s in enumerate(v):
+            if not isinstance(s, str):
+                raise SystemFormatError(f"names must be strings, got {s!r}", source=source, field=f"{key}[{i}]")
+        if len(set(v)) != len(v):
+            dup = next(s for s in v if v.count(s) > 1)
+            raise SystemFormatError(f"duplicate name {dup!r}", source=source, field=key)
+        return len(v), list(v)
+    raise SystemFormatError(f"must be a count or a list of names, got {type(v).__name__}", source=source, field=key)
+
+
+def _index(v: Any, bound: int, what: str, source: str, fld: str) -> int:
+    if not _is_int(v):
+        raise SystemFormatError(f"{what} must be an integer index, got {v!r}", source=source, field=fld)
+    if v < 0:
+        raise SystemFormatError(f"{what} must be non-negative, got {v}", source=source, field=fld)
+    if v >= bound:
+        raise SystemFormatError(f"{what} {v} is out of range (there are {bound})", source=source, field=fld)
+    return v
+
+
+def _parse_system(data: Any, source: str) -> CTS:
+    if not isinstance(data, dict):
+        raise SystemFormatError(f"the top level must be a JSON object, got {type(data).__name__}", source=source)
+    if "format" not in data:
+        raise SystemFormatError(f"missing required field (expected {FORMAT_TAG!r})", source=source, field="format")
+    if data["format"] != FORMAT_TAG:
+        raise SystemFormatError(f"unsupported format tag {data['format']!r} (expected {FORMAT_TAG!r})", source=source, field="format")
+    n, state_names = _count_or_names(data, "states", source)
+    m, input_names = _count_or_names(data, "inputs", source)
+    ap = data.get("ap", [])
+    if not isinstance(ap, list):
+        raise SystemFormatError("must be a list of proposition names", source=source, field="ap")
+    seen: set[str] = set()
+    for i, a in enumerate(ap):
+        if not isinstance(a, str) or not a:
+            raise SystemFormatError(f"a proposition name must be a non-empty string, got {a!r}", source=source, field=f"ap[{i}]")
+        if a in seen:
+            raise SystemFormatError(f"duplicate proposition name {a!r}", source=source, field=f"ap[{i}]")
+        seen.add(a)
+    labels = data.get("labels", {})
+    if not isinstance(labels, dict):
+        raise SystemFormatError("must be an object mapping propositions to lists of states", source=source, field="labels")
+    mat = np.zeros((n, len(ap)), dtype=bool)
+    for a, states in labels.items():
+        if a not in seen:
+            raise SystemFormatError(f"proposition {a!r} is not declared in 'ap'", source=source, field=f"labels.{a}")
+        if not isinstance(states, list):
+            raise SystemFormatError("must be a list of state indices", source=source, field=f"labels.{a}")
+        col = ap.index(a)
+        for j, x in enumerate(states):
+            mat[_index(x, n, "state", source, f"labels.{a}[{j}]"), col] = True
+    if "transitions" not in data:
+        raise SystemFormatError("missing required field", source=source, field="transitions")
+    trans = data["transitions"]
+    if not isinstance(trans, list):
+        raise SystemFormatError("must be a list of [state, input, [successors]]", source=source, field="transitions")
+    src: list[int] = []
+    inp: list[int] = []
+    dst: list[int] = []
+    for i, t in enumerate(trans):
+        fld = f"transitions[{i}]"
+        if not (isinstance(t, list) and len(t) == 3 and isinstance(t[2], list)):
+            raise SystemFormatError("must be [state, input, [successors]]", source=source, field=fld)
+        x = _index(t[0], n, "state", source, f"{fld}[0]")
+        u = _index(t[1], m, "input", source, f"{fld}[1]")
+        for j, y in enumerate(t[2]):
+            dst.append(_index(y, n, "state", source, f"{fld}[2][{j}]"))
+            src.append(x)
+            inp.append(u)
+    initial = None
+    if "initial" in data:
+        if not isinstance(data["initial"], list):
+            raise SystemFormatError("must be a list of state indices", source=source, field="initial")
+        initial = [_index(x, n, "state", source, f"initial[{j}]") for j, x in enumerate(data["initial"])]
+    name = data.get("name", Path(source).stem if source and not source.startswith("<") else "system")
+    if not isinstance(name, str):
+        raise SystemFormatError("must be a string", source=source, field="name")
+    return CTS.from_edges(n, m, src, inp, dst, mat, ap, initial, name, state_names, input_names)
+
+
+def load_system(path: str | Path) -> CTS:
+    """Read a ``tltcheck.cts/1`` JSON file.
+
+    Raises
+    ------
+    SystemFormatError
+        if the file cannot be read, is not JSON, or any field is wrong; the
+        message names the file and the field.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise SystemFormatError(f"cannot read file: {exc.strerror or exc}", source=str(path)) from None
+    except UnicodeDecodeError:
+        raise SystemFormatError("not a UTF-8 text file", source=str(path)) from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise SystemFormatError(f"not valid JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}", source=str(path)) from None
+    return _parse_system(data, str(path))
