@@ -1,0 +1,1 @@
+"""Subcommands of ``tltcheck``: one module per area, each with ``register(subparsers)``."""

@@ -1,0 +1,30 @@
+"""``tltcheck bench NAME``: run a named benchmark and write its record."""
+
+from __future__ import annotations
+
+import json
+
+
+def register(sub) -> None:
+    p = sub.add_parser("bench", help="run a named benchmark (see --list)")
+    p.add_argument("name", nargs="?", help="benchmark name")
+    p.add_argument("--list", action="store_true", help="list the benchmarks")
+    p.add_argument("--quick", action="store_true", help="small sizes, for smoke tests")
+    p.add_argument("--out-dir", default="reports/benchmarks")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..benchmarks import registry, run_benchmark
+    from ..errors import InvalidArgument
+
+    if args.list or not args.name:
+        for name, (_, doc) in registry().items():
+            print(f"{name:24s} {doc}")
+        return 0
+    if args.name not in registry():
+        raise InvalidArgument(f"unknown benchmark {args.name!r}")
+    record = run_benchmark(args.name, args.out_dir, quick=args.quick)
+    print(json.dumps(record["figures"], indent=1))
+    print(f"written {args.out_dir}/{args.name}.json")
+    return 0
