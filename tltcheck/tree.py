@@ -1,0 +1,289 @@
+"""The Temporal Logic Tree (paper Definition 9, DESIGN §4).
+
+A tree alternates *set nodes* and *operator nodes*: every subtree is stored
+as a :class:`Node` holding its root set ``Y``, its operator (``leaf``,
+``and``, ``or``, ``next``, ``until``, ``always``) and its children. Leaves
+are maximal state subformulas, cut to ``Live``. Subtrees are memoised by
+subformula in a :class:`TreeBuilder`, so the tree of a progressed task
+reuses every subtree already built.
+
+===========  ==========  =================================
+formula      operator    root set
+===========  ==========  =================================
+state ``s``  leaf        ``⟦s⟧ ∩ Live``
+``p & q``    ∧           ``Y_p ∩ Y_q``
+``p | q``    ∨           ``Y_p ∪ Y_q``
+``X p``      ○           ``Pre(Y_p)``
+``p U q``    U           ``R(Y_p, Y_q)`` with layers
+``F p``      U           ``R(Live, Y_p)`` (``true U p``)
+``G p``      □           ``RCI(Y_p)``
+===========  ==========  =================================
+
+Examples
+--------
+>>> from tltcheck.system import CTS
+>>> s = CTS.from_edges(3, 1, [0, 1, 2], [0, 0, 0], [1, 2, 2], {"a": [2]})
+>>> t = build_tree(s, "F a")
+>>> t.root.tolist(), t.top.kind
+([True, True, True], 'until')
+>>> print(t.render())
+Y={0,1,2}  U  Fa
+  Y={0,1,2}  leaf  1
+  Y={2}  leaf  a
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Iterable
+
+import numpy as np
+import spot
+
+from .errors import InvalidArgument
+from .logic import parse, to_tree_form
+from .operators import ReachResult, live, pre, rci, reach
+from .system import CTS
+
+__all__ = ["Node", "TreeBuilder", "Tree", "build_tree", "state_formula_mask", "OPERATOR_SYMBOL"]
+
+OPERATOR_SYMBOL = {"leaf": "", "and": "∧", "or": "∨", "next": "○", "until": "U", "always": "□"}
+
+
+@dataclass(eq=False)
+class Node:
+    """One subtree: its root set node and the operator below it.
+
+    Attributes
+    ----------
+    id : int
+        Position in the builder's node table.
+    kind : str
+        ``leaf``, ``and``, ``or``, ``next``, ``until`` or ``always``.
+    formula : spot.formula
+        The subformula (in tree form) this subtree stands for.
+    set : ndarray of bool
+        The root set ``Y`` of the subtree.
+    children : tuple of Node
+        ``until`` has (left, right); ``next``/``always`` one child.
+    reach : ReachResult or None
+        For ``until``: the reachable set with its layer index ``k(x)``.
+    """
+
+    id: int
+    kind: str
+    formula: spot.formula
+    set: np.ndarray
+    children: tuple["Node", ...] = ()
+    reach: ReachResult | None = None
+
+    def __repr__(self) -> str:
+        return f"Node({self.id}, {self.kind}, {str(self.formula)!r}, |Y|={int(self.set.sum())})"
+
+
+def state_formula_mask(system: CTS, f: spot.formula) -> np.ndarray:
+    """``⟦f⟧``: the states whose label satisfies the state formula ``f``."""
+    k = f.kind()
+    if k == spot.op_tt:
+        return np.ones(system.n_states, dtype=bool)
+    if k == spot.op_ff:
+        return np.zeros(system.n_states, dtype=bool)
+    if k == spot.op_ap:
+        return system.label_set(str(f))
+    if k == spot.op_Not:
+        return ~state_formula_mask(system, f[0])
+    if k == spot.op_And:
+        out = np.ones(system.n_states, dtype=bool)
+        for g in f:
+            out &= state_formula_mask(system, g)
+        return out
+    if k == spot.op_Or:
+        out = np.zeros(system.n_states, dtype=bool)
+        for g in f:
+            out |= state_formula_mask(system, g)
+        return out
+    raise InvalidArgument(f"{str(f)!r} is not a state formula in negation normal form")
+
+
+class TreeBuilder:
+    """Builds trees on one system, memoising subtrees by subformula.
+
+    Parameters
+    ----------
+    system : CTS
+    cut_to_live : bool
+        Cut leaves to ``Live`` (DESIGN §4; default). ``False`` gives the
+        paper's uncut rules, which over-claim on systems that can block.
+    """
+
+    def __init__(self, system: CTS, cut_to_live: bool = True):
+        self.system = system
+        self.cut_to_live = cut_to_live
+        self.live = live(system) if cut_to_live else np.ones(system.n_states, dtype=bool)
+        self.nodes: list[Node] = []
+        self._memo: dict[spot.formula, Node] = {}
+
+    def __len__(self) -> int:
+        return len(self.nodes)
+
+    def node(self, f: spot.formula) -> Node:
+        """The memoised subtree of ``f`` (which must be in tree form)."""
+        got = self._memo.get(f)
+        if got is not None:
+            return got
+        n = self._make(f)
+        self._memo[f] = n
+        return n
+
+    def _new(self, kind, f, mask, children=(), reach_result=None) -> Node:
+        n = Node(len(self.nodes), kind, f, mask, tuple(children), reach_result)
+        n.set.flags.writeable = False
+        self.nodes.append(n)
+        return n
+
+    def _make(self, f: spot.formula) -> Node:
+        if f.is_boolean():
+            return self._new("leaf", f, state_formula_mask(self.system, f) & self.live)
+        k = f.kind()
+        if k == spot.op_And or k == spot.op_Or:
+            kids = [self.node(g) for g in f]
+            acc = kids[0].set.copy()
+            for c in kids[1:]:
+                if k == spot.op_And:
+                    acc &= c.set
+                else:
+                    acc |= c.set
+            return self._new("and" if k == spot.op_And else "or", f, acc, kids)
+        if k == spot.op_X:
+            c = self.node(f[0])
+            return self._new("next", f, pre(self.system, c.set), [c])
+        if k == spot.op_G:
+            c = self.node(f[0])
+            return self._new("always", f, rci(self.system, c.set), [c])
+        if k == spot.op_U or k == spot.op_F:
+            left = self.node(spot.formula.tt() if k == spot.op_F else f[0])
+            right = self.node(f[0] if k == spot.op_F else f[1])
+            r = reach(self.system, left.set, right.set)
+            return self._new("until", f, r.mask.copy(), [left, right], r)
+        raise InvalidArgument(f"{str(f)!r} is not in tree form (use logic.to_tree_form)")
+
+    def tree(self, formula: str | spot.formula) -> "Tree":
+        """The tree of ``formula`` (parsed against the system's propositions)."""
+        f = to_tree_form(parse(formula, self.system.ap))
+        return Tree(self, self.node(f))
+
+
+@dataclass(eq=False)
+class Tree:
+    """A tree: a top node in a builder's memo table."""
+
+    builder: TreeBuilder
+    top: Node
+
+    @property
+    def root(self) -> np.ndarray:
+        """The root set: what the method claims (DESIGN §6)."""
+        return self.top.set
+
+    @property
+    def formula(self) -> spot.formula:
+        return self.top.formula
+
+    def walk(self) -> Iterable[tuple[int, Node]]:
+        """Depth-first ``(depth, node)`` pairs (shared subtrees repeated)."""
+        stack = [(0, self.top)]
+        while stack:
+            d, n = stack.pop()
+            yield d, n
+            stack.extend((d + 1, c) for c in reversed(n.children))
+
+    def subtrees(self) -> list[Node]:
+        """Distinct subtrees of this tree, each once."""
+        seen: dict[int, Node] = {}
+        for _, n in self.walk():
+            seen.setdefault(n.id, n)
+        return list(seen.values())
+
+    def render(self, max_states: int = 12) -> str:
+        """An indented text picture: each line is a set node and its operator."""
+        lines = []
+        for d, n in self.walk():
+            idx = np.flatnonzero(n.set)
+            if len(idx) <= max_states:
+                ys = "{" + ",".join(map(str, idx.tolist())) + "}"
+            else:
+                ys = f"|{len(idx)}| states"
+            op = {"leaf": "leaf"}.get(n.kind, OPERATOR_SYMBOL[n.kind])
+            lines.append(f"{'  ' * d}Y={ys}  {op}  {n.formula}")
+        return "\n".join(lines)
+
+    def to_networkx(self):
+        """A ``networkx.DiGraph`` of set nodes ``("set", id)`` and operator
+        nodes ``("op", id)`` as in Definition 9; set nodes carry ``states``
+        (sorted list) and ``formula``, operator nodes ``op``."""
+        import networkx as nx
+
+        g = nx.DiGraph(formula=str(self.formula))
+        for n in self.subtrees():
+            g.add_node(("set", n.id), kind="set", formula=str(n.formula), states=np.flatnonzero(n.set).tolist())
+            if n.kind != "leaf":
+                g.add_node(("op", n.id), kind="op", op=n.kind, symbol=OPERATOR_SYMBOL[n.kind])
+                g.add_edge(("set", n.id), ("op", n.id))
+                for i, c in enumerate(n.children):
+                    g.add_edge(("op", n.id), ("set", c.id), position=i)
+        return g
+
+    def to_dot(self) -> str:
+        """Graphviz DOT text of the tree (set nodes as boxes, operators as circles)."""
+
+        def esc(s: str) -> str:
+            return s.replace("\\", "\\\\").replace('"', '\\"')
+
+        out = ["digraph TLT {", '  node [fontname="Helvetica"];']
+        for n in self.subtrees():
+            size = int(n.set.sum())
+            out.append(f'  s{n.id} [shape=box, label="{esc(str(n.formula))}\\n|Y|={size}"];')
+            if n.kind != "leaf":
+                out.append(f'  o{n.id} [shape=circle, label="{esc(OPERATOR_SYMBOL[n.kind])}"];')
+                out.append(f"  s{n.id} -> o{n.id};")
+                for c in n.children:
+                    out.append(f"  o{n.id} -> s{c.id};")
+        out.append("}")
+        return "\n".join(out) + "\n"
+
+    def to_dict(self) -> dict:
+        """JSON-ready record: every distinct subtree with its set."""
+        return {
+            "formula": str(self.formula),
+            "root": np.flatnonzero(self.root).tolist(),
+            "nodes": [
+                {
+                    "id": n.id,
+                    "kind": n.kind,
+                    "formula": str(n.formula),
+                    "set": np.flatnonzero(n.set).tolist(),
+                    "children": [c.id for c in n.children],
+                    **({"layers": n.reach.layer.tolist()} if n.reach is not None else {}),
+                }
+                for n in self.subtrees()
+            ],
+        }
+
+
+def build_tree(system: CTS, formula: str | spot.formula, cut_to_live: bool = True) -> Tree:
+    """Build the TLT of ``formula`` on ``system`` (DESIGN §4).
+
+    Parameters
+    ----------
+    system : CTS
+    formula : str or spot.formula
+        Any LTL formula over the system's propositions.
+    cut_to_live : bool
+        Cut leaves to ``Live`` (default, DESIGN §4).
+
+    Returns
+    -------
+    Tree
+        ``tree.root`` is the root set (a boolean mask).
+    """
+    return TreeBuilder(system, cut_to_live).tree(formula)
