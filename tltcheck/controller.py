@@ -1,0 +1,278 @@
+"""The online TLT controller (DESIGN §5), the method under test.
+
+The controller's memory is the current task ``ψ`` (a formula in tree form).
+At state ``x`` it offers ``C_ψ(x) ⊆ U(x)``, computed on the tree of ``ψ`` by
+the paper's three steps: every set node that holds ``x`` gets the inputs
+that keep the run feasible for its operator (construct), fragments without
+logic operators collapse to one control set (compress), and ``∧``/``∨``
+combine them bottom-up (backtrack). In one recursive pass:
+
+- state formula holding at ``x``: ``{u : Post(x,u) ⊆ Live}``;
+- ``p & q``: ``C_p ∩ C_q``;  ``p | q``: union over the children holding ``x``;
+- ``X p``: ``{u : Post(x,u) ⊆ Y_p}``;
+- ``G p``: ``{u : Post(x,u) ⊆ RCI(Y_p)} ∩ C_p``;
+- ``p U q``: ``C_q`` if ``x ∈ Y_q``, else ``C_p ∩ {u : Post(x,u) ⊆ T}`` with
+  ``T = R(Y_p, Y_q)`` (variant ``set``) or ``T = R_{k(x)-1}`` (``layered``);
+
+and every node that does not hold ``x`` offers nothing. After the system
+moves, the task is progressed through the label of the state it left.
+
+A *selection* says which inputs of the set may be used: ``any`` (all: the
+least-restrictive claim), ``time-optimal`` (those minimising the worst-case
+remaining layer of the pending untils, the paper's choice), ``first`` (the
+smallest input index, a deterministic rule).
+
+Examples
+--------
+>>> from tltcheck.system import CTS
+>>> s = CTS.from_edges(3, 2, [0, 0, 1, 2], [0, 1, 0, 0], [0, 1, 2, 2], {"a": [2]})
+>>> c = TreeController(s, "F a")
+>>> d = c.decide(0, c.initial_memory(0))
+>>> d.inputs, d.stuck
+([0, 1], False)
+>>> TreeController(s, "F a", until="layered").decide(0, c.initial_memory(0)).inputs
+[1]
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Iterable
+
+import numpy as np
+import spot
+
+from .errors import InvalidArgument
+from .logic import parse, to_tree_form
+from .monitor import Monitor
+from .operators import inputs_into
+from .system import CTS
+from .tree import Node, TreeBuilder, state_formula_mask
+
+__all__ = ["TreeController", "Decision", "UNTIL_VARIANTS", "SELECTIONS", "MONITOR_RULES"]
+
+UNTIL_VARIANTS = ("set", "layered")
+SELECTIONS = ("any", "time-optimal", "first")
+#: Optional monitor rules. ``commit-fg``: once the state is in ``RCI(Y_p)``
+#: for a top-level conjunct ``F G p`` (``p`` a state formula), replace it by
+#: ``G p`` and drop top-level conjuncts ``G s`` (``s`` a state formula) with
+#: ``⟦p⟧ ⊆ ⟦s⟧`` on the system — the last step of the paper's Example 4.
+MONITOR_RULES = ("commit-fg",)
+
+_INF = np.iinfo(np.int64).max // 4
+
+
+@dataclass(frozen=True)
+class Decision:
+    """What the controller offers at one state: a record, never an exception.
+
+    ``stuck`` is True when ``x ∉ Y_ψ`` or the offered set is empty; ``reason``
+    then says which.
+    """
+
+    state: int
+    task: str
+    inputs: list[int]
+    control_set: list[int]
+    stuck: bool
+    reason: str = ""
+
+    def to_dict(self) -> dict:
+        return {"state": self.state, "task": self.task, "inputs": self.inputs,
+                "control_set": self.control_set, "stuck": self.stuck, "reason": self.reason}
+
+
+class TreeController:
+    """The TLT controller of DESIGN §5, implementing the controller protocol.
+
+    Parameters
+    ----------
+    system : CTS
+    formula : str or spot.formula
+    until : {"set", "layered"}
+    selection : {"any", "time-optimal", "first"}
+    simplify : {"bdd", "none", "spot"}
+        Canonical form of progressed tasks (see :class:`~tltcheck.monitor.Monitor`).
+    rules : iterable of str
+        Optional monitor rules (:data:`MONITOR_RULES`).
+    builder : TreeBuilder, optional
+        Share memoised subtrees with other controllers on the same system.
+    """
+
+    def __init__(
+        self,
+        system: CTS,
+        formula: str | spot.formula,
+        until: str = "set",
+        selection: str = "any",
+        simplify: str = "bdd",
+        rules: Iterable[str] = (),
+        builder: TreeBuilder | None = None,
+    ):
+        if until not in UNTIL_VARIANTS:
+            raise InvalidArgument(f"until variant must be one of {UNTIL_VARIANTS}, not {until!r}")
+        if selection not in SELECTIONS:
+            raise InvalidArgument(f"selection must be one of {SELECTIONS}, not {selection!r}")
+        self.rules = tuple(rules)
+        for r in self.rules:
+            if r not in MONITOR_RULES:
+                raise InvalidArgument(f"unknown monitor rule {r!r}; known: {MONITOR_RULES}")
+        self.system = system
+        self.until = until
+        self.selection = selection
+        self.monitor = Monitor(simplify)
+        self.builder = builder if builder is not None else TreeBuilder(system)
+        if self.builder.system is not system:
+            raise InvalidArgument("the tree builder belongs to another system")
+        self.formula = self.monitor.canonical(to_tree_form(parse(formula, system.ap)))
+        self._cache: dict[tuple[spot.formula, int], np.ndarray] = {}
+
+    # ------------------------------------------------------------ protocol
+    def initial_memory(self, x0: int) -> spot.formula:
+        return self._apply_rules(self.formula, x0)
+
+    def control(self, x: int, memory: spot.formula) -> np.ndarray:
+        key = (memory, int(x))
+        got = self._cache.get(key)
+        if got is None:
+            got = np.flatnonzero(self._selected(self.builder.node(memory), int(x)))
+            self._cache[key] = got
+        return got
+
+    def update(self, memory: spot.formula, x: int, u: int, x_next: int) -> spot.formula:
+        nxt = self.monitor.progress(memory, self.system.label_of(x))
+        return self._apply_rules(nxt, x_next)
+
+    def describe(self) -> dict:
+        """How to rebuild this controller (stored in witnesses)."""
+        return {"kind": "tlt", "formula": str(self.formula), "until": self.until, "selection": self.selection,
+                "simplify": self.monitor.simplify, "rules": list(self.rules)}
+
+    # -------------------------------------------------------------- queries
+    @property
+    def root(self) -> np.ndarray:
+        """Root set of the initial task's tree."""
+        return self.builder.node(self.formula).set
+
+    def tree_of(self, task: spot.formula):
+        from .tree import Tree
+
+        return Tree(self.builder, self.builder.node(task))
+
+    def control_set(self, x: int, task: spot.formula) -> np.ndarray:
+        """``C_ψ(x)`` as a boolean mask over inputs (before selection)."""
+        return self._cset(self.builder.node(task), int(x))
+
+    def decide(self, x: int, task: spot.formula | None = None) -> Decision:
+        """The decision at ``x`` for ``task`` (default: the initial task) as a record."""
+        task = self.initial_memory(x) if task is None else task
+        node = self.builder.node(task)
+        cset = self._cset(node, int(x))
+        inputs = self.control(x, task)
+        reason = ""
+        if not node.set[x]:
+            reason = "state outside the root set of the task"
+        elif not cset.any():
+            reason = "empty control set"
+        return Decision(int(x), str(task), inputs.tolist(), np.flatnonzero(cset).tolist(), bool(reason), reason)
+
+    # ------------------------------------------------------------ internals
+    def _into(self, x: int, target: np.ndarray) -> np.ndarray:
+        return inputs_into(self.system, x, target)
+
+    def _cset(self, n: Node, x: int) -> np.ndarray:
+        m = self.system.n_inputs
+        if not n.set[x]:
+            return np.zeros(m, dtype=bool)
+        k = n.kind
+        if k == "leaf":
+            return self._into(x, self.builder.live)
+        if k == "and":
+            out = np.ones(m, dtype=bool)
+            for c in n.children:
+                out &= self._cset(c, x)
+            return out
+        if k == "or":
+            out = np.zeros(m, dtype=bool)
+            for c in n.children:
+                out |= self._cset(c, x)
+            return out
+        if k == "next":
+            return self._into(x, n.children[0].set)
+        if k == "always":
+            return self._into(x, n.set) & self._cset(n.children[0], x)
+        if k == "until":
+            left, right = n.children
+            if right.set[x]:
+                return self._cset(right, x)
+            if self.until == "set":
+                target = n.set
+            else:
+                target = n.reach.within(int(n.reach.layer[x]) - 1)
+            return self._cset(left, x) & self._into(x, target)
+        raise AssertionError(f"unknown node kind {k}")
+
+    def _cost(self, n: Node, x: int) -> np.ndarray:
+        """Worst-case remaining layer of the pending untils, per input."""
+        s, m = self.system, self.system.n_inputs
+        k = n.kind
+        if k in ("leaf", "next") or not n.set[x]:
+            return np.zeros(m, dtype=np.int64)
+        if k == "always":
+            return self._cost(n.children[0], x)
+        if k == "and":
+            return np.max([self._cost(c, x) for c in n.children], axis=0)
+        if k == "or":
+            best = np.full(m, _INF, dtype=np.int64)
+            for c in n.children:
+                if c.set[x]:
+                    cost = np.where(self._cset(c, x), self._cost(c, x), _INF)
+                    best = np.minimum(best, cost)
+            return best
+        # until
+        left, right = n.children
+        if right.set[x]:
+            return self._cost(right, x)
+        lo, hi = s.indptr[x * m], s.indptr[x * m + m]
+        lay = n.reach.layer[s.succ[lo:hi]].astype(np.int64)
+        lay[lay < 0] = _INF
+        out = np.full(m, _INF, dtype=np.int64)
+        if hi > lo:
+            pairs = s.pair_of_edge[lo:hi] - x * m
+            out[pairs] = 0
+            np.maximum.at(out, pairs, lay)
+        return out
+
+    def _selected(self, node: Node, x: int) -> np.ndarray:
+        cset = self._cset(node, x)
+        if self.selection == "any" or not cset.any():
+            return cset
+        if self.selection == "first":
+            out = np.zeros_like(cset)
+            out[np.argmax(cset)] = True
+            return out
+        cost = np.where(cset, self._cost(node, x), _INF)
+        best = cost.min()
+        return cset & (cost == best)
+
+    def _apply_rules(self, task: spot.formula, x: int) -> spot.formula:
+        if "commit-fg" not in self.rules:
+            return task
+        conj = list(task) if task.kind() == spot.op_And else [task]
+        committed: list[tuple[spot.formula, np.ndarray]] = []
+        for i, c in enumerate(conj):
+            if c.kind() == spot.op_F and c[0].kind() == spot.op_G and c[0][0].is_boolean():
+                if self.builder.node(c[0]).set[x]:
+                    conj[i] = c[0]
+                    committed.append((c[0], state_formula_mask(self.system, c[0][0])))
+        if not committed:
+            return task
+
+        def implied(c: spot.formula) -> bool:
+            # G p with ⟦p⟧ ⊆ ⟦s⟧ implies G s on every trajectory of this system
+            if c.kind() != spot.op_G or not c[0].is_boolean():
+                return False
+            s_mask = state_formula_mask(self.system, c[0])
+            return any(g != c and not (p & ~s_mask).any() for g, p in committed)
+
+        return self.monitor.canonical(spot.formula.And([c for c in conj if not implied(c)]))
