@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["to_jsonable", "write_json_atomic", "append_jsonl", "machine_info", "mask_to_list"]
+__all__ = ["to_jsonable", "write_json_atomic", "write_text_atomic", "append_jsonl", "machine_info", "mask_to_list"]
 
 
 def to_jsonable(obj: Any) -> Any:
@@ -103,3 +103,18 @@ def machine_info() -> dict:
     except OSError:
         pass
     return info
+
+
+def write_text_atomic(path: str | Path, text: str) -> None:
+    """Write text through a temporary file and a rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
