@@ -14,8 +14,8 @@ Spot keeps ``true U p`` as ``F p``; the tree reads ``F p`` as that until.
 Examples
 --------
 >>> f = parse("a W !(b | X c)", ap=["a", "b", "c"])
->>> str(to_tree_form(f))
-'(a U (!b & X!c)) | Ga'
+>>> to_tree_form(f) == parse("(a U (!b & X !c)) | G a")
+True
 >>> parse("a U d", ap=["a"])
 Traceback (most recent call last):
 ...

@@ -1,0 +1,79 @@
+"""Progression against Spot: w ⊨ φ iff w[1..] ⊨ prog(φ, w[0])."""
+
+import spot
+from hypothesis import given, settings, strategies as st
+
+from tltcheck.logic import to_tree_form
+from tltcheck.monitor import Monitor, progress
+
+from spotword import satisfies, shift
+
+AP = ("a", "b")
+letters = st.frozensets(st.sampled_from(AP))
+
+
+def random_formulas(seed: int, n: int):
+    gen = spot.randltl(list(AP), seed=seed, tree_size=(4, 14))
+    return [next(gen) for _ in range(n)]
+
+
+FORMULAS = random_formulas(7, 40) + [spot.formula(t) for t in
+                                     ["F((b | F!a) R Fb)", "G F a", "a U (b & X a)", "F G a", "a W b"]]
+
+
+@given(st.sampled_from(FORMULAS), st.lists(letters, max_size=3), st.lists(letters, min_size=1, max_size=3),
+       st.sampled_from(["bdd", "none", "spot"]))
+@settings(max_examples=150)
+def test_progression_agrees_with_spot(f, prefix, cycle, simplify):
+    g = to_tree_form(f)
+    mon = Monitor(simplify)
+    first = (prefix or cycle)[0]
+    p2, c2 = shift(prefix, cycle)
+    assert satisfies(g, prefix, cycle, AP) == satisfies(mon.progress(g, first), p2, c2, AP)
+    assert satisfies(g, prefix, cycle, AP) == satisfies(progress(g, first), p2, c2, AP)
+
+
+@given(st.sampled_from(FORMULAS))
+@settings(max_examples=40)
+def test_canonical_form_keeps_the_function_and_the_temporal_subformulas(f):
+    g = to_tree_form(f)
+    mon = Monitor("bdd")
+    c = mon.canonical(g)
+    assert spot.are_equivalent(c, g)
+    assert mon.canonical(c) == c
+
+    def temporal(h, out):
+        if not h.is_boolean() and h.kind() not in (spot.op_And, spot.op_Or):
+            out.add(h)
+        else:
+            for k in h:
+                temporal(k, out)
+        return out
+
+    assert temporal(c, set()) <= temporal(g, set()) | {s for s in temporal(g, set())}
+
+
+def test_reachable_tasks_stay_finite():
+    """DESIGN §5's example: plain constant propagation grows without bound; the BDD form does not."""
+    f = to_tree_form(spot.formula("F((q | F!p) R Fq)"))
+    for mode, bounded in (("bdd", True), ("none", False)):
+        mon = Monitor(mode)
+        seen, frontier = {f}, [f]
+        for _ in range(12):
+            nxt = []
+            for t in frontier:
+                for letter in (frozenset(), {"p"}, {"q"}, {"p", "q"}):
+                    g = mon.progress(t, letter)
+                    if g not in seen:
+                        seen.add(g)
+                        nxt.append(g)
+            frontier = nxt
+        assert (not frontier) == bounded, (mode, len(seen))
+
+
+def test_fulfilled_subformulas_drop_out():
+    mon = Monitor()
+    f = to_tree_form(spot.formula("G !o & (a U b) & F c"))
+    g = mon.progress(f, {"b"})
+    assert spot.are_equivalent(g, spot.formula("G !o & F c"))
+    assert str(mon.progress(f, {"o"})) == "0"
