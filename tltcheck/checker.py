@@ -1,0 +1,879 @@
+"""Exact closed-loop checking with replayable witnesses (DESIGN §6).
+
+Given a system, an LTL formula ``φ`` and any controller of the
+:mod:`~tltcheck.protocol` (initial memory, set-valued control map, memory
+update), :func:`check_closed_loop` decides *exactly*, for every start state,
+whether every path of the closed loop satisfies ``φ`` and none gets stuck.
+
+How it decides
+--------------
+1. **Closed loop.** Configurations are pairs ``(x, m)``. From ``(x, m)``, for
+   every offered ``u`` and every ``x' ∈ Post(x, u)`` there is an edge to
+   ``(x', update(m, x, u, x'))``. A configuration is *stuck* when the
+   controller offers nothing, or offers an input with ``Post(x, u) = ∅``
+   (an inadmissible input, or one out of range). Only configurations
+   reachable from the start states are built (breadth first).
+2. **Automaton.** Spot translates ``!φ`` into a transition-based generalised
+   Büchi automaton (nondeterminism is fine: we only ask for emptiness).
+3. **Product.** Node ``(c, q)`` means "at configuration ``c``, the automaton
+   in ``q`` has not yet read ``L(x_c)``"; so the product's start node for
+   ``x0`` is ``((x0, m0), q_init)`` and the first letter read is ``L(x0)``
+   (DESIGN §1). Each automaton edge is evaluated once per *distinct* label
+   of the system, not once per transition.
+4. **Emptiness.** Strongly connected components of the explicit product
+   (``scipy.sparse.csgraph``); an SCC is accepting when it has an internal
+   edge and its internal edges carry every acceptance mark. A start state is
+   *certified* iff its configuration reaches no stuck configuration and its
+   product node reaches no accepting SCC. The emptiness check is ours (so we
+   can answer every start at once and extract witnesses); the tests
+   cross-check it against Spot's own ``product`` + ``is_empty`` and against
+   a brute force that does not use Spot at all.
+
+Witnesses
+---------
+For every start that is not certified, a :class:`Witness`: either a finite
+path to a stuck configuration (``kind="stuck"``; preferred when one is
+reachable, since it is the shorter and simpler certificate) or a lasso
+``prefix · cycle^ω`` (``kind="lasso"``) whose word Spot accepts for ``!φ``.
+Steps are ``{"state", "input", "memory", "label"}``; memories go through
+:func:`memory_to_json`. :meth:`CheckResult.witness_record` makes a
+self-contained file (system inline, formula, controller description) that
+:func:`replay_witness` re-walks independently of this checker.
+
+Examples
+--------
+>>> from tltcheck.system import CTS
+>>> from tltcheck.protocol import MaskController
+>>> import numpy as np
+>>> s = CTS.from_edges(3, 2, [0, 0, 1, 2], [0, 1, 0, 0], [0, 1, 2, 2], {"a": [2]})
+>>> always0 = MaskController(np.array([[True, False], [True, False], [True, False]]))
+>>> r = check_closed_loop(s, "F a", always0)
+>>> r.certified_states, [(w.initial, w.kind, w.cycle_states) for w in r.witnesses]
+([1, 2], [(0, 'lasso', [0])])
+>>> replay_witness(r.witness_record(0), controller=always0).ok
+True
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Hashable, Iterable, Mapping
+
+import numpy as np
+import spot
+import buddy  # noqa: E402  (spot must be imported first: it ships buddy)
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import connected_components
+
+from .errors import FormulaError, InvalidArgument, SystemFormatError, TltcheckError, WitnessError
+from .logic import parse
+from .protocol import Controller
+from .records import to_jsonable
+from .system import CTS
+
+__all__ = [
+    "WITNESS_FORMAT",
+    "CheckResult",
+    "ClosedLoop",
+    "ReplayResult",
+    "Witness",
+    "build_closed_loop",
+    "check_closed_loop",
+    "controller_from_description",
+    "describe_controller",
+    "lasso_word_violates",
+    "memory_to_json",
+    "replay_witness",
+]
+
+WITNESS_FORMAT = "tltcheck.witness/1"
+
+
+# ------------------------------------------------------------------ memories
+def memory_to_json(memory: Any, controller: Any = None) -> Any:
+    """A JSON value standing for a controller memory.
+
+    A controller may define ``memory_to_json(m)`` and it is used first.
+    Otherwise: ``None``, booleans, integers (numpy included), floats and
+    strings as themselves, a :class:`spot.formula` as its Spot syntax,
+    tuples, lists and frozensets as lists (frozensets sorted), and anything
+    else as its ``repr`` (readable, and still comparable on replay because
+    the replaying controller's memory goes through the same function).
+
+    Examples
+    --------
+    >>> memory_to_json(spot.formula("F a & G b")), memory_to_json(np.int64(3)), memory_to_json((1, None))
+    ('Fa & Gb', 3, [1, None])
+    """
+    hook = getattr(controller, "memory_to_json", None)
+    if callable(hook):
+        return to_jsonable(hook(memory))
+    if memory is None or isinstance(memory, (bool, str, float)):
+        return memory
+    if isinstance(memory, (int, np.integer)):
+        return int(memory)
+    if isinstance(memory, spot.formula):
+        return str(memory)
+    if isinstance(memory, (tuple, list)):
+        return [memory_to_json(v) for v in memory]
+    if isinstance(memory, (set, frozenset)):
+        return sorted((memory_to_json(v) for v in memory), key=lambda v: json.dumps(v, sort_keys=True))
+    return repr(memory)
+
+
+def _json_equal(a: Any, b: Any) -> bool:
+    # compare through a JSON round trip, so tuples and lists, ints and equal floats agree
+    return json.dumps(to_jsonable(a), sort_keys=True) == json.dumps(to_jsonable(b), sort_keys=True)
+
+
+# --------------------------------------------------------- controller naming
+def describe_controller(controller: Any) -> dict:
+    """How to rebuild ``controller`` from a witness file.
+
+    Uses the controller's own ``describe()`` when it has one (the tree
+    controller and the game strategy do); otherwise ``{"kind": "none",
+    "class": ...}``: a user's controller that replay cannot rebuild, so only
+    the system and formula parts of its witnesses can be checked (unless the
+    controller is passed to :func:`replay_witness`).
+    """
+    describe = getattr(controller, "describe", None)
+    if callable(describe):
+        d = to_jsonable(describe())
+        if isinstance(d, dict) and "kind" in d:
+            return d
+    cls = type(controller)
+    return {"kind": "none", "class": f"{cls.__module__}.{cls.__qualname__}"}
+
+
+#: Description kinds the default factory rebuilds.
+TREE_KINDS = ("tlt", "tree")
+GAME_KINDS = ("game", "automaton", "strategy", "parity-game")
+
+
+def controller_from_description(description: Mapping, system: CTS, formula: spot.formula) -> Controller | None:
+    """The default ``controller_factory`` of :func:`replay_witness`.
+
+    ``tlt``/``tree`` descriptions rebuild a
+    :class:`~tltcheck.controller.TreeController` with the recorded options;
+    game descriptions re-solve the game and take its strategy; ``none``
+    returns ``None`` (nothing to rebuild).
+
+    Raises
+    ------
+    WitnessError
+        for a kind it does not know.
+    """
+    kind = description.get("kind")
+    if kind == "none":
+        return None
+    if kind in TREE_KINDS:
+        from .controller import TreeController
+
+        opts = {k: description[k] for k in ("until", "selection", "simplify", "rules") if k in description}
+        if isinstance(description.get("options"), Mapping):
+            opts.update(description["options"])
+        return TreeController(system, description.get("formula", str(formula)), **opts)
+    if kind in GAME_KINDS:
+        from .game import solve_game
+
+        opts = dict(description.get("options", {})) if isinstance(description.get("options"), Mapping) else {}
+        return solve_game(system, description.get("formula", str(formula)), **opts).strategy()
+    raise WitnessError(f"unknown controller kind {kind!r} in the witness (known: none, {', '.join(TREE_KINDS + GAME_KINDS)})")
+
+
+# --------------------------------------------------------------- closed loop
+@dataclass
+class ClosedLoop:
+    """The reachable closed loop of a system and a controller.
+
+    Attributes
+    ----------
+    state : ndarray of int, the system state of each configuration
+    memory : list, the controller memory of each configuration
+    src, dst, inp : ndarray of int, edges ``src --inp--> dst`` between configurations
+    stuck : dict, configuration -> ``(offered inputs, blocked input or None)``
+    start_config : dict, start state -> its configuration
+    """
+
+    state: np.ndarray
+    memory: list
+    src: np.ndarray
+    dst: np.ndarray
+    inp: np.ndarray
+    stuck: dict[int, tuple[list[int], int | None]]
+    start_config: dict[int, int]
+
+    @property
+    def n_configs(self) -> int:
+        return len(self.memory)
+
+    def successors(self) -> list[list[tuple[int, int]]]:
+        """Adjacency lists ``c -> [(edge index, dst)]`` (for path searches)."""
+        adj: list[list[tuple[int, int]]] = [[] for _ in range(self.n_configs)]
+        for e, (a, b) in enumerate(zip(self.src.tolist(), self.dst.tolist())):
+            adj[a].append((e, b))
+        return adj
+
+
+def build_closed_loop(system: CTS, controller: Controller, starts: Iterable[int]) -> ClosedLoop:
+    """Breadth-first construction of the configurations reachable from ``starts``.
+
+    Stuck configurations are not expanded: every start that reaches one is
+    already a violation, whatever follows.
+    """
+    index: dict[tuple[int, Hashable], int] = {}
+    states: list[int] = []
+    memories: list = []
+    src: list[int] = []
+    dst: list[int] = []
+    inp: list[int] = []
+    stuck: dict[int, tuple[list[int], int | None]] = {}
+    start_config: dict[int, int] = {}
+    queue: deque[int] = deque()
+    m_in = system.n_inputs
+
+    def config(x: int, m: Hashable) -> int:
+        key = (x, m)
+        c = index.get(key)
+        if c is None:
+            c = index[key] = len(states)
+            states.append(x)
+            memories.append(m)
+            queue.append(c)
+        return c
+
+    for x0 in starts:
+        x0 = int(x0)
+        start_config[x0] = config(x0, controller.initial_memory(x0))
+    while queue:
+        c = queue.popleft()
+        x, m = states[c], memories[c]
+        offered = [int(u) for u in np.asarray(controller.control(x, m)).ravel().tolist()]
+        if not offered:
+            stuck[c] = ([], None)
+            continue
+        blocked = next((u for u in offered if not (0 <= u < m_in) or not system.pair_nonempty[x * m_in + u]), None)
+        if blocked is not None:
+            stuck[c] = (offered, blocked)
+            continue
+        for u in offered:
+            for y in system.post(x, u).tolist():
+                d = config(y, controller.update(m, x, u, y))
+                src.append(c)
+                dst.append(d)
+                inp.append(u)
+    as_arr = lambda v: np.asarray(v, dtype=np.int64)  # noqa: E731
+    return ClosedLoop(as_arr(states), memories, as_arr(src), as_arr(dst), as_arr(inp), stuck, start_config)
+
+
+# ------------------------------------------------------------------ automaton
+def _negated_automaton(formula: spot.formula) -> spot.twa_graph:
+    aut = spot.translate(spot.formula.Not(formula), "GeneralizedBuchi", "small", "high")
+    if not aut.is_existential() or not (aut.acc().is_generalized_buchi() or aut.acc().is_t() or aut.acc().is_f()):
+        raise AssertionError(f"Spot returned an automaton with acceptance {aut.acc()} for !({formula})")
+    return aut
+
+
+def _letter(aut: spot.twa_graph, system: CTS, row: np.ndarray) -> Any:
+    """The minterm (over the automaton's propositions) of one label row."""
+    d = aut.get_dict()
+    b = buddy.bddtrue
+    for a in aut.ap():
+        v = d.varnum(a)
+        b = buddy.bdd_and(b, buddy.bdd_ithvar(v) if row[system.ap_index(str(a))] else buddy.bdd_nithvar(v))
+    return b
+
+
+def _marks(acc: Any) -> int:
+    return sum(1 << int(i) for i in acc.sets())
+
+
+# ---------------------------------------------------------------- the result
+@dataclass
+class Witness:
+    """Why one start state is not certified.
+
+    ``prefix`` and ``cycle`` are step records ``{"state", "input", "memory",
+    "label"}``: at ``state`` with ``memory`` the loop applied ``input``; the
+    next step's state is a successor. For a lasso the last cycle step leads
+    back to ``cycle[0]``. For ``stuck`` the cycle is empty and the last
+    prefix step is the stuck configuration: its ``input`` is ``None`` when
+    nothing is offered, or the offered input whose ``Post`` is empty.
+    """
+
+    initial: int
+    kind: str
+    prefix: list[dict]
+    cycle: list[dict]
+    reason: str = ""
+    offered: list[int] | None = None
+
+    @property
+    def prefix_states(self) -> list[int]:
+        return [s["state"] for s in self.prefix]
+
+    @property
+    def cycle_states(self) -> list[int]:
+        return [s["state"] for s in self.cycle]
+
+    def to_dict(self) -> dict:
+        """The violation record of the ``check`` command."""
+        d: dict[str, Any] = {"initial": self.initial, "kind": self.kind, "prefix": self.prefix, "cycle": self.cycle}
+        if self.kind == "stuck":
+            d["reason"] = self.reason
+            d["offered"] = self.offered
+        return to_jsonable(d)
+
+
+@dataclass
+class CheckResult:
+    """Verdict of :func:`check_closed_loop`: a record, never an exception.
+
+    Attributes
+    ----------
+    certified : ndarray of bool over states (False outside the checked starts)
+    checked : ndarray of bool over states, the start states that were checked
+    witnesses : list of Witness, one per checked start that is not certified
+    stats : dict, sizes and the time of each stage
+    """
+
+    system: CTS
+    formula: spot.formula
+    controller: dict
+    certified: np.ndarray
+    checked: np.ndarray
+    witnesses: list[Witness]
+    stats: dict = field(default_factory=dict)
+
+    @property
+    def certified_states(self) -> list[int]:
+        return np.flatnonzero(self.certified).tolist()
+
+    def witness_for(self, x0: int) -> Witness | None:
+        return next((w for w in self.witnesses if w.initial == int(x0)), None)
+
+    def witness_record(self, x0: int | Witness) -> dict:
+        """The self-contained witness file for start ``x0``."""
+        from . import __version__
+
+        w = x0 if isinstance(x0, Witness) else self.witness_for(x0)
+        if w is None:
+            raise InvalidArgument(f"state {x0} has no witness (certified or not checked)")
+        rec = {
+            "format": WITNESS_FORMAT,
+            "tool": f"tltcheck {__version__}",
+            "spot": spot.version(),
+            "formula": str(self.formula),
+            "controller": self.controller,
+            "system": self.system.to_dict(),
+        }
+        rec.update(w.to_dict())
+        return rec
+
+    def write_witnesses(self, directory: str | Path, states: Iterable[int] | None = None) -> dict[int, Path]:
+        """Write one ``witness-<x0>.json`` per witness (or per state of ``states``)."""
+        from .records import write_json_atomic
+
+        directory = Path(directory)
+        wanted = None if states is None else {int(s) for s in states}
+        out = {}
+        for w in self.witnesses:
+            if wanted is None or w.initial in wanted:
+                p = directory / f"witness-{w.initial}.json"
+                write_json_atomic(p, self.witness_record(w))
+                out[w.initial] = p
+        return out
+
+    def to_dict(self) -> dict:
+        return to_jsonable({
+            "formula": str(self.formula),
+            "controller": self.controller,
+            "checked": np.flatnonzero(self.checked),
+            "certified": np.flatnonzero(self.certified),
+            "violations": [w.to_dict() for w in self.witnesses],
+            "stats": self.stats,
+        })
+
+
+# ------------------------------------------------------------------- checker
+def _starts_array(system: CTS, starts: Any) -> np.ndarray:
+    if starts is None:
+        return np.arange(system.n_states, dtype=np.int64)
+    arr = np.asarray(starts)
+    if arr.dtype == bool:
+        if arr.shape != (system.n_states,):
+            raise InvalidArgument(f"a start mask must have length {system.n_states}")
+        return np.flatnonzero(arr)
+    arr = np.unique(arr.astype(np.int64).ravel())
+    if len(arr) and (arr.min() < 0 or arr.max() >= system.n_states):
+        raise InvalidArgument("a start state is out of range")
+    return arr
+
+
+def _reaches(n: int, src: np.ndarray, dst: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """Mask of the nodes that reach a node of ``targets`` (backward closure)."""
+    mark = np.zeros(n, dtype=bool)
+    mark[targets] = True
+    if not len(src):
+        return mark
+    # reverse CSR, then frontier by frontier: each edge is looked at once
+    order = np.argsort(dst, kind="stable")
+    rsrc = src[order]
+    rptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(dst, minlength=n), out=rptr[1:])
+    frontier = np.flatnonzero(mark)
+    while len(frontier):
+        starts_, ends = rptr[frontier], rptr[frontier + 1]
+        lens = ends - starts_
+        if not lens.sum():
+            break
+        idx = np.repeat(starts_ - np.cumsum(lens) + lens, lens) + np.arange(lens.sum())
+        pred = np.unique(rsrc[idx])
+        frontier = pred[~mark[pred]]
+        mark[frontier] = True
+    return mark
+
+
+def _bfs_path(adj: list[list[tuple[int, int]]], source: int, is_target: Callable[[int], bool],
+              allowed: Callable[[int], bool] = lambda v: True) -> list[int] | None:
+    """Edge indices of a shortest path from ``source`` to a target (``[]`` if
+    ``source`` is one), moving only through ``allowed`` nodes."""
+    if is_target(source):
+        return []
+    parent: dict[int, tuple[int, int]] = {source: (-1, -1)}
+    queue = deque([source])
+    while queue:
+        v = queue.popleft()
+        for e, w in adj[v]:
+            if w in parent or not allowed(w):
+                continue
+            parent[w] = (v, e)
+            if is_target(w):
+                path = []
+                while w != source:
+                    w, e2 = parent[w]
+                    path.append(e2)
+                return path[::-1]
+            queue.append(w)
+    return None
+
+
+def check_closed_loop(
+    system: CTS,
+    formula: str | spot.formula,
+    controller: Controller,
+    starts: Iterable[int] | np.ndarray | None = None,
+    *,
+    description: dict | None = None,
+) -> CheckResult:
+    """Decide exactly, per start state, whether the closed loop satisfies ``φ``.
+
+    Parameters
+    ----------
+    system : CTS
+    formula : str or spot.formula
+        Checked as written (it is not rewritten into the tree's operators).
+    controller : Controller
+        Any object of the controller protocol; memories must be hashable.
+    starts : iterable of int or boolean mask, optional
+        The start states to check (default: every state).
+    description : dict, optional
+        How to rebuild the controller on replay (default:
+        :func:`describe_controller`).
+
+    Returns
+    -------
+    CheckResult
+        Certified starts, one :class:`Witness` per other checked start, and
+        sizes and stage timings in ``stats``.
+
+    Notes
+    -----
+    A start is certified iff no path from it reaches a stuck configuration
+    and no path's word ``L(x0) L(x1) …`` is accepted by the automaton for
+    ``!φ``. Deadlocked start states are never certified (the controller can
+    offer them nothing admissible).
+    """
+    t0 = time.perf_counter()
+    f = parse(formula, system.ap)
+    start_states = _starts_array(system, starts)
+    loop = build_closed_loop(system, controller, start_states)
+    t1 = time.perf_counter()
+
+    aut = _negated_automaton(f)
+    Q = aut.num_states()
+    q0 = aut.get_init_state_number()
+    all_marks = _marks(aut.acc().all_sets())
+    C = loop.n_configs
+    # distinct label rows, so each automaton edge condition is evaluated once per row
+    rows, row_of_state = np.unique(system.labels, axis=0, return_inverse=True)
+    row_of_state = np.asarray(row_of_state).ravel()
+    letters = [_letter(aut, system, r) for r in rows]
+    a_src, a_dst, a_marks, a_sat = [], [], [], []
+    for e in aut.edges():
+        a_src.append(e.src)
+        a_dst.append(e.dst)
+        a_marks.append(_marks(e.acc))
+        a_sat.append([buddy.bdd_and(l, e.cond) != buddy.bddfalse for l in letters])
+    sat = np.asarray(a_sat, dtype=bool).reshape(len(a_src), len(rows))
+    row_of_edge = row_of_state[loop.state[loop.src]] if len(loop.src) else np.zeros(0, np.int64)
+    p_src, p_dst, p_mark, p_cl = [], [], [], []
+    for k in range(len(a_src)):
+        sel = np.flatnonzero(sat[k, row_of_edge])
+        if len(sel):
+            p_src.append(loop.src[sel] * Q + a_src[k])
+            p_dst.append(loop.dst[sel] * Q + a_dst[k])
+            p_mark.append(np.full(len(sel), a_marks[k], dtype=np.int64))
+            p_cl.append(sel)
+    cat = lambda v: np.concatenate(v) if v else np.zeros(0, np.int64)  # noqa: E731
+    p_src, p_dst, p_mark, p_cl = cat(p_src), cat(p_dst), cat(p_mark), cat(p_cl)
+    N = C * Q
+    t2 = time.perf_counter()
+
+    # accepting SCCs: an internal edge, and the internal edges carry every mark
+    if N:
+        graph = csr_matrix((np.ones(len(p_src), dtype=np.int8), (p_src, p_dst)), shape=(N, N))
+        _, scc = connected_components(graph, directed=True, connection="strong")
+    else:
+        scc = np.zeros(0, np.int64)
+    internal = scc[p_src] == scc[p_dst] if len(p_src) else np.zeros(0, bool)
+    n_scc = int(scc.max()) + 1 if N else 0
+    scc_marks = np.zeros(n_scc, dtype=np.int64)
+    has_cycle = np.zeros(n_scc, dtype=bool)
+    np.bitwise_or.at(scc_marks, scc[p_src[internal]], p_mark[internal])
+    has_cycle[scc[p_src[internal]]] = True
+    accepting_scc = has_cycle & ((scc_marks & all_marks) == all_marks)
+    accepting_node = accepting_scc[scc] if N else np.zeros(0, bool)
+    lasso_bad = _reaches(N, p_src, p_dst, np.flatnonzero(accepting_node))
+    stuck_ids = np.fromiter(loop.stuck.keys(), dtype=np.int64, count=len(loop.stuck))
+    stuck_bad = _reaches(C, loop.src, loop.dst, stuck_ids)
+    t3 = time.perf_counter()
+
+    certified = np.zeros(system.n_states, dtype=bool)
+    checked = np.zeros(system.n_states, dtype=bool)
+    checked[start_states] = True
+    witnesses: list[Witness] = []
+    cl_adj = p_adj = None
+    for x0 in start_states.tolist():
+        c0 = loop.start_config[x0]
+        if not stuck_bad[c0] and not lasso_bad[c0 * Q + q0]:
+            certified[x0] = True
+            continue
+        if cl_adj is None:
+            cl_adj = loop.successors()
+        if stuck_bad[c0]:
+            witnesses.append(_stuck_witness(system, loop, controller, cl_adj, x0, c0))
+        else:
+            if p_adj is None:
+                p_adj = [[] for _ in range(N)]
+                for e, (a, b) in enumerate(zip(p_src.tolist(), p_dst.tolist())):
+                    p_adj[a].append((e, b))
+            witnesses.append(_lasso_witness(system, loop, controller, p_adj, p_src, p_dst, p_mark, p_cl,
+                                            scc, accepting_node, all_marks, x0, c0 * Q + q0))
+    t4 = time.perf_counter()
+    stats = {
+        "starts": int(len(start_states)),
+        "configurations": C,
+        "closed_loop_edges": int(len(loop.src)),
+        "stuck_configurations": int(len(loop.stuck)),
+        "automaton_states": Q,
+        "automaton_acceptance": str(aut.get_acceptance()),
+        "product_nodes": N,
+        "product_edges": int(len(p_src)),
+        "time_closed_loop_s": t1 - t0,
+        "time_product_s": t2 - t1,
+        "time_emptiness_s": t3 - t2,
+        "time_witnesses_s": t4 - t3,
+    }
+    return CheckResult(system, f, description if description is not None else describe_controller(controller),
+                       certified, checked, witnesses, stats)
+
+
+def _step(system: CTS, loop: ClosedLoop, controller: Any, c: int, u: int | None) -> dict:
+    x = int(loop.state[c])
+    return {"state": x, "input": u, "memory": memory_to_json(loop.memory[c], controller),
+            "label": sorted(system.label_of(x))}
+
+
+def _stuck_witness(system, loop, controller, adj, x0, c0) -> Witness:
+    path = _bfs_path(adj, c0, lambda c: c in loop.stuck)
+    if path is None:  # pragma: no cover - stuck_bad says a stuck configuration is reachable
+        raise AssertionError("no path to the stuck configuration the closure found")
+    steps = [_step(system, loop, controller, int(loop.src[e]), int(loop.inp[e])) for e in path]
+    last = int(loop.dst[path[-1]]) if path else c0
+    offered, blocked = loop.stuck[last]
+    steps.append(_step(system, loop, controller, last, blocked))
+    reason = "no input offered" if blocked is None else f"offered input {blocked} has no successor"
+    return Witness(x0, "stuck", steps, [], reason=reason, offered=offered)
+
+
+def _lasso_witness(system, loop, controller, p_adj, p_src, p_dst, p_mark, p_cl, scc, accepting_node,
+                   all_marks, x0, v0) -> Witness:
+    prefix = _bfs_path(p_adj, v0, lambda v: bool(accepting_node[v]))
+    if prefix is None:  # pragma: no cover - lasso_bad says an accepting SCC is reachable
+        raise AssertionError("no path to the accepting SCC the closure found")
+    v = int(p_dst[prefix[-1]]) if prefix else v0
+    comp = scc[v]
+    inside = lambda w: scc[w] == comp  # noqa: E731
+    # a cycle through v inside its SCC that collects every acceptance mark:
+    # walk to an edge carrying each missing mark in turn, then back to v
+    cycle: list[int] = []
+    cur, seen = v, 0
+    for i in range(int(all_marks).bit_length()):
+        bit = 1 << i
+        if not all_marks & bit or seen & bit:
+            continue
+        src_ok = {int(p_src[e]) for e in range(len(p_src))
+                  if p_mark[e] & bit and inside(p_src[e]) and inside(p_dst[e])}
+        leg = _bfs_path(p_adj, cur, lambda w: w in src_ok, inside)
+        for e in leg:
+            seen |= int(p_mark[e])
+        cycle += leg
+        cur = int(p_dst[leg[-1]]) if leg else cur
+        e = next(e for e, w in p_adj[cur] if p_mark[e] & bit and inside(w))
+        cycle.append(e)
+        seen |= int(p_mark[e])
+        cur = int(p_dst[e])
+    if cur != v or not cycle:
+        # close the cycle (or, with no mark to collect, take any internal edge first)
+        if not cycle:
+            e = next(e for e, w in p_adj[cur] if inside(w))
+            cycle.append(e)
+            cur = int(p_dst[e])
+        back = _bfs_path(p_adj, cur, lambda w: w == v, inside)
+        cycle += back
+    to_steps = lambda es: [_step(system, loop, controller, int(loop.src[p_cl[e]]), int(loop.inp[p_cl[e]]))  # noqa: E731
+                           for e in es]
+    return Witness(x0, "lasso", to_steps(prefix), to_steps(cycle))
+
+
+# ------------------------------------------------------------------- replay
+@dataclass
+class ReplayResult:
+    """Verdict of :func:`replay_witness`: a record, never an exception.
+
+    Attributes
+    ----------
+    ok : bool, the witness replays and shows a violation
+    replays : bool, every checked step is a real transition (and, when the
+        controller could be rebuilt, offered by it with the recorded memories)
+    violates : bool or None, the lasso's word is accepted for ``!φ`` (Spot),
+        or the last configuration is stuck; None when that cannot be decided
+        without the controller
+    controller_checked : bool, the controller was rebuilt and consulted
+    problems : list of str, what failed, step by step
+    """
+
+    ok: bool
+    replays: bool
+    violates: bool | None
+    controller_checked: bool
+    kind: str
+    initial: int
+    problems: list[str]
+
+    def to_dict(self) -> dict:
+        return to_jsonable(self.__dict__)
+
+
+def lasso_word_violates(formula: spot.formula, prefix_labels: list[Iterable[str]],
+                        cycle_labels: list[Iterable[str]], ap: Iterable[str]) -> bool:
+    """True when Spot accepts the word ``prefix · cycle^ω`` for ``!φ``.
+
+    Each letter is a full minterm over ``ap`` (the propositions outside it
+    are irrelevant to ``φ``). Both ``translate(!φ)`` and ``translate(φ)``
+    are intersected with the word's automaton; they must disagree, and an
+    AssertionError says Spot contradicted itself.
+
+    Examples
+    --------
+    >>> lasso_word_violates(spot.formula("F a"), [[]], [[]], ["a"])
+    True
+    >>> lasso_word_violates(spot.formula("F a"), [], [["a"]], ["a"])
+    False
+    """
+    if not cycle_labels:
+        raise InvalidArgument("a lasso needs a non-empty cycle")
+    ap = sorted(set(ap))
+
+    def letter(lab: Iterable[str]) -> str:
+        # quoted, so that any proposition name Spot accepts is read back as itself
+        lab = set(lab)
+        return " & ".join(f'"{a}"' if a in lab else f'!"{a}"' for a in ap) or "1"
+
+    pre = "; ".join(letter(l) for l in prefix_labels)
+    cyc = "; ".join(letter(l) for l in cycle_labels)
+    text = (pre + "; " if pre else "") + "cycle{" + cyc + "}"
+    neg = spot.translate(spot.formula.Not(formula))
+    pos = spot.translate(formula)
+    word = spot.parse_word(text, neg.get_dict()).as_automaton()
+    bad = neg.intersects(word)
+    word_pos = spot.parse_word(text, pos.get_dict()).as_automaton()
+    good = pos.intersects(word_pos)
+    if bad == good:
+        raise AssertionError(f"Spot says the word {text} both satisfies and violates {formula}")
+    return bool(bad)
+
+
+def _load_witness(witness: str | Path | Mapping) -> tuple[dict, str]:
+    if isinstance(witness, Mapping):
+        return dict(witness), "<witness>"
+    path = Path(witness)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise WitnessError(f"{path}: cannot read file: {exc.strerror or exc}") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise WitnessError(f"{path}: not valid JSON: {exc}") from None
+    if not isinstance(data, dict):
+        raise WitnessError(f"{path}: the top level must be a JSON object")
+    return data, str(path)
+
+
+def _validate(data: dict, source: str) -> tuple[CTS, spot.formula, list[dict], list[dict]]:
+    def bad(msg: str) -> WitnessError:
+        return WitnessError(f"{source}: {msg}")
+
+    if data.get("format") != WITNESS_FORMAT:
+        raise bad(f"field 'format' must be {WITNESS_FORMAT!r}, got {data.get('format')!r}")
+    for key in ("system", "formula", "controller", "kind", "initial", "prefix", "cycle"):
+        if key not in data:
+            raise bad(f"missing required field {key!r}")
+    try:
+        system = CTS.from_dict(data["system"], source=f"{source} (field 'system')")
+    except SystemFormatError as exc:
+        raise WitnessError(str(exc)) from None
+    if not isinstance(data["formula"], str):
+        raise bad("field 'formula' must be a string")
+    try:
+        f = parse(data["formula"], system.ap)
+    except FormulaError as exc:
+        raise bad(f"field 'formula': {exc}") from None
+    if not isinstance(data["controller"], dict) or "kind" not in data["controller"]:
+        raise bad("field 'controller' must be an object with a 'kind'")
+    if data["kind"] not in ("lasso", "stuck"):
+        raise bad(f"field 'kind' must be 'lasso' or 'stuck', got {data['kind']!r}")
+    x0 = data["initial"]
+    if not isinstance(x0, int) or isinstance(x0, bool) or not 0 <= x0 < system.n_states:
+        raise bad(f"field 'initial' must be a state index in [0, {system.n_states}), got {x0!r}")
+    steps = {}
+    for key in ("prefix", "cycle"):
+        if not isinstance(data[key], list):
+            raise bad(f"field {key!r} must be a list of steps")
+        for i, s in enumerate(data[key]):
+            where = f"{key}[{i}]"
+            if not isinstance(s, dict) or "state" not in s or "input" not in s:
+                raise bad(f"{where} must be an object with 'state' and 'input'")
+            x, u = s["state"], s["input"]
+            if not isinstance(x, int) or isinstance(x, bool) or not 0 <= x < system.n_states:
+                raise bad(f"{where}: 'state' must be a state index in [0, {system.n_states}), got {x!r}")
+            if not (u is None or (isinstance(u, int) and not isinstance(u, bool))):
+                raise bad(f"{where}: 'input' must be an integer or null, got {u!r}")
+        steps[key] = data[key]
+    if data["kind"] == "lasso" and not steps["cycle"]:
+        raise bad("a lasso witness needs a non-empty 'cycle'")
+    if data["kind"] == "stuck" and (steps["cycle"] or not steps["prefix"]):
+        raise bad("a stuck witness has a non-empty 'prefix' and an empty 'cycle'")
+    return system, f, steps["prefix"], steps["cycle"]
+
+
+def replay_witness(
+    witness: str | Path | Mapping,
+    controller_factory: Callable[[Mapping, CTS, spot.formula], Controller | None] = controller_from_description,
+    *,
+    controller: Controller | None = None,
+) -> ReplayResult:
+    """Re-walk a witness on its own system and check that it shows a violation.
+
+    Independent of :func:`check_closed_loop`: it reads only the file. Every
+    step must be a real transition ``x' ∈ Post(x, u)``; when the controller
+    can be had (``controller``, or rebuilt by ``controller_factory`` from
+    the recorded description) every input must be offered, every recorded
+    memory must be the controller's, and a lasso's last step must return to
+    the configuration (state *and* memory) of ``cycle[0]``. A lasso's word
+    must be accepted for ``!φ`` (Spot); a stuck witness's last configuration
+    must offer nothing or an input with no successor.
+
+    Raises
+    ------
+    WitnessError
+        only for a malformed file; a witness that does not replay is a
+        verdict (``ok=False`` with the reasons in ``problems``).
+    """
+    data, source = _load_witness(witness)
+    system, f, prefix, cycle = _validate(data, source)
+    kind, x0 = data["kind"], data["initial"]
+    if controller is None:
+        controller = controller_factory(data["controller"], system, f)
+    problems: list[str] = []
+    path = prefix + cycle
+    m_in = system.n_inputs
+    if path[0]["state"] != x0:
+        problems.append(f"the first step is at state {path[0]['state']}, not at the initial state {x0}")
+    mem = controller.initial_memory(x0) if controller is not None else None
+    mems: list = []
+    empty_offer_seen = False
+    for i, s in enumerate(path):
+        where = f"prefix[{i}]" if i < len(prefix) else f"cycle[{i - len(prefix)}]"
+        x, u = s["state"], s["input"]
+        if "label" in s and sorted(s["label"]) != sorted(system.label_of(x)):
+            problems.append(f"{where}: recorded label {s['label']} is not L({x}) = {sorted(system.label_of(x))}")
+        last_stuck = kind == "stuck" and i == len(path) - 1
+        if controller is not None:
+            mems.append(mem)
+            if "memory" in s and not _json_equal(s["memory"], memory_to_json(mem, controller)):
+                problems.append(f"{where}: recorded memory {s['memory']!r} is not the controller's "
+                                f"{memory_to_json(mem, controller)!r}")
+            offered = [int(v) for v in np.asarray(controller.control(x, mem)).ravel().tolist()]
+            if u is not None and u not in offered:
+                problems.append(f"{where}: input {u} is not offered at state {x} (offered: {offered})")
+            if last_stuck and u is None:
+                if offered:
+                    problems.append(f"{where}: the configuration is not stuck: it offers {offered}")
+                else:
+                    empty_offer_seen = True
+        if last_stuck:
+            break
+        if u is None:
+            problems.append(f"{where}: a step that moves needs an input")
+            break
+        nxt = path[i + 1] if i + 1 < len(path) else cycle[0]
+        ok_pair = 0 <= u < m_in and system.pair_nonempty[x * m_in + u]
+        if not ok_pair or nxt["state"] not in system.post(x, u).tolist():
+            problems.append(f"{where}: {nxt['state']} is not a successor of state {x} under input {u}")
+        if controller is not None:
+            mem = controller.update(mem, x, u, nxt["state"])
+    else:
+        if kind == "lasso" and controller is not None and mems:
+            back = mems[len(prefix)]
+            if not (mem == back and _json_equal(memory_to_json(mem, controller), memory_to_json(back, controller))):
+                problems.append(f"the cycle does not close: memory {memory_to_json(mem, controller)!r} after the "
+                                f"last step, {memory_to_json(back, controller)!r} at cycle[0]")
+    replays = not problems
+    violates: bool | None
+    if kind == "lasso":
+        violates = lasso_word_violates(f, [system.label_of(s["state"]) for s in prefix],
+                                       [system.label_of(s["state"]) for s in cycle], system.ap)
+        if not violates:
+            problems.append(f"Spot does not accept the lasso's word for !({f}): the word satisfies the formula")
+    else:
+        x, u = path[-1]["state"], path[-1]["input"]
+        blocked = u is not None and not (0 <= u < m_in and system.pair_nonempty[x * m_in + u])
+        if u is not None and not blocked:
+            problems.append(f"the last step's input {u} has successors at state {x}: not stuck")
+            violates = False
+        elif blocked or empty_offer_seen or not system.admissible[x].any():
+            # a blocked input and a deadlock are facts of the system; an empty
+            # offer was asked of the controller above
+            violates = True
+        elif controller is not None:
+            violates = False
+        else:
+            violates = None
+            problems.append("the controller could not be rebuilt, so an empty offer cannot be confirmed")
+    return ReplayResult(ok=bool(replays and violates), replays=replays, violates=violates,
+                        controller_checked=controller is not None, kind=kind, initial=x0, problems=problems)
