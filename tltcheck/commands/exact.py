@@ -1,0 +1,64 @@
+"""``tltcheck export``: write what the automaton baseline solves in standard formats.
+
+``tltcheck export SYSTEM.json --formula F --game FILE.gm --automaton FILE.hoa
+[--arena FILE.hoa] [--json]`` writes the product game in PGSolver format, the
+deterministic parity automaton in HOA and, optionally, the arena exactly as
+handed to Spot; it prints the sizes and the exact winning set.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+
+def register(sub) -> None:
+    p = sub.add_parser("export", help="write the product game (PGSolver) and the automaton (HOA)")
+    p.add_argument("system", help="system file (tltcheck.cts/1 JSON)")
+    p.add_argument("--formula", "-f", required=True, help="LTL formula (Spot syntax)")
+    p.add_argument("--game", metavar="FILE.gm", help="write the game in PGSolver format")
+    p.add_argument("--automaton", metavar="FILE.hoa", help="write the parity automaton in HOA")
+    p.add_argument("--arena", metavar="FILE.hoa", help="write the arena as given to Spot (HOA, spot-state-player)")
+    p.add_argument("--json", action="store_true", help="print the result as one JSON record")
+    p.set_defaults(func=run_export)
+
+
+def _write(path: str, text: str) -> None:
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.tmp")
+    tmp.write_text(text, encoding="ascii")
+    tmp.replace(out)
+
+
+def run_export(args) -> int:
+    from ..errors import InvalidArgument
+    from ..export import arena_hoa_text, automaton_hoa, game_pgsolver
+    from ..game import solve_game
+    from ..logic import parse
+    from ..system import load_system
+
+    if not (args.game or args.automaton or args.arena):
+        raise InvalidArgument("nothing to export: give --game, --automaton and/or --arena")
+    system = load_system(args.system)
+    result = solve_game(system, parse(args.formula, system.ap))
+    written = {}
+    if args.game:
+        _write(args.game, game_pgsolver(result, system))
+        written["game"] = args.game
+    if args.automaton:
+        _write(args.automaton, automaton_hoa(result))
+        written["automaton"] = args.automaton
+    if args.arena:
+        _write(args.arena, arena_hoa_text(result))
+        written["arena"] = args.arena
+    record = result.to_dict() | {"written": written}
+    if args.json:
+        print(json.dumps(record))
+    else:
+        s = record["sizes"]
+        print(f"{result.formula}: {s['automaton_states']} automaton states, {s['vertices']} vertices, "
+              f"{s['edges']} edges; {len(record['winning'])}/{record['states']} states winning")
+        for what, path in written.items():
+            print(f"written {what}: {path}")
+    return 0
