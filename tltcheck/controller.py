@@ -19,7 +19,8 @@ moves, the task is progressed through the label of the state it left.
 
 A *selection* says which inputs of the set may be used: ``any`` (all: the
 least-restrictive claim), ``time-optimal`` (those minimising the worst-case
-remaining layer of the pending untils, the paper's choice), ``first`` (the
+remaining layer of the pending untils after the step — summed over a
+conjunction, the best disjunct of a disjunction — the paper's choice), ``first`` (the
 smallest input index, a deterministic rule).
 
 Examples
@@ -59,7 +60,7 @@ SELECTIONS = ("any", "time-optimal", "first")
 #: ``⟦p⟧ ⊆ ⟦s⟧`` on the system — the last step of the paper's Example 4.
 MONITOR_RULES = ("commit-fg",)
 
-_INF = np.iinfo(np.int64).max // 4
+_INF = 2**40  # "unreachable" layer; sums of many stay far below int64 overflow
 
 
 @dataclass(frozen=True)
@@ -124,7 +125,9 @@ class TreeController:
         self.builder = builder if builder is not None else TreeBuilder(system)
         if self.builder.system is not system:
             raise InvalidArgument("the tree builder belongs to another system")
-        self.formula = self.monitor.canonical(to_tree_form(parse(formula, system.ap)))
+        # the initial task keeps the user's syntax (the tree depends on it);
+        # only progressed tasks are put in canonical form
+        self.formula = to_tree_form(parse(formula, system.ap))
         self._cache: dict[tuple[spot.formula, int], np.ndarray] = {}
 
     # ------------------------------------------------------------ protocol
@@ -221,7 +224,7 @@ class TreeController:
         if k == "always":
             return self._cost(n.children[0], x)
         if k == "and":
-            return np.max([self._cost(c, x) for c in n.children], axis=0)
+            return np.sum([self._cost(c, x) for c in n.children], axis=0).clip(max=_INF)
         if k == "or":
             best = np.full(m, _INF, dtype=np.int64)
             for c in n.children:

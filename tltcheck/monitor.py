@@ -148,6 +148,26 @@ class Monitor:
             return buddy.bdd_nithvar(self._var(f[0]))
         return buddy.bdd_ithvar(self._var(f))
 
+    def _factored(self, b) -> spot.formula:
+        """The literals every satisfying assignment shares, conjoined with an
+        irredundant sum of products of the rest: a function of the BDD only,
+        and it keeps ``φ1 ∧ (φ2 ∨ φ3) ∧ φ4`` in that shape rather than
+        multiplying it out."""
+        if b == buddy.bddtrue or b == buddy.bddfalse:
+            return spot.bdd_to_formula(b, self._dict)
+        must = buddy.bddtrue
+        sup = buddy.bdd_support(b)
+        while sup != buddy.bddtrue:
+            v = buddy.bdd_var(sup)
+            pos, neg = buddy.bdd_ithvar(v), buddy.bdd_nithvar(v)
+            if (b & neg) == buddy.bddfalse:
+                must = must & pos
+            elif (b & pos) == buddy.bddfalse:
+                must = must & neg
+            sup = buddy.bdd_high(sup)
+        rest = buddy.bdd_restrict(b, must)
+        return spot.formula.And([spot.bdd_to_formula(must, self._dict), spot.bdd_to_formula(rest, self._dict)])
+
     def _from_formula_of_vars(self, g: spot.formula) -> spot.formula:
         if g.kind() == spot.op_ap:
             return self._atom_of_name[str(g)]
@@ -159,8 +179,7 @@ class Monitor:
             return f
         out = self._canon.get(f)
         if out is None:
-            b = self._to_bdd(f)
-            out = self._from_formula_of_vars(spot.bdd_to_formula(b, self._dict))
+            out = self._from_formula_of_vars(self._factored(self._to_bdd(f)))
             if self._simplifier is not None:
                 out = spot.negative_normal_form(self._simplifier.simplify(out))
             self._canon[f] = out
