@@ -502,13 +502,8 @@ def solve_game(system: CTS, formula: spot.formula | str, builder: str = "hoa", k
         vwin = np.fromiter(spot.get_state_winners(arena), dtype=bool, count=game.n_vertices)
         strat = np.fromiter(spot.get_strategy(arena), dtype=np.int64, count=game.n_vertices)
         t4 = time.perf_counter()
-        _check_edge_numbering(arena, game, strat)
-    # the strategy's edge number e (1-based, in our order) leads to disturbance vertex dst[e-1] = nC + a*Q + q
-    cstrat = strat[:nC]
-    choice = np.full(nC, -1, dtype=np.int64)
-    ok = vwin[:nC] & (cstrat > 0)
-    a = (game.dst[cstrat[ok] - 1] - nC) // Q
-    choice[ok] = game.pairs[a] % max(system.n_inputs, 1)
+        src = _check_edge_numbering(arena, game, strat)
+    choice = _controller_choice(game, vwin, strat, src, system.n_inputs) if game.n_edges else np.full(nC, -1, np.int64)
     n = system.n_states
     start = np.arange(n, dtype=np.int64) * Q + pa.delta[pa.initial, pa.letter_of_state] if n else np.zeros(0, np.int64)
     winning = vwin[start] if n else np.zeros(0, dtype=bool)
@@ -517,13 +512,30 @@ def solve_game(system: CTS, formula: spot.formula | str, builder: str = "hoa", k
 
 
 def _check_edge_numbering(arena: Any, game: GameArena, strat: np.ndarray) -> None:
-    """The strategy is read through our own edge order: check that Spot kept it."""
+    """The strategy is read through our own edge order: check that Spot kept it,
+    and that every controller vertex it wins has a strategy edge leaving it."""
     E = game.n_edges
     if arena.num_edges() != E:
         raise AssertionError(f"Spot's arena has {arena.num_edges()} edges, expected {E}")
-    probe = np.unique(np.concatenate([[1, E], np.linspace(1, E, num=min(E, 16)).astype(np.int64), strat[strat > 0][:16]]))
+    probe = np.unique(np.concatenate([[1, E], np.linspace(1, E, num=min(E, 16)).astype(np.int64)]))
     src = np.repeat(np.arange(game.n_vertices), np.diff(game.out_ptr))
     for k in probe.tolist():
         es = arena.edge_storage(int(k))
         if es.src != src[k - 1] or es.dst != game.dst[k - 1]:
             raise AssertionError("Spot renumbered the arena's edges; the strategy cannot be read")
+    return src
+
+
+def _controller_choice(game: GameArena, vwin: np.ndarray, strat: np.ndarray, src: np.ndarray, n_inputs: int) -> np.ndarray:
+    """Input chosen at every controller vertex the controller wins, -1 elsewhere."""
+    nC, E = game.n_controller, game.n_edges
+    choice = np.full(nC, -1, dtype=np.int64)
+    won = np.flatnonzero(vwin[:nC])
+    e = strat[won]
+    if np.any((e < 1) | (e > E)) or np.any(src[np.clip(e, 1, max(E, 1)) - 1] != won):
+        raise AssertionError("Spot's strategy has no edge out of a vertex the controller wins")
+    Q = (game.n_vertices - nC) // max(len(game.pairs), 1)
+    # edge e leads to disturbance vertex dst[e-1] = nC + a * Q + q
+    a = (game.dst[e - 1] - nC) // max(Q, 1)
+    choice[won] = game.pairs[a] % max(n_inputs, 1)
+    return choice

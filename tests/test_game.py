@@ -1,0 +1,300 @@
+"""The automaton baseline against independent, obvious definitions.
+
+The winning sets are compared with textbook fixpoints over the controllable
+predecessor ``CPre(Z) = {x : ∃u ∈ U(x), ∅ ≠ Post(x, u) ⊆ Z}``, written here
+with Python sets; the strategy is checked by exploring its closed loop by
+brute force against an automaton the test evaluates itself.
+"""
+
+from __future__ import annotations
+
+import json
+
+import networkx as nx
+import numpy as np
+import pytest
+import spot
+from hypothesis import given, note, strategies as st
+
+from tltcheck.errors import FormulaError, InvalidArgument, UnknownPropositionError
+from tltcheck.export import automaton_hoa, game_pgsolver, pgsolver_start_vertices
+from tltcheck.game import solve_game
+from tltcheck.system import CTS
+
+
+# ------------------------------------------------------------- strategies
+@st.composite
+def systems(draw, max_states: int = 7, max_inputs: int = 3, ap: tuple[str, ...] = ("p", "q")) -> CTS:
+    """Random CTS: the number of states and inputs first, then for each pair
+    a successor set (empty pairs give non-admissible inputs and deadlocks)."""
+    n = draw(st.integers(0, max_states))
+    m = draw(st.integers(1, max_inputs))
+    src, inp, dst = [], [], []
+    if n:
+        for x in range(n):
+            if draw(st.integers(0, 5)) == 0:
+                continue  # a deadlock: no admissible input
+            for u in range(m):
+                # input 0 is admissible at every other state; the others may not be
+                if u and not draw(st.booleans()):
+                    continue
+                for y in draw(st.sets(st.integers(0, n - 1), min_size=1, max_size=min(3, n))):
+                    src.append(x), inp.append(u), dst.append(y)
+    labels = {a: [x for x, b in enumerate(draw(st.lists(st.booleans(), min_size=n, max_size=n))) if b] for a in ap}
+    return CTS.from_edges(n, m, src, inp, dst, labels, ap=ap)
+
+
+# ------------------------------------------------------ brute-force fixpoints
+def post(s: CTS, x: int, u: int) -> set[int]:
+    return set(s.post(x, u).tolist())
+
+
+def cpre(s: CTS, Z: set[int]) -> set[int]:
+    return {x for x in range(s.n_states) for u in range(s.n_inputs) if post(s, x, u) and post(s, x, u) <= Z}
+
+
+def lfp(f):
+    Z: set[int] = set()
+    while True:
+        Z2 = f(Z)
+        if Z2 == Z:
+            return Z
+        Z = Z2
+
+
+def gfp(f, top: set[int]):
+    Z = set(top)
+    while True:
+        Z2 = f(Z)
+        if Z2 == Z:
+            return Z
+        Z = Z2
+
+
+def lab(s: CTS, a: str) -> set[int]:
+    return set(np.flatnonzero(s.label_set(a)).tolist())
+
+
+def expected_winning(s: CTS, name: str) -> set[int]:
+    """W by the obvious fixpoint for each formula shape (p, q atoms).
+
+    ``Live = νZ. CPre(Z)``; a target reached at a state outside Live does not
+    count, since the play must go on forever (deadlocks lose).
+    """
+    allx = set(range(s.n_states))
+    P, Qs = lab(s, "p"), lab(s, "q")
+    live = gfp(lambda Z: cpre(s, Z), allx)
+    if name == "p U q":
+        return lfp(lambda Z: (Qs & live) | (P & cpre(s, Z)))
+    if name == "F p":
+        return lfp(lambda Z: (P & live) | cpre(s, Z))
+    if name == "G p":
+        return gfp(lambda Z: P & cpre(s, Z), allx)
+    if name == "X p":
+        return cpre(s, P & live)
+    if name == "F G p":
+        # co-Büchi: μY. νZ. CPre(Y) ∪ (p ∩ CPre(Z))
+        return lfp(lambda Y: gfp(lambda Z: cpre(s, Y) | (P & cpre(s, Z)), allx))
+    if name == "G F p":
+        # Büchi: νZ. μY. (p ∩ CPre(Z)) ∪ CPre(Y)
+        return gfp(lambda Z: lfp(lambda Y: (P & cpre(s, Z)) | cpre(s, Y)), allx)
+    if name == "p W q":
+        return gfp(lambda Z: (Qs & live) | (P & cpre(s, Z)), allx)
+    if name == "true":
+        return live
+    if name == "false":
+        return set()
+    raise KeyError(name)
+
+
+SHAPES = ["p U q", "F p", "G p", "X p", "F G p", "G F p", "p W q", "true", "false"]
+
+
+@given(systems(), st.sampled_from(SHAPES))
+def test_winning_set_equals_brute_force_fixpoint(s, name):
+    r = solve_game(s, name)
+    note(json.dumps(s.to_dict()))
+    assert set(np.flatnonzero(r.winning).tolist()) == expected_winning(s, name)
+    assert r.winning.dtype == bool and r.winning.shape == (s.n_states,)
+
+
+# ------------------------------------------------- closed loop, by brute force
+def _eval_boolean(f: spot.formula, letter: frozenset[str]) -> bool:
+    k = f.kind()
+    if k == spot.op_tt:
+        return True
+    if k == spot.op_ff:
+        return False
+    if k == spot.op_ap:
+        return str(f) in letter
+    if k == spot.op_Not:
+        return not _eval_boolean(f[0], letter)
+    if k == spot.op_And:
+        return all(_eval_boolean(c, letter) for c in f)
+    if k == spot.op_Or:
+        return any(_eval_boolean(c, letter) for c in f)
+    raise AssertionError(f"unexpected guard {f}")
+
+
+class ReferenceAutomaton:
+    """Spot's parity automaton evaluated edge by edge on label sets (no tables)."""
+
+    def __init__(self, formula: str):
+        self.aut = spot.translate(formula, "parity max odd", "deterministic", "colored", "complete")
+        d = self.aut.get_dict()
+        self.edges = [(e.src, spot.bdd_to_formula(e.cond, d), e.dst, list(e.acc.sets())[0]) for e in self.aut.edges()]
+
+    def step(self, q: int, letter: frozenset[str]) -> tuple[int, int]:
+        hits = [(d, c) for (s, g, d, c) in self.edges if s == q and _eval_boolean(g, letter)]
+        assert len(hits) == 1
+        return hits[0]
+
+
+def closed_loop_wins(s: CTS, formula: str, controller, x0: int) -> bool:
+    """Every path of the closed loop from ``x0`` is infinite and accepted.
+
+    Configurations are ``(x, memory, q)`` with ``q`` the reference automaton's
+    state; a cycle is accepted when the largest colour on it is odd, so the
+    loop loses iff for some even ``c`` the edges of colour ≤ c have a cycle
+    through an edge of colour c.
+    """
+    ref = ReferenceAutomaton(formula)
+    q0 = ref.aut.get_init_state_number()
+    start = (x0, controller.initial_memory(x0), ref.step(q0, s.label_of(x0))[0])
+    g = nx.DiGraph()
+    g.add_node(start)
+    todo, seen = [start], {start}
+    while todo:
+        c = todo.pop()
+        x, mem, q = c
+        offered = controller.control(x, mem)
+        if len(offered) == 0:
+            return False
+        for u in offered.tolist():
+            if not post(s, x, u):
+                return False
+            for y in post(s, x, u):
+                qn, col = ref.step(q, s.label_of(y))
+                nxt = (y, controller.update(mem, x, u, y), qn)
+                if g.has_edge(c, nxt):
+                    assert g[c][nxt]["colour"] == col
+                g.add_edge(c, nxt, colour=col)
+                if nxt not in seen:
+                    seen.add(nxt)
+                    todo.append(nxt)
+    colours = {d["colour"] for _, _, d in g.edges(data=True)}
+    for even in (c for c in colours if c % 2 == 0):
+        sub = nx.DiGraph([(a, b) for a, b, d in g.edges(data=True) if d["colour"] <= even])
+        for comp in nx.strongly_connected_components(sub):
+            if any(sub.has_edge(a, b) and g[a][b]["colour"] == even for a in comp for b in comp):
+                return False
+    return True
+
+
+@given(systems(max_states=6), st.sampled_from(SHAPES + ["G F p & G F q", "F G p | G F q", "p U X q", "G(p -> F q)"]))
+def test_strategy_wins_from_every_winning_state(s, formula):
+    r = solve_game(s, formula)
+    c = r.strategy()
+    for x0 in np.flatnonzero(r.winning).tolist():
+        assert closed_loop_wins(s, formula, c, x0), (formula, x0)
+
+
+@given(systems(max_states=6), st.integers(0, 2**31 - 1))
+def test_strategy_and_winning_set_on_random_ltl(s, seed):
+    """On Spot's random formulas: the strategy wins on W, and every state the
+    strategy does not win is also lost for the memoryless brute-force bound
+    (W is never smaller than what the strategy certifies)."""
+    f = str(next(iter(spot.randltl(["p", "q"], 1, seed=seed, tree_size=8))))
+    r = solve_game(s, f)
+    c = r.strategy()
+    for x0 in range(s.n_states):
+        wins = closed_loop_wins(s, f, c, x0)
+        assert wins == bool(r.winning[x0]), (f, x0)
+
+
+# ---------------------------------------------------------------- edge cases
+def test_zero_states_and_zero_transitions():
+    empty = CTS.from_edges(0, 1, [], [], [], {"p": []})
+    r = solve_game(empty, "G p")
+    assert r.winning.tolist() == [] and r.to_dict()["winning"] == []
+    stuck = CTS.from_edges(3, 2, [], [], [], {"p": [0, 1, 2]})
+    r = solve_game(stuck, "true")
+    assert r.winning.tolist() == [False] * 3  # deadlocks satisfy no formula
+    assert r.strategy().control(0, r.strategy().initial_memory(0)).tolist() == []
+
+
+def test_true_false_and_first_letter():
+    # 0 -> 1 -> 1; p only at 0: "p" holds at 0 (first letter is L(x0)), "X p" nowhere
+    s = CTS.from_edges(2, 1, [0, 1], [0, 0], [1, 1], {"p": [0]})
+    assert solve_game(s, "true").winning.tolist() == [True, True]
+    assert solve_game(s, "false").winning.tolist() == [False, False]
+    assert solve_game(s, "p").winning.tolist() == [True, False]
+    assert solve_game(s, "X p").winning.tolist() == [False, False]
+
+
+def test_result_record_and_errors():
+    s = CTS.from_edges(2, 1, [0, 1], [0, 0], [1, 1], {"p": [1]})
+    r = solve_game(s, "F p")
+    d = r.to_dict()
+    json.dumps(d)
+    assert d["engine"] == "automaton" and d["winning"] == [0, 1] and d["states"] == 2
+    assert set(d["timings"]) >= {"translate", "product", "solve"}
+    assert d["sizes"]["vertices"] == r.game.n_vertices
+    with pytest.raises(UnknownPropositionError):
+        solve_game(s, "F z")
+    with pytest.raises(FormulaError):
+        solve_game(s, "F (")
+    with pytest.raises(InvalidArgument):
+        solve_game(s, "F p", builder="nope")
+
+
+@given(systems(max_states=5))
+def test_builders_agree(s):
+    """The HOA text and the new_edge arena are the same game."""
+    for f in ("G F p & F G !q", "p U q"):
+        a = solve_game(s, f, builder="hoa")
+        b = solve_game(s, f, builder="new_edge")
+        assert (a.vertex_winning == b.vertex_winning).all()
+
+
+def test_letters_evaluated_once_per_distinct_label():
+    s = CTS.from_edges(50, 1, np.arange(50), np.zeros(50, int), (np.arange(50) + 1) % 50,
+                       {"p": range(0, 50, 2), "q": []})
+    r = solve_game(s, "G F p")
+    assert len(r.automaton.letters) == 2  # "q" is not read, p takes 2 values
+
+
+# -------------------------------------------------------------------- export
+@given(systems(max_states=5), st.sampled_from(["F G p", "p U q", "G F p & G F q", "X p"]))
+def test_pgsolver_export_solves_to_the_same_winning_set(s, formula):
+    r = solve_game(s, formula)
+    text = game_pgsolver(r, s)
+    g = spot.automaton(text)
+    spot.solve_parity_game(g, True)
+    win = np.array(list(spot.get_state_winners(g)), dtype=bool)
+    assert (win[pgsolver_start_vertices(r, s)] == r.winning).all()
+
+
+def test_automaton_hoa_round_trip():
+    s = CTS.from_edges(1, 1, [0], [0], [0], {"p": [0], "q": []})
+    r = solve_game(s, "p U q")
+    aut = spot.automaton(automaton_hoa(r))
+    assert spot.are_equivalent(aut, spot.translate("p U q"))
+
+
+def test_export_command(tmp_path, capsys):
+    from tltcheck.cli import main
+
+    s = CTS.from_edges(2, 1, [0, 1], [0, 0], [1, 1], {"p": [1], "q": []})
+    sysfile = tmp_path / "s.json"
+    s.save(sysfile)
+    code = main(["export", str(sysfile), "--formula", "F p", "--game", str(tmp_path / "g.gm"),
+                 "--automaton", str(tmp_path / "a.hoa"), "--arena", str(tmp_path / "arena.hoa"), "--json"])
+    assert code == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["winning"] == [0, 1]
+    assert (tmp_path / "g.gm").read_text().startswith("parity ")
+    spot.automaton(str(tmp_path / "a.hoa"))
+    arena = spot.automaton(str(tmp_path / "arena.hoa"))
+    assert arena.num_states() == out["sizes"]["vertices"]
+    assert main(["export", str(sysfile), "--formula", "F zz", "--game", str(tmp_path / "x.gm")]) == 2
