@@ -1,0 +1,117 @@
+"""``tltcheck check`` and ``tltcheck replay``: exact closed-loop checking (DESIGN §6).
+
+``check SYSTEM.json --formula F`` builds the TLT controller, checks its
+closed loop exactly from every state and prints the root set (the tree's
+claim), the certified set, the exact winning set (the automaton game) and
+one violation per state of ``root \\ certified``. Exit code 0 when there is
+no violation, 1 when there is one, 2 on a bad file, formula or argument.
+
+``replay WITNESS.json`` re-walks a witness file on its own: exit 0 when it
+replays and shows a violation, 1 when it does not, 2 when the file is
+malformed.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+
+
+def register(sub) -> None:
+    p = sub.add_parser("check", help="check the TLT controller's closed loop exactly, with witnesses")
+    p.add_argument("system", help="system file (tltcheck.cts/1 JSON)")
+    p.add_argument("--formula", "-f", required=True, help="LTL formula (Spot syntax)")
+    p.add_argument("--until", default="set", help="until variant: set | layered (default: set)")
+    p.add_argument("--selection", default="any", help="input selection: any | time-optimal | first (default: any)")
+    p.add_argument("--json", action="store_true", help="print one JSON record")
+    p.add_argument("--witness-dir", metavar="DIR", help="write one witness-<state>.json per violation into DIR")
+    p.set_defaults(func=run_check)
+
+    r = sub.add_parser("replay", help="replay a witness file and check that it shows a violation")
+    r.add_argument("witness", help="witness file (tltcheck.witness/1 JSON)")
+    r.add_argument("--json", action="store_true", help="print the verdict as JSON")
+    r.set_defaults(func=run_replay)
+
+
+def _ranges(states: list[int]) -> str:
+    """``0-3,7`` for readable one-line output."""
+    out, i = [], 0
+    while i < len(states):
+        j = i
+        while j + 1 < len(states) and states[j + 1] == states[j] + 1:
+            j += 1
+        out.append(str(states[i]) if i == j else f"{states[i]}-{states[j]}")
+        i = j + 1
+    return ",".join(out) or "-"
+
+
+def run_check(args) -> int:
+    import numpy as np
+
+    from ..checker import check_closed_loop
+    from ..controller import TreeController
+    from ..game import solve_game
+    from ..logic import parse
+    from ..records import mask_to_list, to_jsonable
+    from ..system import load_system
+    from ..tree import build_tree
+
+    system = load_system(args.system)
+    f = parse(args.formula, system.ap)
+    ctrl = TreeController(system, f, until=args.until, selection=args.selection)
+    root = np.asarray(build_tree(system, f).root, dtype=bool)
+    exact = np.asarray(solve_game(system, f).winning, dtype=bool)
+    res = check_closed_loop(system, f, ctrl)
+    violating = np.flatnonzero(root & ~res.certified).tolist()
+    paths = res.write_witnesses(args.witness_dir, violating) if args.witness_dir else {}
+    violations = []
+    for x in violating:
+        v = res.witness_for(x).to_dict()
+        if x in paths:
+            v["witness"] = str(paths[x])
+        violations.append(v)
+    record = {
+        "formula": str(f),
+        "controller": res.controller,
+        "root": mask_to_list(root),
+        "certified": res.certified_states,
+        "exact": mask_to_list(exact),
+        "violations": violations,
+        "stats": res.stats,
+    }
+    if args.json:
+        print(json.dumps(to_jsonable(record)))
+    else:
+        print(f"formula    {f}  (until={args.until}, selection={args.selection})")
+        print(f"root       {_ranges(record['root'])}")
+        print(f"certified  {_ranges(record['certified'])}")
+        print(f"exact      {_ranges(record['exact'])}")
+        print(f"closed loop: {res.stats['configurations']} configurations, "
+              f"{res.stats['product_nodes']} product nodes")
+        for v in violations:
+            path = " ".join(str(s["state"]) for s in v["prefix"])
+            if v["kind"] == "lasso":
+                cyc = " ".join(str(s["state"]) for s in v["cycle"])
+                shown = f"{path} ({cyc})^w".strip()
+            else:
+                shown = f"{path} stuck: {v['reason']}"
+            where = f"  -> {v['witness']}" if "witness" in v else ""
+            print(f"violation from {v['initial']}: {v['kind']}: {shown}{where}")
+        if not violations:
+            print("no violation: every root state is certified")
+    return 1 if violations else 0
+
+
+def run_replay(args) -> int:
+    from ..checker import replay_witness
+
+    rep = replay_witness(args.witness)
+    if args.json:
+        print(json.dumps(rep.to_dict()))
+    else:
+        verdict = "replays and violates the formula" if rep.ok else "does NOT show a violation"
+        print(f"{args.witness}: {rep.kind} witness from state {rep.initial} {verdict}"
+              f" (controller {'checked' if rep.controller_checked else 'not rebuilt: system and formula only'})")
+        for p in rep.problems:
+            print(f"  {p}", file=sys.stdout)
+    return 0 if rep.ok else 1
