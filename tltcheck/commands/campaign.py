@@ -1,0 +1,43 @@
+"""``tltcheck campaign CONFIG``: run or resume a soundness campaign; ``--replay FILE`` re-runs a stored failure."""
+
+from __future__ import annotations
+
+import json
+
+
+def register(sub) -> None:
+    p = sub.add_parser("campaign", help="run or resume a property-based soundness campaign (TOML config)",
+                       description="Run or resume a campaign (results in <output>/<name>/results.jsonl), "
+                                   "or re-run one stored failing case with --replay.")
+    p.add_argument("config", nargs="?", help="campaign file, e.g. corpus/campaigns/smoke.toml")
+    p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on a Dask distributed cluster")
+    p.add_argument("--workers", type=int, help="override campaign.workers")
+    p.add_argument("--cases", type=int, help="override campaign.cases")
+    p.add_argument("--seed", type=int, help="override campaign.seed")
+    p.add_argument("--output", help="override campaign.output (default reports)")
+    p.add_argument("--fresh", action="store_true", help="discard earlier results of this campaign")
+    p.add_argument("--summary", action="store_true", help="print the summary of the results so far, run nothing")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.add_argument("--replay", metavar="FILE", help="re-run a stored failing case (exit 1 if it still fails)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..campaign import format_summary, load_config, read_results, replay_failure, run_campaign, summarize
+    from ..errors import InvalidArgument
+
+    if args.replay:
+        rec = replay_failure(args.replay)
+        print(json.dumps(rec, indent=1))
+        return 1 if rec["result"]["status"] == "violated" else 0
+    if not args.config:
+        raise InvalidArgument("give a campaign file (or --replay FILE)")
+    overrides = {"workers": args.workers, "cases": args.cases, "seed": args.seed, "output": args.output}
+    cfg = load_config(args.config, overrides)
+    if args.summary:
+        summary = summarize(cfg, read_results(cfg.results_path))
+    else:
+        summary = run_campaign(cfg, scheduler=args.scheduler, progress=not args.no_progress, fresh=args.fresh)
+    print(json.dumps(summary, indent=1) if args.json else format_summary(summary))
+    return 0

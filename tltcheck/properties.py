@@ -1,0 +1,430 @@
+"""Soundness properties as reusable checks (DESIGN §6).
+
+Each property takes a :class:`CaseContext` (a system and a formula, with
+the expensive objects — tree, game, closed-loop checks — computed once and
+shared between properties) and, for the properties that depend on the
+controller, an until variant and a selection. It returns a
+:class:`PropertyResult`: a JSON-ready record that the property *holds*, is
+*violated* (with a witness that names the offending state, task or witness
+file), was *skipped* (it does not apply to this formula), or could not run
+because a module it needs is *unavailable*.
+
+Properties are registered by name in :data:`PROPERTIES`, so a campaign
+configuration, a pytest test and the shrinker all refer to the same check.
+
+=================================  ==========  =============================================
+name                               controller  checks
+=================================  ==========  =============================================
+``root_subset_winning``            no          ``root(φ) ⊆ W``
+``certified_subset_root_winning``  yes         ``certified(φ) ⊆ root(φ) ∩ W``
+``root_equals_winning_exact``      no          ``root(φ) = W`` on the exact fragment
+``progression_matches_rebuild``    yes         tree of every reachable task (shared,
+                                               memoised builder) = tree rebuilt from scratch
+``witnesses_replay``               yes         every closed-loop witness replays
+``universal_mc_existential``       no          universal tree ⊆ model-checking set ⊆
+                                               existential tree
+=================================  ==========  =============================================
+
+Examples
+--------
+>>> from tltcheck.system import CTS
+>>> s = CTS.from_edges(2, 1, [0, 1], [0, 0], [1, 1], {"a": [1]})
+>>> ctx = CaseContext(s, "F a")
+>>> r = run_property("root_equals_winning_exact", ctx)
+>>> r.status in ("holds", "unavailable")
+True
+>>> exact_fragment("a U (b | !a)"), exact_fragment("F G a")
+(True, False)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable, Hashable
+
+import numpy as np
+import spot
+
+from .errors import InvalidArgument
+from .logic import parse, to_tree_form
+from .records import mask_to_list, to_jsonable
+from .system import CTS
+
+__all__ = [
+    "PropertyResult",
+    "CaseContext",
+    "PropertySpec",
+    "PROPERTIES",
+    "property_names",
+    "run_property",
+    "exact_fragment",
+    "HOLDS",
+    "VIOLATED",
+    "SKIPPED",
+    "UNAVAILABLE",
+]
+
+HOLDS, VIOLATED, SKIPPED, UNAVAILABLE = "holds", "violated", "skipped", "unavailable"
+
+
+@dataclass
+class PropertyResult:
+    """The verdict of one property on one case (a record, never an exception).
+
+    Attributes
+    ----------
+    property : str
+    status : {"holds", "violated", "skipped", "unavailable"}
+    until, selection : str or None
+        The controller variant, for properties that depend on it.
+    witness : dict or None
+        For a violation: what shows it (JSON-ready).
+    detail : dict
+        Sizes and other context (JSON-ready).
+    """
+
+    property: str
+    status: str
+    until: str | None = None
+    selection: str | None = None
+    witness: dict | None = None
+    detail: dict = field(default_factory=dict)
+
+    @property
+    def violated(self) -> bool:
+        return self.status == VIOLATED
+
+    def to_dict(self) -> dict:
+        out: dict[str, Any] = {"property": self.property, "status": self.status}
+        if self.until is not None:
+            out["until"] = self.until
+            out["selection"] = self.selection
+        if self.witness is not None:
+            out["witness"] = to_jsonable(self.witness)
+        if self.detail:
+            out["detail"] = to_jsonable(self.detail)
+        return out
+
+
+class _Unavailable(Exception):
+    """A module a property needs is not installed in this checkout."""
+
+
+def _import(name: str):
+    import importlib
+
+    try:
+        return importlib.import_module(f"tltcheck.{name}")
+    except ImportError as exc:  # the pipeline is still being written
+        raise _Unavailable(f"tltcheck.{name}: {exc}") from None
+
+
+class CaseContext:
+    """A system and a formula, with the objects properties share, built lazily.
+
+    Parameters
+    ----------
+    system : CTS
+    formula : str or spot.formula
+        Any LTL formula over the system's propositions.
+
+    Examples
+    --------
+    >>> from tltcheck.system import CTS
+    >>> ctx = CaseContext(CTS.from_edges(1, 1, [0], [0], [0], {"a": [0]}), "G a")
+    >>> ctx.root.tolist()
+    [True]
+    """
+
+    def __init__(self, system: CTS, formula: str | spot.formula):
+        self.system = system
+        self.formula = parse(formula, system.ap)
+        self._cache: dict[Hashable, Any] = {}
+
+    def _get(self, key: Hashable, make: Callable[[], Any]) -> Any:
+        if key not in self._cache:
+            self._cache[key] = make()
+        return self._cache[key]
+
+    @property
+    def tree(self):
+        """The tree of the formula, built from scratch."""
+        return self._get("tree", lambda: _import("tree").build_tree(self.system, self.formula))
+
+    @property
+    def root(self) -> np.ndarray:
+        """The root set: what the method claims."""
+        return self.tree.root
+
+    @property
+    def winning(self) -> np.ndarray:
+        """The exact winning set ``W`` (automaton baseline)."""
+        return self._get("winning", lambda: np.asarray(
+            _import("game").solve_game(self.system, self.formula).winning, dtype=bool))
+
+    def controller(self, until: str, selection: str):
+        """The TLT controller of the formula for a variant and a selection."""
+        def make():
+            ctl = _import("controller")
+            return ctl.TreeController(self.system, self.formula, until=until, selection=selection)
+        return self._get(("controller", until, selection), make)
+
+    def check(self, until: str, selection: str):
+        """The exact closed-loop check of that controller."""
+        return self._get(("check", until, selection), lambda: _import("checker").check_closed_loop(
+            self.system, self.formula, self.controller(until, selection)))
+
+    def certified(self, until: str, selection: str) -> np.ndarray:
+        """Start states the closed loop certifies (DESIGN §6)."""
+        return _certified_mask(self.check(until, selection), self.system.n_states)
+
+
+def _certified_mask(result: Any, n: int) -> np.ndarray:
+    # the checker's record may hold the set as a mask or as a list of states
+    for name in ("certified", "certified_mask", "certified_starts"):
+        if hasattr(result, name):
+            v = np.asarray(getattr(result, name))
+            if v.dtype == bool and v.shape == (n,):
+                return v
+            mask = np.zeros(n, dtype=bool)
+            mask[v.astype(np.int64)] = True
+            return mask
+    raise _Unavailable(f"the check result {type(result).__name__} has no certified set")
+
+
+# ------------------------------------------------------------------ helpers
+def exact_fragment(formula: str | spot.formula) -> bool:
+    """Whether the tree is exact for ``formula`` (DESIGN §6).
+
+    True for ``p U q``, ``F p``, ``G p`` and ``X p`` with state formulas
+    ``p`` and ``q`` (after negation normal form), and for state formulas
+    themselves (the leaf is ``⟦p⟧ ∩ Live``, exactly the states from which
+    some run exists and starts in ``p``).
+    """
+    f = parse(formula) if isinstance(formula, str) else formula
+    g = to_tree_form(f)
+    if g.is_boolean():
+        return True
+    k = g.kind()
+    if k in (spot.op_F, spot.op_G, spot.op_X):
+        return g[0].is_boolean()
+    if k == spot.op_U:
+        return g[0].is_boolean() and g[1].is_boolean()
+    return False
+
+
+def _first(mask: np.ndarray) -> int | None:
+    idx = np.flatnonzero(mask)
+    return int(idx[0]) if len(idx) else None
+
+
+def _sizes(**masks: np.ndarray) -> dict:
+    return {k: int(np.count_nonzero(v)) for k, v in masks.items()}
+
+
+# --------------------------------------------------------------- properties
+@dataclass(frozen=True)
+class PropertySpec:
+    """A registered property: its check and whether it depends on the controller."""
+
+    name: str
+    check: Callable[..., PropertyResult]
+    per_controller: bool
+    doc: str
+
+
+PROPERTIES: dict[str, PropertySpec] = {}
+
+
+def _register(name: str, per_controller: bool):
+    def deco(fn):
+        PROPERTIES[name] = PropertySpec(name, fn, per_controller, (fn.__doc__ or "").strip().splitlines()[0])
+        return fn
+    return deco
+
+
+def property_names() -> list[str]:
+    """Names of the registered properties, in registration order."""
+    return list(PROPERTIES)
+
+
+@_register("root_subset_winning", per_controller=False)
+def root_subset_winning(ctx: CaseContext, until=None, selection=None) -> PropertyResult:
+    """``root(φ) ⊆ W``: the tree claims no state the exact solution loses."""
+    root, win = ctx.root, ctx.winning
+    bad = root & ~win
+    det = _sizes(root=root, winning=win)
+    if bad.any():
+        return PropertyResult("root_subset_winning", VIOLATED, witness={"state": _first(bad), "states": mask_to_list(bad)}, detail=det)
+    return PropertyResult("root_subset_winning", HOLDS, detail=det)
+
+
+@_register("certified_subset_root_winning", per_controller=True)
+def certified_subset_root_winning(ctx: CaseContext, until: str = "set", selection: str = "any") -> PropertyResult:
+    """``certified(φ) ⊆ root(φ) ∩ W``: the closed loop certifies nothing the tree or the game rejects."""
+    cert, root, win = ctx.certified(until, selection), ctx.root, ctx.winning
+    out_root, out_win = cert & ~root, cert & ~win
+    det = _sizes(certified=cert, root=root, winning=win)
+    det["not_certified_in_root"] = int(np.count_nonzero(root & ~cert))
+    name = "certified_subset_root_winning"
+    if out_root.any() or out_win.any():
+        bad = out_root | out_win
+        x = _first(bad)
+        return PropertyResult(name, VIOLATED, until, selection, detail=det, witness={
+            "state": x, "outside_root": mask_to_list(out_root), "outside_winning": mask_to_list(out_win)})
+    return PropertyResult(name, HOLDS, until, selection, detail=det)
+
+
+@_register("root_equals_winning_exact", per_controller=False)
+def root_equals_winning_exact(ctx: CaseContext, until=None, selection=None) -> PropertyResult:
+    """``root(φ) = W`` when ``φ`` is in the exact fragment (skipped otherwise)."""
+    name = "root_equals_winning_exact"
+    if not exact_fragment(ctx.formula):
+        return PropertyResult(name, SKIPPED, detail={"reason": "formula outside the exact fragment"})
+    root, win = ctx.root, ctx.winning
+    det = _sizes(root=root, winning=win)
+    if (root != win).any():
+        only_root, only_win = root & ~win, win & ~root
+        return PropertyResult(name, VIOLATED, detail=det, witness={
+            "state": _first(only_root | only_win), "root_only": mask_to_list(only_root), "winning_only": mask_to_list(only_win)})
+    return PropertyResult(name, HOLDS, detail=det)
+
+
+#: Bound on the number of closed-loop configurations the progression check visits.
+MAX_PROGRESSION_CONFIGS = 2000
+
+
+def _node_sets(tree) -> dict[str, tuple]:
+    out = {}
+    for n in tree.subtrees():
+        layers = tuple(n.reach.layer.tolist()) if n.reach is not None else None
+        out[str(n.formula)] = (tuple(np.flatnonzero(n.set).tolist()), layers)
+    return out
+
+
+@_register("progression_matches_rebuild", per_controller=True)
+def progression_matches_rebuild(ctx: CaseContext, until: str = "set", selection: str = "any") -> PropertyResult:
+    """The tree the controller uses for every reachable task equals the tree rebuilt from scratch for that task."""
+    tree_mod = _import("tree")
+    name = "progression_matches_rebuild"
+    c = ctx.controller(until, selection)
+    s = ctx.system
+    # the initial task's tree (after the canonical form) must have the root of φ's own tree
+    if (c.root != ctx.root).any():
+        return PropertyResult(name, VIOLATED, until, selection, witness={
+            "task": str(c.formula), "state": _first(c.root != ctx.root), "node": str(c.formula),
+            "reason": "canonical initial task has another root set than the formula"})
+    fresh: dict[spot.formula, dict] = {}
+    seen: set = set()
+    stack = [(int(x), c.initial_memory(int(x))) for x in np.flatnonzero(ctx.root)]
+    truncated = False
+    while stack:
+        x, task = stack.pop()
+        if (x, task) in seen:
+            continue
+        if len(seen) >= MAX_PROGRESSION_CONFIGS:
+            truncated = True
+            break
+        seen.add((x, task))
+        if task not in fresh:
+            # compare every subtree the shared builder holds for this task
+            rebuilt = _node_sets(tree_mod.build_tree(s, task))
+            used = _node_sets(c.tree_of(task))
+            for key, val in rebuilt.items():
+                if used.get(key) != val:
+                    return PropertyResult(name, VIOLATED, until, selection, witness={
+                        "task": str(task), "state": x, "node": key,
+                        "rebuilt": list(val[0]), "used": list(used[key][0]) if key in used else None})
+            fresh[task] = rebuilt
+        for u in c.control(x, task).tolist():
+            for y in s.post(x, u).tolist():
+                stack.append((int(y), c.update(task, x, int(u), int(y))))
+    return PropertyResult(name, HOLDS, until, selection, detail={
+        "tasks": len(fresh), "configurations": len(seen), "truncated": truncated})
+
+
+@_register("witnesses_replay", per_controller=True)
+def witnesses_replay(ctx: CaseContext, until: str = "set", selection: str = "any") -> PropertyResult:
+    """Every witness the closed-loop checker returns replays on its own."""
+    checker = _import("checker")
+    name = "witnesses_replay"
+    res = ctx.check(until, selection)
+    rebuilt: dict = {}
+
+    def factory(description, system, formula):
+        # rebuilt from the file's description (not the checker's object),
+        # once per check: every witness of one check names the same controller
+        key = repr(sorted(description.items()))
+        if key not in rebuilt:
+            rebuilt[key] = checker.controller_from_description(description, system, formula)
+        return rebuilt[key]
+
+    for w in res.witnesses:
+        verdict = checker.replay_witness(res.witness_record(w), factory)
+        if not verdict.ok:
+            return PropertyResult(name, VIOLATED, until, selection, witness={
+                "state": int(w.initial), "witness": w.to_dict(), "problems": list(verdict.problems)})
+    return PropertyResult(name, HOLDS, until, selection, detail={"witnesses": len(res.witnesses)})
+
+
+@_register("universal_mc_existential", per_controller=False)
+def universal_mc_existential(ctx: CaseContext, until=None, selection=None) -> PropertyResult:
+    """Universal tree ⊆ model-checking set ⊆ existential tree (TLT paper, model checking)."""
+    mc = _import("modelcheck")
+    name = "universal_mc_existential"
+    sets = _modelcheck_sets(mc, ctx)
+    if sets is None:
+        return PropertyResult(name, UNAVAILABLE, detail={"reason": "tltcheck.modelcheck has no known entry point"})
+    results = []
+    for mode, (uni, exact, exi) in sets.items():
+        det = _sizes(universal_tree=uni, exact=exact, existential_tree=exi)
+        lo, hi = uni & ~exact, exact & ~exi
+        if lo.any() or hi.any():
+            return PropertyResult(name, VIOLATED, detail={"mode": mode, **det}, witness={
+                "mode": mode, "state": _first(lo | hi),
+                "universal_not_exact": mask_to_list(lo), "exact_not_existential": mask_to_list(hi)})
+        results.append({"mode": mode, **det})
+    return PropertyResult(name, HOLDS, detail={"modes": results})
+
+
+def _modelcheck_sets(mc, ctx: CaseContext):
+    # filled in against tltcheck.modelcheck's API (see docs/campaigns.md)
+    fn = getattr(mc, "check_sets", None)
+    if fn is None:
+        return None
+    return fn(ctx.system, ctx.formula)
+
+
+# ---------------------------------------------------------------- running
+def run_property(name: str, ctx: CaseContext, until: str | None = None, selection: str | None = None) -> PropertyResult:
+    """Run the property ``name`` on ``ctx``.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`PROPERTIES`.
+    ctx : CaseContext
+    until, selection : str, optional
+        Needed by the properties that depend on the controller (default
+        ``"set"`` and ``"any"``); ignored by the others.
+
+    Returns
+    -------
+    PropertyResult
+        ``unavailable`` when a module the property needs is missing.
+
+    Raises
+    ------
+    InvalidArgument
+        for an unknown property name.
+    """
+    spec = PROPERTIES.get(name)
+    if spec is None:
+        raise InvalidArgument(f"unknown property {name!r}; known: {', '.join(PROPERTIES)}")
+    try:
+        if spec.per_controller:
+            return spec.check(ctx, until or "set", selection or "any")
+        return spec.check(ctx)
+    except _Unavailable as exc:
+        u, sel = (until or "set", selection or "any") if spec.per_controller else (None, None)
+        return PropertyResult(name, UNAVAILABLE, u, sel, detail={"reason": str(exc)})
