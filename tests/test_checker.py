@@ -639,3 +639,125 @@ def test_replay_cli_exit_codes(tmp_path):
     (tmp_path / "broken.json").write_text("{not json")
     r = _cli("replay", tmp_path / "broken.json")
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "not valid JSON" in r.stderr
+
+
+# ================================================= with the tree and the game
+from tltcheck.controller import TreeController  # noqa: E402
+from tltcheck.game import solve_game  # noqa: E402
+from tltcheck.tree import build_tree  # noqa: E402
+
+TREE_VARIANTS = [(u, s) for u in ("set", "layered") for s in ("any", "time-optimal", "first")]
+
+
+def _verdicts(system, f, until="set", selection="any"):
+    root = np.asarray(build_tree(system, f).root, bool)
+    exact = np.asarray(solve_game(system, f).winning, bool)
+    ctrl = TreeController(system, f, until=until, selection=selection)
+    return root, exact, ctrl, check_closed_loop(system, f, ctrl)
+
+
+def test_hand_built_G_F_a_root_holds_a_losing_state():
+    """``G F a`` on: 0 --u0--> 0, 0 --u1--> 1 (a), 1 --> 2, 2 --> 2.
+
+    Derivation. ``Y_a = {1}``; ``Y_{F a} = R(true, a) = {0, 1}`` (from 0,
+    u1 forces 1); ``root = RCI({0, 1}) = {0}`` (0 stays by u0; 1 must go to
+    2). Exactly: ``a`` holds only at 1, which leads to the sink 2, so no
+    trajectory sees ``a`` twice: ``W = ∅``. The root claims 0, the game loses
+    it. The controller at 0 offers ``{u : Post ⊆ RCI} ∩ C_{F a} = {u0}``
+    (variant ``set``): it stays at 0 for ever, so the witness is a lasso
+    that never sees ``a``; the task memory progresses from ``GFa`` to
+    ``Fa & GFa`` after one step, so the cycle starts after a prefix of one.
+    With ``layered`` it must also move into ``R_0 = {1}``, so the offer is
+    empty: stuck.
+    """
+    system = CTS.from_edges(3, 2, [0, 0, 1, 2], [0, 1, 0, 0], [0, 1, 2, 2], {"a": [1]}, ("a",))
+    root, exact, ctrl, res = _verdicts(system, "G F a")
+    assert root.tolist() == [True, False, False] and not exact.any() and res.certified_states == []
+    w = assert_witness_sound(res, 0, res.formula, ctrl)
+    assert w.kind == "lasso" and w.prefix_states == [0] and w.cycle_states == [0]
+    assert [w.prefix[0]["memory"], w.cycle[0]["memory"]] == ["GFa", "Fa & GFa"]
+    assert replay_witness(res.witness_record(0)).controller_checked  # rebuilt from its description
+    _, _, ctrl, res = _verdicts(system, "G F a", until="layered")
+    assert res.witness_for(0).kind == "stuck"
+
+
+def test_hand_built_F_a_and_F_b_root_holds_a_losing_state():
+    """``F a & F b`` on: 0 --u0--> 1 (a) --> 3 --> 3, 0 --u1--> 2 (b) --> 4 --> 4.
+
+    Derivation. ``R(true, a) = {0, 1}`` and ``R(true, b) = {0, 2}``, so
+    ``root = {0}``. But every trajectory from 0 sees exactly one of ``a``
+    and ``b``: ``W = ∅``. At 0, ``C_{F a} = {u0}`` (only u0 stays in
+    ``R(true, a)``) and ``C_{F b} = {u1}``: the conjunction offers nothing,
+    so the witness is "stuck at 0" with an empty path.
+    """
+    system = CTS.from_edges(5, 2, [0, 0, 1, 2, 3, 4], [0, 1, 0, 0, 0, 0], [1, 2, 3, 4, 3, 4],
+                            {"a": [1], "b": [2]}, ("a", "b"))
+    root, exact, ctrl, res = _verdicts(system, "F a & F b")
+    assert root.tolist() == [True, False, False, False, False] and not exact.any() and res.certified_states == []
+    w = assert_witness_sound(res, 0, res.formula, ctrl)
+    assert w.kind == "stuck" and w.prefix_states == [0] and w.reason == "no input offered"
+
+
+@pytest.mark.parametrize("until", ["set", "layered"])
+def test_hand_built_F_a_or_F_b_union_oscillates(until):
+    """``F a | F b`` on: 0 <--u0--> 1, 0 --u1--> 2 (a), 1 --u1--> 3 (b), 2, 3 sinks.
+
+    Derivation. Both disjuncts hold everywhere: ``R(true, a) = {2, 0, 1}``
+    with layers ``k = 0, 1, 2`` and ``R(true, b) = {3, 1, 0}`` with layers
+    ``0, 1, 2``; ``root = W`` = all states. With selection ``any`` the union
+    controller offers at 0 ``C_{F a}(0) ∪ C_{F b}(0)``: ``u1`` (into a) and
+    ``u0`` (to 1, one layer down for ``F b``; in ``R(true, a)`` for the
+    ``set`` variant); symmetrically at 1. Each disjunct makes progress, but
+    alternating between them does not: ``0 1 0 1 …`` never sees a or b, so
+    0 and 1 are not certified (a lasso with an empty prefix). With
+    ``time-optimal`` the controller takes the input of least remaining
+    layer (``u1``, layer 0 against 1) and reaches a or b in one step:
+    everything is certified.
+    """
+    system = CTS.from_edges(4, 2, [0, 0, 1, 1, 2, 3], [0, 1, 0, 1, 0, 0], [1, 2, 0, 3, 2, 3],
+                            {"a": [2], "b": [3]}, ("a", "b"))
+    root, exact, ctrl, res = _verdicts(system, "F a | F b", until, "any")
+    assert root.all() and exact.all() and res.certified_states == [2, 3]
+    for x0 in (0, 1):
+        w = assert_witness_sound(res, x0, res.formula, ctrl)
+        assert w.kind == "lasso" and w.prefix == [] and sorted(w.cycle_states) == [0, 1]
+    _, _, _, res = _verdicts(system, "F a | F b", until, "time-optimal")
+    assert res.certified.all() and res.witnesses == []
+
+
+@given(st.data())
+def test_invariants_tree_and_game(data):
+    """``certified ⊆ root``, ``certified ⊆ W`` for every tree variant, and the
+    game strategy's closed loop certifies exactly W (two exact methods agree)."""
+    system = data.draw(systems(max_states=4))
+    f = spot.formula(data.draw(st.sampled_from(FORMULAS)))
+    until, selection = data.draw(st.sampled_from(TREE_VARIANTS))
+    game = solve_game(system, f)
+    W = np.asarray(game.winning, bool)
+    strat = check_closed_loop(system, f, game.strategy())
+    assert strat.certified.tolist() == W.tolist(), str(f)
+    root = np.asarray(build_tree(system, f).root, bool)
+    ctrl = TreeController(system, f, until=until, selection=selection)
+    res = check_closed_loop(system, f, ctrl)
+    assert not (res.certified & ~root).any(), (str(f), until, selection)
+    assert not (res.certified & ~W).any(), (str(f), until, selection)
+    for w in res.witnesses[:2]:
+        rep = replay_witness(json.loads(json.dumps(res.witness_record(w))))  # rebuilt from the file alone
+        assert rep.ok and rep.controller_checked, rep.problems
+
+
+# ======================================================== the CLI: check
+def test_check_cli(tmp_path):
+    system = CTS.from_edges(4, 2, [0, 0, 1, 1, 2, 3], [0, 1, 0, 1, 0, 0], [1, 2, 0, 3, 2, 3],
+                            {"a": [2], "b": [3]}, ("a", "b"))
+    system.save(tmp_path / "sys.json")
+    r = _cli("check", tmp_path / "sys.json", "--formula", "F a | F b", "--json", "--witness-dir", tmp_path / "w")
+    assert r.returncode == 1, r.stderr
+    out = json.loads(r.stdout)
+    assert (out["root"], out["certified"], out["exact"]) == ([0, 1, 2, 3], [2, 3], [0, 1, 2, 3])
+    assert [(v["initial"], v["kind"]) for v in out["violations"]] == [(0, "lasso"), (1, "lasso")]
+    assert _cli("replay", out["violations"][0]["witness"]).returncode == 0
+    r = _cli("check", tmp_path / "sys.json", "-f", "F a | F b", "--selection", "time-optimal")
+    assert r.returncode == 0 and "no violation" in r.stdout
+    r = _cli("check", tmp_path / "sys.json", "-f", "F c")
+    assert r.returncode == 2 and "unknown atomic proposition 'c'" in r.stderr

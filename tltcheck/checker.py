@@ -60,6 +60,7 @@ import json
 import time
 from collections import deque
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from typing import Any, Callable, Hashable, Iterable, Mapping
 
@@ -146,6 +147,9 @@ def describe_controller(controller: Any) -> dict:
         if isinstance(d, dict) and "kind" in d:
             return d
     cls = type(controller)
+    if cls.__module__ == "tltcheck.game" and cls.__name__ == "AutomatonStrategy":
+        # the baseline strategy is a function of (system, formula): re-solving rebuilds it
+        return {"kind": "game"}
     return {"kind": "none", "class": f"{cls.__module__}.{cls.__qualname__}"}
 
 
@@ -680,6 +684,13 @@ class ReplayResult:
         return to_jsonable(self.__dict__)
 
 
+@lru_cache(maxsize=256)
+def _word_check_automata(formula: spot.formula) -> tuple[spot.twa_graph, spot.twa_graph]:
+    # Spot's default translation (not the checker's options): replay should
+    # not share a translation setting with the checker it is checking
+    return spot.translate(spot.formula.Not(formula)), spot.translate(formula)
+
+
 def lasso_word_violates(formula: spot.formula, prefix_labels: list[Iterable[str]],
                         cycle_labels: list[Iterable[str]], ap: Iterable[str]) -> bool:
     """True when Spot accepts the word ``prefix · cycle^ω`` for ``!φ``.
@@ -708,8 +719,7 @@ def lasso_word_violates(formula: spot.formula, prefix_labels: list[Iterable[str]
     pre = "; ".join(letter(l) for l in prefix_labels)
     cyc = "; ".join(letter(l) for l in cycle_labels)
     text = (pre + "; " if pre else "") + "cycle{" + cyc + "}"
-    neg = spot.translate(spot.formula.Not(formula))
-    pos = spot.translate(formula)
+    neg, pos = _word_check_automata(formula)
     word = spot.parse_word(text, neg.get_dict()).as_automaton()
     bad = neg.intersects(word)
     word_pos = spot.parse_word(text, pos.get_dict()).as_automaton()
