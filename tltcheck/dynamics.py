@@ -1,0 +1,429 @@
+"""Continuous dynamics with bounded disturbance, and how to bound their images (DESIGN §7).
+
+A *model* is a discrete-time map ``x+ = F(x, u, w)`` over one sampling time
+(an ODE is integrated inside :meth:`Model.step`) together with a sound
+over-approximation of the image of a box, :meth:`Model.image_box`:
+
+    ``{F(x, u, w) : x ∈ [lo, hi], w ∈ [w_lo, w_hi]} ⊆ image_box(lo, hi, u, w_lo, w_hi)``.
+
+Both are vectorised over rows (one row per (cell, input) pair or per
+simulated point). :class:`GrowthBoundModel` derives ``image_box`` from the
+nominal map at the box centre and a *growth bound* ``β(r, u)`` on how far
+two trajectories starting ``r`` apart can drift, the construction of SCOTS;
+models whose disturbance enters additively (``x+ = F(x, u) + D·w``) only
+write :meth:`GrowthBoundModel.nominal` and :meth:`GrowthBoundModel.growth`.
+
+Models are registered by name (:func:`register_model`, :func:`get_model`)
+so that scenario files can name one with its parameters; nothing is ever
+executed from a data file. To add a model, subclass :class:`GrowthBoundModel`
+(or :class:`Model`), give it a ``name`` and decorate it with
+:func:`register_model`.
+
+Examples
+--------
+>>> import numpy as np
+>>> m = get_model("single_integrator", dim=2)
+>>> m.step(np.array([[0.0, 0.0]]), np.array([[1.0, 0.5]]), np.array([[0.1, 0.0]])).tolist()
+[[1.1, 0.5]]
+>>> lo, hi = m.image_box(np.array([[0.0, 0.0]]), np.array([[1.0, 1.0]]), np.array([[1.0, 0.0]]),
+...                      np.array([-0.25, -0.25]), np.array([0.25, 0.25]))
+>>> lo.tolist(), hi.tolist()
+([[0.75, -0.25]], [[2.25, 1.25]])
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, ClassVar, Mapping
+
+import numpy as np
+
+from .errors import InvalidArgument
+
+__all__ = [
+    "Model",
+    "GrowthBoundModel",
+    "SingleIntegrator",
+    "DoubleIntegrator",
+    "Unicycle",
+    "ScotsVehicle",
+    "register_model",
+    "get_model",
+    "model_names",
+]
+
+_MODELS: dict[str, type["Model"]] = {}
+
+
+def register_model(cls: type["Model"]) -> type["Model"]:
+    """Class decorator: make ``cls`` available to scenario files under ``cls.name``."""
+    if not getattr(cls, "name", None):
+        raise InvalidArgument(f"model class {cls.__name__} has no 'name'")
+    _MODELS[cls.name] = cls
+    return cls
+
+
+def model_names() -> list[str]:
+    """Names of the registered models, sorted."""
+    return sorted(_MODELS)
+
+
+def get_model(name: str, **params: Any) -> "Model":
+    """Instantiate the registered model ``name`` with keyword parameters.
+
+    Raises
+    ------
+    InvalidArgument
+        for an unknown model or a parameter the model does not take.
+
+    Examples
+    --------
+    >>> get_model("unicycle").state_dim
+    3
+    >>> get_model("rocket")
+    Traceback (most recent call last):
+    ...
+    tltcheck.errors.InvalidArgument: unknown model 'rocket'; known: double_integrator, scots_vehicle, single_integrator, unicycle
+    """
+    if name not in _MODELS:
+        raise InvalidArgument(f"unknown model {name!r}; known: {', '.join(model_names())}")
+    cls = _MODELS[name]
+    allowed = set(cls.parameters)
+    bad = sorted(set(params) - allowed)
+    if bad:
+        raise InvalidArgument(f"model {name!r} takes no parameter {bad[0]!r}; it takes: {', '.join(sorted(allowed)) or 'none'}")
+    return cls(**params)
+
+
+def _rows(a: np.ndarray, width: int, what: str) -> np.ndarray:
+    a = np.asarray(a, dtype=np.float64)
+    if a.ndim == 1:
+        a = a[None, :]
+    if a.ndim != 2 or a.shape[1] != width:
+        raise InvalidArgument(f"{what} must have {width} columns, got shape {a.shape}")
+    return a
+
+
+class Model:
+    """Base class of the dynamics models.
+
+    Subclasses set the class attributes and implement :meth:`step` and
+    :meth:`image_box`.
+
+    Attributes
+    ----------
+    name : str
+        Registry name, used by scenario files.
+    state_dim, input_dim : int
+        Dimensions of ``x`` and ``u``; the disturbance has ``state_dim``
+        components (a model that needs another shape documents it).
+    parameters : tuple of str
+        Keyword parameters of the constructor (what a scenario may set).
+    invariant_dims : tuple of int
+        Dimensions along which the model is translation invariant:
+        ``F(x + s·e_k, u, w) = F(x, u, w) + s·e_k`` and the image bound of a
+        box shifted along ``e_k`` is shifted likewise. The abstraction uses
+        this to bound one representative cell per class and shift the result,
+        instead of bounding every cell.
+    """
+
+    name: ClassVar[str] = ""
+    state_dim: ClassVar[int] = 0
+    input_dim: ClassVar[int] = 0
+    parameters: ClassVar[tuple[str, ...]] = ()
+    invariant_dims: tuple[int, ...] = ()
+
+    def step(self, x: np.ndarray, u: np.ndarray, w: np.ndarray | None = None) -> np.ndarray:
+        """The true map: successors of the rows of ``x`` under the rows of ``u``
+        and disturbances ``w`` (``None``: no disturbance)."""
+        raise NotImplementedError
+
+    def image_box(self, lo: np.ndarray, hi: np.ndarray, u: np.ndarray,
+                  w_lo: np.ndarray, w_hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """A box containing the image of every point of ``[lo, hi]`` (row-wise)
+        under ``u`` and every disturbance of ``[w_lo, w_hi]`` (one box)."""
+        raise NotImplementedError
+
+    def spec(self) -> dict:
+        """Name and parameters as a JSON-ready record (hashed into the abstraction key)."""
+        return {"name": self.name, "params": {p: _plain(getattr(self, p)) for p in self.parameters}}
+
+    def __repr__(self) -> str:
+        args = ", ".join(f"{p}={getattr(self, p)!r}" for p in self.parameters)
+        return f"{type(self).__name__}({args})"
+
+
+def _plain(v: Any) -> Any:
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, tuple):
+        return list(v)
+    return v
+
+
+class GrowthBoundModel(Model):
+    """A model ``x+ = F(x, u) + D·w`` with a growth bound.
+
+    Subclasses implement :meth:`nominal` (``F``, vectorised) and
+    :meth:`growth` (``β``: for every ``x, y`` with ``|x - y| ≤ r``
+    componentwise, ``|F(x, u) - F(y, u)| ≤ β(r, u)`` componentwise).
+    ``D`` is :attr:`disturbance_gain` (a vector; the disturbance enters
+    componentwise). Then for the box with centre ``c`` and radius ``r``:
+
+        ``image ⊆ F(c, u) + D·w_c ± (β(r, u) + |D|·w_r)``
+
+    with ``w_c, w_r`` the centre and radius of the disturbance box.
+    """
+
+    def disturbance_gain(self) -> np.ndarray:
+        return np.ones(self.state_dim)
+
+    def nominal(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def growth(self, r: np.ndarray, u: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def step(self, x: np.ndarray, u: np.ndarray, w: np.ndarray | None = None) -> np.ndarray:
+        x = _rows(x, self.state_dim, "x")
+        u = _rows(u, self.input_dim, "u")
+        out = self.nominal(x, u)
+        if w is not None:
+            out = out + self.disturbance_gain() * _rows(w, self.state_dim, "w")
+        return out
+
+    def image_box(self, lo, hi, u, w_lo, w_hi):
+        lo = _rows(lo, self.state_dim, "lo")
+        hi = _rows(hi, self.state_dim, "hi")
+        u = _rows(u, self.input_dim, "u")
+        c = 0.5 * (lo + hi)
+        r = 0.5 * (hi - lo)
+        d = self.disturbance_gain()
+        w_lo = np.asarray(w_lo, dtype=np.float64)
+        w_hi = np.asarray(w_hi, dtype=np.float64)
+        wc = 0.5 * (w_lo + w_hi)
+        wr = 0.5 * (w_hi - w_lo)
+        center = self.nominal(c, u) + d * wc
+        radius = self.growth(r, u) + np.abs(d) * wr
+        return center - radius, center + radius
+
+
+# ---------------------------------------------------------------- the models
+@register_model
+class SingleIntegrator(GrowthBoundModel):
+    """``x+ = x + τ·u + w`` (the paper's §4 lane change has τ = 1).
+
+    The image of a box is computed exactly, as the box
+    ``[lo + τu + w_lo, hi + τu + w_hi]``: the abstraction of this model is
+    then exactly the set of cells the image meets.
+
+    Parameters
+    ----------
+    dim : int
+        State and input dimension.
+    tau : float
+        Sampling time (scales the input).
+    """
+
+    name = "single_integrator"
+    parameters = ("dim", "tau")
+
+    def __init__(self, dim: int = 2, tau: float = 1.0):
+        if not (isinstance(dim, int) and dim >= 1):
+            raise InvalidArgument(f"dim must be a positive integer, got {dim!r}")
+        self.dim = dim
+        self.tau = float(tau)
+        self.state_dim = self.input_dim = dim  # type: ignore[misc]
+        self.invariant_dims = tuple(range(dim))
+
+    def nominal(self, x, u):
+        return x + self.tau * u
+
+    def growth(self, r, u):
+        return r
+
+    def image_box(self, lo, hi, u, w_lo, w_hi):
+        # exact interval image; no centre/radius round trip that could round inward
+        lo = _rows(lo, self.dim, "lo")
+        hi = _rows(hi, self.dim, "hi")
+        tu = self.tau * _rows(u, self.dim, "u")
+        return lo + tu + np.asarray(w_lo, float), hi + tu + np.asarray(w_hi, float)
+
+
+@register_model
+class DoubleIntegrator(GrowthBoundModel):
+    """Exact zero-order-hold discretisation of ``p̈ = u`` per axis:
+    ``p+ = p + τv + τ²/2·u``, ``v+ = v + τu``, plus ``w``.
+
+    The state is ``(p_1..p_d, v_1..v_d)``, the input ``(u_1..u_d)``. The map
+    is linear with non-negative coefficients, so ``β(r) = (r_p + τ r_v, r_v)``
+    is exact (the image of a box is a parallelotope; this is its bounding box).
+
+    Parameters
+    ----------
+    axes : int
+        Number of axes ``d``.
+    tau : float
+        Sampling time.
+    """
+
+    name = "double_integrator"
+    parameters = ("axes", "tau")
+
+    def __init__(self, axes: int = 1, tau: float = 1.0):
+        if not (isinstance(axes, int) and axes >= 1):
+            raise InvalidArgument(f"axes must be a positive integer, got {axes!r}")
+        self.axes = axes
+        self.tau = float(tau)
+        self.state_dim = 2 * axes  # type: ignore[misc]
+        self.input_dim = axes  # type: ignore[misc]
+        self.invariant_dims = tuple(range(axes))  # positions
+
+    def nominal(self, x, u):
+        d, t = self.axes, self.tau
+        p, v = x[:, :d], x[:, d:]
+        return np.hstack([p + t * v + 0.5 * t * t * u, v + t * u])
+
+    def growth(self, r, u):
+        d = self.axes
+        return np.hstack([r[:, :d] + self.tau * r[:, d:], r[:, d:]])
+
+
+@register_model
+class Unicycle(GrowthBoundModel):
+    """The paper's Example 1: ``x+ = x + Δ·((v cos θ, v sin θ, σ) + w)``,
+    state ``(p_x, p_y, θ)``, input ``(v, σ)``, applied ``steps`` times with
+    the input held (one abstraction step spans ``steps·Δ`` seconds; the
+    disturbance may change at every sample).
+
+    Growth bound of one sample (mean value theorem, ``|∂(v cos θ)/∂θ| ≤ |v|``):
+    ``r_xy += Δ|v|·r_θ``, ``r_θ`` unchanged; the disturbance adds
+    ``Δ·w_r`` to every radius at every sample, so the box is propagated
+    sample by sample (each sample maps a box into a box).
+
+    Parameters
+    ----------
+    delta : float
+        Sampling period Δ (0.05 s in the paper).
+    steps : int
+        Samples per abstraction step.
+    """
+
+    name = "unicycle"
+    state_dim = 3
+    input_dim = 2
+    parameters = ("delta", "steps")
+    invariant_dims = (0, 1)
+
+    def __init__(self, delta: float = 0.05, steps: int = 1):
+        if not (isinstance(steps, int) and steps >= 1):
+            raise InvalidArgument(f"steps must be a positive integer, got {steps!r}")
+        if not delta > 0:
+            raise InvalidArgument(f"delta must be positive, got {delta!r}")
+        self.delta = float(delta)
+        self.steps = steps
+
+    def _one(self, x, u):
+        v, s = u[:, 0], u[:, 1]
+        th = x[:, 2]
+        return np.column_stack([x[:, 0] + self.delta * v * np.cos(th),
+                                x[:, 1] + self.delta * v * np.sin(th),
+                                th + self.delta * s])
+
+    def nominal(self, x, u):
+        for _ in range(self.steps):
+            x = self._one(x, u)
+        return x
+
+    def step(self, x, u, w=None):
+        # the disturbance is sampled once per abstraction step and held over
+        # its samples (a valid element of the per-sample disturbance set)
+        x = _rows(x, 3, "x")
+        u = _rows(u, 2, "u")
+        w = None if w is None else _rows(w, 3, "w")
+        for _ in range(self.steps):
+            x = self._one(x, u)
+            if w is not None:
+                x = x + self.delta * w
+        return x
+
+    def growth(self, r, u):  # one sample, used by image_box
+        a = self.delta * np.abs(u[:, 0]) * r[:, 2]
+        return np.column_stack([r[:, 0] + a, r[:, 1] + a, r[:, 2]])
+
+    def image_box(self, lo, hi, u, w_lo, w_hi):
+        lo = _rows(lo, 3, "lo")
+        hi = _rows(hi, 3, "hi")
+        u = _rows(u, 2, "u")
+        wc = 0.5 * (np.asarray(w_lo, float) + np.asarray(w_hi, float))
+        wr = 0.5 * (np.asarray(w_hi, float) - np.asarray(w_lo, float))
+        c = 0.5 * (lo + hi)
+        r = 0.5 * (hi - lo)
+        for _ in range(self.steps):
+            c = self._one(c, u) + self.delta * wc
+            r = self.growth(r, u) + self.delta * wr
+        return c - r, c + r
+
+
+@register_model
+class ScotsVehicle(GrowthBoundModel):
+    """SCOTS's vehicle (kinematic bicycle with slip angle), integrated with RK4.
+
+    ``α = atan(tan(u1)/2)``, ``ẋ0 = u0 cos(α + x2)/cos α``,
+    ``ẋ1 = u0 sin(α + x2)/cos α``, ``ẋ2 = u0 tan(u1)``, RK4 with
+    ``substeps`` steps over τ. Growth bound (SCOTS): ``r0 += c τ r2``,
+    ``r1 += c τ r2``, ``r2`` unchanged, ``c = |u0|·√(tan²(u1)/4 + 1)``.
+
+    Why it is sound for the RK4 map too: ``ẋ2`` does not depend on the
+    state, so RK4 integrates ``x2`` exactly and the position increments
+    are quadratures of ``cos(α + x2(t))/cos α`` with positive weights summing
+    to τ; their difference for two starting headings is at most
+    ``c·τ·|Δx2|``. A disturbance box ``W`` (zero in SCOTS's example) is
+    added to the sampled state.
+
+    Parameters
+    ----------
+    tau : float
+        Sampling time (0.3 s in SCOTS's example).
+    substeps : int
+        RK4 steps over τ (10 in SCOTS).
+    """
+
+    name = "scots_vehicle"
+    state_dim = 3
+    input_dim = 2
+    parameters = ("tau", "substeps")
+    invariant_dims = (0, 1)
+
+    def __init__(self, tau: float = 0.3, substeps: int = 10):
+        if not (isinstance(substeps, int) and substeps >= 1):
+            raise InvalidArgument(f"substeps must be a positive integer, got {substeps!r}")
+        if not tau > 0:
+            raise InvalidArgument(f"tau must be positive, got {tau!r}")
+        self.tau = float(tau)
+        self.substeps = substeps
+
+    @staticmethod
+    def _rhs(x, u0, u1):
+        alpha = np.arctan(np.tan(u1) / 2.0)
+        ca = np.cos(alpha)
+        return np.column_stack([u0 * np.cos(alpha + x[:, 2]) / ca,
+                                u0 * np.sin(alpha + x[:, 2]) / ca,
+                                u0 * np.tan(u1)])
+
+    def nominal(self, x, u):
+        u0, u1 = u[:, 0], u[:, 1]
+        h = self.tau / self.substeps
+        x = np.array(x, dtype=np.float64, copy=True)
+        for _ in range(self.substeps):
+            k1 = self._rhs(x, u0, u1)
+            k2 = self._rhs(x + 0.5 * h * k1, u0, u1)
+            k3 = self._rhs(x + 0.5 * h * k2, u0, u1)
+            k4 = self._rhs(x + h * k3, u0, u1)
+            x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        return x
+
+    def growth(self, r, u):
+        c = np.abs(u[:, 0]) * np.sqrt(np.tan(u[:, 1]) ** 2 / 4.0 + 1.0)
+        a = c * self.tau * r[:, 2]
+        return np.column_stack([r[:, 0] + a, r[:, 1] + a, r[:, 2]])
