@@ -149,30 +149,40 @@ class CaseContext:
     @property
     def tree(self):
         """The tree of the formula, built from scratch."""
-        return self._get("tree", lambda: _import("tree").build_tree(self.system, self.formula))
+        return self._get("tree", lambda: _import("tree").build_tree(self.system, self.formula_copy()))
 
     @property
     def root(self) -> np.ndarray:
         """The root set: what the method claims."""
         return self.tree.root
 
+    def formula_copy(self) -> spot.formula:
+        """A new wrapper of the formula, for callees that may rebind it.
+
+        ``spot.translate(f)`` (Spot 2.13) simplifies ``f`` *in place*: the
+        Python object then holds the simplified formula. Handing a copy to
+        every pipeline stage keeps :attr:`formula` the formula as written,
+        which the tree depends on (its syntax, not only its meaning).
+        """
+        return spot.formula(str(self.formula))
+
     @property
     def winning(self) -> np.ndarray:
         """The exact winning set ``W`` (automaton baseline)."""
         return self._get("winning", lambda: np.asarray(
-            _import("game").solve_game(self.system, self.formula).winning, dtype=bool))
+            _import("game").solve_game(self.system, self.formula_copy()).winning, dtype=bool))
 
     def controller(self, until: str, selection: str):
         """The TLT controller of the formula for a variant and a selection."""
         def make():
             ctl = _import("controller")
-            return ctl.TreeController(self.system, self.formula, until=until, selection=selection)
+            return ctl.TreeController(self.system, self.formula_copy(), until=until, selection=selection)
         return self._get(("controller", until, selection), make)
 
     def check(self, until: str, selection: str):
         """The exact closed-loop check of that controller."""
         return self._get(("check", until, selection), lambda: _import("checker").check_closed_loop(
-            self.system, self.formula, self.controller(until, selection)))
+            self.system, self.formula_copy(), self.controller(until, selection)))
 
     def certified(self, until: str, selection: str) -> np.ndarray:
         """Start states the closed loop certifies (DESIGN §6)."""
@@ -328,7 +338,7 @@ def progression_matches_rebuild(ctx: CaseContext, until: str = "set", selection:
         seen.add((x, task))
         if task not in fresh:
             # compare every subtree the shared builder holds for this task
-            rebuilt = _node_sets(tree_mod.build_tree(s, task))
+            rebuilt = _node_sets(tree_mod.build_tree(s, spot.formula(str(task))))
             used = _node_sets(c.tree_of(task))
             for key, val in rebuilt.items():
                 if used.get(key) != val:
@@ -388,11 +398,14 @@ def universal_mc_existential(ctx: CaseContext, until=None, selection=None) -> Pr
 
 
 def _modelcheck_sets(mc, ctx: CaseContext):
-    # filled in against tltcheck.modelcheck's API (see docs/campaigns.md)
-    fn = getattr(mc, "check_sets", None)
-    if fn is None:
+    """``{mode: (universal tree, exact set, existential tree)}`` from :mod:`tltcheck.modelcheck`."""
+    needed = ("universal_set", "all_paths_set", "existential_set")
+    if not all(hasattr(mc, n) for n in needed):
         return None
-    return fn(ctx.system, ctx.formula)
+    s, f = ctx.system, ctx.formula_copy
+    # inputs forgotten: the exact set is "every maximal path is infinite and satisfies φ"
+    return {"all-paths": (np.asarray(mc.universal_set(s, f()), bool), np.asarray(mc.all_paths_set(s, f()), bool),
+                          np.asarray(mc.existential_set(s, f()), bool))}
 
 
 # ---------------------------------------------------------------- running
