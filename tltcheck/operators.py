@@ -106,28 +106,46 @@ def _gather(indptr: np.ndarray, values: np.ndarray, rows: np.ndarray) -> np.ndar
     return values[offsets + np.arange(total)]
 
 
-def _count_hits(pairs: np.ndarray, n_pairs: int) -> tuple[np.ndarray, np.ndarray]:
-    """Distinct pairs among ``pairs`` and how often each occurs.
+def _hits_per_pair(system: CTS, frontier_mask: np.ndarray) -> np.ndarray:
+    """For every pair, how many of its successors lie in ``frontier_mask``:
+    one sequential pass over all transitions (the *pull* step)."""
+    cs = np.zeros(system.n_transitions + 1, dtype=np.int32)
+    np.cumsum(frontier_mask[system.succ], out=cs[1:])
+    return cs[system.indptr[1:]] - cs[system.indptr[:-1]]
 
-    A dense ``bincount`` costs O(n_pairs); a sort costs O(k log k). Choosing
-    by size keeps the whole fixpoint linear in the transitions even when it
-    runs for many thin layers.
+
+def _unique(values: np.ndarray, scratch: np.ndarray) -> np.ndarray:
+    """Distinct entries of ``values`` in O(len(values)), using ``scratch``
+    (an int array indexed by value whose content does not matter)."""
+    if len(values) <= 1:
+        return values
+    pos = np.arange(len(values), dtype=scratch.dtype)
+    scratch[values] = pos
+    return values[scratch[values] == pos]
+
+
+class _Frontiers:
+    """Choice between pushing a frontier along its incoming transitions and
+    pulling over all transitions.
+
+    Pushing costs the frontier's in-degree but scatters at random; pulling is
+    one sequential pass. A layer is pulled only when its in-degree is at
+    least ``1/PULL_FRACTION`` of all transitions, which can happen in at most
+    that many layers (the frontiers are disjoint), so the total stays linear
+    in the number of transitions ("direction-optimising" BFS).
     """
-    if len(pairs) * 8 >= n_pairs:
-        counts = np.bincount(pairs, minlength=n_pairs)
-        hit = np.flatnonzero(counts)
-        return hit, counts[hit]
-    return np.unique(pairs, return_counts=True)
 
+    PULL_FRACTION = 8
 
-def _distinct(states: np.ndarray, mark: np.ndarray) -> np.ndarray:
-    """Distinct entries of ``states`` whose ``mark`` is False; sets their mark."""
-    if len(states) == 0:
-        return states
-    states = states[~mark[states]]
-    states = np.unique(states)
-    mark[states] = True
-    return states
+    def __init__(self, system: CTS):
+        self.system = system
+        self.rindptr, self.rpair = system.reverse
+        self.pair_scratch = np.empty(system.n_pairs, dtype=np.int64 if system.n_transitions >= 2**31 else np.int32)
+        self.state_scratch = np.empty(system.n_states, dtype=np.int64 if system.n_transitions >= 2**31 else np.int32)
+
+    def pull(self, frontier: np.ndarray) -> bool:
+        indeg = int((self.rindptr[frontier + 1] - self.rindptr[frontier]).sum())
+        return indeg * self.PULL_FRACTION >= self.system.n_transitions
 
 
 def reach(system: CTS, omega1: np.ndarray, omega2: np.ndarray) -> ReachResult:
@@ -135,55 +153,90 @@ def reach(system: CTS, omega1: np.ndarray, omega2: np.ndarray) -> ReachResult:
     staying in Ω1 until then, with the layer of each state (Definition 6).
 
     Layer 0 is Ω2; layer k+1 are the states of Ω1 outside layers ≤ k that
-    have an input all of whose successors lie in layers ≤ k.
+    have an input all of whose successors lie in layers ≤ k. Each pair keeps
+    a counter of its successors not yet in the set.
     """
     omega1 = _as_mask(system, omega1)
     omega2 = _as_mask(system, omega2)
     n, m = system.n_states, system.n_inputs
-    rindptr, rpair = system.reverse
-    remaining = np.diff(system.indptr).astype(np.int32)  # successors not yet in the set
+    fr = _Frontiers(system)
+    remaining = np.diff(system.indptr).astype(np.int32)
     inset = omega2.copy()
     layer = np.full(n, -1, dtype=np.int32)
     frontier = np.flatnonzero(omega2)
     layer[frontier] = 0
-    # states outside Ω1 can never join: mark them so they are filtered out cheaply
+    # states outside Ω1 can never join; with those in the set they are "blocked"
     blocked = inset | ~omega1
     k = 0
     while len(frontier):
-        pairs = _gather(rindptr, rpair, frontier)
-        hit, cnt = _count_hits(pairs, system.n_pairs)
-        remaining[hit] -= cnt.astype(np.int32)
-        done = hit[remaining[hit] == 0]
         k += 1
-        frontier = _distinct(done // m if m else done, blocked)
-        inset[frontier] = True
-        layer[frontier] = k
+        if fr.pull(frontier):
+            fmask = np.zeros(n, dtype=bool)
+            fmask[frontier] = True
+            hits = _hits_per_pair(system, fmask)
+            newly = (hits > 0) & (remaining == hits)
+            remaining -= hits
+            cand = np.flatnonzero(newly.reshape(n, m).any(axis=1) & ~blocked)
+        else:
+            pairs = _gather(fr.rindptr, fr.rpair, frontier)
+            pairs = pairs[~blocked[pairs // m]]
+            hit, cnt = _counts(pairs, fr.pair_scratch)
+            remaining[hit] -= cnt
+            cand = _unique(hit[remaining[hit] == 0] // m, fr.state_scratch)
+        blocked[cand] = True
+        inset[cand] = True
+        layer[cand] = k
+        frontier = cand
     return ReachResult(inset, layer)
+
+
+def _counts(values: np.ndarray, scratch: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distinct entries of ``values`` and their multiplicities, in O(len(values)).
+
+    ``scratch`` is an int array indexed by value; its content does not
+    matter. Every element is mapped to the position of one representative
+    occurrence (the last writer wins), then those positions are counted.
+    """
+    k = len(values)
+    if k == 0:
+        return values, np.zeros(0, dtype=np.int32)
+    pos = np.arange(k, dtype=scratch.dtype)
+    scratch[values] = pos
+    c = np.bincount(scratch[values], minlength=k)
+    rep = np.flatnonzero(c)
+    return values[rep], c[rep].astype(np.int32)
 
 
 def rci(system: CTS, omega: np.ndarray) -> np.ndarray:
     """``RCI(Ω)``: the largest robust controlled invariant subset of Ω
     (Definition 7): from each of its states some admissible input keeps every
-    successor inside it."""
+    successor inside it. Each state keeps a counter of its inputs whose
+    successors all lie in the current set."""
     omega = _as_mask(system, omega)
     n, m = system.n_states, system.n_inputs
-    rindptr, rpair = system.reverse
+    fr = _Frontiers(system)
     good = good_pairs(system, omega)
     n_good = good.reshape(n, m).sum(axis=1).astype(np.int32)
     inset = omega.copy()
     frontier = np.flatnonzero(inset & (n_good == 0))
     while len(frontier):
         inset[frontier] = False
-        pairs = _gather(rindptr, rpair, frontier)
-        pairs = pairs[good[pairs]]
-        if len(pairs) == 0:
-            break
-        pairs = np.unique(pairs) if len(pairs) * 8 < system.n_pairs else np.flatnonzero(np.bincount(pairs, minlength=system.n_pairs))
-        good[pairs] = False
-        states, cnt = _count_hits(pairs // m, n)
-        n_good[states] -= cnt.astype(np.int32)
-        states = states[(n_good[states] == 0) & inset[states]]
-        frontier = states
+        if fr.pull(frontier):
+            fmask = np.zeros(n, dtype=bool)
+            fmask[frontier] = True
+            lost = good & (_hits_per_pair(system, fmask) > 0)
+            good &= ~lost
+            n_good -= lost.reshape(n, m).sum(axis=1).astype(np.int32)
+            frontier = np.flatnonzero(inset & (n_good == 0) & lost.reshape(n, m).any(axis=1))
+        else:
+            pairs = _gather(fr.rindptr, fr.rpair, frontier)
+            pairs = _unique(pairs[good[pairs]], fr.pair_scratch)
+            good[pairs] = False
+            states = pairs // m
+            st, cnt = _counts(states, fr.state_scratch)
+            n_good[st] -= cnt
+            states = states[(n_good[states] == 0) & inset[states]]
+            frontier = _unique(states, fr.state_scratch)
     return inset
 
 
