@@ -316,13 +316,17 @@ def _draw_grid(src, min_states, max_states, min_inputs, max_inputs, max_successo
         if src.chance(deadlock_rate):
             continue  # an obstacle: no input is admissible
         c, r = x % width, x // width
+        first = True
         for u in range(m):
-            if u > 0 and not src.chance(input_rate):
-                continue
             dc, dr = _GRID_MOVES[u]
             target = cell(c + dc, r + dr)
             if target is None:
                 continue  # the move would leave the grid: not admissible
+            # the first move that stays on the grid is always admissible, so
+            # the deadlock rate alone decides which cells block
+            if not first and not src.chance(input_rate):
+                continue
+            first = False
             src_l.append(x); inp_l.append(u); dst_l.append(target)
             # the disturbance pushes to a neighbour of the intended cell
             k = 1
@@ -379,7 +383,8 @@ def systems(
     grid : bool
         States are the cells of a width × height grid, inputs are the moves
         E, W, N, S, stay (a move off the grid is not admissible), and the
-        disturbance adds neighbours of the intended cell.
+        disturbance adds neighbours of the intended cell. A cell from which
+        no drawn move stays on the grid (a 1 × 1 grid without "stay") blocks.
 
     Returns
     -------
