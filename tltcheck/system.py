@@ -274,11 +274,34 @@ class CTS:
         return self.input_names[u] if self.input_names else str(int(u))
 
     def with_labels(self, labels: np.ndarray, ap: Sequence[str]) -> "CTS":
-        """The same transitions with another labelling (used when the environment changes)."""
-        return CTS._assemble(
+        """The same transitions with another labelling (used when the environment changes).
+
+        The derived transition arrays (reverse CSR, pair index) already
+        computed are shared, not rebuilt.
+
+        Examples
+        --------
+        >>> s = CTS.from_edges(2, 1, [0, 1], [0, 0], [1, 1], {"a": [1]})
+        >>> t = s.with_labels(np.array([[True, False], [True, True]]), ["a", "o"])
+        >>> t.ap, t.same_transitions(s)
+        (('a', 'o'), True)
+        """
+        out = CTS._assemble(
             self.n_states, self.n_inputs, self.indptr, self.succ, np.asarray(labels, bool), tuple(ap),
             self.initial, self.name, self.state_names, self.input_names,
         )
+        for key in ("pair_of_edge", "pair_nonempty", "admissible", "reverse"):
+            if key in self.__dict__:
+                out.__dict__[key] = self.__dict__[key]
+        return out
+
+    def same_transitions(self, other: "CTS") -> bool:
+        """True when ``other`` has exactly these states, inputs and transitions."""
+        if (self.n_states, self.n_inputs) != (other.n_states, other.n_inputs):
+            return False
+        if self.indptr is other.indptr and self.succ is other.succ:
+            return True
+        return np.array_equal(self.indptr, other.indptr) and np.array_equal(self.succ, other.succ)
 
     def summary(self) -> dict:
         """Sizes as a JSON-ready record."""

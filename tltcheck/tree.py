@@ -122,6 +122,9 @@ class TreeBuilder:
         self.live = live(system) if cut_to_live else np.ones(system.n_states, dtype=bool)
         self.nodes: list[Node] = []
         self._memo: dict[spot.formula, Node] = {}
+        self._next_id = 0
+        #: how many subtrees were computed / taken over from a previous builder
+        self.stats = {"built": 0, "reused": 0}
 
     def __len__(self) -> int:
         return len(self.nodes)
@@ -136,10 +139,51 @@ class TreeBuilder:
         return n
 
     def _new(self, kind, f, mask, children=(), reach_result=None) -> Node:
-        n = Node(len(self.nodes), kind, f, mask, tuple(children), reach_result)
+        n = Node(self._next_id, kind, f, mask, tuple(children), reach_result)
+        self._next_id += 1
         n.set.flags.writeable = False
         self.nodes.append(n)
+        self.stats["built"] += 1
         return n
+
+    def relabel(self, system: CTS) -> "TreeBuilder":
+        """A builder for ``system`` — the same transitions, another labelling —
+        that takes over every memoised subtree whose formula mentions no
+        proposition whose labels changed.
+
+        This is the incremental tree update of the adaptive planner: when a
+        region is sensed, only the subtrees that read it are recomputed.
+        ``Live`` depends on the transitions only and is shared.
+
+        Examples
+        --------
+        >>> s = CTS.from_edges(3, 1, [0, 1, 2], [0, 0, 0], [1, 2, 2], {"a": [2], "o": []})
+        >>> b = TreeBuilder(s); _ = b.tree("F a & G !o")
+        >>> s2 = s.with_labels(np.array([[False, False], [False, True], [True, False]]), ["a", "o"])
+        >>> b2 = b.relabel(s2); t = b2.tree("F a & G !o")
+        >>> t.root.tolist(), b2.stats
+        ([False, False, True], {'built': 3, 'reused': 3})
+        """
+        if not system.same_transitions(self.system):
+            raise InvalidArgument("relabel needs a system with the same transitions")
+        old = {a: self.system.labels[:, i] for i, a in enumerate(self.system.ap)}
+        new = {a: system.labels[:, i] for i, a in enumerate(system.ap)}
+        changed = {a for a in set(old) | set(new)
+                   if a not in old or a not in new or not np.array_equal(old[a], new[a])}
+        out = TreeBuilder.__new__(TreeBuilder)
+        out.system = system
+        out.cut_to_live = self.cut_to_live
+        out.live = self.live
+        out.nodes = []
+        out._memo = {}
+        out._next_id = self._next_id
+        out.stats = {"built": 0, "reused": 0}
+        for f, node in self._memo.items():
+            if not changed.intersection(str(a) for a in spot.atomic_prop_collect(f)):
+                out._memo[f] = node
+                out.nodes.append(node)
+                out.stats["reused"] += 1
+        return out
 
     def _make(self, f: spot.formula) -> Node:
         if f.is_boolean():
