@@ -298,3 +298,21 @@ def test_export_command(tmp_path, capsys):
     arena = spot.automaton(str(tmp_path / "arena.hoa"))
     assert arena.num_states() == out["sizes"]["vertices"]
     assert main(["export", str(sysfile), "--formula", "F zz", "--game", str(tmp_path / "x.gm")]) == 2
+
+
+def test_spot_strategy_garbage_on_lost_vertices_is_not_read():
+    """Regression (found by Hypothesis): on this game Spot's ``get_strategy``
+    holds values like 2^32 - 11 at vertices lost by their owner; reading
+    ``edge_storage`` there crashed the interpreter. Only the strategy at
+    vertices the controller wins is read, and it is checked to leave them.
+
+    1 → 1 (p) under input 0, so 1 wins ``F G p``; 0 → 1 wins too.
+    """
+    s = CTS.from_dict({"format": "tltcheck.cts/1", "states": 2, "inputs": 3, "ap": ["p", "q"],
+                       "labels": {"p": [1], "q": []}, "transitions": [[0, 0, [1]], [1, 0, [1]], [1, 2, [0]]]})
+    r = solve_game(s, "F G p", keep_arena=True)
+    assert max(spot.get_strategy(r.arena)) > r.game.n_edges  # the garbage is still there in Spot
+    assert r.winning.tolist() == [True, True]
+    c = r.strategy()
+    assert c.control(1, c.initial_memory(1)).tolist() == [0]
+    assert closed_loop_wins(s, "F G p", c, 0) and closed_loop_wins(s, "F G p", c, 1)

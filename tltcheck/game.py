@@ -276,15 +276,15 @@ def _digits(values: np.ndarray, width: int) -> np.ndarray:
     >>> _digits(np.array([0, 7, 105]), 4).tobytes()
     b'   0   7 105'
     """
-    v = values.astype(np.int64)
-    out = np.full((len(v), width), ord(" "), dtype=np.uint8)
-    ndig = np.ones(len(v), dtype=np.int64)
-    for k in range(1, width):
-        ndig += v >= 10**k
-    for k in range(width):
-        power = 10 ** (width - 1 - k)
-        put = ndig > width - 1 - k
-        out[put, k] = (v[put] // power) % 10 + ord("0")
+    # one integer division per column, in 32 bits where the values fit (several times faster)
+    v = values.astype(np.int32 if width < 10 else np.int64)
+    out = np.empty((len(v), width), dtype=np.uint8)
+    for k in range(width - 1, -1, -1):
+        q = v // 10
+        out[:, k] = (v - q * 10).astype(np.uint8) + ord("0")
+        if k < width - 1:
+            out[v == 0, k] = ord(" ")  # nothing left: a leading position
+        v = q
     return out
 
 
@@ -306,24 +306,25 @@ def arena_hoa(game: GameArena, acceptance: str) -> str:
     wi = len(str(max(V - 1, 0)))
     wc = len(str(max(game.n_colours - 1, 0)))
     R = wi + wc + 8  # "[t] " + id + " {" + c + "}" + "\n"
+    # vertex v's header is at row v + out_ptr[v]; its k-th edge (global index) at row k + v + 1
     header_row = np.arange(V, dtype=np.int64) + game.out_ptr[:-1]
-    is_header = np.zeros(V + E, dtype=bool)
-    is_header[header_row] = True
-    buf = np.full((V + E, R), ord(" "), dtype=np.uint8)
-    buf[:, -1] = ord("\n")
-    h = buf[header_row]
+    edge_row = np.arange(E, dtype=np.int64) + np.repeat(np.arange(1, V + 1, dtype=np.int64), np.diff(game.out_ptr))
+    buf = np.empty((V + E, R), dtype=np.uint8)
+    h = np.full((V, R), ord(" "), dtype=np.uint8)
+    h[:, -1] = ord("\n")
     h[:, :7] = np.frombuffer(b"State: ", dtype=np.uint8)
     h[:, 7 : 7 + wi] = _digits(np.arange(V), wi)
     buf[header_row] = h
-    e = np.empty((E, R), dtype=np.uint8)
-    e[:] = ord(" ")
+    del h
+    e = np.full((E, R), ord(" "), dtype=np.uint8)
     e[:, -1] = ord("\n")
     e[:, :4] = np.frombuffer(b"[t] ", dtype=np.uint8)
     e[:, 4 : 4 + wi] = _digits(game.dst, wi)
     e[:, 5 + wi] = ord("{")
     e[:, 6 + wi : 6 + wi + wc] = _digits(game.colour, wc)
     e[:, 6 + wi + wc] = ord("}")
-    buf[~is_header] = e
+    buf[edge_row] = e
+    del e
     players = "1 " * game.n_controller + "0 " * (V - game.n_controller)
     head = (
         f"HOA: v1\nStates: {V}\nStart: 0\nAP: 0\n"
@@ -400,8 +401,9 @@ class GameResult:
     automaton : ParityAutomaton
     game : GameArena
     timings : dict of str to float
-        Seconds per stage: ``translate``, ``product``, ``arena`` (HOA text
-        and parsing), ``solve``, ``total``.
+        Seconds per stage: ``translate``, ``product``, ``arena`` (handing
+        the arena to Spot; ``arena_text`` of it writes the HOA text, the rest
+        is Spot's parser), ``solve``, ``total``.
     """
 
     formula: str
@@ -492,10 +494,15 @@ def solve_game(system: CTS, formula: spot.formula | str, builder: str = "hoa", k
         vwin = np.zeros(game.n_vertices, dtype=bool)
         strat = np.zeros(game.n_vertices, dtype=np.int64)
         t3 = t4 = time.perf_counter()
+        t_text = 0.0
     else:
         if builder == "hoa":
-            arena = spot.automaton(arena_hoa(game, acceptance))
+            text = arena_hoa(game, acceptance)
+            t_text = time.perf_counter() - t2
+            arena = spot.automaton(text)
+            del text
         else:
+            t_text = 0.0
             arena = _arena_by_new_edge(game, acceptance)
         t3 = time.perf_counter()
         spot.solve_parity_game(arena, True)  # True: solve every vertex, not only the reachable part
@@ -507,7 +514,7 @@ def solve_game(system: CTS, formula: spot.formula | str, builder: str = "hoa", k
     n = system.n_states
     start = np.arange(n, dtype=np.int64) * Q + pa.delta[pa.initial, pa.letter_of_state] if n else np.zeros(0, np.int64)
     winning = vwin[start] if n else np.zeros(0, dtype=bool)
-    timings = {"translate": t1 - t0, "product": t2 - t1, "arena": t3 - t2, "solve": t4 - t3, "total": t4 - t0}
+    timings = {"translate": t1 - t0, "product": t2 - t1, "arena": t3 - t2, "arena_text": t_text, "solve": t4 - t3, "total": t4 - t0}
     return GameResult(str(f), winning, vwin, pa, game, choice, system.n_inputs, timings, arena if keep_arena else None)
 
 

@@ -1,0 +1,63 @@
+"""Benchmarks of the automaton baseline (``tltcheck bench game``)."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from . import benchmark
+from ..game import solve_game
+from ..system import CTS
+
+#: a formula whose automaton has three states and three colours
+FORMULA = "(G F a & F G !b) | a U b"
+
+
+def random_system(n: int, m: int = 2, k: int = 2, seed: int = 0) -> CTS:
+    """``n`` states, ``m`` inputs, ``k`` random successors per pair, two random labels."""
+    rng = np.random.default_rng(seed)
+    src = np.repeat(np.arange(n), m * k)
+    inp = np.tile(np.repeat(np.arange(m), k), n)
+    dst = rng.integers(0, n, size=n * m * k)
+    labels = {"a": np.flatnonzero(rng.random(n) < 0.5), "b": np.flatnonzero(rng.random(n) < 0.3)}
+    return CTS.from_edges(n, m, src, inp, dst, labels, name=f"random-{n}")
+
+
+def _row(system: CTS, builder: str) -> dict:
+    r = solve_game(system, FORMULA, builder=builder)
+    t = r.timings
+    sz = r.sizes
+    return {
+        "builder": builder,
+        "states": system.n_states,
+        "transitions": system.n_transitions,
+        **{k: sz[k] for k in ("automaton_states", "letters", "vertices", "edges")},
+        "seconds": {k: round(v, 4) for k, v in t.items()},
+        "product_plus_solve_s": round(t["product"] + t["arena"] + t["solve"], 4),
+        "vertices_per_s": round(sz["vertices"] / t["total"]) if t["total"] else None,
+        "arena_us_per_edge": round(1e6 * t["arena"] / max(sz["edges"], 1), 3),
+        "hoa_text_us_per_edge": round(1e6 * t["arena_text"] / max(sz["edges"], 1), 3),
+        "solve_us_per_edge": round(1e6 * t["solve"] / max(sz["edges"], 1), 3),
+        "winning": int(r.winning.sum()),
+    }
+
+
+@benchmark("game")
+def game_scaling(quick: bool = False) -> dict:
+    """Product + arena + solve time of the parity game as it grows past 10^6 vertices."""
+    sizes = [100, 1000] if quick else [1000, 10_000, 30_000, 120_000]
+    load_before = os.getloadavg()[0]
+    rows = [_row(random_system(n), "hoa") for n in sizes]
+    # the two ways of handing the arena to Spot, on the same game
+    cmp_n = 300 if quick else 20_000
+    builders = [_row(random_system(cmp_n), b) for b in ("hoa", "new_edge")]
+    return {
+        "formula": FORMULA,
+        "system": "random: 2 inputs, 2 successors per pair, labels a (p=0.5), b (p=0.3)",
+        "scaling": rows,
+        "builders": builders,
+        "largest_vertices": rows[-1]["vertices"],
+        # other processes on the machine skew the figures; the 1-minute load says how much
+        "load_average": {"before": round(load_before, 2), "after": round(os.getloadavg()[0], 2)},
+    }
