@@ -384,7 +384,8 @@ def systems(
         States are the cells of a width × height grid, inputs are the moves
         E, W, N, S, stay (a move off the grid is not admissible), and the
         disturbance adds neighbours of the intended cell. A cell from which
-        no drawn move stays on the grid (a 1 × 1 grid without "stay") blocks.
+        none of the ``n_inputs`` moves stays on the grid (a border cell when
+        the only input is E) blocks.
 
     Returns
     -------
