@@ -635,7 +635,8 @@ def _run_guarded(cfg: CampaignConfig, index: int) -> dict:
 
     try:
         signal.setitimer(signal.ITIMER_REAL, cfg.time_limit)
-        rec = evaluate_case(cfg, index, arm_shrink)
+        evaluate = getattr(cfg, "evaluate_case", None)  # a job other than a campaign (see _job_from_snapshot)
+        rec = evaluate(index, arm_shrink) if evaluate else evaluate_case(cfg, index, arm_shrink)
         status_extra: dict = {}
     except _CaseTimeout:
         rec, status_extra = {"index": int(index), "status": "timeout"}, {"limit_s": cfg.time_limit}
@@ -654,7 +655,7 @@ def _run_guarded(cfg: CampaignConfig, index: int) -> dict:
 def _worker_main(conn, snapshot: dict) -> None:
     """A worker process: receive case indices, send back records, until told to stop."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when to stop
-    cfg = CampaignConfig.from_snapshot(snapshot)
+    cfg = _job_from_snapshot(snapshot)
     _limit_memory(cfg.memory_limit)
     while True:
         try:
@@ -669,6 +670,27 @@ def _worker_main(conn, snapshot: dict) -> None:
             return  # a process that ran out of memory is not trusted with the next case
 
 
+def _job_from_snapshot(snapshot: dict) -> Any:
+    """The job a worker runs: a campaign, or another job that reuses these isolated workers.
+
+    Other jobs (for instance :class:`tltcheck.compare.CompareJob`) put
+    ``"job": "module:Class"`` in their snapshot; the class has
+    ``from_snapshot``, ``evaluate_case(index, arm_shrink)``,
+    ``describe_case(index)`` and the attributes ``time_limit``,
+    ``memory_limit``, ``workers``, ``chunk``, ``name`` and ``shrink``
+    that :func:`run_local` and :func:`run_dask` read.
+    """
+    job = snapshot.get("job")
+    if job is None:
+        return CampaignConfig.from_snapshot(snapshot)
+    import importlib
+
+    module, _, cls = str(job).partition(":")
+    if not module.startswith("tltcheck."):
+        raise InvalidArgument(f"job {job!r} is not a tltcheck class")
+    return getattr(importlib.import_module(module), cls).from_snapshot(snapshot)
+
+
 def _hard_deadline(cfg: CampaignConfig) -> float:
     # the in-process timer cannot interrupt a long call into C++ (Spot);
     # past this the parent kills the worker
@@ -678,6 +700,10 @@ def _hard_deadline(cfg: CampaignConfig) -> float:
 
 def _describe_lost(cfg: CampaignConfig, index: int, status: str, **extra) -> dict:
     rec: dict[str, Any] = {"index": int(index), "status": status, **extra}
+    describe = getattr(cfg, "describe_case", None)  # a job other than a campaign
+    if describe is not None:
+        rec.update(describe(index))
+        return rec
     try:  # regenerate the case (cheap) so the record still says what it was
         case = generate_case(cfg, index)
         rec["formula"] = str(case.formula)
@@ -796,7 +822,7 @@ def run_local(cfg: CampaignConfig, indices: Sequence[int], on_result: Callable[[
 
 def _dask_chunk(snapshot: dict, indices: list[int]) -> list[dict]:
     """A Dask task: one chunk of cases, run in the same isolated workers as a local run."""
-    cfg = CampaignConfig.from_snapshot(snapshot)
+    cfg = _job_from_snapshot(snapshot)
     out: list[dict] = []
     run_local(cfg, indices, out.append, workers=1)
     return out
