@@ -40,7 +40,7 @@ Examples
 >>> ab = Abstraction.build(model, grid, inputs, disturbance=([-0.25], [0.25]), measurement_error=0.0,
 ...                        regions={"goal": Region.boxes([[3.0, 4.0]])})
 >>> ab.post(0, 0).tolist(), ab.post(3, 0).tolist()   # [0,1] moves to [0.75, 2.25]; [3,4] can leave: outside = state 4
-([1, 2], [4])
+([0, 1, 2], [3, 4])
 >>> ab.system.ap, ab.system.label_set("goal_in").tolist()
 (('goal_in', 'goal_out'), [False, False, False, True, False])
 >>> str(polarize("!goal U goal", ["goal"]))

@@ -1,0 +1,154 @@
+"""``tltcheck abstract``, ``tltcheck solve-scenario``, ``tltcheck simulate``: scenarios of continuous dynamics."""
+
+from __future__ import annotations
+
+import json
+import resource
+import time
+
+
+def register(sub) -> None:
+    p = sub.add_parser("abstract", help="build (or load from the cache) a scenario's abstraction and print its size")
+    p.add_argument("scenario", help="scenario file, or a name under corpus/scenarios/")
+    p.add_argument("--no-cache", action="store_true", help="rebuild, and do not store the result")
+    p.add_argument("--out", help="also save the abstraction to this .npz path (plus its .json sidecar)")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(func=run_abstract)
+
+    p = sub.add_parser("solve-scenario", help="winning set of a scenario's specification on its abstraction")
+    p.add_argument("scenario")
+    p.add_argument("--engine", choices=("tlt", "automaton"), default="tlt",
+                   help="tlt: the tree's root set; automaton: the exact parity-game winning set")
+    p.add_argument("--formula", help="another formula over the scenario's regions (default: its specification)")
+    p.add_argument("--no-cache", action="store_true")
+    p.add_argument("--json", action="store_true", help="print a JSON record with the winning cells")
+    p.set_defaults(func=run_solve)
+
+    p = sub.add_parser("simulate", help="run the TLT controller of a formula on the true dynamics")
+    p.add_argument("scenario")
+    p.add_argument("--formula", help="formula over the scenario's regions (default: its specification)")
+    p.add_argument("--realizations", type=int, default=1)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--steps", type=int, default=200)
+    p.add_argument("--x0", help="start point, comma-separated (default: the scenario's first initial point)")
+    p.add_argument("--selection", default="random", help="input selection rule: random, first, last")
+    p.add_argument("--disturbance", default="uniform", help="uniform, vertices or zero")
+    p.add_argument("--until", default="set", help="TLT until variant (set or layered)")
+    p.add_argument("--out", help="write the runs to this JSON file (default: reports/simulations/SCENARIO.json)")
+    p.add_argument("--no-cache", action="store_true")
+    p.set_defaults(func=run_simulate)
+
+
+def _load(name: str, no_cache: bool):
+    from ..scenario import load_scenario, resolve_scenario
+
+    sc = load_scenario(resolve_scenario(name))
+    t0 = time.perf_counter()
+    ab, cached = sc.abstraction(use_cache=not no_cache)
+    return sc, ab, cached, time.perf_counter() - t0
+
+
+def _peak_mib() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def run_abstract(args) -> int:
+    sc, ab, cached, secs = _load(args.scenario, args.no_cache)
+    if args.out:
+        ab.save(args.out)
+    rec = {"scenario": sc.name, **ab.summary(), "cached": cached, "seconds": round(secs, 3),
+           "peak_rss_mib": round(_peak_mib(), 1)}
+    if args.json:
+        print(json.dumps(rec, indent=1))
+    else:
+        src = "loaded from the cache" if cached else "built"
+        print(f"{sc.name}: {rec['cells']} cells (+ outside), {rec['inputs']} inputs, {rec['transitions']} transitions "
+              f"({rec['pairs_leaving']} pairs can leave); {src} in {secs:.2f} s; key {rec['key'][:12]}")
+    return 0
+
+
+def solve(system, formula, engine: str):
+    """Winning mask of ``formula`` (already polarised) with the chosen engine."""
+    if engine == "tlt":
+        from ..tree import build_tree
+
+        return build_tree(system, formula).root
+    from ..game import solve_game
+
+    return solve_game(system, formula).winning
+
+
+def run_solve(args) -> int:
+    import numpy as np
+
+    from ..abstraction import polarize
+    from ..errors import ScenarioError
+    from ..records import to_jsonable
+
+    sc, ab, cached, t_abs = _load(args.scenario, args.no_cache)
+    text = args.formula or sc.formula
+    if not text:
+        raise ScenarioError(f"{sc.source}: field 'specification.formula': none given (use --formula)")
+    f = polarize(text, sc.regions_spec)
+    t0 = time.perf_counter()
+    win = np.asarray(solve(ab.system, f, args.engine), dtype=bool)
+    t_solve = time.perf_counter() - t0
+    cells = np.flatnonzero(win[: ab.n_cells])
+    init = ab.quantize(sc.initial).tolist() if sc.initial else []
+    rec = {
+        "scenario": sc.name, "formula": text, "polarized": str(f), "engine": args.engine,
+        "cells": ab.n_cells, "inputs": len(ab.inputs), "transitions": ab.n_transitions,
+        "winning_cells": int(len(cells)), "initial_cells": init,
+        "initial_winning": [bool(win[c]) for c in init],
+        "abstraction_seconds": round(t_abs, 3), "cached": cached, "solve_seconds": round(t_solve, 3),
+        "peak_rss_mib": round(_peak_mib(), 1), "key": ab.key,
+    }
+    if args.json:
+        rec["winning"] = cells
+        print(json.dumps(to_jsonable(rec)))
+    else:
+        print(f"{sc.name}: {rec['winning_cells']} of {ab.n_cells} cells win {text!r} ({args.engine}); "
+              f"initial {init} winning {rec['initial_winning']}; abstraction {t_abs:.2f} s"
+              f"{' (cached)' if cached else ''}, solve {t_solve:.2f} s, peak {rec['peak_rss_mib']:.0f} MiB")
+    return 0
+
+
+def run_simulate(args) -> int:
+    from pathlib import Path
+
+    from ..abstraction import polarize
+    from ..controller import TreeController
+    from ..errors import InvalidArgument, ScenarioError
+    from ..records import write_json_atomic
+    from ..simulation import simulate_many
+
+    sc, ab, cached, _ = _load(args.scenario, args.no_cache)
+    text = args.formula or sc.formula
+    if not text:
+        raise ScenarioError(f"{sc.source}: field 'specification.formula': none given (use --formula)")
+    if args.x0:
+        try:
+            x0 = [float(v) for v in args.x0.split(",")]
+        except ValueError:
+            raise InvalidArgument(f"--x0 must be comma-separated numbers, not {args.x0!r}") from None
+    elif sc.initial:
+        x0 = sc.initial[0]
+    else:
+        raise ScenarioError(f"{sc.source}: field 'specification.initial': none given (use --x0)")
+    f = polarize(text, sc.regions_spec)
+    ctrl = TreeController(ab.system, f, until=args.until)
+    runs = simulate_many(ab, ctrl, x0, realizations=args.realizations, seed=args.seed, steps=args.steps,
+                         selection=args.selection, disturbance=args.disturbance)
+    stops: dict[str, int] = {}
+    for r in runs:
+        stops[r.stop] = stops.get(r.stop, 0) + 1
+    out = Path(args.out) if args.out else Path("reports") / "simulations" / f"{sc.name}.json"
+    write_json_atomic(out, {
+        "scenario": sc.name, "formula": text, "polarized": str(f), "x0": x0, "seed": args.seed,
+        "selection": args.selection, "disturbance": args.disturbance, "until": args.until,
+        "in_root": bool(ctrl.root[ab.quantize([x0])[0]]), "stops": stops,
+        "abstraction_violations": sum(len(r.abstraction_violations) for r in runs),
+        "runs": [r.to_dict() for r in runs],
+    }, indent=None)
+    print(f"{sc.name}: {len(runs)} runs of {text!r} from {x0}: {stops}; written {out}")
+    return 0
