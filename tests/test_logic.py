@@ -73,3 +73,16 @@ def test_nnf_and_atoms():
 def test_rename_by_polarity():
     f = rename_literals(parse("!(a | X !a)"), {"a": "a_in"}, {"a": "a_out"})
     assert str(f) == "!a_out & Xa_in"
+
+
+def test_canonical_text_reads_back_and_ignores_creation_order():
+    from tltcheck.logic import canonical_text
+
+    gen = spot.randltl(["a", "b", "c"], seed=11, tree_size=(3, 25))
+    for _ in range(300):
+        f = next(gen)
+        text = canonical_text(f)
+        assert spot.formula(text) == f, (str(f), text)
+    g1 = spot.formula("(c & b) | (a U (c | b))")
+    g2 = spot.formula("(a U (b | c)) | (b & c)")
+    assert g1 == g2 and canonical_text(g1) == canonical_text(g2) == "(a U (b | c)) | (b & c)"

@@ -44,7 +44,7 @@ import numpy as np
 import spot
 
 from .errors import InvalidArgument
-from .logic import parse, to_tree_form
+from .logic import canonical_text, parse, to_tree_form
 from .monitor import Monitor
 from .operators import inputs_into
 from .system import CTS
@@ -148,7 +148,7 @@ class TreeController:
 
     def describe(self) -> dict:
         """How to rebuild this controller (stored in witnesses)."""
-        return {"kind": "tlt", "formula": str(self.formula), "until": self.until, "selection": self.selection,
+        return {"kind": "tlt", "formula": canonical_text(self.formula), "until": self.until, "selection": self.selection,
                 "simplify": self.monitor.simplify, "rules": list(self.rules)}
 
     # -------------------------------------------------------------- queries
@@ -177,7 +177,7 @@ class TreeController:
             reason = "state outside the root set of the task"
         elif not cset.any():
             reason = "empty control set"
-        return Decision(int(x), str(task), inputs.tolist(), np.flatnonzero(cset).tolist(), bool(reason), reason)
+        return Decision(int(x), canonical_text(task), inputs.tolist(), np.flatnonzero(cset).tolist(), bool(reason), reason)
 
     # ------------------------------------------------------------ internals
     def _into(self, x: int, target: np.ndarray) -> np.ndarray:

@@ -40,6 +40,7 @@ __all__ = [
     "is_state_formula",
     "rename_literals",
     "formula_size",
+    "canonical_text",
     "TEMPORAL_KINDS",
 ]
 
@@ -188,3 +189,51 @@ def rename_literals(f: spot.formula, positive: dict[str, str], negative: dict[st
         return g.map(go)
 
     return go(f)
+
+
+_BINARY = None
+
+
+@lru_cache(maxsize=65536)
+def canonical_text(f: spot.formula) -> str:
+    """Spot syntax of ``f`` with the operands of ``&`` and ``|`` sorted by
+    their own text, so that the text does not depend on the order in which
+    subformulas were first created in this process (Spot orders n-ary
+    operands by creation). Use it wherever formulas are written to results
+    that must be identical across processes; ``parse`` reads it back to the
+    same formula.
+
+    Examples
+    --------
+    >>> canonical_text(spot.formula("G b & (a | X c)")) == canonical_text(spot.formula("(X c | a) & G b"))
+    True
+    >>> canonical_text(spot.formula("(c | a) U !(b & a)"))
+    '(a | c) U !(a & b)'
+    >>> canonical_text(spot.formula("X(0) | G F b"))
+    'G F b | X(0)'
+    """
+    global _BINARY
+    if _BINARY is None:
+        _BINARY = {spot.op_U: "U", spot.op_W: "W", spot.op_R: "R", spot.op_M: "M",
+                   spot.op_Implies: "->", spot.op_Equiv: "<->", spot.op_Xor: "xor"}
+    k = f.kind()
+    if k in (spot.op_tt, spot.op_ff, spot.op_ap):
+        return str(f)
+    if k in (spot.op_And, spot.op_Or):
+        return (" & " if k == spot.op_And else " | ").join(sorted(_operand(g) for g in f))
+    if k in _BINARY:
+        return f"{_operand(f[0])} {_BINARY[k]} {_operand(f[1])}"
+    prefix = {spot.op_Not: "!", spot.op_X: "X", _OP_STRONG_X: "X[!]", spot.op_F: "F", spot.op_G: "G"}.get(k)
+    if prefix is None:
+        raise FormulaError(f"canonical_text: operator {f.kindstr()} is not LTL")
+    child = f[0]
+    if child.kind() in (spot.op_tt, spot.op_ff):
+        return f"{prefix}({child})"  # "X0" would read as a proposition named X0
+    return f"{prefix}{'' if k == spot.op_Not else ' '}{_operand(child)}"
+
+
+def _operand(g: spot.formula) -> str:
+    text = canonical_text(g)
+    simple = g.kind() in (spot.op_tt, spot.op_ff, spot.op_ap, spot.op_Not, spot.op_X, _OP_STRONG_X,
+                          spot.op_F, spot.op_G)
+    return text if simple else f"({text})"

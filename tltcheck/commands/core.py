@@ -45,7 +45,7 @@ def _load(path: str):
 
 def solve_record(system, formula: str, engine: str) -> dict:
     """The JSON record of ``tltcheck solve`` (shared by both engines)."""
-    from ..logic import parse
+    from ..logic import canonical_text, parse
 
     f = parse(formula, system.ap)
     t0 = time.perf_counter()
@@ -62,7 +62,7 @@ def solve_record(system, formula: str, engine: str) -> dict:
         extra = {k: v for k, v in result.to_dict().items() if k not in ("winning", "formula", "states", "engine")}
     return {
         "engine": engine,
-        "formula": str(f),
+        "formula": canonical_text(f),
         "system": system.name,
         "states": system.n_states,
         "winning": np.flatnonzero(mask).tolist(),
@@ -109,7 +109,9 @@ def cmd_control(args) -> int:
     ctl = TreeController(system, args.formula, until=args.until, selection=args.selection, rules=args.rule)
     task = ctl.initial_memory(x)
     d = ctl.decide(x, task)
-    nxt = str(ctl.monitor.progress(task, system.label_of(x)))
+    from ..logic import canonical_text
+
+    nxt = canonical_text(ctl.monitor.progress(task, system.label_of(x)))
     rec = {**d.to_dict(), "progressed_task": nxt, "label": sorted(system.label_of(x))}
     if args.json:
         print(json.dumps(rec))
