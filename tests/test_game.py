@@ -217,6 +217,8 @@ def test_zero_states_and_zero_transitions():
     empty = CTS.from_edges(0, 1, [], [], [], {"p": []})
     r = solve_game(empty, "G p")
     assert r.winning.tolist() == [] and r.to_dict()["winning"] == []
+    no_inputs = CTS.from_edges(2, 0, [], [], [], {"p": [0]})
+    assert solve_game(no_inputs, "G p").winning.tolist() == [False, False]
     stuck = CTS.from_edges(3, 2, [], [], [], {"p": [0, 1, 2]})
     r = solve_game(stuck, "true")
     assert r.winning.tolist() == [False] * 3  # deadlocks satisfy no formula
@@ -249,12 +251,19 @@ def test_result_record_and_errors():
 
 
 @given(systems(max_states=5))
-def test_builders_agree(s):
-    """The HOA text and the new_edge arena are the same game."""
+def test_builders_and_pruning_agree(s):
+    """The HOA text and the new_edge arena are the same game; the product cut
+    to the vertices reachable from the start vertices has the same W, and the
+    full product's strategy wins there too."""
     for f in ("G F p & F G !q", "p U q"):
         a = solve_game(s, f, builder="hoa")
         b = solve_game(s, f, builder="new_edge")
         assert (a.vertex_winning == b.vertex_winning).all()
+        full = solve_game(s, f, reachable_only=False)
+        assert (full.winning == a.winning).all()
+        assert full.game.n_vertices >= a.game.n_vertices
+        for x0 in np.flatnonzero(full.winning).tolist():
+            assert closed_loop_wins(s, f, full.strategy(), x0)
 
 
 def test_letters_evaluated_once_per_distinct_label():
@@ -265,9 +274,9 @@ def test_letters_evaluated_once_per_distinct_label():
 
 
 # -------------------------------------------------------------------- export
-@given(systems(max_states=5), st.sampled_from(["F G p", "p U q", "G F p & G F q", "X p"]))
-def test_pgsolver_export_solves_to_the_same_winning_set(s, formula):
-    r = solve_game(s, formula)
+@given(systems(max_states=5), st.sampled_from(["F G p", "p U q", "G F p & G F q", "X p"]), st.booleans())
+def test_pgsolver_export_solves_to_the_same_winning_set(s, formula, reachable_only):
+    r = solve_game(s, formula, reachable_only=reachable_only)
     text = game_pgsolver(r, s)
     g = spot.automaton(text)
     spot.solve_parity_game(g, True)

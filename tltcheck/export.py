@@ -30,7 +30,7 @@ Examples
 >>> from tltcheck.game import solve_game
 >>> s = CTS.from_edges(2, 1, [0], [0], [1], {"a": [1]})
 >>> print(game_pgsolver(solve_game(s, "F a"), s).splitlines()[0])
-parity 7;
+parity 3;
 """
 
 from __future__ import annotations
@@ -77,35 +77,30 @@ def pgsolver_start_vertices(result: GameResult, system: CTS) -> np.ndarray:
     pa = result.automaton
     Q = pa.n_states
     start = np.arange(system.n_states) * Q + pa.delta[pa.initial, pa.letter_of_state]
-    return first[start]
+    return first[result.game.controller_id[start]]
 
 
 def game_pgsolver(result: GameResult, system: CTS) -> str:
     """The product game in PGSolver format (see the module notes for the encoding)."""
     g = result.game
-    pa = result.automaton
-    Q, C, nC = pa.n_states, g.n_colours, g.n_controller
-    m = max(system.n_inputs, 1)
+    C, nC = g.n_colours, g.n_controller
     keys, edge_copy, _ = _copies(result)
     n_copies = len(keys)
     D = g.n_vertices - nC
     sink = n_copies + D
-    lines = [""]
-    dist_id = lambda v: n_copies + (v - nC)  # noqa: E731 - a one-line renumbering
+    vx, vq, vu = g.vertex_x.tolist(), g.vertex_q.tolist(), g.vertex_u.tolist()
+    lines = [f"parity {sink};"]
     for k, key in enumerate(keys.tolist()):
         v, c = divmod(key, C)
-        x, q = divmod(v, Q)
         succ = g.dst[g.out_ptr[v] : g.out_ptr[v + 1]]
-        targets = ",".join(str(dist_id(int(t))) for t in succ) if len(succ) else str(sink)
-        lines.append(f'{k} {c} 1 {targets} "x={x} q={q}";')
+        # disturbance vertex v has PGSolver id n_copies + (v - nC)
+        targets = ",".join(map(str, (succ - nC + n_copies).tolist())) if len(succ) else str(sink)
+        lines.append(f'{k} {c} 1 {targets} "x={vx[v]} q={vq[v]}";')
     d_lo = int(g.out_ptr[nC])
     for j in range(D):
         v = nC + j
-        a, q = divmod(j, Q)
-        x, u = divmod(int(g.pairs[a]), m)
         lo, hi = int(g.out_ptr[v]) - d_lo, int(g.out_ptr[v + 1]) - d_lo
         targets = ",".join(map(str, edge_copy[lo:hi].tolist()))
-        lines.append(f'{n_copies + j} 0 0 {targets} "x={x} q={q} u={u}";')
+        lines.append(f'{n_copies + j} 0 0 {targets} "x={vx[v]} q={vq[v]} u={vu[v]}";')
     lines.append(f'{sink} 0 0 {sink} "sink";')
-    lines[0] = f"parity {sink};"
     return "\n".join(lines) + "\n"

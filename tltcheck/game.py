@@ -180,18 +180,21 @@ def translate(system: CTS, formula: spot.formula) -> ParityAutomaton:
 class GameArena:
     """The product game as arrays (edges sorted by source vertex).
 
-    Vertex ``x * Q + q`` is the controller vertex ``(x, q)``; vertex
-    ``n_controller + a * Q + q`` is the disturbance vertex ``(x, q, u)`` of
-    the ``a``-th admissible pair ``(x, u)`` (in pair order).
+    Controller vertices come first (``0 .. n_controller-1``), then the
+    disturbance vertices. Before pruning, vertex ``x * Q + q`` is ``(x, q)``
+    and vertex ``n * Q + a * Q + q`` is ``(x, q, u)`` for the ``a``-th
+    admissible pair ``(x, u)``; pruning keeps that order and renumbers.
 
     Attributes
     ----------
-    n_controller, n_vertices : int
+    n_controller, n_vertices, n_colours : int
     out_ptr : ndarray of int64, shape (n_vertices + 1,)
         CSR offsets of each vertex's edges in ``dst`` / ``colour``.
     dst, colour : ndarray of int64
-    pairs : ndarray of int64
-        The admissible pairs ``x * m + u`` in order (``a`` indexes it).
+    vertex_x, vertex_q, vertex_u : ndarray of int64
+        What each vertex is: ``(x, q)`` with ``u = -1``, or ``(x, q, u)``.
+    controller_id : ndarray of int64, shape (n_states * Q,)
+        The vertex of ``(x, q)`` at index ``x * Q + q``, -1 if pruned.
     """
 
     n_controller: int
@@ -199,7 +202,10 @@ class GameArena:
     out_ptr: np.ndarray
     dst: np.ndarray
     colour: np.ndarray
-    pairs: np.ndarray
+    vertex_x: np.ndarray
+    vertex_q: np.ndarray
+    vertex_u: np.ndarray
+    controller_id: np.ndarray
     n_colours: int
 
     @property
@@ -211,6 +217,10 @@ class GameArena:
         out = np.zeros(self.n_vertices, dtype=bool)
         out[: self.n_controller] = True
         return out
+
+    def edge_source(self) -> np.ndarray:
+        """The source vertex of every edge."""
+        return np.repeat(np.arange(self.n_vertices, dtype=np.int64), np.diff(self.out_ptr))
 
 
 def _ranges(starts: np.ndarray, lens: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -225,16 +235,24 @@ def _ranges(starts: np.ndarray, lens: np.ndarray) -> tuple[np.ndarray, np.ndarra
     return row, pos
 
 
-def build_game(system: CTS, pa: ParityAutomaton) -> GameArena:
+def build_game(system: CTS, pa: ParityAutomaton, reachable_only: bool = False) -> GameArena:
     """The product game of DESIGN §3 as arrays, without any Python loop over edges.
+
+    With ``reachable_only``, only the vertices reachable from the start
+    vertices ``(x0, δ(q0, L(x0)))`` of all states are kept: W and the
+    strategy from W only ever visit those.
 
     Examples
     --------
     >>> from tltcheck.system import CTS
     >>> s = CTS.from_edges(2, 1, [0, 1], [0, 0], [1, 1], {"a": [1]})
-    >>> g = build_game(s, translate(s, spot.formula("F a")))
+    >>> pa = translate(s, spot.formula("F a"))
+    >>> g = build_game(s, pa)
     >>> g.n_controller, g.n_vertices, g.n_edges
     (4, 8, 8)
+    >>> g = build_game(s, pa, reachable_only=True)
+    >>> g.n_controller, g.n_vertices, g.n_edges
+    (2, 4, 4)
     """
     n, m, Q = system.n_states, system.n_inputs, pa.n_states
     nC = n * Q
@@ -256,17 +274,47 @@ def build_game(system: CTS, pa: ParityAutomaton) -> GameArena:
     lx = pa.letter_of_state[xp]
     d_dst = xp * Q + pa.delta[q, lx]
     d_col = pa.colour[q, lx]
-    out_ptr = np.zeros(nC + A * Q + 1, dtype=np.int64)
-    np.cumsum(np.concatenate([cdeg, np.repeat(plen, Q)]), out=out_ptr[1:])
-    return GameArena(
-        n_controller=nC,
-        n_vertices=nC + A * Q,
-        out_ptr=out_ptr,
-        dst=np.concatenate([c_dst, d_dst]),
-        colour=np.concatenate([np.zeros(len(c_dst), np.int64), d_col]),
-        pairs=pairs,
-        n_colours=max(pa.n_colours, 1),
-    )
+    deg = np.concatenate([cdeg, np.repeat(plen, Q)])
+    dst = np.concatenate([c_dst, d_dst])
+    colour = np.concatenate([np.zeros(len(c_dst), np.int64), d_col])
+    mm = max(m, 1)
+    qs = np.arange(Q, dtype=np.int64)
+    vertex_x = np.concatenate([np.repeat(np.arange(n, dtype=np.int64), Q), np.repeat(pairs // mm, Q)])
+    vertex_q = np.concatenate([np.tile(qs, n), np.tile(qs, A)])
+    vertex_u = np.concatenate([np.full(nC, -1, np.int64), np.repeat(pairs % mm, Q)])
+    V = nC + A * Q
+    keep = None
+    if reachable_only and V:
+        starts = np.arange(n, dtype=np.int64) * Q + pa.delta[pa.initial, pa.letter_of_state]
+        keep = _reachable(V, deg, dst, starts)
+    if keep is not None:
+        new_id = np.cumsum(keep) - 1
+        edge_keep = np.repeat(keep, deg)
+        deg, dst, colour = deg[keep], new_id[dst[edge_keep]], colour[edge_keep]
+        vertex_x, vertex_q, vertex_u = vertex_x[keep], vertex_q[keep], vertex_u[keep]
+        controller_id = np.where(keep[:nC], new_id[:nC], -1)
+        nC, V = int(keep[:nC].sum()), int(keep.sum())
+    else:
+        controller_id = np.arange(nC, dtype=np.int64)
+    out_ptr = np.zeros(V + 1, dtype=np.int64)
+    np.cumsum(deg, out=out_ptr[1:])
+    return GameArena(nC, V, out_ptr, dst, colour, vertex_x, vertex_q, vertex_u, controller_id, max(pa.n_colours, 1))
+
+
+def _reachable(V: int, deg: np.ndarray, dst: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    """Boolean mask of the vertices reachable from ``starts`` (frontier by frontier)."""
+    out_ptr = np.zeros(V + 1, dtype=np.int64)
+    np.cumsum(deg, out=out_ptr[1:])
+    seen = np.zeros(V, dtype=bool)
+    frontier = np.unique(starts)
+    seen[frontier] = True
+    while len(frontier):
+        _, pos = _ranges(out_ptr[frontier], deg[frontier])
+        nxt = dst[pos]
+        nxt = nxt[~seen[nxt]]
+        seen[nxt] = True  # repeated entries are harmless: the mask is set, unique() below dedups
+        frontier = np.unique(nxt)
+    return seen
 
 
 def _digits(values: np.ndarray, width: int) -> np.ndarray:
@@ -298,7 +346,9 @@ def arena_hoa(game: GameArena, acceptance: str) -> str:
 
     Examples
     --------
-    >>> g = GameArena(1, 2, np.array([0, 1, 2]), np.array([1, 0]), np.array([0, 1]), np.array([0]), 2)
+    >>> from tltcheck.system import CTS
+    >>> s = CTS.from_edges(1, 1, [0], [0], [0], {"a": [0]})
+    >>> g = build_game(s, translate(s, spot.formula("G a")), reachable_only=True)
     >>> print(" ".join(arena_hoa(g, "Inf(1) | Fin(0)").split()))  # doctest: +ELLIPSIS
     HOA: v1 States: 2 Start: 0 AP: 0 acc-name: parity max odd 2 ... --BODY-- State: 0 [t] 1 {0} State: 1 [t] 0 {1} --END--
     """
@@ -340,7 +390,7 @@ def _arena_by_new_edge(game: GameArena, acceptance: str) -> Any:
     arena = spot.make_twa_graph(spot.make_bdd_dict())
     arena.set_acceptance(game.n_colours, spot.acc_code(acceptance))
     arena.new_states(game.n_vertices)
-    src = np.repeat(np.arange(game.n_vertices), np.diff(game.out_ptr)).tolist()
+    src = game.edge_source().tolist()
     for s, d, c in zip(src, game.dst.tolist(), game.colour.tolist()):
         arena.new_edge(s, d, buddy.bddtrue, [c])
     spot.set_state_players(arena, game.owner().tolist())
@@ -449,7 +499,13 @@ class GameResult:
         }
 
 
-def solve_game(system: CTS, formula: spot.formula | str, builder: str = "hoa", keep_arena: bool = False) -> GameResult:
+def solve_game(
+    system: CTS,
+    formula: spot.formula | str,
+    builder: str = "hoa",
+    reachable_only: bool = True,
+    keep_arena: bool = False,
+) -> GameResult:
     """Solve the product game of ``system`` and ``formula`` on every vertex.
 
     Parameters
@@ -461,6 +517,10 @@ def solve_game(system: CTS, formula: spot.formula | str, builder: str = "hoa", k
     builder : {"hoa", "new_edge"}
         How the arena reaches Spot: HOA text written by numpy (fast), or one
         ``new_edge`` call per edge (kept for measurement).
+    reachable_only : bool
+        Build only the vertices reachable from the start vertices of all
+        states (the default; W and the strategy are the same, the arena is
+        smaller). ``False`` builds every ``(x, q)``.
     keep_arena : bool
         Keep the solved Spot arena on the result (``.arena``).
 
@@ -484,17 +544,17 @@ def solve_game(system: CTS, formula: spot.formula | str, builder: str = "hoa", k
     t0 = time.perf_counter()
     pa = translate(system, f)
     t1 = time.perf_counter()
-    game = build_game(system, pa)
+    game = build_game(system, pa, reachable_only=reachable_only)
     t2 = time.perf_counter()
     acceptance = str(pa.aut.get_acceptance()) if pa.n_colours else "f"
-    nC, Q = game.n_controller, pa.n_states
+    n, Q = system.n_states, pa.n_states
     arena = None
+    t_text = 0.0
+    choice = np.full(n * Q, -1, dtype=np.int64)
     if game.n_edges == 0:
         # no admissible input anywhere (or no state): every controller vertex is a dead end
         vwin = np.zeros(game.n_vertices, dtype=bool)
-        strat = np.zeros(game.n_vertices, dtype=np.int64)
         t3 = t4 = time.perf_counter()
-        t_text = 0.0
     else:
         if builder == "hoa":
             text = arena_hoa(game, acceptance)
@@ -502,30 +562,33 @@ def solve_game(system: CTS, formula: spot.formula | str, builder: str = "hoa", k
             arena = spot.automaton(text)
             del text
         else:
-            t_text = 0.0
             arena = _arena_by_new_edge(game, acceptance)
         t3 = time.perf_counter()
         spot.solve_parity_game(arena, True)  # True: solve every vertex, not only the reachable part
         vwin = np.fromiter(spot.get_state_winners(arena), dtype=bool, count=game.n_vertices)
         strat = np.fromiter(spot.get_strategy(arena), dtype=np.int64, count=game.n_vertices)
         t4 = time.perf_counter()
-        src = _check_edge_numbering(arena, game, strat)
-    choice = _controller_choice(game, vwin, strat, src, system.n_inputs) if game.n_edges else np.full(nC, -1, np.int64)
-    n = system.n_states
+        src = _check_edge_numbering(arena, game)
+        won, u = _controller_choice(game, vwin, strat, src)
+        choice[game.vertex_x[won] * Q + game.vertex_q[won]] = u
     start = np.arange(n, dtype=np.int64) * Q + pa.delta[pa.initial, pa.letter_of_state] if n else np.zeros(0, np.int64)
-    winning = vwin[start] if n else np.zeros(0, dtype=bool)
-    timings = {"translate": t1 - t0, "product": t2 - t1, "arena": t3 - t2, "arena_text": t_text, "solve": t4 - t3, "total": t4 - t0}
+    sid = game.controller_id[start]
+    if np.any(sid < 0):
+        raise AssertionError("a start vertex is missing from the arena")
+    winning = vwin[sid] if n else np.zeros(0, dtype=bool)
+    timings = {"translate": t1 - t0, "product": t2 - t1, "arena": t3 - t2, "arena_text": t_text,
+               "solve": t4 - t3, "total": t4 - t0}
     return GameResult(str(f), winning, vwin, pa, game, choice, system.n_inputs, timings, arena if keep_arena else None)
 
 
-def _check_edge_numbering(arena: Any, game: GameArena, strat: np.ndarray) -> None:
-    """The strategy is read through our own edge order: check that Spot kept it,
-    and that every controller vertex it wins has a strategy edge leaving it."""
+def _check_edge_numbering(arena: Any, game: GameArena) -> np.ndarray:
+    """The strategy is read through our own edge order: check that Spot kept it
+    (on a sample of edges). Returns the source vertex of every edge."""
     E = game.n_edges
     if arena.num_edges() != E:
         raise AssertionError(f"Spot's arena has {arena.num_edges()} edges, expected {E}")
     probe = np.unique(np.concatenate([[1, E], np.linspace(1, E, num=min(E, 16)).astype(np.int64)]))
-    src = np.repeat(np.arange(game.n_vertices), np.diff(game.out_ptr))
+    src = game.edge_source()
     for k in probe.tolist():
         es = arena.edge_storage(int(k))
         if es.src != src[k - 1] or es.dst != game.dst[k - 1]:
@@ -533,16 +596,16 @@ def _check_edge_numbering(arena: Any, game: GameArena, strat: np.ndarray) -> Non
     return src
 
 
-def _controller_choice(game: GameArena, vwin: np.ndarray, strat: np.ndarray, src: np.ndarray, n_inputs: int) -> np.ndarray:
-    """Input chosen at every controller vertex the controller wins, -1 elsewhere."""
-    nC, E = game.n_controller, game.n_edges
-    choice = np.full(nC, -1, dtype=np.int64)
-    won = np.flatnonzero(vwin[:nC])
+def _controller_choice(game: GameArena, vwin: np.ndarray, strat: np.ndarray, src: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The controller vertices the controller wins and the input Spot's strategy picks at each.
+
+    Spot's strategy holds garbage at vertices lost by their owner (see
+    ``docs/game.md``), so only won controller vertices are read, and each
+    entry is checked to be an edge leaving its vertex.
+    """
+    E = game.n_edges
+    won = np.flatnonzero(vwin[: game.n_controller])
     e = strat[won]
     if np.any((e < 1) | (e > E)) or np.any(src[np.clip(e, 1, max(E, 1)) - 1] != won):
         raise AssertionError("Spot's strategy has no edge out of a vertex the controller wins")
-    Q = (game.n_vertices - nC) // max(len(game.pairs), 1)
-    # edge e leads to disturbance vertex dst[e-1] = nC + a * Q + q
-    a = (game.dst[e - 1] - nC) // max(Q, 1)
-    choice[won] = game.pairs[a] % max(n_inputs, 1)
-    return choice
+    return won, game.vertex_u[game.dst[e - 1]]
