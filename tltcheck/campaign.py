@@ -67,7 +67,7 @@ import numpy as np
 import spot
 
 from .errors import InvalidArgument, ScenarioError, TltcheckError
-from .logic import formula_size, parse
+from .logic import atoms, formula_size, parse
 from .properties import PROPERTIES, VIOLATED, CaseContext, PropertyResult, run_property
 from .records import append_jsonl, to_jsonable, write_json_atomic
 from .strategies import FORMULA_GENERATORS, SYSTEM_GENERATORS, Case, RandomSource
@@ -459,7 +459,8 @@ def shrink_case(case: Case, still_fails: Callable[[Case], bool], max_steps: int 
     labels) and smaller formulas (a subformula replaced by one of its
     children or a constant), keeping the first candidate that still fails,
     until none does, ``max_steps`` candidates have been evaluated, or the
-    ``deadline`` (a :func:`time.monotonic` value) passes. Every kept
+    ``deadline`` (a :func:`time.monotonic` value) passes; then drops the
+    propositions the formula no longer uses. Every kept
     candidate is smaller in the order (states, formula size, inputs,
     transitions, labels), so shrinking terminates.
 
@@ -517,6 +518,19 @@ def shrink_case(case: Case, still_fails: Callable[[Case], bool], max_steps: int 
                 break
     except (StopIteration, _CaseTimeout):
         pass
+    # last, cosmetic: drop the propositions the formula does not use
+    used = set(atoms(best.formula))
+    keep = [j for j, a in enumerate(best.system.ap) if a in used]
+    if len(keep) < len(best.system.ap) and (deadline is None or time.monotonic() < deadline):
+        s = best.system
+        cand = Case(s.with_labels(s.labels[:, keep], [s.ap[j] for j in keep]), best.formula, best.meta)
+        try:
+            if still_fails(cand):
+                best = cand
+        except (KeyboardInterrupt, _CaseTimeout, MemoryError):
+            raise
+        except Exception:
+            pass
     return best, {"evaluations": evaluations, "accepted": accepted, "complete": complete}
 
 
