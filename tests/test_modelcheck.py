@@ -113,3 +113,17 @@ def test_empty_system_and_record():
     assert set(rec["timings"]) == {"universal", "all_paths", "existential"}
     assert all_paths_set(s, "true").tolist() == [True, True]
     assert all_paths_set(s, "false").tolist() == [False, False]
+
+
+def test_modelcheck_command(tmp_path, capsys):
+    import json
+
+    from tltcheck.cli import main
+
+    s = CTS.from_edges(2, 1, [0, 0, 1], [0, 0, 0], [0, 1, 1], {"p": [0], "q": [1]})
+    path = tmp_path / "s.json"
+    s.save(path)
+    assert main(["modelcheck", str(path), "--formula", "G p | F q", "--json"]) == 0
+    rec = json.loads(capsys.readouterr().out)
+    assert rec["universal"] == [1] and rec["all_paths"] == [0, 1] and rec["existential"] == [0, 1]
+    assert main(["modelcheck", str(path), "--formula", "G r"]) == 2

@@ -18,7 +18,9 @@ lost by their owner — the controller — as DESIGN §1 requires.
 
 A start state ``x0`` is the vertex ``(x0, δ(q0, L(x0)))``: the automaton has
 already read the first letter, the label of ``x0``. The exact winning set W
-holds the ``x0`` whose start vertex the controller wins.
+holds the ``x0`` whose start vertex the controller wins. By default the arena
+is cut to the vertices reachable from the start vertices of all states
+(``reachable_only``); W is the same either way.
 
 The product is built with numpy: the automaton's transition is evaluated once
 per *distinct* label vector of the system (its edge guards are evaluated on

@@ -1,9 +1,15 @@
-"""``tltcheck export``: write what the automaton baseline solves in standard formats.
+"""The exact side's commands.
+
+``tltcheck export``: write what the automaton baseline solves in standard formats.
 
 ``tltcheck export SYSTEM.json --formula F --game FILE.gm --automaton FILE.hoa
 [--arena FILE.hoa] [--json]`` writes the product game in PGSolver format, the
 deterministic parity automaton in HOA and, optionally, the arena exactly as
 handed to Spot; it prints the sizes and the exact winning set.
+
+``tltcheck modelcheck SYSTEM.json --formula F [--json]``: model checking
+without control (inputs become nondeterminism): the universal TLT set, the
+all-paths set (Spot) and the existential TLT set, which nest in that order.
 """
 
 from __future__ import annotations
@@ -21,6 +27,11 @@ def register(sub) -> None:
     p.add_argument("--arena", metavar="FILE.hoa", help="write the arena as given to Spot (HOA, spot-state-player)")
     p.add_argument("--json", action="store_true", help="print the result as one JSON record")
     p.set_defaults(func=run_export)
+    q = sub.add_parser("modelcheck", help="model checking without control: universal ⊆ all paths ⊆ existential")
+    q.add_argument("system", help="system file (tltcheck.cts/1 JSON)")
+    q.add_argument("--formula", "-f", required=True, help="LTL formula (Spot syntax)")
+    q.add_argument("--json", action="store_true", help="print the result as one JSON record")
+    q.set_defaults(func=run_modelcheck)
 
 
 def _write(path: str, text: str) -> None:
@@ -61,4 +72,19 @@ def run_export(args) -> int:
               f"{s['edges']} edges; {len(record['winning'])}/{record['states']} states winning")
         for what, path in written.items():
             print(f"written {what}: {path}")
+    return 0
+
+
+def run_modelcheck(args) -> int:
+    from ..logic import parse
+    from ..modelcheck import model_check
+    from ..system import load_system
+
+    system = load_system(args.system)
+    rec = model_check(system, parse(args.formula, system.ap))
+    if args.json:
+        print(json.dumps(rec))
+    else:
+        for name in ("universal", "all_paths", "existential"):
+            print(f"{name:12s} {len(rec[name])}/{rec['states']}: {' '.join(map(str, rec[name]))}")
     return 0
