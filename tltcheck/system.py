@@ -244,13 +244,14 @@ class CTS:
     @cached_property
     def reverse(self) -> tuple[np.ndarray, np.ndarray]:
         """Reverse CSR: ``(rindptr, rpair)``; the pairs with successor ``y`` are
-        ``rpair[rindptr[y]:rindptr[y+1]]``."""
-        order = np.argsort(self.succ, kind="stable")
-        rpair = self.pair_of_edge[order]
-        counts = np.bincount(self.succ, minlength=self.n_states)
-        rindptr = np.zeros(self.n_states + 1, dtype=np.int64)
-        np.cumsum(counts, out=rindptr[1:])
-        return rindptr, rpair
+        ``rpair[rindptr[y]:rindptr[y+1]]`` (in increasing order)."""
+        from scipy.sparse import csr_matrix
+
+        # SciPy's CSR -> CSC conversion is a counting sort in C: linear, where argsort is not
+        mat = csr_matrix((np.ones(len(self.succ), dtype=bool), self.succ, self.indptr),
+                         shape=(self.n_pairs, self.n_states))
+        csc = mat.tocsc()
+        return csc.indptr.astype(np.int64, copy=False), csc.indices
 
     def ap_index(self, name: str) -> int:
         """Column of proposition ``name`` in :attr:`labels`."""
