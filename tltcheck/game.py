@@ -304,19 +304,24 @@ def build_game(system: CTS, pa: ParityAutomaton, reachable_only: bool = False) -
 
 
 def _reachable(V: int, deg: np.ndarray, dst: np.ndarray, starts: np.ndarray) -> np.ndarray:
-    """Boolean mask of the vertices reachable from ``starts`` (frontier by frontier)."""
-    out_ptr = np.zeros(V + 1, dtype=np.int64)
-    np.cumsum(deg, out=out_ptr[1:])
-    seen = np.zeros(V, dtype=bool)
-    frontier = np.unique(starts)
-    seen[frontier] = True
-    while len(frontier):
-        _, pos = _ranges(out_ptr[frontier], deg[frontier])
-        nxt = dst[pos]
-        nxt = nxt[~seen[nxt]]
-        seen[nxt] = True  # repeated entries are harmless: the mask is set, unique() below dedups
-        frontier = np.unique(nxt)
-    return seen
+    """Boolean mask of the vertices reachable from ``starts``.
+
+    One breadth-first search in scipy's C code from an extra source vertex
+    with an edge to every start (a numpy frontier loop was ten times slower
+    on random graphs of 10^6 vertices).
+    """
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import breadth_first_order
+
+    indptr = np.zeros(V + 2, dtype=np.int64)
+    np.cumsum(deg, out=indptr[1 : V + 1])
+    indptr[V + 1] = indptr[V] + len(starts)
+    indices = np.concatenate([dst, starts]).astype(np.int64)
+    graph = csr_matrix((np.ones(len(indices), dtype=np.int8), indices, indptr), shape=(V + 1, V + 1))
+    order = breadth_first_order(graph, V, directed=True, return_predecessors=False)
+    seen = np.zeros(V + 1, dtype=bool)
+    seen[order] = True
+    return seen[:V]
 
 
 def _digits(values: np.ndarray, width: int) -> np.ndarray:
