@@ -1,0 +1,592 @@
+"""The adaptive controller: a task planner and one incrementally updated tree per known environment.
+
+The controller's memory is a :class:`~tltcheck.planner.PlanState`: the
+current task and the known environment (plus the operator events fired and
+a saturated step counter). For each known environment it keeps the system
+with that labelling (the true labels of the known propositions, *false* for
+the others) and a tree builder derived from the builder of the environment
+it was first reached from (:meth:`~tltcheck.tree.TreeBuilder.relabel`):
+every subtree whose formula reads no newly known proposition is taken over,
+so after a new obstacle only the new conjunct ``G !a_new`` and the
+conjunctions above it are computed.
+
+The new conjunct's ``RCI`` is itself computed incrementally
+(:class:`IncrementalTreeBuilder`): ``RCI(⟦s⟧ ∩ Live)`` is the greatest
+fixpoint below ``Live``, which is a controlled invariant, so it is reached
+by *removing* states from ``Live`` — starting from ``Live \\ ⟦s⟧`` and
+propagating backwards along the reverse transitions — with the per-pair
+"all successors in Live" table computed once per system. The work is the
+in-degree of the states removed, not the size of the system.
+
+Because the controller is a deterministic function of (state, memory) it is
+a :class:`~tltcheck.protocol.Controller`: :func:`verify` runs the exact
+closed-loop checker on the *true* system with the full specification, and
+returns witnesses where some path violates it.
+
+Examples
+--------
+>>> from tltcheck.system import CTS
+>>> from tltcheck.planner import Exploration, Planner
+>>> s = CTS.from_edges(4, 2, [0, 0, 1, 2, 3], [0, 1, 0, 0, 0], [1, 2, 3, 3, 3], {"t": [3], "o": [1]})
+>>> ctl = AdaptiveController(s, "F t", Planner(Exploration({"o": np.array([True, False, False, False])})))
+>>> m = ctl.initial_memory(0); str(m.task), ctl.control(0, m).tolist()   # o sensed at 0: avoid state 1
+('Ft & G!o', [1])
+>>> verify(ctl, "F t & G !o", [0]).certified_states
+[0]
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable, Mapping, Sequence
+
+import numpy as np
+import spot
+
+from .controller import TreeController
+from .errors import InvalidArgument, ScenarioError
+from .logic import parse, to_tree_form
+from .monitor import Monitor
+from .operators import _counts, _gather, _unique, good_pairs
+from .planner import Event, Exploration, Planner, PlanState, sensing_masks
+from .system import CTS
+from .tree import TreeBuilder, state_formula_mask
+
+__all__ = ["IncrementalTreeBuilder", "rci_below_invariant", "AdaptiveController", "verify", "ADAPTIVE_SELECTIONS",
+           "AdaptiveSpec", "load_adaptive", "resolve_adaptive", "ADAPTIVE_FORMAT", "ADAPTIVE_DIR"]
+
+#: The tree controller's selections, plus ``lexicographic``: among the
+#: offered inputs keep those minimising the worst-case remaining layer of
+#: the first conjunct of the task, then of the second, … (the paper's
+#: Example 4 minimises the completion time of ϕ2 ∨ ϕ3 first).
+ADAPTIVE_SELECTIONS = ("any", "time-optimal", "first", "lexicographic")
+
+
+# ======================================================= incremental RCI
+def rci_below_invariant(system: CTS, inv: np.ndarray, good_inv: np.ndarray, omega: np.ndarray) -> np.ndarray:
+    """``RCI(Ω ∩ Z)`` for a controlled invariant ``Z``, by removal from ``Z``.
+
+    Parameters
+    ----------
+    system : CTS
+    inv : bool mask
+        ``Z``; must be controlled invariant (``Z ⊆ Pre(Z)``), e.g. ``Live``.
+    good_inv : bool mask over pairs
+        ``good_pairs(system, Z)``, computed once and shared (not modified).
+    omega : bool mask
+
+    Returns
+    -------
+    bool mask
+        The largest controlled invariant subset of ``Ω ∩ Z``.
+
+    Notes
+    -----
+    Every controlled invariant subset of ``Ω ∩ Z`` lies below ``Z``, and the
+    greatest-fixpoint iteration ``Y ↦ Ω ∩ Pre(Y)`` started at ``Z`` (an
+    upper bound, since ``Z ⊆ Pre(Z)``) converges to it. The counters are
+    those of :func:`~tltcheck.operators.rci`, initialised from ``Z``'s
+    table; only the reverse transitions of removed states are read.
+
+    Examples
+    --------
+    >>> from tltcheck.operators import live, rci
+    >>> s = CTS.from_edges(3, 1, [0, 1, 2], [0, 0, 0], [1, 2, 0])
+    >>> z = live(s); om = np.array([True, True, False])
+    >>> rci_below_invariant(s, z, good_pairs(s, z), om).tolist() == rci(s, om & z).tolist()
+    True
+    """
+    n, m = system.n_states, system.n_inputs
+    inset = inv & omega
+    frontier = np.flatnonzero(inv & ~omega)
+    if len(frontier) == 0:
+        return inset
+    rindptr, rpair = system.reverse
+    good = good_inv.copy()
+    pair_scratch = np.empty(system.n_pairs, dtype=np.int64)
+    state_scratch = np.empty(n, dtype=np.int64)
+    while len(frontier):
+        pairs = _gather(rindptr, rpair, frontier)
+        pairs = _unique(pairs[good[pairs]], pair_scratch)
+        good[pairs] = False
+        states = pairs // m
+        states = states[inset[states]]
+        if len(states) == 0:
+            break
+        st = _unique(states, state_scratch)
+        # a state leaves when none of its inputs stays good: only the touched ones are looked at
+        alive = good.reshape(n, m)[st].any(axis=1)
+        frontier = st[~alive]
+        inset[frontier] = False
+    return inset
+
+
+class IncrementalTreeBuilder(TreeBuilder):
+    """A :class:`~tltcheck.tree.TreeBuilder` whose ``G s`` nodes (``s`` a state
+    formula) are computed by :func:`rci_below_invariant` from ``Live``.
+
+    The sets are exactly those of the plain builder (tests compare them);
+    :meth:`relabel` keeps the class and shares the ``Live`` table.
+
+    Examples
+    --------
+    >>> s = CTS.from_edges(3, 1, [0, 1, 2], [0, 0, 0], [1, 2, 2], {"o": [1]})
+    >>> IncrementalTreeBuilder(s).tree("G !o").root.tolist(), TreeBuilder(s).tree("G !o").root.tolist()
+    ([False, False, True], [False, False, True])
+    """
+
+    def __init__(self, system: CTS, cut_to_live: bool = True):
+        super().__init__(system, cut_to_live)
+        self._good_live = good_pairs(system, self.live)
+
+    def relabel(self, system: CTS) -> "IncrementalTreeBuilder":
+        out = super().relabel(system)
+        out.__class__ = type(self)  # the base class builds a plain TreeBuilder; the tables carry over
+        out._good_live = self._good_live
+        return out
+
+    def _make(self, f: spot.formula):
+        if f.kind() == spot.op_G and f[0].is_boolean():
+            c = self.node(f[0])  # the leaf ⟦s⟧ ∩ Live
+            return self._new("always", f, rci_below_invariant(self.system, self.live, self._good_live, c.set), [c])
+        return super()._make(f)
+
+
+# ==================================================== adaptive controller
+class AdaptiveController:
+    """Planner + per-environment trees, as a controller of the true system.
+
+    Parameters
+    ----------
+    system : CTS
+        The true system: every proposition with its true labels.
+    formula : str or spot.formula
+        The initial specification ``φ_0``.
+    planner : Planner, optional
+    until, simplify, rules
+        As for :class:`~tltcheck.controller.TreeController`.
+    selection : one of :data:`ADAPTIVE_SELECTIONS`
+    incremental : bool
+        Derive each environment's builder from the previous one (default);
+        ``False`` builds every environment's trees from scratch (the
+        reference the tests and benchmarks compare with).
+    """
+
+    def __init__(self, system: CTS, formula: str | spot.formula, planner: Planner | None = None,
+                 until: str = "set", selection: str = "any", simplify: str = "bdd",
+                 rules: Iterable[str] = (), incremental: bool = True):
+        if selection not in ADAPTIVE_SELECTIONS:
+            raise InvalidArgument(f"selection must be one of {ADAPTIVE_SELECTIONS}, not {selection!r}")
+        self.system = system
+        self.planner = planner if planner is not None else Planner(monitor=Monitor(simplify))
+        if self.planner.monitor.simplify != simplify:
+            raise InvalidArgument("the planner's monitor and the controller must use the same simplify mode")
+        self.until, self.selection, self.simplify = until, selection, simplify
+        self.rules = tuple(rules)
+        self.incremental = incremental
+        self.formula = to_tree_form(parse(formula, system.ap))
+        self._env: dict[frozenset, TreeController] = {}
+        self._cache: dict[tuple, np.ndarray] = {}
+        self._upd: dict[tuple, PlanState] = {}
+        #: per environment: how many subtrees were taken over, and seconds to derive it
+        self.env_stats: dict[frozenset, dict] = {}
+        hidden = self.planner.exploration.hidden_props(frozenset())
+        unknown = hidden - set(system.ap)
+        if unknown:
+            raise InvalidArgument(f"explored propositions not in the system: {sorted(unknown)}")
+        self._root_env = self.env(frozenset(system.ap) - hidden, None)
+
+    # --------------------------------------------------------- environments
+    def env_labels(self, known: frozenset) -> np.ndarray:
+        """The label matrix of the known environment: hidden propositions read false."""
+        hidden = self.planner.exploration.hidden_props(known)
+        lab = self.system.labels.copy()
+        for i, a in enumerate(self.system.ap):
+            if a in hidden:
+                lab[:, i] = False
+        return lab
+
+    def env(self, known: frozenset, parent: frozenset | None) -> TreeController:
+        """The tree controller of the environment ``known`` (built on first use,
+        derived from the environment ``parent``'s builder)."""
+        props = frozenset(known) & frozenset(self.system.ap)
+        got = self._env.get(props)
+        if got is not None:
+            return got
+        t0 = time.perf_counter()
+        sys_k = self.system.with_labels(self.env_labels(known), self.system.ap)
+        base = self._env.get(parent & frozenset(self.system.ap)) if parent is not None else None
+        if self.incremental and base is not None:
+            builder = base.builder.relabel(sys_k)
+        else:
+            builder = (IncrementalTreeBuilder if self.incremental else TreeBuilder)(sys_k)
+        sel = "any" if self.selection == "lexicographic" else self.selection
+        ctl = TreeController(sys_k, self.formula, until=self.until, selection=sel, simplify=self.simplify,
+                             rules=self.rules, builder=builder)
+        ctl.monitor = self.planner.monitor  # one canonical form for every environment's tasks
+        self._env[props] = ctl
+        self.env_stats[props] = {"known": sorted(props), "reused": builder.stats["reused"],
+                                 "derive_seconds": time.perf_counter() - t0}
+        return ctl
+
+    def _ctl(self, m: PlanState) -> TreeController:
+        got = self._env.get(m.known & frozenset(self.system.ap))
+        return got if got is not None else self.env(m.known, None)
+
+    # ------------------------------------------------------------- protocol
+    def initial_memory(self, x0: int) -> PlanState:
+        m = self.planner.initial(self.system, self.formula, int(x0))
+        ctl = self.env(m.known, self._root_env_known())
+        # the commit rule needs the tree; it is a no-op without rules
+        return m._replace(task=ctl._apply_rules(m.task, int(x0)))
+
+    def _root_env_known(self) -> frozenset:
+        return frozenset(self.system.ap) - self.planner.exploration.hidden_props(frozenset())
+
+    def control(self, x: int, m: PlanState) -> np.ndarray:
+        key = (int(x), m.task, m.known)
+        got = self._cache.get(key)
+        if got is None:
+            ctl = self._ctl(m)
+            got = ctl.control(int(x), m.task)
+            if self.selection == "lexicographic" and len(got) > 1:
+                got = self._lexicographic(ctl, int(x), m.task, got)
+            self._cache[key] = got
+        return got
+
+    def update(self, m: PlanState, x: int, u: int, x_next: int) -> PlanState:
+        # the planner reads the states, never the input: one computation per (m, x, x')
+        key = (m, int(x), int(x_next))
+        got = self._upd.get(key)
+        if got is None:
+            got = self._update(m, int(x), int(x_next))
+            self._upd[key] = got
+        return got
+
+    def _update(self, m: PlanState, x: int, x_next: int) -> PlanState:
+        ctl = self._ctl(m)
+        letter = ctl.system.label_of(int(x))  # the label in the known environment
+        nxt = self.planner.step(self.system, m, int(x), int(x_next), letter)
+        ctl2 = self.env(nxt.known, m.known)
+        return nxt._replace(task=ctl2._apply_rules(nxt.task, int(x_next)))
+
+    def memory_to_json(self, m: PlanState) -> dict:
+        return m.to_json()
+
+    def describe(self) -> dict:
+        return {"kind": "adaptive", "formula": str(self.formula), "until": self.until, "selection": self.selection,
+                "simplify": self.simplify, "rules": list(self.rules),
+                "explored": sorted(self.planner.exploration.sensed_at), "events": [e.name for e in self.planner.events]}
+
+    # -------------------------------------------------------------- queries
+    def control_set(self, x: int, m: PlanState) -> np.ndarray:
+        """``C_{φ_k}(x)`` in the known environment, as a boolean mask (before selection)."""
+        return self._ctl(m).control_set(int(x), m.task)
+
+    def tree_of(self, m: PlanState):
+        return self._ctl(m).tree_of(m.task)
+
+    def trace(self, cells: Sequence[int], inputs: Sequence[int]) -> list[PlanState]:
+        """The memories along a recorded run (cells ``x_0..x_K``, inputs ``u_0..``)."""
+        mem = [self.initial_memory(int(cells[0]))]
+        for k, u in enumerate(inputs):
+            if k + 1 >= len(cells):
+                break
+            mem.append(self.update(mem[-1], int(cells[k]), int(u), int(cells[k + 1])))
+        return mem
+
+    def _lexicographic(self, ctl: TreeController, x: int, task: spot.formula, offered: np.ndarray) -> np.ndarray:
+        node = ctl.builder.node(task)
+        keep = np.zeros(self.system.n_inputs, dtype=bool)
+        keep[offered] = True
+        for c in (node.children if node.kind == "and" else (node,)):
+            # the tree controller's worst-case remaining layer of this conjunct's pending untils
+            cost = np.where(keep, ctl._cost(c, x), np.iinfo(np.int64).max)
+            keep &= cost == cost.min()
+        return np.flatnonzero(keep)
+
+
+def verify(controller: AdaptiveController, formula: str | spot.formula | None = None, starts=None, **kw):
+    """Exact check of the adaptive closed loop on the true system.
+
+    ``formula`` defaults to the initial specification conjoined with every
+    explored region's conjunct (the full specification in the true
+    environment). Returns the checker's
+    :class:`~tltcheck.checker.CheckResult` (certified starts, witnesses).
+    """
+    from .checker import check_closed_loop
+
+    if formula is None:
+        p = controller.planner
+        formula = spot.formula.And([controller.formula] + [p.conjunct_of(r, controller.system.ap)
+                                                           for r in p.exploration.sensed_at])
+    return check_closed_loop(controller.system, formula, controller, starts, **kw)
+
+
+# ===================================================== adaptive scenarios
+ADAPTIVE_FORMAT = "tltcheck.adaptive/1"
+#: Where ``tltcheck run`` looks for a scenario given by bare name.
+ADAPTIVE_DIR = Path("corpus") / "adaptive"
+
+_TOP = {"format", "name", "description", "scenario", "task", "controller", "exploration", "events", "run",
+        "verify", "figures", "notes"}
+
+
+def _err(source: str, fld: str | None, msg: str) -> ScenarioError:
+    return ScenarioError(f"{source}: field {fld!r}: {msg}" if fld else f"{source}: {msg}")
+
+
+@dataclass(eq=False)
+class AdaptiveSpec:
+    """A validated adaptive scenario (format ``tltcheck.adaptive/1``); see ``docs/adaptive.md``."""
+
+    source: str
+    name: str
+    description: str
+    scenario: Any  # tltcheck.scenario.Scenario
+    formula: str
+    x0: list[float]
+    controller: dict
+    sensing_range: float | None
+    explored: dict[str, dict]
+    events: list[dict]
+    run: dict
+    verify: dict
+    figures: dict
+    notes: dict = field(default_factory=dict)
+    strengthen: bool = False
+
+    def build(self, use_cache: bool = True, progress: bool | None = False):
+        """``(abstraction, AdaptiveController)`` for this scenario."""
+        from .abstraction import polarize, region_props
+
+        ab, _ = self.scenario.abstraction(use_cache=use_cache, progress=progress)
+        regions = self.scenario.regions()
+        names = list(regions)
+        sensed = {}
+        props, conj = {}, {}
+        if self.explored:
+            masks = sensing_masks(ab, {r: regions[r] for r in self.explored}, self.sensing_range)
+            for r, spec in self.explored.items():
+                sensed[r] = masks[r]
+                props[r] = region_props(r)
+                conj[r] = polarize(spec.get("conjunct", f"G !{r}"), names)
+        events = []
+        for i, e in enumerate(self.events):
+            kw = {k: e[k] for k in ("at_step",) if k in e}
+            for k in ("add", "remove", "replace", "by", "when"):
+                if k in e:
+                    kw[k] = str(polarize(e[k], names))
+            try:
+                events.append(Event(e.get("name", f"event{i}"), **kw))
+            except InvalidArgument as exc:
+                raise _err(self.source, f"events[{i}]", str(exc)) from None
+        c = self.controller
+        planner = Planner(Exploration(sensed, props, conj, bool(self.strengthen)), events, Monitor(c.get("simplify", "bdd")))
+        try:
+            ctl = AdaptiveController(ab.system, polarize(self.formula, names), planner, until=c.get("until", "set"),
+                                     selection=c.get("selection", "time-optimal"), simplify=c.get("simplify", "bdd"),
+                                     rules=c.get("rules", []))
+        except InvalidArgument as exc:
+            raise _err(self.source, "controller", str(exc)) from None
+        return ab, ctl
+
+    def verify_formula(self) -> str:
+        from .abstraction import polarize
+
+        names = list(self.scenario.regions_spec)
+        f = self.verify.get("formula")
+        if f is None:
+            parts = [f"({self.formula})"] + [f"({s.get('conjunct', f'G !{r}')})" for r, s in self.explored.items()]
+            f = " & ".join(parts)
+        return str(polarize(f, names))
+
+
+def _str(v, source, fld):
+    if not isinstance(v, str) or not v:
+        raise _err(source, fld, f"must be a non-empty string, got {v!r}")
+    return v
+
+
+def _formula_field(text, names, source, fld):
+    from .errors import FormulaError
+
+    _str(text, source, fld)
+    try:
+        parse(text, names)
+    except FormulaError as exc:
+        raise _err(source, fld, str(exc)) from None
+    return text
+
+
+def load_adaptive_data(data: Any, source: str, base_dir: Path | None = None) -> AdaptiveSpec:
+    """Validate a parsed adaptive scenario; every error names ``source`` and the field."""
+    from .scenario import load_scenario, resolve_scenario
+
+    if not isinstance(data, dict):
+        raise _err(source, None, "the top level must be a table")
+    for k in data:
+        if k not in _TOP:
+            raise _err(source, k, f"unknown field (allowed: {', '.join(sorted(_TOP))})")
+    if data.get("format") != ADAPTIVE_FORMAT:
+        raise _err(source, "format", f"expected {ADAPTIVE_FORMAT!r}, got {data.get('format')!r}")
+    ref = _str(data.get("scenario"), source, "scenario")
+    path = Path(ref)
+    if base_dir is not None and not path.is_absolute() and (base_dir / path).exists():
+        path = base_dir / path
+    try:
+        sc = load_scenario(resolve_scenario(str(path)))
+    except ScenarioError as exc:
+        raise _err(source, "scenario", str(exc)) from None
+    names = list(sc.regions_spec)
+    name = data.get("name", Path(source).stem)
+    _str(name, source, "name")
+    task = data.get("task", {})
+    if not isinstance(task, dict):
+        raise _err(source, "task", "must be a table")
+    for k in task:
+        if k not in ("formula", "initial"):
+            raise _err(source, f"task.{k}", "unknown field (allowed: formula, initial)")
+    formula = task.get("formula", sc.formula)
+    if formula is None:
+        raise _err(source, "task.formula", "missing, and the scenario has no specification formula")
+    _formula_field(formula, names, source, "task.formula")
+    x0 = task.get("initial", sc.initial[0] if sc.initial else None)
+    if (not isinstance(x0, list) or len(x0) != len(sc.states["lower"])
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in x0)):
+        raise _err(source, "task.initial", f"must be a point with {len(sc.states['lower'])} coordinates, got {x0!r}")
+    ctl = data.get("controller", {})
+    if not isinstance(ctl, dict):
+        raise _err(source, "controller", "must be a table")
+    allowed = {"until": ("set", "layered"), "selection": ADAPTIVE_SELECTIONS, "simplify": ("bdd", "none", "spot")}
+    for k, v in ctl.items():
+        if k == "rules":
+            if not isinstance(v, list) or not all(r in ("commit-fg",) for r in v):
+                raise _err(source, "controller.rules", f"must be a list of rules from ('commit-fg',), got {v!r}")
+        elif k in allowed:
+            if v not in allowed[k]:
+                raise _err(source, f"controller.{k}", f"must be one of {allowed[k]}, got {v!r}")
+        else:
+            raise _err(source, f"controller.{k}", "unknown field (allowed: until, selection, simplify, rules)")
+    ex = data.get("exploration", {})
+    if not isinstance(ex, dict):
+        raise _err(source, "exploration", "must be a table")
+    for k in ex:
+        if k not in ("sensing_range", "regions", "strengthen_untils"):
+            raise _err(source, f"exploration.{k}", "unknown field (allowed: sensing_range, regions, strengthen_untils)")
+    strengthen = ex.get("strengthen_untils", False)
+    if not isinstance(strengthen, bool):
+        raise _err(source, "exploration.strengthen_untils", f"must be true or false, got {strengthen!r}")
+    explored: dict[str, dict] = {}
+    rng = None
+    if ex:
+        rng = ex.get("sensing_range")
+        if isinstance(rng, bool) or not isinstance(rng, (int, float)) or not rng >= 0:
+            raise _err(source, "exploration.sensing_range", f"must be a non-negative number, got {rng!r}")
+        regs = ex.get("regions", {})
+        if not isinstance(regs, dict) or not regs:
+            raise _err(source, "exploration.regions", "must be a non-empty table of region names")
+        for r, spec in regs.items():
+            fld = f"exploration.regions.{r}"
+            if r not in sc.regions_spec:
+                raise _err(source, fld, f"no such region in scenario {sc.name!r} (it has: {', '.join(names)})")
+            if "boxes" not in sc.regions_spec[r]:
+                raise _err(source, fld, "sensing is implemented for box regions only")
+            if not isinstance(spec, dict) or any(k not in ("conjunct",) for k in spec):
+                raise _err(source, fld, "must be a table with an optional 'conjunct'")
+            if "conjunct" in spec:
+                _formula_field(spec["conjunct"], names, source, f"{fld}.conjunct")
+            explored[r] = dict(spec)
+        used = {str(a) for a in spot.atomic_prop_collect(parse(formula, names))}
+        both = used & set(explored)
+        if both:
+            raise _err(source, "exploration.regions", f"{sorted(both)} appear in the initial task, so they cannot be unknown")
+    events_raw = data.get("events", [])
+    if not isinstance(events_raw, list):
+        raise _err(source, "events", "must be an array of tables ([[events]])")
+    events = []
+    for i, e in enumerate(events_raw):
+        fld = f"events[{i}]"
+        if not isinstance(e, dict):
+            raise _err(source, fld, "must be a table")
+        for k in e:
+            if k not in ("name", "at_step", "when", "add", "remove", "replace", "by"):
+                raise _err(source, f"{fld}.{k}", "unknown field (allowed: name, at_step, when, add, remove, replace, by)")
+        for k in ("when", "add", "remove", "replace", "by"):
+            if k in e:
+                _formula_field(e[k], names, source, f"{fld}.{k}")
+        try:
+            Event(e.get("name", f"event{i}"), **{k: (e[k] if k == "at_step" else "x") for k in e if k != "name"})
+        except (InvalidArgument, TypeError) as exc:
+            raise _err(source, fld, str(exc)) from None
+        events.append(dict(e))
+    run = data.get("run", {})
+    if not isinstance(run, dict):
+        raise _err(source, "run", "must be a table")
+    for k, v in run.items():
+        if k in ("steps", "realizations", "seed"):
+            if isinstance(v, bool) or not isinstance(v, int) or v < (0 if k == "seed" else 1):
+                raise _err(source, f"run.{k}", f"must be a positive integer, got {v!r}")
+        elif k == "stop_when":
+            _formula_field(v, names, source, "run.stop_when")
+        elif k == "nominal_input":
+            if not isinstance(v, list) or not all(isinstance(a, (int, float)) and not isinstance(a, bool) for a in v):
+                raise _err(source, "run.nominal_input", "must be a list of numbers")
+        elif k == "disturbance":
+            if v not in ("uniform", "vertices", "zero"):
+                raise _err(source, "run.disturbance", f"must be uniform, vertices or zero, got {v!r}")
+        else:
+            raise _err(source, f"run.{k}", "unknown field (allowed: steps, realizations, seed, stop_when, nominal_input, disturbance)")
+    ver = data.get("verify", {})
+    if not isinstance(ver, dict) or any(k not in ("formula", "enabled") for k in ver):
+        raise _err(source, "verify", "must be a table with optional 'formula' and 'enabled'")
+    if "formula" in ver:
+        _formula_field(ver["formula"], names, source, "verify.formula")
+    figs = data.get("figures", {})
+    if not isinstance(figs, dict):
+        raise _err(source, "figures", "must be a table")
+    notes = data.get("notes", {})
+    if not isinstance(notes, dict):
+        raise _err(source, "notes", "must be a table")
+    return AdaptiveSpec(source, name, str(data.get("description", "")), sc, formula, [float(v) for v in x0], dict(ctl),
+                        None if rng is None else float(rng), explored, events, dict(run), dict(ver), dict(figs), dict(notes), strengthen)
+
+
+def load_adaptive(path: str | Path) -> AdaptiveSpec:
+    """Read and validate an adaptive scenario file (TOML or JSON).
+
+    Raises
+    ------
+    ScenarioError
+        naming the file and the field.
+    """
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read file: {exc.strerror or exc}") from None
+    try:
+        if path.suffix == ".json":
+            data = json.loads(raw.decode("utf-8"))
+        else:
+            import tomllib
+
+            data = tomllib.loads(raw.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise ScenarioError(f"{path}: not valid {'JSON' if path.suffix == '.json' else 'TOML'}: {exc}") from None
+    return load_adaptive_data(data, str(path), path.parent)
+
+
+def resolve_adaptive(name_or_path: str) -> Path:
+    """A path as given, or ``corpus/adaptive/NAME.toml`` (or ``.json``)."""
+    p = Path(name_or_path)
+    if p.exists():
+        return p
+    for suffix in (".toml", ".json"):
+        q = ADAPTIVE_DIR / f"{name_or_path}{suffix}"
+        if q.exists():
+            return q
+    raise ScenarioError(f"{name_or_path}: no such adaptive scenario (nor {ADAPTIVE_DIR}/{name_or_path}.toml)")
