@@ -70,7 +70,7 @@ from .errors import InvalidArgument, ScenarioError, TltcheckError
 from .logic import atoms, formula_size, parse
 from .properties import PROPERTIES, VIOLATED, CaseContext, PropertyResult, run_property
 from .records import append_jsonl, to_jsonable, write_json_atomic
-from .strategies import FORMULA_GENERATORS, SYSTEM_GENERATORS, Case, RandomSource
+from .strategies import FORMULA_GENERATORS, SYSTEM_GENERATORS, Case, RandomSource, formula_text
 from .system import CTS
 
 __all__ = [
@@ -486,7 +486,8 @@ def shrink_case(case: Case, still_fails: Callable[[Case], bool], max_steps: int 
     def candidates(c: Case):
         for s2 in _system_candidates(c.system):
             yield Case(s2, c.formula, c.meta)
-        for f2 in sorted(set(_formula_candidates(c.formula)), key=lambda g: (formula_size(g), str(g))):
+        # sorted by their own text, not Spot's history-dependent identifiers
+        for f2 in sorted(set(_formula_candidates(c.formula)), key=lambda g: (formula_size(g), formula_text(g))):
             if formula_size(f2) < formula_size(c.formula):
                 yield Case(c.system, f2, c.meta)
 
@@ -498,7 +499,7 @@ def shrink_case(case: Case, still_fails: Callable[[Case], bool], max_steps: int 
                     raise StopIteration
                 if not _measure(cand) < _measure(best):
                     continue
-                key = (json.dumps(cand.system.to_dict(), sort_keys=True), str(cand.formula))
+                key = (json.dumps(cand.system.to_dict(), sort_keys=True), formula_text(cand.formula))
                 if key in seen:
                     continue
                 seen.add(key)
@@ -559,17 +560,17 @@ def _shrink_and_store(cfg: CampaignConfig, case: Case, rec: dict, deadline: floa
         "property": p,
         "until": u,
         "selection": s,
-        "formula": str(small.formula),
+        "formula": formula_text(small.formula),
         "system": small.system.to_dict(),
         "result": result.to_dict(),
         "shrink": stats,
-        "original": {"formula": str(case.formula), "system": case.system.to_dict(), "result": rec},
+        "original": {"formula": formula_text(case.formula), "system": case.system.to_dict(), "result": rec},
     }
     data.update(_closed_loop_witness(small, result, u or "set", s or "any"))
     name = _failure_name(int(case.meta.get("index", 0)), p, u, s)
     write_json_atomic(cfg.directory / "failures" / name, data)
     return {"property": p, "until": u, "selection": s, "file": f"failures/{name}",
-            "states": small.system.n_states, "formula": str(small.formula), "still_violated": result.violated}
+            "states": small.system.n_states, "formula": formula_text(small.formula), "still_violated": result.violated}
 
 
 def _closed_loop_witness(case: Case, result: PropertyResult, until: str, selection: str) -> dict:
@@ -600,7 +601,7 @@ def evaluate_case(cfg: CampaignConfig, index: int, arm_shrink: Callable[[], floa
     """
     case = generate_case(cfg, index)
     results = _evaluate(case, _runs(cfg))
-    rec = {"index": int(index), "status": "ok", "formula": str(case.formula), "system": _system_summary(case.system),
+    rec = {"index": int(index), "status": "ok", "formula": formula_text(case.formula), "system": _system_summary(case.system),
            "generators": [case.meta["system_generator"], case.meta["formula_generator"]], "results": results}
     failures = []
     done: set[str] = set()
@@ -720,7 +721,7 @@ def _describe_lost(cfg: CampaignConfig, index: int, status: str, **extra) -> dic
         return rec
     try:  # regenerate the case (cheap) so the record still says what it was
         case = generate_case(cfg, index)
-        rec["formula"] = str(case.formula)
+        rec["formula"] = formula_text(case.formula)
         rec["system"] = _system_summary(case.system)
     except Exception:
         pass

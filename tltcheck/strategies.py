@@ -94,6 +94,7 @@ __all__ = [
     "draw_lasso",
     "SYSTEM_GENERATORS",
     "FORMULA_GENERATORS",
+    "formula_text",
 ]
 
 _F = spot.formula
@@ -124,6 +125,47 @@ DEFAULT_WEIGHTS: dict[str, float] = {"leaf": 0.5, "const": 0.1, **{op: 1.0 for o
 
 #: Grid moves, in the order inputs are numbered on a grid system.
 _GRID_MOVES = ((1, 0), (-1, 0), (0, 1), (0, -1), (0, 0))
+
+
+# ----------------------------------------------------------------- printing
+_BINARY_TEXT = {spot.op_U: "U", spot.op_W: "W", spot.op_R: "R", spot.op_M: "M",
+                spot.op_Implies: "->", spot.op_Equiv: "<->", spot.op_Xor: "xor"}
+_UNARY_TEXT = {spot.op_Not: "!", spot.op_X: "X", spot.op_F: "F", spot.op_G: "G"}
+
+
+def formula_text(f: spot.formula) -> str:
+    """Spot syntax for ``f`` that does not depend on the process's history.
+
+    Spot orders the operands of ``&`` and ``|`` by an internal identifier
+    given when a subformula is first built, so ``str(f)`` of the same
+    formula can read ``Gb | Xb`` in one process and ``Xb | Gb`` in another.
+    Campaign records must be identical case for case, so they print
+    formulas with the operands of ``&`` and ``|`` sorted by their own text.
+
+    Examples
+    --------
+    >>> g = spot.formula("Xb | Gb")
+    >>> formula_text(g), spot.formula(formula_text(g)) == g
+    ('Gb | Xb', True)
+    """
+    k = f.kind()
+    if k in (spot.op_tt, spot.op_ff, spot.op_ap):
+        return str(f)
+    kids = list(f)
+
+    def wrap(g: spot.formula) -> str:
+        t = formula_text(g)
+        return t if g.kind() in (spot.op_tt, spot.op_ff, spot.op_ap) or g.kind() in _UNARY_TEXT else f"({t})"
+
+    if k in _UNARY_TEXT:
+        if kids[0].kind() in (spot.op_tt, spot.op_ff) and k != spot.op_Not:
+            return f"{_UNARY_TEXT[k]}({kids[0]})"  # "X0" would be a proposition
+        return _UNARY_TEXT[k] + wrap(kids[0])
+    if k in _BINARY_TEXT:
+        return f"{wrap(kids[0])} {_BINARY_TEXT[k]} {wrap(kids[1])}"
+    if k in (spot.op_And, spot.op_Or):
+        return (" & " if k == spot.op_And else " | ").join(sorted(wrap(g) for g in kids))
+    return str(f)  # strong next and anything else Spot prints unambiguously
 
 
 # ------------------------------------------------------------------ sources
@@ -751,7 +793,7 @@ class Case:
 
     def to_dict(self) -> dict:
         """JSON-ready record (the system in ``tltcheck.cts/1``)."""
-        return {"formula": str(self.formula), "system": self.system.to_dict(), "meta": dict(self.meta)}
+        return {"formula": formula_text(self.formula), "system": self.system.to_dict(), "meta": dict(self.meta)}
 
     @classmethod
     def from_dict(cls, data: Mapping, source: str = "<dict>") -> "Case":
