@@ -56,7 +56,8 @@ from .system import CTS
 from .tree import TreeBuilder, state_formula_mask
 
 __all__ = ["IncrementalTreeBuilder", "rci_below_invariant", "AdaptiveController", "verify", "ADAPTIVE_SELECTIONS",
-           "AdaptiveSpec", "load_adaptive", "resolve_adaptive", "ADAPTIVE_FORMAT", "ADAPTIVE_DIR"]
+           "AdaptiveSpec", "load_adaptive", "resolve_adaptive", "ADAPTIVE_FORMAT", "ADAPTIVE_DIR",
+           "nearest_input", "realization", "regions_visited"]
 
 #: The tree controller's selections, plus ``lexicographic``: among the
 #: offered inputs keep those minimising the worst-case remaining layer of
@@ -590,3 +591,82 @@ def resolve_adaptive(name_or_path: str) -> Path:
         if q.exists():
             return q
     raise ScenarioError(f"{name_or_path}: no such adaptive scenario (nor {ADAPTIVE_DIR}/{name_or_path}.toml)")
+
+
+# ============================================================ online runs
+def nearest_input(points: np.ndarray, nominal: Sequence[float]):
+    """A selection rule for :func:`~tltcheck.simulation.simulate`: the offered
+    input closest to ``nominal`` (Euclidean; ties to the smaller index)."""
+    pts = np.asarray(points, dtype=float)
+    nom = np.asarray(nominal, dtype=float)
+
+    def rule(cset: np.ndarray, rng) -> int:
+        d = np.linalg.norm(pts[cset] - nom, axis=1)
+        return int(cset[int(np.argmin(d))])
+
+    return rule
+
+
+def realization(ab, ctl: AdaptiveController, x0: Sequence[float], steps: int, seed: int,
+                stop_when: str | None = None, nominal_input: Sequence[float] | None = None,
+                disturbance: str = "uniform") -> dict:
+    """One concrete closed-loop run with its tasks and events, as a JSON-ready record.
+
+    The disturbance is sampled in ``W`` (seeded); the input is the offered one
+    nearest ``nominal_input`` (else uniformly random among the offered ones).
+    ``events`` lists every planner change with the step and the concrete
+    state at which it happened, and ``deviations`` the first step at or
+    after each sensing event whose applied input differs from the nominal
+    one (where the manoeuvre starts).
+    """
+    from .abstraction import polarize
+    from .simulation import simulate
+
+    until = None
+    if stop_when is not None:
+        mask = state_formula_mask(ab.system, spot.negative_normal_form(polarize(stop_when, list(ab.regions))))
+        until = lambda c: bool(mask[c])  # noqa: E731
+    selection = nearest_input(ab.inputs.points, nominal_input) if nominal_input is not None else "random"
+    run = simulate(ab, ctl, x0, steps=steps, seed=seed, selection=selection, disturbance=disturbance, until=until)
+    mem = ctl.trace(run.cells, run.inputs)
+    events = []
+    for k in range(1, len(mem)):
+        for e in ctl.planner.events_between(ctl.system, mem[k - 1], mem[k]):
+            events.append({**e, "step": k, "state": run.states[k], "task": str(mem[k].task)})
+        if mem[k].task != mem[k - 1].task and not any(e["step"] == k for e in events):
+            events.append({"kind": "monitor", "step": k, "state": run.states[k], "task": str(mem[k].task)})
+    start = PlanState(ctl.formula, ctl._root_env_known(), frozenset(), 0)
+    for e in ctl.planner.events_between(ctl.system, start, mem[0]):
+        events.insert(0, {**e, "step": 0, "state": run.states[0], "task": str(mem[0].task)})
+    deviations = []
+    if nominal_input is not None:
+        nom = np.asarray(nominal_input, dtype=float)
+        for e in events:
+            if e["kind"] != "sensed":
+                continue
+            k = next((j for j in range(e["step"], len(run.input_values))
+                      if not np.allclose(run.input_values[j], nom)), None)
+            deviations.append({"after": e["region"], "step": k, "state": None if k is None else run.states[k],
+                               "input": None if k is None else run.input_values[k]})
+    reached = bool(until(run.cells[-1])) if until is not None else None
+    return {
+        "seed": seed, "stop": run.stop, "steps": len(run.inputs), "reached": reached,
+        "states": run.states, "cells": run.cells, "inputs": run.inputs, "input_values": run.input_values,
+        "control_sets": run.control_sets, "disturbances": run.disturbances,
+        "tasks": [str(m.task) for m in mem], "known": [sorted(m.known) for m in mem],
+        "events": events, "deviations": deviations, "abstraction_violations": run.abstraction_violations,
+    }
+
+
+def regions_visited(ab, record: Mapping, regions: Iterable[str]) -> dict[str, bool]:
+    """For each region, whether some recorded concrete state lies in it (closed box)."""
+    st = np.asarray(record["states"], dtype=float)
+    out = {}
+    for r in regions:
+        reg = ab.regions[r]
+        hit = np.zeros(len(st), dtype=bool)
+        for b in reg.members:
+            dims = list(reg.dims) if reg.dims is not None else list(range(len(b)))
+            hit |= np.all((st[:, dims] >= b[:, 0]) & (st[:, dims] <= b[:, 1]), axis=1)
+        out[r] = bool(hit.any())
+    return out

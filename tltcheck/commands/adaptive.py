@@ -1,0 +1,147 @@
+"""``tltcheck run SCENARIO``: the adaptive closed loop on the concrete dynamics.
+
+Writes to ``reports/<scenario>/``: ``runs.jsonl`` (one record per
+realization, appended as each finishes), ``summary.json`` (counts, where
+regions were first sensed and manoeuvres started, the task sequence, and
+with ``--verify`` the exact check of the adaptive closed loop on the
+abstraction), and the figures ``trajectories.png`` (all realizations, Fig.
+10), ``realization0.png`` (states and inputs with control sets, Fig. 9) and
+``tasks.png``.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+
+def register(sub) -> None:
+    p = sub.add_parser("run", help="simulate an adaptive scenario (corpus/adaptive/NAME.toml) and write figures")
+    p.add_argument("scenario", help="adaptive scenario file, or a name under corpus/adaptive/")
+    p.add_argument("--realizations", type=int, help="disturbance realizations (default: the scenario's, else 1)")
+    p.add_argument("--seed", type=int, help="seed of the first realization (default: the scenario's, else 0)")
+    p.add_argument("--steps", type=int, help="step budget per realization (default: the scenario's, else 200)")
+    p.add_argument("--out-dir", help="default: reports/<scenario>")
+    p.add_argument("--verify", action="store_true",
+                   help="also check the adaptive closed loop exactly on the abstraction from the start cell")
+    p.add_argument("--no-figures", action="store_true")
+    p.add_argument("--no-cache", action="store_true")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from pathlib import Path
+
+    import numpy as np
+    from tqdm import tqdm
+
+    from ..adaptive import load_adaptive, realization, regions_visited, resolve_adaptive, verify
+    from ..errors import InvalidArgument
+    from ..records import append_jsonl, machine_info, write_json_atomic
+
+    spec = load_adaptive(resolve_adaptive(args.scenario))
+    n = args.realizations if args.realizations is not None else spec.run.get("realizations", 1)
+    seed = args.seed if args.seed is not None else spec.run.get("seed", 0)
+    steps = args.steps if args.steps is not None else spec.run.get("steps", 200)
+    if n < 1 or steps < 1:
+        raise InvalidArgument("--realizations and --steps must be at least 1")
+    out = Path(args.out_dir) if args.out_dir else Path("reports") / spec.name
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    ab, ctl = spec.build(use_cache=not args.no_cache, progress=None)
+    t_build = time.perf_counter() - t0
+    c0 = int(ab.quantize(np.asarray([spec.x0]))[0])
+    root0 = bool(ctl.env(ctl._root_env_known(), None).builder.node(ctl.formula).set[c0])
+    jsonl = out / "runs.jsonl"
+    jsonl.unlink(missing_ok=True)
+    explored = sorted(spec.explored)
+    avoid = list(explored)
+    stop_when = spec.run.get("stop_when")
+    summary_runs = []
+    records = []
+    for i in tqdm(range(n), desc=f"run {spec.name}", unit="run", disable=None, file=sys.stderr):
+        rec = realization(ab, ctl, spec.x0, steps, seed + i, stop_when, spec.run.get("nominal_input"),
+                          spec.run.get("disturbance", "uniform"))
+        rec["visited"] = regions_visited(ab, rec, avoid)
+        append_jsonl(jsonl, {"realization": i, **rec})
+        summary_runs.append({k: rec[k] for k in ("seed", "stop", "steps", "reached", "visited", "deviations")}
+                            | {"events": [{k: e[k] for k in e if k != "task"} for e in rec["events"]]})
+        if i < 100:  # the figures draw at most 100 realizations (the paper's Fig. 10)
+            records.append({k: rec[k] for k in ("states", "events", "control_sets", "input_values", "tasks")})
+    stops: dict[str, int] = {}
+    for r in summary_runs:
+        stops[r["stop"]] = stops.get(r["stop"], 0) + 1
+    first = summary_runs[0]
+    task_sequence = []
+    for t in records[0]["tasks"]:
+        if not task_sequence or task_sequence[-1] != t:
+            task_sequence.append(t)
+    summary = {
+        "format": "tltcheck.adaptive-run/1", "scenario": spec.name, "source": spec.source,
+        "command": " ".join(["tltcheck"] + sys.argv[1:]) if sys.argv[0].endswith("tltcheck") else f"tltcheck run {args.scenario}",
+        "machine": machine_info(), "x0": spec.x0, "start_cell": c0, "start_in_root": root0,
+        "realizations": n, "seed": seed, "steps": steps, "stops": stops,
+        "all_reached": all(r["reached"] for r in summary_runs) if stop_when else None,
+        "none_visited": {r: not any(s["visited"][r] for s in summary_runs) for r in avoid},
+        "abstraction": ab.summary(), "build_seconds": round(t_build, 3),
+        "environments": [dict(v) for v in ctl.env_stats.values()],
+        "task_sequence_realization0": task_sequence,
+        "events_realization0": first["events"], "deviations_realization0": first["deviations"],
+        "sensed_first": {}, "notes": spec.notes,
+    }
+    for r in explored:
+        pts = [e["state"] for s in summary_runs for e in s["events"] if e["kind"] == "sensed" and e["region"] == r]
+        if pts:
+            a = np.asarray(pts)
+            summary["sensed_first"][r] = {"count": len(pts), "mean": a.mean(axis=0).tolist(),
+                                          "min": a.min(axis=0).tolist(), "max": a.max(axis=0).tolist()}
+    if args.verify:
+        t1 = time.perf_counter()
+        res = verify(ctl, spec.verify_formula(), [c0])
+        summary["verification"] = {"formula": spec.verify_formula(), "start_cell": c0,
+                                   "certified": c0 in res.certified_states, "stats": res.stats,
+                                   "seconds": round(time.perf_counter() - t1, 3),
+                                   "witness": None if c0 in res.certified_states else res.witness_record(c0)}
+    write_json_atomic(out / "summary.json", summary)
+    if not args.no_figures:
+        _figures(spec, ab, records, out)
+    print(f"{spec.name}: {n} realizations from {spec.x0}: {stops}; all reached: {summary['all_reached']}; "
+          f"avoided: {summary['none_visited']}"
+          + (f"; verified: {summary['verification']['certified']}" if args.verify else "") + f"; written {out}/")
+    return 0
+
+
+def _figures(spec, ab, records, out) -> None:
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from .. import figures as F
+
+    regions = ab.regions
+    g = ab.grid
+    dims = (0, 1)
+    desc = {r: spec.scenario.regions_spec[r].get("description", "") for r in regions}
+    skip = [r for r in regions if np.all(regions[r].inner(g))]  # the whole working space
+    fig, ax = plt.subplots(figsize=(10, 3.2))
+    F.plot_workspace(regions, g.lower, g.upper, dims, skip=skip, ax=ax)
+    F.plot_trajectories(records, dims, ax=ax)
+    ax.set_title(f"{spec.name}: {len(records)} realizations")
+    ax.set_xlabel(spec.figures.get("xlabel", "x0")); ax.set_ylabel(spec.figures.get("ylabel", "x1"))
+    ax.legend(loc="upper right", fontsize=6)
+    F.save(fig, out / "trajectories.png")
+    r0 = records[0]
+    k = ab.inputs.points.shape[1]
+    fig, axes = plt.subplots(1 + k, 1, figsize=(10, 3 + 2.2 * k))
+    F.plot_workspace(regions, g.lower, g.upper, dims, skip=skip, ax=axes[0])
+    F.plot_trajectories([r0], dims, ax=axes[0])
+    axes[0].set_title(f"{spec.name}: realization 0 (stars: regions sensed)")
+    labels = spec.figures.get("input_labels", [f"u{i}" for i in range(k)])
+    lo, hi = ab.inputs.points.min(axis=0), ab.inputs.points.max(axis=0)
+    for i in range(k):
+        F.plot_inputs(r0, ab.inputs.points, i, lo[i], hi[i], ax=axes[1 + i], label=labels[i] if i < len(labels) else None)
+    F.save(fig, out / "realization0.png")
+    fig, ax = plt.subplots(figsize=(10, 2.5))
+    F.plot_tasks(r0, ax=ax)
+    ax.set_title("task φ_k along realization 0")
+    F.save(fig, out / "tasks.png")
