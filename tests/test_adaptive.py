@@ -1,0 +1,185 @@
+"""The adaptive controller: incremental trees against trees built from scratch,
+incremental RCI against Definition 7, verification, and the paper's case studies."""
+
+import json
+
+import numpy as np
+import pytest
+import spot
+from hypothesis import given, settings, strategies as st
+
+import brute
+from brute import masks, systems
+from test_tree import FORMULAS
+from tltcheck.adaptive import (AdaptiveController, IncrementalTreeBuilder, load_adaptive, realization,
+                               regions_visited, rci_below_invariant, verify)
+from tltcheck.controller import TreeController
+from tltcheck.operators import good_pairs, live, rci
+from tltcheck.planner import Event, Exploration, Planner
+from tltcheck.tree import TreeBuilder
+
+AP = ("a", "b", "o1", "o2")
+
+
+# ------------------------------------------------------- incremental RCI
+@given(st.data())
+@settings(max_examples=150)
+def test_rci_below_live_is_definition_7(data):
+    s = data.draw(systems(ap=()))
+    om = data.draw(masks(s.n_states))
+    z = live(s)
+    got = rci_below_invariant(s, z, good_pairs(s, z), om)
+    assert got.tolist() == brute.rci(s, om & z).tolist()
+    assert got.tolist() == rci(s, om).tolist()  # RCI(Ω) ⊆ Live already
+
+
+@given(systems(ap=AP[:2]), st.sampled_from(FORMULAS))
+@settings(max_examples=80)
+def test_incremental_builder_builds_the_plain_trees(s, f):
+    a, b = IncrementalTreeBuilder(s).tree(f), TreeBuilder(s).tree(f)
+    assert {str(n.formula): n.set.tolist() for n in a.subtrees()} == {str(n.formula): n.set.tolist() for n in b.subtrees()}
+
+
+# ------------------------------------------------------- differential test
+def _fresh_equal(ctl: AdaptiveController, m, rng_states):
+    """The adaptive controller's (incrementally derived) tree for m equals a
+    tree built from scratch on the known environment's labels."""
+    env = ctl._ctl(m)
+    sys_k = ctl.system.with_labels(ctl.env_labels(m.known), ctl.system.ap)
+    assert np.array_equal(env.system.labels, sys_k.labels)
+    fresh = TreeController(sys_k, m.task, until=ctl.until)
+    mine, ref = ctl.tree_of(m), fresh.tree_of(m.task)
+    got = {n.formula: n for n in mine.subtrees()}
+    want = {n.formula: n for n in ref.subtrees()}
+    assert set(got) == set(want)
+    for f, n in want.items():
+        assert got[f].set.tolist() == n.set.tolist(), str(f)
+        if n.reach is not None:
+            assert got[f].reach.layer.tolist() == n.reach.layer.tolist(), str(f)
+    for x in range(sys_k.n_states):
+        assert ctl.control_set(x, m).tolist() == fresh.control_set(x, m.task).tolist()
+
+
+events_st = st.lists(st.tuples(st.sampled_from(["add", "remove", "replace"]), st.integers(0, 4),
+                               st.sampled_from(["F a", "G b", "a U b", "X a", "F o1"])), max_size=3)
+
+
+@given(st.data())
+@settings(max_examples=80)
+def test_incremental_update_equals_rebuild_after_every_planner_step(data):
+    s = data.draw(systems(ap=AP), label="system")
+    f = data.draw(st.sampled_from(FORMULAS), label="formula")
+    sensed = {r: data.draw(masks(s.n_states), label=f"sensed {r}") for r in ("o1", "o2")}
+    evs = data.draw(events_st, label="events")
+    events = []
+    for i, (kind, k, g) in enumerate(evs):
+        kw = {"add": {"add": g}, "remove": {"remove": g}, "replace": {"replace": g, "by": "F b"}}[kind]
+        events.append(Event(f"e{i}", at_step=k, **kw))
+    until = data.draw(st.sampled_from(["set", "layered"]))
+    strengthen = data.draw(st.booleans())
+    ctl = AdaptiveController(s, f, Planner(Exploration(sensed, strengthen=strengthen), events), until=until)
+    x = data.draw(st.integers(0, s.n_states - 1), label="x0")
+    m = ctl.initial_memory(x)
+    _fresh_equal(ctl, m, None)
+    for _ in range(6):
+        succ = [int(y) for u in range(s.n_inputs) for y in s.post(x, u)]
+        if not succ:
+            break
+        y = data.draw(st.sampled_from(succ))
+        m = ctl.update(m, x, 0, y)
+        _fresh_equal(ctl, m, None)
+        x = y
+
+
+def test_unknown_regions_read_false_until_sensed():
+    from tltcheck.system import CTS
+
+    s = CTS.from_edges(3, 1, [0, 1, 2], [0, 0, 0], [1, 2, 2], {"a": [2], "o": [1]})
+    ctl = AdaptiveController(s, "F a", Planner(Exploration({"o": np.array([False, False, True])})))
+    m = ctl.initial_memory(0)
+    assert "o" not in m.known and not ctl._ctl(m).system.label_set("o").any()
+    m = ctl.update(ctl.update(m, 0, 0, 1), 1, 0, 2)
+    assert "o" in m.known and ctl._ctl(m).system.label_set("o").tolist() == [False, True, False]
+
+
+# ------------------------------------------------------------ verification
+def test_verification_finds_the_livelock_of_the_plain_conjunct():
+    """With the paper's φ' = φ ∧ G !o the until's layers ignore the obstacle: the
+    time-optimal controller finds waiting as good as the detour and may wait in
+    front of the obstacle forever (a lasso); strengthening the until's left
+    operand makes the detour strictly better, and the loop is certified."""
+    from tltcheck.system import CTS
+
+    # 0 -u0-> 1 (obstacle) -> 3 (target);  0 -u1-> 0 (wait);  0 -u2-> 2 -> 4 -> 3
+    s = CTS.from_edges(5, 3, [0, 0, 0, 1, 2, 3, 4], [0, 1, 2, 0, 0, 0, 0], [1, 0, 2, 3, 4, 3, 3],
+                       {"t": [3], "o": [1]})
+    sens = {"o": np.array([True, False, False, False, False])}
+    plain = AdaptiveController(s, "F t", Planner(Exploration(sens)), selection="time-optimal")
+    assert plain.control(0, plain.initial_memory(0)).tolist() == [1, 2]
+    r = verify(plain, "F t & G !o", [0])
+    assert r.certified_states == [] and r.witnesses[0].kind == "lasso" and r.witnesses[0].cycle_states == [0]
+    strong = AdaptiveController(s, "F t", Planner(Exploration(sens, strengthen=True)), selection="time-optimal")
+    assert strong.control(0, strong.initial_memory(0)).tolist() == [2]
+    assert verify(strong, "F t & G !o", [0]).certified_states == [0]
+
+
+# ------------------------------------------------------------- lane change
+@pytest.fixture(scope="module")
+def lane():
+    spec = load_adaptive("corpus/adaptive/lane_change.toml")
+    ab, ctl = spec.build()
+    return spec, ab, ctl
+
+
+def _lane_runs(spec, ab, ctl, n):
+    out = []
+    for i in range(n):
+        rec = realization(ab, ctl, spec.x0, 200, i, spec.run["stop_when"], spec.run["nominal_input"])
+        out.append((rec, regions_visited(ab, rec, ["a3", "a4"])))
+    return out
+
+
+def _check_lane(runs):
+    for rec, vis in runs:
+        assert rec["stop"] == "goal" and rec["reached"], rec["stop"]
+        assert not vis["a3"] and not vis["a4"]
+        assert not rec["abstraction_violations"]
+        sensed = [e for e in rec["events"] if e["kind"] == "sensed"]
+        assert [e["region"] for e in sensed] == ["a3", "a4"]
+        # sensed within 15 m of the obstacle, as the paper's 15 m range (cell centres: ±0.5 m)
+        assert 24.5 <= sensed[0]["state"][0] <= 27.1 and 84.5 <= sensed[1]["state"][0] <= 87.1
+        # the lane change starts when O1 is sensed (u_y > 0), the merge back after O2 (u_y < 0)
+        dev = rec["deviations"]
+        assert dev[0]["input"][1] > 0 and dev[1]["input"][1] < 0
+
+
+def test_lane_change_few_realizations(lane):
+    _check_lane(_lane_runs(*lane, 5))
+
+
+@pytest.mark.slow
+def test_lane_change_100_realizations_and_verified(lane):
+    spec, ab, ctl = lane
+    _check_lane(_lane_runs(spec, ab, ctl, 100))
+    c0 = int(ab.quantize(np.asarray([spec.x0]))[0])
+    assert verify(ctl, spec.verify_formula(), [c0]).certified_states == [c0]
+
+
+# -------------------------------------------------------------- Example 4
+@pytest.mark.slow
+def test_example4_tasks_in_the_paper_order():
+    from tltcheck.abstraction import polarize
+    from tltcheck.logic import parse, to_tree_form
+
+    spec = load_adaptive("corpus/adaptive/example4.toml")
+    ab, ctl = spec.build()
+    names = list(spec.scenario.regions_spec)
+    F = spec.scenario.formulas
+    want = [spec.formula, f"{F['phi1']} & {F['phi4']} & {F['phi5']}", f"{F['phi1']} & {F['phi5']}", "G a8"]
+    want = [to_tree_form(parse(str(polarize(w, names)), ab.system.ap)) for w in want]
+    rec = realization(ab, ctl, spec.x0, 120, 0)
+    seq = []
+    for t in rec["tasks"]:
+        if not seq or seq[-1] != t:
+            seq.append(t)
+    assert [to_tree_form(parse(t, ab.system.ap)) for t in seq] == want
