@@ -138,9 +138,10 @@ def formula_text(f: spot.formula) -> str:
 
     Spot orders the operands of ``&`` and ``|`` by an internal identifier
     given when a subformula is first built, so ``str(f)`` of the same
-    formula can read ``Gb | Xb`` in one process and ``Xb | Gb`` in another.
-    Campaign records must be identical case for case, so they print
-    formulas with the operands of ``&`` and ``|`` sorted by their own text.
+    formula can read ``Gb | Xb`` in one process and ``Xb | Gb`` in another
+    (likewise ``<->`` and ``xor``). Campaign records must be identical case
+    for case, so they print formulas with the operands of the commutative
+    operators sorted by their own text.
 
     Examples
     --------
@@ -161,6 +162,9 @@ def formula_text(f: spot.formula) -> str:
         if kids[0].kind() in (spot.op_tt, spot.op_ff) and k != spot.op_Not:
             return f"{_UNARY_TEXT[k]}({kids[0]})"  # "X0" would be a proposition
         return _UNARY_TEXT[k] + wrap(kids[0])
+    if k in (spot.op_Equiv, spot.op_Xor):  # commutative: Spot orders these operands by identifier too
+        left, right = sorted(wrap(g) for g in kids)
+        return f"{left} {_BINARY_TEXT[k]} {right}"
     if k in _BINARY_TEXT:
         return f"{wrap(kids[0])} {_BINARY_TEXT[k]} {wrap(kids[1])}"
     if k in (spot.op_And, spot.op_Or):
