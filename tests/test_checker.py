@@ -19,8 +19,6 @@ from __future__ import annotations
 
 import itertools
 import json
-import subprocess
-import sys
 from collections import deque
 
 import numpy as np
@@ -624,7 +622,17 @@ def test_stats_and_start_selection():
 
 # ======================================================== the CLI: replay
 def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "tltcheck.cli", *map(str, args)], capture_output=True, text=True)
+    """Run ``tltcheck ARGS`` in-process; returns an object like ``subprocess.run``'s."""
+    import contextlib
+    import io
+    import types
+
+    from tltcheck.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main([str(a) for a in args])
+    return types.SimpleNamespace(returncode=code, stdout=out.getvalue(), stderr=err.getvalue())
 
 
 def test_replay_cli_exit_codes(tmp_path):

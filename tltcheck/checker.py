@@ -418,52 +418,47 @@ def _starts_array(system: CTS, starts: Any) -> np.ndarray:
     return arr
 
 
-def _reaches(n: int, src: np.ndarray, dst: np.ndarray, targets: np.ndarray) -> np.ndarray:
-    """Mask of the nodes that reach a node of ``targets`` (backward closure)."""
-    mark = np.zeros(n, dtype=bool)
-    mark[targets] = True
-    if not len(src):
-        return mark
-    # reverse CSR, then frontier by frontier: each edge is looked at once
-    order = np.argsort(dst, kind="stable")
-    rsrc = src[order]
+def _next_hop(n: int, src: np.ndarray, dst: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """Backward breadth-first search from ``targets`` over the edges ``src -> dst``.
+
+    Returns, for every node, the first edge of a shortest path to a target:
+    ``-1`` at a target, ``-2`` where no target is reachable. Frontier by
+    frontier on numpy arrays, each edge looked at once, so every start's
+    witness path is then read off in time proportional to its length (one
+    search per start would be quadratic on large closed loops).
+    """
+    hop = np.full(n, -2, dtype=np.int64)
+    hop[targets] = -1
+    if not len(src) or not len(targets):
+        return hop
+    order = np.argsort(dst, kind="stable")  # incoming edges of each node, contiguous
     rptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(np.bincount(dst, minlength=n), out=rptr[1:])
-    frontier = np.flatnonzero(mark)
+    frontier = np.unique(np.asarray(targets, dtype=np.int64))
     while len(frontier):
-        starts_, ends = rptr[frontier], rptr[frontier + 1]
-        lens = ends - starts_
-        if not lens.sum():
+        lo, lens = rptr[frontier], rptr[frontier + 1] - rptr[frontier]
+        total = int(lens.sum())
+        if not total:
             break
-        idx = np.repeat(starts_ - np.cumsum(lens) + lens, lens) + np.arange(lens.sum())
-        pred = np.unique(rsrc[idx])
-        frontier = pred[~mark[pred]]
-        mark[frontier] = True
-    return mark
+        pos = np.repeat(lo - np.cumsum(lens) + lens, lens) + np.arange(total)
+        edges = order[pos]
+        pred = src[edges]
+        fresh = hop[pred] == -2
+        pred, edges = pred[fresh], edges[fresh]
+        pred, first = np.unique(pred, return_index=True)
+        hop[pred] = edges[first]
+        frontier = pred
+    return hop
 
 
-def _bfs_path(adj: list[list[tuple[int, int]]], source: int, is_target: Callable[[int], bool],
-              allowed: Callable[[int], bool] = lambda v: True) -> list[int] | None:
-    """Edge indices of a shortest path from ``source`` to a target (``[]`` if
-    ``source`` is one), moving only through ``allowed`` nodes."""
-    if is_target(source):
-        return []
-    parent: dict[int, tuple[int, int]] = {source: (-1, -1)}
-    queue = deque([source])
-    while queue:
-        v = queue.popleft()
-        for e, w in adj[v]:
-            if w in parent or not allowed(w):
-                continue
-            parent[w] = (v, e)
-            if is_target(w):
-                path = []
-                while w != source:
-                    w, e2 = parent[w]
-                    path.append(e2)
-                return path[::-1]
-            queue.append(w)
-    return None
+def _follow(hop: np.ndarray, dst: np.ndarray, v: int) -> tuple[list[int], int]:
+    """The edges from ``v`` along ``hop`` to a target, and the target."""
+    path = []
+    while hop[v] >= 0:
+        e = int(hop[v])
+        path.append(e)
+        v = int(dst[e])
+    return path, v
 
 
 def check_closed_loop(
@@ -473,6 +468,7 @@ def check_closed_loop(
     starts: Iterable[int] | np.ndarray | None = None,
     *,
     description: dict | None = None,
+    witness_starts: Iterable[int] | np.ndarray | None = None,
 ) -> CheckResult:
     """Decide exactly, per start state, whether the closed loop satisfies ``φ``.
 
@@ -488,6 +484,9 @@ def check_closed_loop(
     description : dict, optional
         How to rebuild the controller on replay (default:
         :func:`describe_controller`).
+    witness_starts : iterable of int or boolean mask, optional
+        Build witnesses only for these start states (default: every start
+        that is not certified). The verdicts do not depend on it.
 
     Returns
     -------
@@ -552,32 +551,39 @@ def check_closed_loop(
     has_cycle[scc[p_src[internal]]] = True
     accepting_scc = has_cycle & ((scc_marks & all_marks) == all_marks)
     accepting_node = accepting_scc[scc] if N else np.zeros(0, bool)
-    lasso_bad = _reaches(N, p_src, p_dst, np.flatnonzero(accepting_node))
+    # one representative node per accepting SCC: every node that reaches the
+    # SCC reaches its representative, and each SCC's cycle is built once
+    acc_nodes = np.flatnonzero(accepting_node)
+    _, first_of_scc = np.unique(scc[acc_nodes], return_index=True)
+    lasso_hop = _next_hop(N, p_src, p_dst, acc_nodes[first_of_scc])
     stuck_ids = np.fromiter(loop.stuck.keys(), dtype=np.int64, count=len(loop.stuck))
-    stuck_bad = _reaches(C, loop.src, loop.dst, stuck_ids)
+    stuck_hop = _next_hop(C, loop.src, loop.dst, stuck_ids)
     t3 = time.perf_counter()
 
     certified = np.zeros(system.n_states, dtype=bool)
     checked = np.zeros(system.n_states, dtype=bool)
     checked[start_states] = True
+    want = None if witness_starts is None else set(_starts_array(system, witness_starts).tolist())
     witnesses: list[Witness] = []
-    cl_adj = p_adj = None
+    cycles: dict[int, list[int]] = {}
     for x0 in start_states.tolist():
         c0 = loop.start_config[x0]
-        if not stuck_bad[c0] and not lasso_bad[c0 * Q + q0]:
+        if stuck_hop[c0] == -2 and lasso_hop[c0 * Q + q0] == -2:
             certified[x0] = True
             continue
-        if cl_adj is None:
-            cl_adj = loop.successors()
-        if stuck_bad[c0]:
-            witnesses.append(_stuck_witness(system, loop, controller, cl_adj, x0, c0))
+        if want is not None and x0 not in want:
+            continue
+        if stuck_hop[c0] != -2:
+            witnesses.append(_stuck_witness(system, loop, controller, stuck_hop, x0, c0))
         else:
-            if p_adj is None:
-                p_adj = [[] for _ in range(N)]
-                for e, (a, b) in enumerate(zip(p_src.tolist(), p_dst.tolist())):
-                    p_adj[a].append((e, b))
-            witnesses.append(_lasso_witness(system, loop, controller, p_adj, p_src, p_dst, p_mark, p_cl,
-                                            scc, accepting_node, all_marks, x0, c0 * Q + q0))
+            v0 = c0 * Q + q0
+            # a start inside an accepting SCC gets a cycle through itself (no prefix)
+            prefix, v = ([], v0) if accepting_node[v0] else _follow(lasso_hop, p_dst, v0)
+            if v not in cycles:
+                cycles[v] = _accepting_cycle(v, p_src, p_dst, p_mark, scc, internal, all_marks)
+            steps = lambda es: [_step(system, loop, controller, int(loop.src[p_cl[e]]), int(loop.inp[p_cl[e]]))  # noqa: E731
+                                for e in es]
+            witnesses.append(Witness(x0, "lasso", steps(prefix), steps(cycles[v])))
     t4 = time.perf_counter()
     stats = {
         "starts": int(len(start_states)),
@@ -603,56 +609,60 @@ def _step(system: CTS, loop: ClosedLoop, controller: Any, c: int, u: int | None)
             "label": sorted(system.label_of(x))}
 
 
-def _stuck_witness(system, loop, controller, adj, x0, c0) -> Witness:
-    path = _bfs_path(adj, c0, lambda c: c in loop.stuck)
-    if path is None:  # pragma: no cover - stuck_bad says a stuck configuration is reachable
-        raise AssertionError("no path to the stuck configuration the closure found")
+def _stuck_witness(system, loop, controller, hop, x0, c0) -> Witness:
+    path, last = _follow(hop, loop.dst, c0)
     steps = [_step(system, loop, controller, int(loop.src[e]), int(loop.inp[e])) for e in path]
-    last = int(loop.dst[path[-1]]) if path else c0
     offered, blocked = loop.stuck[last]
     steps.append(_step(system, loop, controller, last, blocked))
     reason = "no input offered" if blocked is None else f"offered input {blocked} has no successor"
     return Witness(x0, "stuck", steps, [], reason=reason, offered=offered)
 
 
-def _lasso_witness(system, loop, controller, p_adj, p_src, p_dst, p_mark, p_cl, scc, accepting_node,
-                   all_marks, x0, v0) -> Witness:
-    prefix = _bfs_path(p_adj, v0, lambda v: bool(accepting_node[v]))
-    if prefix is None:  # pragma: no cover - lasso_bad says an accepting SCC is reachable
-        raise AssertionError("no path to the accepting SCC the closure found")
-    v = int(p_dst[prefix[-1]]) if prefix else v0
+def _accepting_cycle(v: int, p_src, p_dst, p_mark, scc, internal, all_marks: int) -> list[int]:
+    """Edges of a cycle through ``v`` inside its SCC that carries every acceptance mark.
+
+    Walk (breadth first, inside the SCC) to an edge carrying each mark not
+    yet seen, take it, and finally walk back to ``v``; with no mark to
+    collect, take any internal edge first so the cycle is not empty.
+    """
     comp = scc[v]
-    inside = lambda w: scc[w] == comp  # noqa: E731
-    # a cycle through v inside its SCC that collects every acceptance mark:
-    # walk to an edge carrying each missing mark in turn, then back to v
+    edges = np.flatnonzero(internal & (scc[p_src] == comp))
+    adj: dict[int, list[int]] = {}
+    for e in edges.tolist():
+        adj.setdefault(int(p_src[e]), []).append(e)
+
+    def walk(start: int, good_edge: Callable[[int], bool]) -> list[int]:
+        # shortest path of internal edges from start ending with a good edge
+        parent: dict[int, int] = {start: -1}
+        queue = deque([start])
+        while queue:
+            w = queue.popleft()
+            for e in adj.get(w, ()):
+                if good_edge(e):
+                    path = [e]
+                    while w != start:
+                        e2 = parent[w]
+                        path.append(e2)
+                        w = int(p_src[e2])
+                    return path[::-1]
+                d = int(p_dst[e])
+                if d not in parent:
+                    parent[d] = e
+                    queue.append(d)
+        raise AssertionError("an edge the SCC analysis found inside the component is unreachable")
+
     cycle: list[int] = []
     cur, seen = v, 0
     for i in range(int(all_marks).bit_length()):
         bit = 1 << i
-        if not all_marks & bit or seen & bit:
-            continue
-        src_ok = {int(p_src[e]) for e in range(len(p_src))
-                  if p_mark[e] & bit and inside(p_src[e]) and inside(p_dst[e])}
-        leg = _bfs_path(p_adj, cur, lambda w: w in src_ok, inside)
-        for e in leg:
-            seen |= int(p_mark[e])
-        cycle += leg
-        cur = int(p_dst[leg[-1]]) if leg else cur
-        e = next(e for e, w in p_adj[cur] if p_mark[e] & bit and inside(w))
-        cycle.append(e)
-        seen |= int(p_mark[e])
-        cur = int(p_dst[e])
-    if cur != v or not cycle:
-        # close the cycle (or, with no mark to collect, take any internal edge first)
-        if not cycle:
-            e = next(e for e, w in p_adj[cur] if inside(w))
-            cycle.append(e)
-            cur = int(p_dst[e])
-        back = _bfs_path(p_adj, cur, lambda w: w == v, inside)
-        cycle += back
-    to_steps = lambda es: [_step(system, loop, controller, int(loop.src[p_cl[e]]), int(loop.inp[p_cl[e]]))  # noqa: E731
-                           for e in es]
-    return Witness(x0, "lasso", to_steps(prefix), to_steps(cycle))
+        if all_marks & bit and not seen & bit:
+            leg = walk(cur, lambda e: bool(p_mark[e] & bit))
+            cycle += leg
+            seen |= int(np.bitwise_or.reduce(p_mark[leg]))
+            cur = int(p_dst[leg[-1]])
+    if not cycle or cur != v:
+        cycle += walk(cur, lambda e: int(p_dst[e]) == v)
+    return cycle
 
 
 # ------------------------------------------------------------------- replay
