@@ -48,7 +48,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import spot  # noqa: F401  (spot must be imported before buddy)
+import spot  # spot before buddy: spottl ships buddy inside the spot package
 import buddy
 
 from .system import CTS
