@@ -1,0 +1,516 @@
+"""Differential comparison of the TLT method with the automaton baseline (``tltcheck compare``).
+
+For every (system, formula) pair of a corpus (:mod:`tltcheck.corpus`) the
+comparison computes
+
+* the exact winning set ``W`` (:func:`~tltcheck.game.solve_game`);
+* the tree's root set ``root`` (:func:`~tltcheck.tree.build_tree`): what the
+  method claims;
+* for every until variant × selection, the set ``certified`` the closed loop
+  of the TLT controller delivers (:func:`~tltcheck.checker.check_closed_loop`);
+
+and records the sizes, the ratios ``|certified|/|W|`` and ``|root|/|W|``,
+the time of each stage, the worker's peak memory and, per variant, a
+*verdict*:
+
+==============  ==========================================================
+``violated``    ``certified ⊄ root ∩ W`` — an invariant of the testbed
+                broke (a bug in the controller, the checker or the game)
+``over-claims`` ``root ⊄ W``: the tree claims a state no controller wins
+``stuck``       ``root ⊆ W`` but ``certified ⊊ root``: from a claimed
+                state the controller gets stuck or runs a violating path
+``sound``       ``certified = root ⊆ W``
+==============  ==========================================================
+
+An over-claim is never taken on the game's word alone. For the smallest
+over-claimed state ``x`` the record carries (1) the game's verdict, (2) a
+*refutation* checked independently: the environment's strategy read from
+the solved arena, unfolded into the finite graph of every play it allows
+from ``x`` (each edge checked against ``Post`` of the system), and that
+graph model-checked with Spot's Büchi translation of ``φ`` — not the parity
+automaton the game used — so that no play satisfies ``φ``
+(:func:`refute_winning`); and (3) the TLT controller's own closed-loop
+witness from ``x`` (a lasso or a stuck path, replayable).
+
+Runs are jobs of the campaign machinery (:func:`tltcheck.campaign.run_local`,
+:func:`~tltcheck.campaign.run_dask`): every pair runs in an isolated worker
+process with a time and memory limit, records are appended to
+``<output>/compare/<corpus>/results.jsonl`` as pairs finish, and a killed
+run resumes where it stopped.
+
+Examples
+--------
+>>> from tltcheck.system import CTS
+>>> s = CTS.from_edges(3, 2, [0, 0, 1, 2], [0, 1, 0, 0], [1, 2, 1, 2], {"a": [1]})
+>>> rec = compare_pair(s, "F G a", until=["set"], selection=["any"])
+>>> rec["exact"]["winning"], rec["tree"]["root"], rec["runs"][0]["verdict"]
+([0, 1], [0, 1], 'sound')
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import resource
+import sys
+import time
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+import spot
+
+from .corpus import Corpus, formula_class, load_corpus, load_corpus_data
+from .errors import InvalidArgument, ScenarioError
+from .logic import formula_size, parse
+from .records import append_jsonl, machine_info, mask_to_list, write_json_atomic
+from .system import CTS
+
+__all__ = [
+    "VERDICTS",
+    "RESULT_FORMAT",
+    "compare_pair",
+    "refute_winning",
+    "verdict",
+    "CompareJob",
+    "run_compare",
+    "read_compare_results",
+]
+
+#: Verdicts, worst first.
+VERDICTS = ("violated", "over-claims", "stuck", "sound")
+#: Format tag of a comparison run's metadata file.
+RESULT_FORMAT = "tltcheck.compare/1"
+#: Systems with at most this many states are stored inline in their records (for drawing).
+SMALL_SYSTEM = 12
+#: Name of the extra proposition of a refutation graph (a deadlock was reached).
+_DEAD = "tltcheck_deadlock"
+
+
+# ------------------------------------------------------------------ memory
+def _reset_peak() -> bool:
+    """Reset the kernel's resident-set high-water mark of this process (Linux ≥ 4.0)."""
+    try:
+        with open("/proc/self/clear_refs", "w") as fh:
+            fh.write("5")
+        return True
+    except OSError:
+        return False
+
+
+def _peak_mib() -> float:
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("VmHWM:"):
+                    return round(int(line.split()[1]) / 1024, 1)
+    except OSError:
+        pass
+    # ru_maxrss is the peak of the process's whole life: an upper bound
+    return round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
+
+
+# ------------------------------------------------------------- refutation
+def refute_winning(system: CTS, formula: str | spot.formula, x0: int, game: Any) -> dict:
+    """Show independently that the controller cannot win from ``x0``.
+
+    Reads the environment's strategy from the solved arena of ``game`` (a
+    :class:`~tltcheck.game.GameResult` solved with ``keep_arena=True``),
+    unfolds the plays it allows from ``x0`` into a finite graph — vertex
+    ``(x, q)``, one edge per admissible input, to the successor the
+    environment picks, each checked to be in ``Post(x, u)`` — and model-checks
+    that graph, with every input free, against ``F deadlock | !φ`` using the
+    closed-loop checker (Spot's Büchi automaton of the negation, not the
+    game's parity automaton).
+
+    Returns
+    -------
+    dict
+        ``refuted`` (bool: every play against that strategy loses for the
+        controller), ``graph_states``, ``reason`` when not refuted, and the
+        game's own verdict ``game_says_losing``.
+
+    Examples
+    --------
+    >>> from tltcheck.game import solve_game
+    >>> s = CTS.from_edges(2, 1, [0, 0, 1], [0, 0, 0], [0, 1, 1], {"a": [1]})
+    >>> g = solve_game(s, "G a", keep_arena=True)
+    >>> g.winning.tolist(), refute_winning(s, "G a", 0, g)["refuted"]
+    ([False, True], True)
+    """
+    from .checker import check_closed_loop
+    from .protocol import MaskController
+
+    f = parse(str(formula), system.ap)
+    pa, arena, G = game.automaton, game.arena, game.game
+    Q = pa.n_states
+    x0 = int(x0)
+    out: dict[str, Any] = {"game_says_losing": not bool(game.winning[x0])}
+    if game.winning[x0]:
+        return {**out, "refuted": False, "reason": "the game says the controller wins"}
+    if arena is None:
+        if G.n_edges == 0:  # no admissible input anywhere: x0 is a deadlock
+            strat = np.zeros(0, np.int64)
+        else:
+            return {**out, "refuted": False, "reason": "the game was solved without keeping its arena"}
+    else:
+        strat = np.fromiter(spot.get_strategy(arena), dtype=np.int64, count=G.n_vertices)
+    E = G.n_edges
+    src_of_edge = np.repeat(np.arange(G.n_vertices, dtype=np.int64), np.diff(G.out_ptr))
+    m = system.n_inputs
+    # the arena names what each vertex is (x, q, u): no index arithmetic on its numbering
+    start = int(G.controller_id[x0 * Q + pa.step(pa.initial, x0)])
+    ids = {start: 0}
+    order = [start]
+    edges: list[tuple[int, int, int]] = []
+    dead: list[int] = []
+    k = 0
+    while k < len(order):
+        v = order[k]
+        x = int(G.vertex_x[v])
+        adm = system.admissible_inputs(x).tolist()
+        if not adm:
+            dead.append(k)
+        seen_u = []
+        for pos in range(int(G.out_ptr[v]), int(G.out_ptr[v + 1])):
+            d = int(G.dst[pos])
+            u = int(G.vertex_u[d])
+            seen_u.append(u)
+            e = int(strat[d]) if len(strat) else 0
+            if not (1 <= e <= E) or src_of_edge[e - 1] != d:
+                return {**out, "refuted": False, "reason": f"no environment strategy edge at vertex {d}"}
+            w = int(G.dst[e - 1])
+            y = int(G.vertex_x[w])
+            if y not in set(system.post(x, u).tolist()):  # the strategy must move along Post
+                return {**out, "refuted": False, "reason": f"strategy moves {x} -{u}-> {y}, not a transition"}
+            if w not in ids:
+                ids[w] = len(order)
+                order.append(w)
+            edges.append((k, u, ids[w]))
+        if sorted(seen_u) != adm:  # every input the controller could use must be answered
+            return {**out, "refuted": False, "reason": f"the arena offers inputs {seen_u} at {x}, U(x) = {adm}"}
+        k += 1
+    K = len(order)
+    sink = K
+    edges += [(d_, 0, sink) for d_ in dead] + [(sink, 0, sink)]
+    ap = list(system.ap) + [_DEAD]
+    labels = np.zeros((K + 1, len(ap)), dtype=bool)
+    labels[:K, : len(system.ap)] = system.labels[[int(G.vertex_x[v]) for v in order]]
+    labels[sink, -1] = True
+    graph = CTS.from_edges(K + 1, max(m, 1), [a for a, _, _ in edges], [b for _, b, _ in edges],
+                           [c for _, _, c in edges], labels, ap, None, "refutation")
+    claim = f"F {_DEAD} | !({f})"
+    res = check_closed_loop(graph, claim, MaskController(graph.admissible), starts=[0])
+    out.update(refuted=bool(res.certified[0]), graph_states=K, deadlocks_reached=len(dead))
+    if not res.certified[0]:
+        out["reason"] = "a play against the environment's strategy satisfies the formula"
+    return out
+
+
+# ----------------------------------------------------------------- verdict
+def verdict(root: np.ndarray, winning: np.ndarray, certified: np.ndarray) -> str:
+    """The verdict of one variant on one pair (see the module docstring).
+
+    Examples
+    --------
+    >>> t, f = True, False
+    >>> [verdict(np.array(r), np.array(w), np.array(c)) for r, w, c in
+    ...  [([t], [t], [t]), ([t], [f], [f]), ([t], [t], [f]), ([f], [t], [t])]]
+    ['sound', 'over-claims', 'stuck', 'violated']
+    """
+    if (certified & ~(root & winning)).any():
+        return "violated"
+    if (root & ~winning).any():
+        return "over-claims"
+    if (root & ~certified).any():
+        return "stuck"
+    return "sound"
+
+
+def _ratio(a: int, b: int) -> float | None:
+    return round(a / b, 6) if b else None
+
+
+def _witness_len(w) -> int:
+    return len(w.prefix) + len(w.cycle)
+
+
+def compare_pair(system: CTS, formula: str | spot.formula, *, until: Sequence[str] = ("set", "layered"),
+                 selection: Sequence[str] = ("any", "time-optimal"), keep_sets: bool = True) -> dict:
+    """Compare the tree method with the automaton baseline on one pair.
+
+    Parameters
+    ----------
+    system : CTS
+    formula : str or spot.formula
+    until, selection : sequence of str
+        The variants of the controller to run (all combinations).
+    keep_sets : bool
+        Store the state sets themselves (lists of states), not only their sizes.
+
+    Returns
+    -------
+    dict
+        JSON-ready: ``formula``, ``class``, ``sizes``, ``exact``, ``tree``,
+        ``ratios``, ``runs`` (one per variant, with its ``verdict``),
+        ``over_claim`` (None, or the states and the checked witness),
+        ``seconds``.
+    """
+    from .checker import check_closed_loop
+    from .controller import TreeController
+    from .game import solve_game
+    from .tree import TreeBuilder, build_tree
+
+    t_start = time.perf_counter()
+    f = parse(str(formula), system.ap)
+    text = str(f)
+    t0 = time.perf_counter()
+    game = solve_game(system, spot.formula(text), keep_arena=True)  # a copy: translate rebinds its argument
+    t1 = time.perf_counter()
+    tree = build_tree(system, spot.formula(text))
+    t2 = time.perf_counter()
+    W = np.asarray(game.winning, dtype=bool)
+    root = np.asarray(tree.root, dtype=bool)
+    nW, nR = int(W.sum()), int(root.sum())
+    rec: dict[str, Any] = {
+        "formula": text,
+        "class": formula_class(text),
+        "sizes": {"states": system.n_states, "inputs": system.n_inputs, "transitions": system.n_transitions,
+                  "deadlocks": int(len(system.deadlocks())), "formula_size": formula_size(f)},
+        "exact": {"n": nW, "seconds": round(t1 - t0, 6), "timings": {k: round(v, 6) for k, v in game.timings.items()},
+                  "game": game.sizes},
+        "tree": {"n": nR, "seconds": round(t2 - t1, 6), "nodes": len(list(tree.subtrees()))},
+        "ratios": {"root_over_winning": _ratio(nR, nW)},
+    }
+    if keep_sets:
+        rec["exact"]["winning"] = mask_to_list(W)
+        rec["tree"]["root"] = mask_to_list(root)
+    bad = root & ~W
+    builder = TreeBuilder(system)
+    runs = []
+    first_check = None
+    for u in until:
+        for s in selection:
+            t3 = time.perf_counter()
+            ctl = TreeController(system, spot.formula(text), until=u, selection=s, builder=builder)
+            res = check_closed_loop(system, spot.formula(text), ctl)
+            t4 = time.perf_counter()
+            cert = np.asarray(res.certified, dtype=bool)
+            nC = int(cert.sum())
+            missing = root & ~cert
+            run: dict[str, Any] = {
+                "until": u, "selection": s, "verdict": verdict(root, W, cert), "n_certified": nC,
+                "certified_over_winning": _ratio(nC, nW), "certified_over_root": _ratio(nC, nR),
+                "seconds": round(t4 - t3, 6), "n_root_not_certified": int(missing.sum()),
+                "configurations": res.stats.get("configurations"),
+                "check_timings": {k: round(v, 6) for k, v in res.stats.items() if k.startswith("time_")},
+                "certified_outside_root": mask_to_list(cert & ~root),
+                "certified_outside_winning": mask_to_list(cert & ~W),
+            }
+            if keep_sets:
+                run["certified"] = mask_to_list(cert)
+            kinds: dict[str, int] = {}
+            best = None
+            for w in res.witnesses:
+                if missing[w.initial]:
+                    kinds[w.kind] = kinds.get(w.kind, 0) + 1
+                    if best is None or (_witness_len(w), w.initial) < (_witness_len(best), best.initial):
+                        best = w
+            run["witness_kinds"] = kinds
+            if best is not None:
+                run["witness"] = best.to_dict()
+            if first_check is None:
+                first_check = res
+            runs.append(run)
+    rec["runs"] = runs
+    rec["over_claim"] = None
+    if bad.any():
+        x = int(np.flatnonzero(bad)[0])
+        oc: dict[str, Any] = {"states": mask_to_list(bad), "n": int(bad.sum()), "state": x,
+                              "refutation": refute_winning(system, text, x, game)}
+        w = first_check.witness_for(x) if first_check is not None else None
+        if w is not None:
+            oc["closed_loop"] = {"until": runs[0]["until"], "selection": runs[0]["selection"], **w.to_dict()}
+        rec["over_claim"] = oc
+    if system.n_states <= SMALL_SYSTEM:
+        rec["system_inline"] = system.to_dict()
+    rec["seconds"] = round(time.perf_counter() - t_start, 6)
+    return rec
+
+
+# -------------------------------------------------------------------- jobs
+_JOBS: dict[str, "CompareJob"] = {}  # jobs of this process, found again by forked workers
+
+
+class CompareJob:
+    """A comparison run as a job of the campaign machinery (see :func:`tltcheck.campaign.run_local`).
+
+    Parameters
+    ----------
+    corpus : Corpus
+    output : str or Path, optional
+        Directory under which ``compare/<corpus>/`` is written (default: the
+        corpus's ``compare.output``).
+    workers : int, optional
+    """
+
+    def __init__(self, corpus: Corpus, output: str | Path | None = None, workers: int | None = None):
+        self.corpus = corpus
+        c = corpus.compare
+        self.name = corpus.name
+        self.until = list(c["until"])
+        self.selection = list(c["selection"])
+        self.time_limit = float(c["time_limit"])
+        self.memory_limit = int(c["memory_limit"])
+        self.workers = int(workers or c["workers"])
+        self.chunk = int(c["chunk"])
+        self.output = str(output if output is not None else c["output"])
+        # no shrinking: a comparison records what it finds on the corpus as written
+        self.shrink = {"enabled": False, "max_steps": 0, "time_limit": 1.0}
+        self.source = corpus.source
+
+    # ------------------------------------------------------------ identity
+    @property
+    def directory(self) -> Path:
+        return Path(self.output) / "compare" / self.name
+
+    @property
+    def results_path(self) -> Path:
+        return self.directory / "results.jsonl"
+
+    def fingerprint(self) -> str:
+        """Hash of the pairs and the variants (what decides the records)."""
+        d = {"pairs": [(p.system, p.formula) for p in self.corpus.pairs()],
+             "systems": [s.to_dict() for s in self.corpus.systems], "until": self.until, "selection": self.selection}
+        return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+    def to_dict(self) -> dict:
+        """The snapshot workers receive (``job`` tells the campaign workers to build a CompareJob)."""
+        fp = self.fingerprint()
+        _JOBS[fp] = self
+        return {"job": "tltcheck.compare:CompareJob", "fingerprint": fp, "corpus": self.corpus.raw,
+                "source": self.corpus.source, "base": str(Path(self.corpus.source).parent),
+                "output": self.output, "workers": self.workers}
+
+    @classmethod
+    def from_snapshot(cls, d: Mapping) -> "CompareJob":
+        job = _JOBS.get(d.get("fingerprint", ""))
+        if job is not None:  # a forked worker: the parent's job, with its systems already built
+            return job
+        corpus = load_corpus_data(d["corpus"], d["source"], d["base"])
+        return cls(corpus, d["output"], d["workers"])
+
+    # --------------------------------------------------------------- cases
+    def describe_case(self, index: int) -> dict:
+        p = self.corpus.pairs()[index]
+        return {"system": p.system, "formula": p.formula, "spec": p.spec, "source": p.source,
+                "class": formula_class(p.formula)}
+
+    def evaluate_case(self, index: int, arm_shrink: Callable[[], float] | None = None) -> dict:
+        """The record of pair ``index`` (what ``results.jsonl`` holds)."""
+        p = self.corpus.pairs()[index]
+        spec = self.corpus.spec(p.system)
+        system = self.corpus.system(p.system)
+        measured = _reset_peak()
+        rec = compare_pair(system, p.formula, until=self.until, selection=self.selection)
+        out = {"index": int(index), "status": "ok", "system": p.system, "system_kind": spec.kind,
+               "spec": p.spec, "source": p.source, "pattern": p.pattern, **rec,
+               "layout": spec.layout(system),
+               "peak_mib": _peak_mib(), "peak_scope": "pair" if measured else "process"}
+        return out
+
+
+def read_compare_results(path: str | Path) -> dict[int, dict]:
+    """The finished pairs of a comparison results file, by index (torn last line ignored)."""
+    from .campaign import read_results
+
+    return read_results(path)
+
+
+def run_compare(corpus: Corpus | str | Path, *, output: str | Path | None = None, workers: int | None = None,
+                scheduler: str | None = None, fresh: bool = False, progress: bool = True,
+                max_new: int | None = None) -> dict:
+    """Run (or resume) the comparison of a corpus; returns a short summary.
+
+    Parameters
+    ----------
+    corpus : Corpus, or path of a corpus file
+    output : str or Path, optional
+        Overrides the corpus's ``compare.output``.
+    workers : int, optional
+    scheduler : str, optional
+        ``tcp://HOST:PORT`` of a Dask scheduler; local worker processes otherwise.
+    fresh : bool
+        Discard earlier results instead of resuming.
+    progress : bool
+        Show a progress bar on stderr.
+    max_new : int, optional
+        Stop after this many new pairs.
+
+    Raises
+    ------
+    ScenarioError
+        when the directory holds results of another corpus or other
+        variants (resuming would mix them).
+    """
+    from .campaign import read_results, run_dask, run_local
+
+    if not isinstance(corpus, Corpus):
+        corpus = load_corpus(corpus)
+    job = CompareJob(corpus, output, workers)
+    pairs = corpus.pairs()
+    d = job.directory
+    d.mkdir(parents=True, exist_ok=True)
+    meta_path = d / "compare.json"
+    if fresh and job.results_path.exists():
+        job.results_path.unlink()
+    elif meta_path.exists() and job.results_path.exists():
+        old = json.loads(meta_path.read_text())
+        if old.get("fingerprint") != job.fingerprint():
+            raise ScenarioError(f"{corpus.source}: {job.results_path} holds results of another corpus or variants "
+                                f"(fingerprint {old.get('fingerprint')}, now {job.fingerprint()}); "
+                                "use --fresh to start over")
+    exp = corpus.expand()
+    write_json_atomic(meta_path, {
+        "format": RESULT_FORMAT, "fingerprint": job.fingerprint(), "corpus": corpus.to_dict(),
+        "pairs": len(pairs), "skipped_patterns": exp.skipped, "duplicate_formulas": exp.duplicates,
+        "until": job.until, "selection": job.selection, "machine": machine_info(),
+        "command": " ".join(["tltcheck", "compare"] + sys.argv[2:]) if sys.argv and sys.argv[0].endswith("tltcheck") else None,
+    })
+    done = read_results(job.results_path, repair=True)
+    todo = [i for i in range(len(pairs)) if i not in done]
+    if max_new is not None:
+        todo = todo[:max_new]
+    over = sum(1 for r in done.values() if r.get("over_claim"))
+    bar = None
+    if progress and todo:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(pairs), initial=len(done), unit="pair", desc=corpus.name, dynamic_ncols=True,
+                   file=sys.stderr, smoothing=0.05)
+        bar.set_postfix(over_claims=over)
+
+    def on_result(rec: dict) -> None:
+        nonlocal over
+        append_jsonl(job.results_path, rec)
+        done[int(rec["index"])] = rec
+        over += bool(rec.get("over_claim"))
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(over_claims=over)
+
+    try:
+        if todo:
+            if scheduler:
+                run_dask(job, todo, on_result, scheduler)
+            else:
+                run_local(job, todo, on_result)
+    finally:
+        if bar is not None:
+            bar.close()
+    statuses: dict[str, int] = {}
+    for r in done.values():
+        statuses[r["status"]] = statuses.get(r["status"], 0) + 1
+    return {"corpus": corpus.name, "pairs": len(pairs), "done": len(done), "statuses": statuses,
+            "over_claims": over, "results": str(job.results_path)}
