@@ -177,7 +177,7 @@ def test_example4_tasks_in_the_paper_order():
     F = spec.scenario.formulas
     want = [spec.formula, f"{F['phi1']} & {F['phi4']} & {F['phi5']}", f"{F['phi1']} & {F['phi5']}", "G a8"]
     want = [to_tree_form(parse(str(polarize(w, names)), ab.system.ap)) for w in want]
-    rec = realization(ab, ctl, spec.x0, 120, 0)
+    rec = realization(ab, ctl, spec.x0, 120, 0, nominal_input=spec.run["nominal_input"])
     seq = []
     for t in rec["tasks"]:
         if not seq or seq[-1] != t:

@@ -29,8 +29,8 @@ Examples
 >>> from tltcheck.planner import Exploration, Planner
 >>> s = CTS.from_edges(4, 2, [0, 0, 1, 2, 3], [0, 1, 0, 0, 0], [1, 2, 3, 3, 3], {"t": [3], "o": [1]})
 >>> ctl = AdaptiveController(s, "F t", Planner(Exploration({"o": np.array([True, False, False, False])})))
->>> m = ctl.initial_memory(0); str(m.task), ctl.control(0, m).tolist()   # o sensed at 0: avoid state 1
-('Ft & G!o', [1])
+>>> m = ctl.initial_memory(0); m.task == parse("F t & G !o"), ctl.control(0, m).tolist()   # o sensed at 0
+(True, [1])
 >>> verify(ctl, "F t & G !o", [0]).certified_states
 [0]
 """
@@ -198,6 +198,9 @@ class AdaptiveController:
         unknown = hidden - set(system.ap)
         if unknown:
             raise InvalidArgument(f"explored propositions not in the system: {sorted(unknown)}")
+        # derived transition arrays (reverse CSR, pair index) are computed once on the
+        # true system and shared by every environment's system (CTS.with_labels)
+        system.reverse  # noqa: B018
         self._root_env = self.env(frozenset(system.ap) - hidden, None)
 
     # --------------------------------------------------------- environments

@@ -37,10 +37,10 @@ Examples
 >>> str(m.task), sorted(m.known)
 ('Xa', ['a'])
 >>> m = p.step(s, m, 0, 1)          # o is sensed at state 1: the task gains G !o
->>> str(m.task), sorted(m.known), m.step
-('a & G!o', ['a', 'o'], 1)
->>> m = p.step(s, m, 1, 2); str(m.task), sorted(m.fired)   # a held; step 2: the operator adds F a
-('G!o & Fa', ['e'])
+>>> m.task == parse("a & G !o"), sorted(m.known), m.step   # (Spot orders operands by creation)
+(True, ['a', 'o'], 1)
+>>> m = p.step(s, m, 1, 2); m.task == parse("G !o & F a"), sorted(m.fired)   # a held; step 2: + F a
+(True, ['e'])
 """
 
 from __future__ import annotations
@@ -91,8 +91,8 @@ def substitute(f: spot.formula, old: spot.formula, new: spot.formula) -> spot.fo
 
     Examples
     --------
-    >>> str(substitute(spot.formula("F a & G b"), spot.formula("F a"), spot.formula("F c")))
-    'Gb & Fc'
+    >>> substitute(spot.formula("F a & G b"), spot.formula("F a"), spot.formula("F c")) == spot.formula("F c & G b")
+    True
     """
     if f == old:
         return new
@@ -105,8 +105,8 @@ def strengthen_untils(f: spot.formula, s: spot.formula) -> spot.formula:
 
     Examples
     --------
-    >>> str(strengthen_untils(spot.formula("a U b | X F b"), spot.formula("!o")))
-    '((a & !o) U b) | X(!o U b)'
+    >>> strengthen_untils(spot.formula("a U b | X F b"), spot.formula("!o")) == spot.formula("((a & !o) U b) | X(!o U b)")
+    True
     """
     k = f.kind()
     if k == spot.op_U:
