@@ -51,6 +51,7 @@ import numpy as np
 import spot  # spot before buddy: spottl ships buddy inside the spot package
 import buddy
 
+from .logic import translate as translate_safely
 from .system import CTS
 
 __all__ = [
@@ -102,7 +103,7 @@ class ParityAutomaton:
 
 def _parity_automaton(f: spot.formula) -> Any:
     """Spot's deterministic complete coloured ``parity max odd`` automaton for ``f``."""
-    aut = spot.translate(f, "parity max odd", "deterministic", "colored", "complete")
+    aut = translate_safely(f, "parity max odd", "deterministic", "colored", "complete")
     ok, is_max, is_odd = aut.acc().is_parity()
     if not (ok and is_max and is_odd) or aut.num_sets() == 0:
         # translate() honours the request in Spot 2.13; this is a guard for other versions

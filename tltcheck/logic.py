@@ -41,6 +41,7 @@ __all__ = [
     "rename_literals",
     "formula_size",
     "canonical_text",
+    "translate",
     "TEMPORAL_KINDS",
 ]
 
@@ -237,3 +238,21 @@ def _operand(g: spot.formula) -> str:
     simple = g.kind() in (spot.op_tt, spot.op_ff, spot.op_ap, spot.op_Not, spot.op_X, _OP_STRONG_X,
                           spot.op_F, spot.op_G)
     return text if simple else f"({text})"
+
+
+def translate(f: spot.formula, *options: str, **kwargs):
+    """``spot.translate`` on a private handle of ``f``.
+
+    Spot 2.13's ``translate`` simplifies the formula *in place*: the Python
+    object passed in holds the simplified formula afterwards. That would
+    corrupt every memo table keyed by the formula and every later stage
+    that reads it, so all of tltcheck translates through this function.
+
+    Examples
+    --------
+    >>> f = spot.formula("G(a | F a)")
+    >>> aut = translate(f, "Buchi")
+    >>> str(f)
+    'G(a | Fa)'
+    """
+    return spot.translate(spot.formula.And([f]), *options, **kwargs)
