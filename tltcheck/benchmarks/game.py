@@ -24,12 +24,13 @@ def random_system(n: int, m: int = 2, k: int = 2, seed: int = 0) -> CTS:
     return CTS.from_edges(n, m, src, inp, dst, labels, name=f"random-{n}")
 
 
-def _row(system: CTS, builder: str) -> dict:
-    r = solve_game(system, FORMULA, builder=builder)
+def _row(system: CTS, builder: str, reachable_only: bool = True) -> dict:
+    r = solve_game(system, FORMULA, builder=builder, reachable_only=reachable_only)
     t = r.timings
     sz = r.sizes
     return {
         "builder": builder,
+        "reachable_only": reachable_only,
         "states": system.n_states,
         "transitions": system.n_transitions,
         **{k: sz[k] for k in ("automaton_states", "letters", "vertices", "edges")},
@@ -46,12 +47,15 @@ def _row(system: CTS, builder: str) -> dict:
 @benchmark("game")
 def game_scaling(quick: bool = False) -> dict:
     """Product + arena + solve time of the parity game as it grows past 10^6 vertices."""
-    sizes = [100, 1000] if quick else [1000, 10_000, 30_000, 120_000]
+    # vertices ≈ 7 per state after the cut to the reachable part (9 in the full product)
+    sizes = [100, 1000] if quick else [1000, 10_000, 50_000, 160_000]
+    _row(random_system(50), "hoa")  # warm-up: the first call pays scipy's and Spot's imports
     load_before = os.getloadavg()[0]
     rows = [_row(random_system(n), "hoa") for n in sizes]
-    # the two ways of handing the arena to Spot, on the same game
+    # the two ways of handing the arena to Spot, on the same game, and the full product
     cmp_n = 300 if quick else 20_000
-    builders = [_row(random_system(cmp_n), b) for b in ("hoa", "new_edge")]
+    cmp_sys = random_system(cmp_n)
+    builders = [_row(cmp_sys, "hoa"), _row(cmp_sys, "new_edge"), _row(cmp_sys, "hoa", reachable_only=False)]
     return {
         "formula": FORMULA,
         "system": "random: 2 inputs, 2 successors per pair, labels a (p=0.5), b (p=0.3)",
