@@ -1,0 +1,73 @@
+"""``tltcheck compare CORPUS``, ``tltcheck report RESULTS...`` and ``tltcheck junit RESULTS...``."""
+
+from __future__ import annotations
+
+import json
+
+
+def register(sub) -> None:
+    p = sub.add_parser("compare", help="differential run: TLT method against the automaton baseline over a corpus",
+                       description="For every (system, formula) pair of the corpus, compare the tree's root set and "
+                                   "the certified sets of every variant with the exact winning set; results in "
+                                   "<output>/compare/<corpus>/results.jsonl (resumable). Then writes the report.")
+    p.add_argument("corpus", help="corpus file, e.g. corpus/compare/small.toml")
+    p.add_argument("--output", help="override compare.output (default reports)")
+    p.add_argument("--workers", type=int, help="override compare.workers")
+    p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on a Dask distributed cluster")
+    p.add_argument("--fresh", action="store_true", help="discard earlier results of this corpus")
+    p.add_argument("--max-pairs", type=int, help="stop after this many new pairs")
+    p.add_argument("--no-report", action="store_true", help="do not write the report next to the results")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run_compare_cmd)
+
+    r = sub.add_parser("report", help="soundness report (HTML, JSON, Markdown) from comparison and campaign results",
+                       description="Read results.jsonl files (or directories holding one) and write report.html, "
+                                   "report.json and report.md.")
+    r.add_argument("results", nargs="+", help="results.jsonl files or their directories")
+    r.add_argument("--out", default="reports/report", help="output directory (default reports/report)")
+    r.add_argument("--title", default="tltcheck soundness report")
+    r.set_defaults(func=run_report_cmd)
+
+    j = sub.add_parser("junit", help="JUnit XML of campaign properties, for CI",
+                       description="One test case per property and variant; exit 1 if any failed.")
+    j.add_argument("results", nargs="+", help="campaign results.jsonl files or their directories")
+    j.add_argument("--out", default="reports/junit.xml", help="output file (default reports/junit.xml)")
+    j.set_defaults(func=run_junit_cmd)
+
+
+def run_compare_cmd(args) -> int:
+    from ..compare import run_compare
+    from ..corpus import load_corpus
+    from ..errors import InvalidArgument
+    from ..report import write_report
+
+    if args.workers is not None and args.workers < 1:
+        raise InvalidArgument("--workers must be at least 1")
+    corpus = load_corpus(args.corpus)
+    summary = run_compare(corpus, output=args.output, workers=args.workers, scheduler=args.scheduler,
+                          fresh=args.fresh, progress=not args.no_progress, max_new=args.max_pairs)
+    print(json.dumps(summary))
+    if not args.no_report:
+        from pathlib import Path
+
+        d = Path(summary["results"]).parent
+        out = write_report([d], d, title=f"tltcheck comparison: {corpus.name}")
+        print(f"report: {out['html']}")
+    return 0
+
+
+def run_report_cmd(args) -> int:
+    from ..report import write_report
+
+    out = write_report(args.results, args.out, title=args.title)
+    print(open(out["md"], encoding="utf-8").read(), end="")
+    print(f"report: {out['html']}")
+    return 0
+
+
+def run_junit_cmd(args) -> int:
+    from ..junit import write_junit
+
+    counts = write_junit(args.results, args.out)
+    print(json.dumps(counts))
+    return 1 if any(c["failures"] or c["errors"] for c in counts.values()) else 0
