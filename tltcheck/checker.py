@@ -565,7 +565,8 @@ def check_closed_loop(
     checked[start_states] = True
     want = None if witness_starts is None else set(_starts_array(system, witness_starts).tolist())
     witnesses: list[Witness] = []
-    cycles: dict[int, list[int]] = {}
+    cycles: dict[int, list[dict]] = {}
+    steps = _Steps(system, loop, controller)
     for x0 in start_states.tolist():
         c0 = loop.start_config[x0]
         if stuck_hop[c0] == -2 and lasso_hop[c0 * Q + q0] == -2:
@@ -574,16 +575,14 @@ def check_closed_loop(
         if want is not None and x0 not in want:
             continue
         if stuck_hop[c0] != -2:
-            witnesses.append(_stuck_witness(system, loop, controller, stuck_hop, x0, c0))
+            witnesses.append(_stuck_witness(steps, loop, stuck_hop, x0, c0))
         else:
             v0 = c0 * Q + q0
             # a start inside an accepting SCC gets a cycle through itself (no prefix)
             prefix, v = ([], v0) if accepting_node[v0] else _follow(lasso_hop, p_dst, v0)
             if v not in cycles:
-                cycles[v] = _accepting_cycle(v, p_src, p_dst, p_mark, scc, internal, all_marks)
-            steps = lambda es: [_step(system, loop, controller, int(loop.src[p_cl[e]]), int(loop.inp[p_cl[e]]))  # noqa: E731
-                                for e in es]
-            witnesses.append(Witness(x0, "lasso", steps(prefix), steps(cycles[v])))
+                cycles[v] = steps.of_edges(p_cl[_accepting_cycle(v, p_src, p_dst, p_mark, scc, internal, all_marks)])
+            witnesses.append(Witness(x0, "lasso", steps.of_edges(p_cl[prefix]), [dict(r) for r in cycles[v]]))
     t4 = time.perf_counter()
     stats = {
         "starts": int(len(start_states)),
@@ -603,19 +602,35 @@ def check_closed_loop(
                        certified, checked, witnesses, stats)
 
 
-def _step(system: CTS, loop: ClosedLoop, controller: Any, c: int, u: int | None) -> dict:
-    x = int(loop.state[c])
-    return {"state": x, "input": u, "memory": memory_to_json(loop.memory[c], controller),
-            "label": sorted(system.label_of(x))}
+class _Steps:
+    """Step records of configurations, with the JSON memory and the label of
+    each configuration computed once (many witnesses share their tails)."""
+
+    def __init__(self, system: CTS, loop: ClosedLoop, controller: Any):
+        self.system, self.loop, self.controller = system, loop, controller
+        self._memo: dict[int, tuple[int, Any, list[str]]] = {}
+        names = np.asarray(system.ap, dtype=object)
+        self._labels = lambda x: names[system.labels[x]].tolist()
+
+    def step(self, c: int, u: int | None) -> dict:
+        got = self._memo.get(c)
+        if got is None:
+            x = int(self.loop.state[c])
+            got = self._memo[c] = (x, memory_to_json(self.loop.memory[c], self.controller), sorted(self._labels(x)))
+        x, mem, lab = got
+        return {"state": x, "input": u, "memory": mem, "label": list(lab)}
+
+    def of_edges(self, edges: Iterable[int]) -> list[dict]:
+        loop = self.loop
+        return [self.step(int(loop.src[e]), int(loop.inp[e])) for e in edges]
 
 
-def _stuck_witness(system, loop, controller, hop, x0, c0) -> Witness:
+def _stuck_witness(steps: _Steps, loop: ClosedLoop, hop: np.ndarray, x0: int, c0: int) -> Witness:
     path, last = _follow(hop, loop.dst, c0)
-    steps = [_step(system, loop, controller, int(loop.src[e]), int(loop.inp[e])) for e in path]
     offered, blocked = loop.stuck[last]
-    steps.append(_step(system, loop, controller, last, blocked))
+    records = steps.of_edges(path) + [steps.step(last, blocked)]
     reason = "no input offered" if blocked is None else f"offered input {blocked} has no successor"
-    return Witness(x0, "stuck", steps, [], reason=reason, offered=offered)
+    return Witness(x0, "stuck", records, [], reason=reason, offered=offered)
 
 
 def _accepting_cycle(v: int, p_src, p_dst, p_mark, scc, internal, all_marks: int) -> list[int]:

@@ -61,7 +61,8 @@ def run_check(args) -> int:
     ctrl = TreeController(system, f, until=args.until, selection=args.selection)
     root = np.asarray(build_tree(system, f).root, dtype=bool)
     exact = np.asarray(solve_game(system, f).winning, dtype=bool)
-    res = check_closed_loop(system, f, ctrl)
+    # every state is checked (so certified ⊆ root is itself tested); witnesses only for the root
+    res = check_closed_loop(system, f, ctrl, witness_starts=root)
     violating = np.flatnonzero(root & ~res.certified).tolist()
     paths = res.write_witnesses(args.witness_dir, violating) if args.witness_dir else {}
     violations = []
