@@ -11,7 +11,7 @@ Examples
 >>> s = grid_world(3, 2, {"goal": [(2, 1)]})
 >>> s.n_states, s.n_inputs, s.state_name(5)
 (6, 5, '(2,1)')
->>> s.post(cell_index(3, 0, 0), 2).tolist()   # E from (0,0)
+>>> s.post(cell_index(3, 0, 0), 3).tolist()   # E from (0,0)
 [1]
 """
 
