@@ -295,5 +295,6 @@ def test_dask_cluster_gives_the_local_results(tmp_path):
 def test_unreachable_scheduler_is_an_error(tmp_path):
     pytest.importorskip("distributed")
     cfg = write_config(tmp_path, cases=2)
-    r = cli("campaign", cfg, "--scheduler", f"tcp://127.0.0.1:{free_port()}", "--no-progress", timeout=120)
+    r = cli("campaign", cfg, "--scheduler", f"tcp://127.0.0.1:{free_port()}", "--connect-timeout", "2",
+            "--no-progress", timeout=120)
     assert r.returncode == 2 and "Dask scheduler" in r.stderr

@@ -843,14 +843,15 @@ def _dask_chunk(snapshot: dict, indices: list[int]) -> list[dict]:
     return out
 
 
-def run_dask(cfg: CampaignConfig, indices: Sequence[int], on_result: Callable[[dict], None], address: str) -> None:
+def run_dask(cfg: CampaignConfig, indices: Sequence[int], on_result: Callable[[dict], None], address: str,
+             connect_timeout: float = 30.0) -> None:
     """Run ``indices`` on the Dask cluster at ``address``, in chunks of ``cfg.chunk`` cases."""
     try:
         from distributed import Client, as_completed
     except ImportError:
         raise TltcheckError("--scheduler needs dask.distributed: pip install 'dask[distributed]'") from None
     try:
-        client = Client(address, timeout=30)
+        client = Client(address, timeout=connect_timeout)
     except (OSError, TimeoutError) as exc:
         raise TltcheckError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
     try:
@@ -943,7 +944,7 @@ def format_summary(summary: dict) -> str:
 
 
 # ------------------------------------------------------------------ runner
-def run_campaign(cfg: CampaignConfig, *, scheduler: str | None = None, progress: bool = True,
+def run_campaign(cfg: CampaignConfig, *, scheduler: str | None = None, connect_timeout: float = 30.0, progress: bool = True,
                  fresh: bool = False, max_new: int | None = None) -> dict:
     """Run (or resume) a campaign; returns its summary.
 
@@ -952,6 +953,8 @@ def run_campaign(cfg: CampaignConfig, *, scheduler: str | None = None, progress:
     cfg : CampaignConfig
     scheduler : str, optional
         ``tcp://HOST:PORT`` of a Dask scheduler; local worker processes otherwise.
+    connect_timeout : float
+        Seconds to wait for the scheduler before giving up.
     progress : bool
         Show a progress bar (cases done, failures, rate) on stderr.
     fresh : bool
@@ -1010,7 +1013,7 @@ def run_campaign(cfg: CampaignConfig, *, scheduler: str | None = None, progress:
     try:
         if todo:
             if scheduler:
-                run_dask(cfg, todo, on_result, scheduler)
+                run_dask(cfg, todo, on_result, scheduler, connect_timeout)
             else:
                 run_local(cfg, todo, on_result)
     finally:

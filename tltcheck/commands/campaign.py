@@ -11,6 +11,8 @@ def register(sub) -> None:
                                    "or re-run one stored failing case with --replay.")
     p.add_argument("config", nargs="?", help="campaign file, e.g. corpus/campaigns/smoke.toml")
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on a Dask distributed cluster")
+    p.add_argument("--connect-timeout", type=float, default=30.0, metavar="SECONDS",
+                   help="how long to wait for the Dask scheduler (default 30)")
     p.add_argument("--workers", type=int, help="override campaign.workers")
     p.add_argument("--cases", type=int, help="override campaign.cases")
     p.add_argument("--seed", type=int, help="override campaign.seed")
@@ -38,6 +40,6 @@ def run(args) -> int:
     if args.summary:
         summary = summarize(cfg, read_results(cfg.results_path))
     else:
-        summary = run_campaign(cfg, scheduler=args.scheduler, progress=not args.no_progress, fresh=args.fresh)
+        summary = run_campaign(cfg, scheduler=args.scheduler, connect_timeout=args.connect_timeout, progress=not args.no_progress, fresh=args.fresh)
     print(json.dumps(summary, indent=1) if args.json else format_summary(summary))
     return 0
