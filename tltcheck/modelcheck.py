@@ -51,7 +51,7 @@ from typing import Callable
 import numpy as np
 import spot
 
-from .logic import atoms, parse, to_tree_form
+from .logic import atoms, parse, to_tree_form, translate
 from .system import CTS
 
 __all__ = ["all_paths_set", "universal_set", "existential_set", "model_check", "forall_pre", "exists_pre"]
@@ -216,7 +216,7 @@ def all_paths_set(system: CTS, formula) -> np.ndarray:
     text = (f"HOA: v1\nStates: {n + 1}\nStart: {n}\nAP: {len(names)} {ap_decl}\n"
             f"acc-name: all\nAcceptance: 0 t\n--BODY--\n" + "\n".join(body) + "\n--END--\n")
     sys_aut = spot.automaton(text)
-    neg = spot.translate(spot.formula.Not(f))
+    neg = translate(spot.formula.Not(f))  # logic.translate: Spot 2.13 rewrites its argument in place
     prod = spot.product(sys_aut, neg)
     pairs = prod.get_product_states()
     si = spot.scc_info(prod)
