@@ -325,3 +325,13 @@ def test_spot_strategy_garbage_on_lost_vertices_is_not_read():
     c = r.strategy()
     assert c.control(1, c.initial_memory(1)).tolist() == [0]
     assert closed_loop_wins(s, "F G p", c, 0) and closed_loop_wins(s, "F G p", c, 1)
+
+
+def test_formula_is_reported_as_given():
+    """Spot 2.13's ``translate`` rewrites its argument in place; the result
+    must still name the formula that was asked, not Spot's simplification."""
+    s = CTS.from_edges(1, 1, [0], [0], [0], {"p": [0], "q": []})
+    f = spot.formula("G(p | F p)")
+    r = solve_game(s, f)
+    assert r.formula == "G(p | Fp)" and str(f) == "G(p | Fp)"
+    assert r.to_dict()["formula"] == "G(p | Fp)"
