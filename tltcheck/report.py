@@ -403,7 +403,14 @@ def _run_strip(run: Mapping) -> str:
 
 
 def _graph(system: Mapping, highlight: Iterable[int] = ()) -> str:
-    n = int(system.get("states", 0))
+    from .errors import SystemFormatError
+    from .system import CTS
+
+    try:  # the stored system file, read by the system's own reader (states may be names)
+        cts = CTS.from_dict(system, "<witness system>")
+    except SystemFormatError:
+        return ""
+    n = cts.n_states
     if not n:
         return ""
     R, C = 90, 110
@@ -411,11 +418,11 @@ def _graph(system: Mapping, highlight: Iterable[int] = ()) -> str:
     pos = [(C + R * math.cos(2 * math.pi * i / n - math.pi / 2), C + R * math.sin(2 * math.pi * i / n - math.pi / 2))
            for i in range(n)]
     hi = set(highlight)
-    labels = system.get("labels", {})
-    lab_of = {i: [a for a, xs in labels.items() if i in xs] for i in range(n)}
+    lab_of = {i: sorted(cts.label_of(i)) for i in range(n)}
+    transitions = [(x, u, cts.post(x, u).tolist()) for x in range(n) for u in range(cts.n_inputs) if len(cts.post(x, u))]
     body = ['<defs><marker id="ah" viewBox="0 0 10 10" refX="10" refY="5" markerWidth="6" markerHeight="6" '
             'orient="auto-start-reverse"><path d="M0 0 L10 5 L0 10 z" fill="#666"/></marker></defs>']
-    for x, u, ys in system.get("transitions", []):
+    for x, u, ys in transitions:
         for y in ys:
             (x1, y1), (x2, y2) = pos[x], pos[y]
             if x == y:
