@@ -335,3 +335,16 @@ def test_formula_is_reported_as_given():
     r = solve_game(s, f)
     assert r.formula == "G(p | Fp)" and str(f) == "G(p | Fp)"
     assert r.to_dict()["formula"] == "G(p | Fp)"
+
+
+@pytest.mark.parametrize("text", ["GFa M FX(a R Xb)", "F(a & X G !b) M G b", "X(a W b) R F G a"])
+def test_parity_automaton_is_coloured_and_equivalent(text):
+    """Spot 2.13 can ignore 'colored' (campaign case 620: an uncoloured
+    transient edge); the automaton handed to the product must still have
+    exactly one colour per edge and accept the formula's language."""
+    from tltcheck.game import _parity_automaton
+
+    f = spot.formula(text)
+    aut = _parity_automaton(f)
+    assert all(len(list(e.acc.sets())) == 1 for e in aut.edges())
+    assert spot.are_equivalent(aut, spot.translate(spot.formula(text)))

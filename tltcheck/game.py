@@ -105,8 +105,10 @@ def _parity_automaton(f: spot.formula) -> Any:
     """Spot's deterministic complete coloured ``parity max odd`` automaton for ``f``."""
     aut = translate_safely(f, "parity max odd", "deterministic", "colored", "complete")
     ok, is_max, is_odd = aut.acc().is_parity()
-    if not (ok and is_max and is_odd) or aut.num_sets() == 0:
-        # translate() honours the request in Spot 2.13; this is a guard for other versions
+    coloured = all(len(list(e.acc.sets())) == 1 for e in aut.edges())
+    if not (ok and is_max and is_odd) or aut.num_sets() == 0 or not coloured:
+        # Spot 2.13 may ignore "colored" (e.g. for GFa M FX(a R Xb) it returns
+        # "Fin(0) | Inf(1)" with an uncoloured transient edge): normalise here
         aut = spot.change_parity(aut, spot.parity_kind_max, spot.parity_style_odd)
         aut = spot.colorize_parity(aut, True)
     if not spot.is_deterministic(aut) or not spot.is_complete(aut):
