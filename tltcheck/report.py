@@ -66,7 +66,7 @@ _VERDICTS = ("violated", "over-claims", "stuck", "sound")
 _CLASS_ORDER = list(FORMULA_CLASSES.values())
 #: Colours of the verdicts (also used in the maps).
 _COLOUR = {"violated": "#7b2cbf", "over-claims": "#d62828", "stuck": "#f4a261", "sound": "#2a9d8f"}
-_MAX_MAPS = 12
+_MAX_MAPS = 6
 
 
 def _e(s: Any) -> str:
@@ -217,15 +217,15 @@ def build_report(records: Sequence[dict], *, sources: Sequence[str] = (), title:
         nW = rec["exact"]["n"]
         if rec.get("ratios", {}).get("root_over_winning") is not None:
             root_ratio.append(rec["ratios"]["root_over_winning"])
-        timing.append({"id": rid, "tree_s": rec["tree"]["seconds"], "game_s": rec["exact"]["seconds"],
-                       "class": cls, "states": (rec.get("sizes") or {}).get("states")})
+        timing.append({"id": rid, "tree_s": float(f'{rec["tree"]["seconds"]:.3g}'),
+                       "game_s": float(f'{rec["exact"]["seconds"]:.3g}'), "class": cls})
         if rec.get("peak_mib") is not None:
             peaks.append(rec["peak_mib"])
         for run in rec["runs"]:
             var = f"{run['until']}/{run['selection']}"
             v = run["verdict"]
             if run.get("certified_over_winning") is not None:
-                conserv.setdefault(var, []).append(run["certified_over_winning"])
+                conserv.setdefault(var, []).append(round(run["certified_over_winning"], 4))
             wid = None
             wlen = 0
             if v != "sound":
@@ -353,7 +353,8 @@ def _map(m: dict, which: str) -> str:
     s = sets[which]
     cell = max(3, min(18, int(220 / max(cols, rows))))
     W, H = cols * cell + 2, rows * cell + 16
-    body = [f'<text x="1" y="11" font-size="10">{_e(which)}</text>']
+    body = [f'<text x="1" y="11" font-size="10">{_e(which)}</text>',
+            f'<rect x="1" y="14" width="{cols * cell}" height="{rows * cell}" fill="#fff" stroke="#999"/>']
     for x in range(min(lay["cells"], cols * rows)):
         if lay.get("column_major"):
             c, r = divmod(x, rows)
@@ -369,8 +370,10 @@ def _map(m: dict, which: str) -> str:
         else:
             col = "#ffffff"
         y = 14 + (rows - 1 - r) * cell  # row 0 at the bottom
-        body.append(f'<rect x="{1 + c * cell}" y="{y}" width="{cell}" height="{cell}" fill="{col}" stroke="#ccc" '
-                    f'stroke-width="0.3"><title>state {x}</title></rect>')
+        if col == "#ffffff":
+            continue  # the background is white: only cells in some set are drawn
+        tip = f"<title>state {x}</title>" if cols * rows <= 400 else ""  # tooltips only where they stay small
+        body.append(f'<rect x="{1 + c * cell}" y="{y}" width="{cell}" height="{cell}" fill="{col}">{tip}</rect>')
     return _svg(W, H, body, f"{which} set map")
 
 
