@@ -769,3 +769,33 @@ def test_check_cli(tmp_path):
     assert r.returncode == 0 and "no violation" in r.stdout
     r = _cli("check", tmp_path / "sys.json", "-f", "F c")
     assert r.returncode == 2 and "unknown atomic proposition 'c'" in r.stderr
+
+
+# ============================================================== slow tier
+@pytest.mark.slow
+@given(st.data())
+def test_checker_equals_spot_emptiness_larger(data):
+    """The Spot-emptiness equality on larger systems and memories (campaign tier)."""
+    system = data.draw(systems(max_states=7, max_inputs=3))
+    ctrl = data.draw(controllers(system, max_memory=3))
+    f = spot.formula(data.draw(st.sampled_from(FORMULAS)))
+    res = check_closed_loop(system, f, ctrl)
+    for x0 in range(system.n_states):
+        assert bool(res.certified[x0]) == spot_certified(system, ctrl, x0, f), (str(f), x0)
+        if not res.certified[x0]:
+            assert_witness_sound(res, x0, f, ctrl)
+
+
+@pytest.mark.slow
+def test_game_strategy_certifies_W_on_a_large_grid():
+    """On a 40×40 grid with drift, the game strategy's closed loop is exactly W."""
+    from tltcheck.gridworld import grid_world
+
+    rng = np.random.default_rng(3)
+    cells = [(c, r) for c in range(40) for r in range(40)]
+    obstacles = [cells[i] for i in rng.choice(len(cells), 160, replace=False)]
+    system = grid_world(40, 40, {"o": obstacles, "a": [(39, 39)], "b": [(0, 39)]}, drift=True)
+    for text in ("!o U a", "G !o & G F a & G F b"):
+        game = solve_game(system, text)
+        res = check_closed_loop(system, text, game.strategy())
+        assert res.certified.tolist() == np.asarray(game.winning, bool).tolist()

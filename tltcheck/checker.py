@@ -565,7 +565,7 @@ def check_closed_loop(
     checked[start_states] = True
     want = None if witness_starts is None else set(_starts_array(system, witness_starts).tolist())
     witnesses: list[Witness] = []
-    cycles: dict[int, list[dict]] = {}
+    cycles: dict[int, tuple[list[dict], dict[int, int]]] = {}
     steps = _Steps(system, loop, controller)
     for x0 in start_states.tolist():
         c0 = loop.start_config[x0]
@@ -578,11 +578,17 @@ def check_closed_loop(
             witnesses.append(_stuck_witness(steps, loop, stuck_hop, x0, c0))
         else:
             v0 = c0 * Q + q0
-            # a start inside an accepting SCC gets a cycle through itself (no prefix)
-            prefix, v = ([], v0) if accepting_node[v0] else _follow(lasso_hop, p_dst, v0)
+            prefix, v = _follow(lasso_hop, p_dst, v0)
             if v not in cycles:
-                cycles[v] = steps.of_edges(p_cl[_accepting_cycle(v, p_src, p_dst, p_mark, scc, internal, all_marks)])
-            witnesses.append(Witness(x0, "lasso", steps.of_edges(p_cl[prefix]), [dict(r) for r in cycles[v]]))
+                # one cycle per accepting SCC, through its representative
+                edges = _accepting_cycle(v, p_src, p_dst, p_mark, scc, internal, all_marks)
+                cycles[v] = (steps.of_edges(p_cl[edges]), {int(p_src[e]): i for i, e in enumerate(edges)})
+            records, position = cycles[v]
+            i = position.get(v0)
+            if i is not None:
+                # the start lies on the cycle: rotate it to start there, no prefix
+                prefix, records = [], records[i:] + records[:i]
+            witnesses.append(Witness(x0, "lasso", steps.of_edges(p_cl[prefix]), [dict(r) for r in records]))
     t4 = time.perf_counter()
     stats = {
         "starts": int(len(start_states)),
