@@ -245,7 +245,7 @@ class AdaptiveController:
         m = self.planner.initial(self.system, self.formula, int(x0))
         ctl = self.env(m.known, self._root_env_known())
         # the commit rule needs the tree; it is a no-op without rules
-        return m._replace(task=ctl._apply_rules(m.task, int(x0)))
+        return m._replace(task=ctl.apply_rules(m.task, int(x0)))
 
     def _root_env_known(self) -> frozenset:
         return frozenset(self.system.ap) - self.planner.exploration.hidden_props(frozenset())
@@ -275,7 +275,7 @@ class AdaptiveController:
         letter = ctl.system.label_of(int(x))  # the label in the known environment
         nxt = self.planner.step(self.system, m, int(x), int(x_next), letter)
         ctl2 = self.env(nxt.known, m.known)
-        return nxt._replace(task=ctl2._apply_rules(nxt.task, int(x_next)))
+        return nxt._replace(task=ctl2.apply_rules(nxt.task, int(x_next)))
 
     def memory_to_json(self, m: PlanState) -> dict:
         return m.to_json()
@@ -308,7 +308,7 @@ class AdaptiveController:
         keep[offered] = True
         for c in (node.children if node.kind == "and" else (node,)):
             # the tree controller's worst-case remaining layer of this conjunct's pending untils
-            cost = np.where(keep, ctl._cost(c, x), np.iinfo(np.int64).max)
+            cost = np.where(keep, ctl.input_costs(c, x), np.iinfo(np.int64).max)
             keep &= cost == cost.min()
         return np.flatnonzero(keep)
 

@@ -132,7 +132,7 @@ class TreeController:
 
     # ------------------------------------------------------------ protocol
     def initial_memory(self, x0: int) -> spot.formula:
-        return self._apply_rules(self.formula, x0)
+        return self.apply_rules(self.formula, x0)
 
     def control(self, x: int, memory: spot.formula) -> np.ndarray:
         key = (memory, int(x))
@@ -144,7 +144,7 @@ class TreeController:
 
     def update(self, memory: spot.formula, x: int, u: int, x_next: int) -> spot.formula:
         nxt = self.monitor.progress(memory, self.system.label_of(x))
-        return self._apply_rules(nxt, x_next)
+        return self.apply_rules(nxt, x_next)
 
     def describe(self) -> dict:
         """How to rebuild this controller (stored in witnesses)."""
@@ -215,27 +215,30 @@ class TreeController:
             return self._cset(left, x) & self._into(x, target)
         raise AssertionError(f"unknown node kind {k}")
 
-    def _cost(self, n: Node, x: int) -> np.ndarray:
-        """Worst-case remaining layer of the pending untils, per input."""
+    def input_costs(self, n: Node, x: int) -> np.ndarray:
+        """The ``time-optimal`` cost of every input at ``x`` for the subtree ``n``:
+        the worst-case remaining layer of its pending untils after one step
+        (summed over ``∧``, the best offering child of ``∨``; ``2**40`` stands
+        for unreachable). Public so that other selections can build on it."""
         s, m = self.system, self.system.n_inputs
         k = n.kind
         if k in ("leaf", "next") or not n.set[x]:
             return np.zeros(m, dtype=np.int64)
         if k == "always":
-            return self._cost(n.children[0], x)
+            return self.input_costs(n.children[0], x)
         if k == "and":
-            return np.sum([self._cost(c, x) for c in n.children], axis=0).clip(max=_INF)
+            return np.sum([self.input_costs(c, x) for c in n.children], axis=0).clip(max=_INF)
         if k == "or":
             best = np.full(m, _INF, dtype=np.int64)
             for c in n.children:
                 if c.set[x]:
-                    cost = np.where(self._cset(c, x), self._cost(c, x), _INF)
+                    cost = np.where(self._cset(c, x), self.input_costs(c, x), _INF)
                     best = np.minimum(best, cost)
             return best
         # until
         left, right = n.children
         if right.set[x]:
-            return self._cost(right, x)
+            return self.input_costs(right, x)
         lo, hi = s.indptr[x * m], s.indptr[x * m + m]
         lay = n.reach.layer[s.succ[lo:hi]].astype(np.int64)
         lay[lay < 0] = _INF
@@ -254,11 +257,13 @@ class TreeController:
             out = np.zeros_like(cset)
             out[np.argmax(cset)] = True
             return out
-        cost = np.where(cset, self._cost(node, x), _INF)
+        cost = np.where(cset, self.input_costs(node, x), _INF)
         best = cost.min()
         return cset & (cost == best)
 
-    def _apply_rules(self, task: spot.formula, x: int) -> spot.formula:
+    def apply_rules(self, task: spot.formula, x: int) -> spot.formula:
+        """The task after this controller's optional monitor rules at state ``x``
+        (the identity without rules)."""
         if "commit-fg" not in self.rules:
             return task
         conj = list(task) if task.kind() == spot.op_And else [task]
