@@ -744,6 +744,12 @@ def test_invariants_tree_and_game(data):
     W = np.asarray(game.winning, bool)
     strat = check_closed_loop(system, f, game.strategy())
     assert strat.certified.tolist() == W.tolist(), str(f)
+    for w in strat.witnesses[:1]:
+        # outside W the strategy offers nothing; the file names the game, which replay re-solves
+        rec = json.loads(json.dumps(strat.witness_record(w)))
+        assert rec["controller"] == {"kind": "game"}
+        rep = replay_witness(rec)
+        assert rep.ok and rep.controller_checked, rep.problems
     root = np.asarray(build_tree(system, f).root, bool)
     ctrl = TreeController(system, f, until=until, selection=selection)
     res = check_closed_loop(system, f, ctrl)
@@ -765,6 +771,8 @@ def test_check_cli(tmp_path):
     assert (out["root"], out["certified"], out["exact"]) == ([0, 1, 2, 3], [2, 3], [0, 1, 2, 3])
     assert [(v["initial"], v["kind"]) for v in out["violations"]] == [(0, "lasso"), (1, "lasso")]
     assert _cli("replay", out["violations"][0]["witness"]).returncode == 0
+    r = _cli("check", tmp_path / "sys.json", "-f", "F a | F b", "--until", "layered")
+    assert r.returncode == 1 and "violation from 0: lasso: (0 1)^w" in r.stdout
     r = _cli("check", tmp_path / "sys.json", "-f", "F a | F b", "--selection", "time-optimal")
     assert r.returncode == 0 and "no violation" in r.stdout
     r = _cli("check", tmp_path / "sys.json", "-f", "F c")
