@@ -70,7 +70,7 @@ import buddy  # noqa: E402  (spot must be imported first: it ships buddy)
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
-from .errors import FormulaError, InvalidArgument, SystemFormatError, TltcheckError, WitnessError
+from .errors import FormulaError, InvalidArgument, SystemFormatError, WitnessError
 from .logic import parse
 from .protocol import Controller
 from .records import to_jsonable
@@ -214,13 +214,6 @@ class ClosedLoop:
     @property
     def n_configs(self) -> int:
         return len(self.memory)
-
-    def successors(self) -> list[list[tuple[int, int]]]:
-        """Adjacency lists ``c -> [(edge index, dst)]`` (for path searches)."""
-        adj: list[list[tuple[int, int]]] = [[] for _ in range(self.n_configs)]
-        for e, (a, b) in enumerate(zip(self.src.tolist(), self.dst.tolist())):
-            adj[a].append((e, b))
-        return adj
 
 
 def build_closed_loop(system: CTS, controller: Controller, starts: Iterable[int]) -> ClosedLoop:
