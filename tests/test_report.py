@@ -53,7 +53,7 @@ def test_findings_matrix_counts_and_links_the_smallest_witness(fork_results):
     assert cell["counts"]["over-claims"] == 1 and cell["smallest"]["verdict"] == "over-claims"
     wid = cell["smallest"]["witness"]
     w = rep["witnesses"][wid]
-    assert w["formula"] == "Xb & X!b" and w["detail"]["state"] == 0 and w["detail"]["refutation"]["refuted"]
+    assert w["formula"] == "X!b & Xb" and w["detail"]["state"] == 0 and w["detail"]["refutation"]["refuted"]
     page = render_html(rep)
     assert f'href="#w-{wid}"' in page and f'id="w-{wid}"' in page
     assert '<table id="findings">' in page and "<svg" in page

@@ -115,3 +115,21 @@ def test_deadlocks_are_cut():
     assert build_tree(s, "X a", cut_to_live=False).root.tolist() == [True, False]
     assert build_tree(s, "X a").root.tolist() == [False, False]
     assert build_tree(s, "F a").root.tolist() == [False, False]
+
+
+def test_propositions_that_need_quoting():
+    """Names like ``a.in`` or ``<script>`` are quoted in Spot's syntax; every
+    stage must use the bare name, not the quoted text."""
+    from tltcheck.controller import TreeController
+
+    name = "<script>alert(1)</script>"
+    s = CTS.from_edges(3, 1, [0, 1, 2], [0, 0, 0], [1, 2, 2], {name: [2], "o.k": [0, 1, 2]})
+    f = f'F "{name}" & G "o.k"'
+    t = build_tree(s, f)
+    assert t.root.tolist() == [True, True, True]
+    c = TreeController(s, f)
+    m = c.initial_memory(0)
+    m = c.update(m, 0, 0, 1)
+    m = c.update(m, 1, 0, 2)
+    m = c.update(m, 2, 0, 2)
+    assert m == spot.formula('G "o.k"')

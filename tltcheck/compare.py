@@ -63,7 +63,7 @@ import spot
 
 from .corpus import Corpus, formula_class, load_corpus, load_corpus_data
 from .errors import InvalidArgument, ScenarioError
-from .logic import formula_size, parse
+from .logic import canonical_text, formula_size, parse
 from .records import append_jsonl, machine_info, mask_to_list, write_json_atomic
 from .system import CTS
 
@@ -264,7 +264,7 @@ def compare_pair(system: CTS, formula: str | spot.formula, *, until: Sequence[st
 
     t_start = time.perf_counter()
     f = parse(str(formula), system.ap)
-    text = str(f)
+    text = canonical_text(f)
     t0 = time.perf_counter()
     game = solve_game(system, spot.formula(text), keep_arena=True)  # a copy: translate rebinds its argument
     t1 = time.perf_counter()

@@ -110,7 +110,7 @@ def parse(text: str, ap: Iterable[str] | None = None) -> spot.formula:
 
 def atoms(f: spot.formula) -> list[str]:
     """Names of the atomic propositions of ``f``, sorted."""
-    return sorted(str(a) for a in spot.atomic_prop_collect(f))
+    return sorted(a.ap_name() for a in spot.atomic_prop_collect(f))
 
 
 def nnf(f: spot.formula) -> spot.formula:
@@ -184,9 +184,9 @@ def rename_literals(f: spot.formula, positive: dict[str, str], negative: dict[st
     def go(g: spot.formula) -> spot.formula:
         k = g.kind()
         if k == spot.op_ap:
-            return spot.formula.ap(positive.get(str(g), str(g)))
+            return spot.formula.ap(positive.get(g.ap_name(), g.ap_name()))
         if k == spot.op_Not:
-            return spot.formula.Not(spot.formula.ap(negative.get(str(g[0]), str(g[0]))))
+            return spot.formula.Not(spot.formula.ap(negative.get(g[0].ap_name(), g[0].ap_name())))
         return g.map(go)
 
     return go(f)
@@ -200,7 +200,8 @@ def canonical_text(f: spot.formula) -> str:
     """Spot syntax of ``f`` with the operands of ``&`` and ``|`` sorted by
     their own text, so that the text does not depend on the order in which
     subformulas were first created in this process (Spot orders n-ary
-    operands by creation). Use it wherever formulas are written to results
+    operands by creation; likewise ``<->`` and ``xor``). Use it wherever
+    formulas are written to results
     that must be identical across processes; ``parse`` reads it back to the
     same formula.
 
@@ -211,7 +212,7 @@ def canonical_text(f: spot.formula) -> str:
     >>> canonical_text(spot.formula("(c | a) U !(b & a)"))
     '(a | c) U !(a & b)'
     >>> canonical_text(spot.formula("X(0) | G F b"))
-    'G F b | X(0)'
+    'GFb | X(0)'
     """
     global _BINARY
     if _BINARY is None:
@@ -222,6 +223,9 @@ def canonical_text(f: spot.formula) -> str:
         return str(f)
     if k in (spot.op_And, spot.op_Or):
         return (" & " if k == spot.op_And else " | ").join(sorted(_operand(g) for g in f))
+    if k in (spot.op_Equiv, spot.op_Xor):  # commutative: Spot orders these by creation too
+        left, right = sorted(_operand(g) for g in f)
+        return f"{left} {_BINARY[k]} {right}"
     if k in _BINARY:
         return f"{_operand(f[0])} {_BINARY[k]} {_operand(f[1])}"
     prefix = {spot.op_Not: "!", spot.op_X: "X", _OP_STRONG_X: "X[!]", spot.op_F: "F", spot.op_G: "G"}.get(k)
@@ -230,7 +234,7 @@ def canonical_text(f: spot.formula) -> str:
     child = f[0]
     if child.kind() in (spot.op_tt, spot.op_ff):
         return f"{prefix}({child})"  # "X0" would read as a proposition named X0
-    return f"{prefix}{'' if k == spot.op_Not else ' '}{_operand(child)}"
+    return prefix + _operand(child)  # atoms print themselves quoted where needed (G"X1")
 
 
 def _operand(g: spot.formula) -> str:

@@ -61,10 +61,10 @@ def _progress(f: spot.formula, sigma: frozenset) -> spot.formula:
     if k == spot.op_tt or k == spot.op_ff:
         return f
     if k == spot.op_ap:
-        return _F.tt() if str(f) in sigma else _F.ff()
+        return _F.tt() if f.ap_name() in sigma else _F.ff()
     if k == spot.op_Not:
         # negation normal form: the operand is an atom
-        return _F.ff() if str(f[0]) in sigma else _F.tt()
+        return _F.ff() if f[0].ap_name() in sigma else _F.tt()
     if k == spot.op_And:
         return _F.And([_progress(g, sigma) for g in f])
     if k == spot.op_Or:
@@ -120,7 +120,7 @@ class Monitor:
         v = self._var_of.get(atom)
         if v is None:
             if atom.kind() == spot.op_ap:
-                name = str(atom)
+                name = atom.ap_name()
             else:
                 name = f"__tltcheck_t{len(self._var_of)}"
             v = self._owner.register_ap(name)
@@ -170,7 +170,7 @@ class Monitor:
 
     def _from_formula_of_vars(self, g: spot.formula) -> spot.formula:
         if g.kind() == spot.op_ap:
-            return self._atom_of_name[str(g)]
+            return self._atom_of_name[g.ap_name()]
         return g.map(self._from_formula_of_vars)
 
     def canonical(self, f: spot.formula) -> spot.formula:

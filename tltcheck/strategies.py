@@ -70,7 +70,7 @@ import spot
 from hypothesis import strategies as st
 
 from .errors import InvalidArgument
-from .logic import formula_size
+from .logic import canonical_text, formula_size
 from .system import CTS
 
 __all__ = [
@@ -128,48 +128,10 @@ _GRID_MOVES = ((1, 0), (-1, 0), (0, 1), (0, -1), (0, 0))
 
 
 # ----------------------------------------------------------------- printing
-_BINARY_TEXT = {spot.op_U: "U", spot.op_W: "W", spot.op_R: "R", spot.op_M: "M",
-                spot.op_Implies: "->", spot.op_Equiv: "<->", spot.op_Xor: "xor"}
-_UNARY_TEXT = {spot.op_Not: "!", spot.op_X: "X", spot.op_F: "F", spot.op_G: "G"}
-
-
-def formula_text(f: spot.formula) -> str:
-    """Spot syntax for ``f`` that does not depend on the process's history.
-
-    Spot orders the operands of ``&`` and ``|`` by an internal identifier
-    given when a subformula is first built, so ``str(f)`` of the same
-    formula can read ``Gb | Xb`` in one process and ``Xb | Gb`` in another
-    (likewise ``<->`` and ``xor``). Campaign records must be identical case
-    for case, so they print formulas with the operands of the commutative
-    operators sorted by their own text.
-
-    Examples
-    --------
-    >>> g = spot.formula("Xb | Gb")
-    >>> formula_text(g), spot.formula(formula_text(g)) == g
-    ('Gb | Xb', True)
-    """
-    k = f.kind()
-    if k in (spot.op_tt, spot.op_ff, spot.op_ap):
-        return str(f)
-    kids = list(f)
-
-    def wrap(g: spot.formula) -> str:
-        t = formula_text(g)
-        return t if g.kind() in (spot.op_tt, spot.op_ff, spot.op_ap) or g.kind() in _UNARY_TEXT else f"({t})"
-
-    if k in _UNARY_TEXT:
-        if kids[0].kind() in (spot.op_tt, spot.op_ff) and k != spot.op_Not:
-            return f"{_UNARY_TEXT[k]}({kids[0]})"  # "X0" would be a proposition
-        return _UNARY_TEXT[k] + wrap(kids[0])
-    if k in (spot.op_Equiv, spot.op_Xor):  # commutative: Spot orders these operands by identifier too
-        left, right = sorted(wrap(g) for g in kids)
-        return f"{left} {_BINARY_TEXT[k]} {right}"
-    if k in _BINARY_TEXT:
-        return f"{wrap(kids[0])} {_BINARY_TEXT[k]} {wrap(kids[1])}"
-    if k in (spot.op_And, spot.op_Or):
-        return (" & " if k == spot.op_And else " | ").join(sorted(wrap(g) for g in kids))
-    return str(f)  # strong next and anything else Spot prints unambiguously
+#: Spot syntax that does not depend on the process's history (Spot orders the
+#: operands of ``& | <-> xor`` by creation); campaign records use it so that
+#: they are identical case for case. One implementation: ``logic.canonical_text``.
+formula_text = canonical_text
 
 
 # ------------------------------------------------------------------ sources

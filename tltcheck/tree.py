@@ -89,7 +89,7 @@ def state_formula_mask(system: CTS, f: spot.formula) -> np.ndarray:
     if k == spot.op_ff:
         return np.zeros(system.n_states, dtype=bool)
     if k == spot.op_ap:
-        return system.label_set(str(f))
+        return system.label_set(f.ap_name())
     if k == spot.op_Not:
         return ~state_formula_mask(system, f[0])
     if k == spot.op_And:
@@ -179,7 +179,7 @@ class TreeBuilder:
         out._next_id = self._next_id
         out.stats = {"built": 0, "reused": 0}
         for f, node in self._memo.items():
-            if not changed.intersection(str(a) for a in spot.atomic_prop_collect(f)):
+            if not changed.intersection(a.ap_name() for a in spot.atomic_prop_collect(f)):
                 out._memo[f] = node
                 out.nodes.append(node)
                 out.stats["reused"] += 1
