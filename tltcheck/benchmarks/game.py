@@ -24,7 +24,18 @@ def random_system(n: int, m: int = 2, k: int = 2, seed: int = 0) -> CTS:
     return CTS.from_edges(n, m, src, inp, dst, labels, name=f"random-{n}")
 
 
-def _row(system: CTS, builder: str, reachable_only: bool = True) -> dict:
+def _tree_seconds(system: CTS) -> tuple[float, int]:
+    """Time of the tree engine's root set on the same system and formula (Live included)."""
+    import time
+
+    from ..tree import build_tree
+
+    t0 = time.perf_counter()
+    root = build_tree(system, FORMULA).root
+    return time.perf_counter() - t0, int(root.sum())
+
+
+def _row(system: CTS, builder: str, reachable_only: bool = True, with_tree: bool = False) -> dict:
     r = solve_game(system, FORMULA, builder=builder, reachable_only=reachable_only)
     t = r.timings
     sz = r.sizes
@@ -41,17 +52,25 @@ def _row(system: CTS, builder: str, reachable_only: bool = True) -> dict:
         "hoa_text_us_per_edge": round(1e6 * t["arena_text"] / max(sz["edges"], 1), 3),
         "solve_us_per_edge": round(1e6 * t["solve"] / max(sz["edges"], 1), 3),
         "winning": int(r.winning.sum()),
+        **(_tree_columns(system, t["total"]) if with_tree else {}),
     }
+
+
+def _tree_columns(system: CTS, game_total: float) -> dict:
+    tree_s, root = _tree_seconds(system)
+    return {"tree_seconds": round(tree_s, 4), "tree_root": root,
+            "tree_over_automaton_time": round(tree_s / game_total, 4) if game_total else None}
 
 
 @benchmark("game")
 def game_scaling(quick: bool = False) -> dict:
-    """Product + arena + solve time of the parity game as it grows past 10^6 vertices."""
+    """Product + arena + solve time of the parity game as it grows past 10^6 vertices; tree engine as a ratio."""
     # vertices ≈ 7 per state after the cut to the reachable part (9 in the full product)
     sizes = [100, 1000] if quick else [1000, 10_000, 50_000, 160_000]
     _row(random_system(50), "hoa")  # warm-up: the first call pays scipy's and Spot's imports
     load_before = os.getloadavg()[0]
-    rows = [_row(random_system(n), "hoa") for n in sizes]
+    # the tree engine on the same inputs, timed in the same process: the ratio is the figure
+    rows = [_row(random_system(n), "hoa", with_tree=True) for n in sizes]
     # the two ways of handing the arena to Spot, on the same game, and the full product
     cmp_n = 300 if quick else 20_000
     cmp_sys = random_system(cmp_n)
