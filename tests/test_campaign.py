@@ -1,6 +1,7 @@
 """The campaign runner: configuration errors, determinism, isolation of bad
 cases, resumption after SIGKILL, shrinking and replay, and Dask."""
 
+import faulthandler
 import json
 import os
 import signal
@@ -158,6 +159,7 @@ def misbehaving_properties():
         def check(ctx, until=None, selection=None):
             i = int(ctx.system.name.rsplit("-", 1)[1])
             if i == 1 and kind == "crash":
+                faulthandler.disable()  # a planted crash: keep pytest's fault dump out of the log
                 os.kill(os.getpid(), signal.SIGSEGV)
             if i == 2 and kind == "sleep":
                 time.sleep(30)
