@@ -100,7 +100,9 @@ def test_formulas_shrink_towards_atoms():
     f = find(tst.formulas(("a", "b"), max_size=10), lambda f: bool(kinds(f) & TEMPORAL))
     assert formula_size(f) == 2
     f = find(tst.formulas(("a", "b"), max_size=10), lambda f: f.kind() == spot.op_U)
-    assert formula_size(f) == 3
+    # an until of two literals: "a U b", or "a U !a" when the shrinker keeps the
+    # atom ("a U a" is just "a" to Spot, so it cannot shrink the negation away)
+    assert formula_size(f) <= 4 and all(g.is_boolean() and formula_size(g) <= 2 for g in f)
 
 
 def test_every_operator_is_reachable():
