@@ -8,7 +8,7 @@ from hypothesis import given, settings, strategies as st
 
 import brute
 from brute import systems
-from test_tree import FORMULAS, _holds, naive
+from test_tree import FORMULAS, naive
 from tltcheck.controller import TreeController
 from tltcheck.errors import InvalidArgument
 from tltcheck.logic import parse, to_tree_form

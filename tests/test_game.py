@@ -21,6 +21,8 @@ from tltcheck.export import automaton_hoa, game_pgsolver, pgsolver_start_vertice
 from tltcheck.game import solve_game
 from tltcheck.system import CTS
 
+from brute import holds
+
 
 # ------------------------------------------------------------- strategies
 @st.composite
@@ -119,23 +121,6 @@ def test_winning_set_equals_brute_force_fixpoint(s, name):
 
 
 # ------------------------------------------------- closed loop, by brute force
-def _eval_boolean(f: spot.formula, letter: frozenset[str]) -> bool:
-    k = f.kind()
-    if k == spot.op_tt:
-        return True
-    if k == spot.op_ff:
-        return False
-    if k == spot.op_ap:
-        return str(f) in letter
-    if k == spot.op_Not:
-        return not _eval_boolean(f[0], letter)
-    if k == spot.op_And:
-        return all(_eval_boolean(c, letter) for c in f)
-    if k == spot.op_Or:
-        return any(_eval_boolean(c, letter) for c in f)
-    raise AssertionError(f"unexpected guard {f}")
-
-
 class ReferenceAutomaton:
     """Spot's parity automaton evaluated edge by edge on label sets (no tables)."""
 
@@ -145,7 +130,7 @@ class ReferenceAutomaton:
         self.edges = [(e.src, spot.bdd_to_formula(e.cond, d), e.dst, list(e.acc.sets())[0]) for e in self.aut.edges()]
 
     def step(self, q: int, letter: frozenset[str]) -> tuple[int, int]:
-        hits = [(d, c) for (s, g, d, c) in self.edges if s == q and _eval_boolean(g, letter)]
+        hits = [(d, c) for (s, g, d, c) in self.edges if s == q and holds(g, letter)]
         assert len(hits) == 1
         return hits[0]
 

@@ -20,7 +20,7 @@ def naive(s: CTS, f: spot.formula, live: np.ndarray) -> np.ndarray:
     k = f.kind()
     n = s.n_states
     if f.is_boolean():
-        val = np.array([spot.formula(str(f)) == spot.formula.tt() or _holds(f, s.label_of(x)) for x in range(n)])
+        val = np.array([spot.formula(str(f)) == spot.formula.tt() or brute.holds(f, s.label_of(x)) for x in range(n)])
         return val & live
     if k == spot.op_And:
         return np.logical_and.reduce([naive(s, g, live) for g in f])
@@ -34,23 +34,6 @@ def naive(s: CTS, f: spot.formula, live: np.ndarray) -> np.ndarray:
         return np.array(brute.reach_layers(s, live, naive(s, f[0], live))) >= 0
     if k == spot.op_U:
         return np.array(brute.reach_layers(s, naive(s, f[0], live), naive(s, f[1], live))) >= 0
-    raise AssertionError(str(f))
-
-
-def _holds(f, label) -> bool:
-    k = f.kind()
-    if k == spot.op_tt:
-        return True
-    if k == spot.op_ff:
-        return False
-    if k == spot.op_ap:
-        return str(f) in label
-    if k == spot.op_Not:
-        return not _holds(f[0], label)
-    if k == spot.op_And:
-        return all(_holds(g, label) for g in f)
-    if k == spot.op_Or:
-        return any(_holds(g, label) for g in f)
     raise AssertionError(str(f))
 
 

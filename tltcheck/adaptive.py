@@ -37,7 +37,6 @@ Examples
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -48,6 +47,8 @@ import spot
 
 from .controller import TreeController
 from .errors import InvalidArgument, ScenarioError
+from .scenario import scenario_error
+from .records import read_data_file
 from .logic import parse, to_tree_form
 from .monitor import Monitor
 from .operators import _counts, _gather, _unique, good_pairs
@@ -339,8 +340,7 @@ _TOP = {"format", "name", "description", "scenario", "task", "controller", "expl
         "verify", "figures", "notes"}
 
 
-def _err(source: str, fld: str | None, msg: str) -> ScenarioError:
-    return ScenarioError(f"{source}: field {fld!r}: {msg}" if fld else f"{source}: {msg}")
+_err = scenario_error
 
 
 @dataclass(eq=False)
@@ -568,19 +568,7 @@ def load_adaptive(path: str | Path) -> AdaptiveSpec:
         naming the file and the field.
     """
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read file: {exc.strerror or exc}") from None
-    try:
-        if path.suffix == ".json":
-            data = json.loads(raw.decode("utf-8"))
-        else:
-            import tomllib
-
-            data = tomllib.loads(raw.decode("utf-8"))
-    except (UnicodeDecodeError, ValueError) as exc:
-        raise ScenarioError(f"{path}: not valid {'JSON' if path.suffix == '.json' else 'TOML'}: {exc}") from None
+    data = read_data_file(path, ScenarioError)
     return load_adaptive_data(data, str(path), path.parent)
 
 

@@ -56,7 +56,6 @@ import resource
 import signal
 import sys
 import time
-import tomllib
 import traceback
 from collections import deque
 from dataclasses import dataclass, field
@@ -69,7 +68,7 @@ import spot
 from .errors import InvalidArgument, ScenarioError, TltcheckError
 from .logic import atoms, formula_size, parse
 from .properties import PROPERTIES, VIOLATED, CaseContext, PropertyResult, run_property
-from .records import append_jsonl, to_jsonable, write_json_atomic
+from .records import append_jsonl, read_data_file, to_jsonable, write_json_atomic
 from .strategies import FORMULA_GENERATORS, SYSTEM_GENERATORS, Case, RandomSource, formula_text
 from .system import CTS
 
@@ -315,14 +314,7 @@ def load_config(path: str | Path, overrides: Mapping[str, Any] | None = None) ->
         message names the file and the field.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read file: {exc.strerror or exc}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+    data = read_data_file(path, ScenarioError, kind="toml")
     if overrides:
         data.setdefault("campaign", {})
         data["campaign"].update({k: v for k, v in overrides.items() if v is not None})
@@ -1034,12 +1026,7 @@ def replay_failure(path: str | Path) -> dict:
         if the file is not a readable ``tltcheck.campaign-case/1`` record.
     """
     path = Path(path)
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read file: {exc.strerror or exc}") from None
-    except json.JSONDecodeError as exc:
-        raise ScenarioError(f"{path}: not valid JSON: {exc.msg} at line {exc.lineno}") from None
+    data = read_data_file(path, ScenarioError, kind="json")
     if not isinstance(data, dict) or data.get("format") != CASE_FORMAT:
         raise ScenarioError(f"{path}: field 'format': expected {CASE_FORMAT!r}")
     for k in ("property", "formula", "system"):

@@ -73,7 +73,7 @@ from scipy.sparse.csgraph import connected_components
 from .errors import FormulaError, InvalidArgument, SystemFormatError, WitnessError
 from .logic import parse
 from .protocol import Controller
-from .records import to_jsonable
+from .records import read_data_file, to_jsonable
 from .system import CTS
 
 __all__ = [
@@ -757,12 +757,7 @@ def _load_witness(witness: str | Path | Mapping) -> tuple[dict, str]:
     if isinstance(witness, Mapping):
         return dict(witness), "<witness>"
     path = Path(witness)
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise WitnessError(f"{path}: cannot read file: {exc.strerror or exc}") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise WitnessError(f"{path}: not valid JSON: {exc}") from None
+    data = read_data_file(path, WitnessError, kind="json")
     if not isinstance(data, dict):
         raise WitnessError(f"{path}: the top level must be a JSON object")
     return data, str(path)

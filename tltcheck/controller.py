@@ -239,14 +239,13 @@ class TreeController:
         left, right = n.children
         if right.set[x]:
             return self.input_costs(right, x)
-        lo, hi = s.indptr[x * m], s.indptr[x * m + m]
+        lo, hi, inputs = s.edges_of_state(x)
         lay = n.reach.layer[s.succ[lo:hi]].astype(np.int64)
         lay[lay < 0] = _INF
         out = np.full(m, _INF, dtype=np.int64)
         if hi > lo:
-            pairs = s.pair_of_edge[lo:hi] - x * m
-            out[pairs] = 0
-            np.maximum.at(out, pairs, lay)
+            out[inputs] = 0
+            np.maximum.at(out, inputs, lay)
         return out
 
     def _selected(self, node: Node, x: int) -> np.ndarray:

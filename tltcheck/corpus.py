@@ -83,9 +83,7 @@ tltcheck.errors.ScenarioError: c.toml: field 'systems[0].width': must be a posit
 
 from __future__ import annotations
 
-import json
 import re
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -95,6 +93,7 @@ import spot
 import spot.gen as sgen
 
 from .errors import FormulaError, InvalidArgument, ScenarioError, SystemFormatError
+from .records import read_data_file
 from .system import CTS
 
 __all__ = [
@@ -698,18 +697,5 @@ def load_corpus(path: str | Path) -> Corpus:
         message names the file and the field.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read file: {exc.strerror or exc}") from None
-    if path.suffix == ".json":
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise ScenarioError(f"{path}: not valid JSON: {exc.msg} at line {exc.lineno}") from None
-    else:
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+    data = read_data_file(path, ScenarioError)
     return load_corpus_data(data, str(path), path.parent)

@@ -47,8 +47,9 @@ def _as_mask(system: CTS, s: np.ndarray) -> np.ndarray:
 def good_pairs(system: CTS, target: np.ndarray) -> np.ndarray:
     """Boolean array over pairs ``(x, u)``: ``∅ ≠ Post(x, u) ⊆ target``."""
     target = _as_mask(system, target)
-    outside = np.bincount(system.pair_of_edge[~target[system.succ]], minlength=system.n_pairs)
-    return system.pair_nonempty & (outside == 0)
+    # successors outside the target, counted per pair by one cumulative sum
+    # (no per-transition pair index is needed, which saves a transition-sized array)
+    return system.pair_nonempty & (_hits_per_pair(system, ~target) == 0)
 
 
 def pre(system: CTS, target: np.ndarray) -> np.ndarray:
@@ -59,13 +60,12 @@ def pre(system: CTS, target: np.ndarray) -> np.ndarray:
 def inputs_into(system: CTS, x: int, target: np.ndarray) -> np.ndarray:
     """Boolean mask over inputs: ``u ∈ U(x)`` and ``Post(x, u) ⊆ target``."""
     m = system.n_inputs
-    lo, hi = system.indptr[x * m], system.indptr[x * m + m]
+    lo, hi, inputs = system.edges_of_state(x)
     ok = system.pair_nonempty[x * m : x * m + m].copy()
     if hi > lo:
         bad = ~target[system.succ[lo:hi]]
         if bad.any():
-            local = (system.pair_of_edge[lo:hi] - x * m)[bad]
-            ok[local] = False
+            ok[inputs[bad]] = False
     return ok
 
 
@@ -109,7 +109,7 @@ def _gather(indptr: np.ndarray, values: np.ndarray, rows: np.ndarray) -> np.ndar
 def _hits_per_pair(system: CTS, frontier_mask: np.ndarray) -> np.ndarray:
     """For every pair, how many of its successors lie in ``frontier_mask``:
     one sequential pass over all transitions (the *pull* step)."""
-    cs = np.zeros(system.n_transitions + 1, dtype=np.int32)
+    cs = np.zeros(system.n_transitions + 1, dtype=np.int32 if system.n_transitions < 2**31 else np.int64)
     np.cumsum(frontier_mask[system.succ], out=cs[1:])
     return cs[system.indptr[1:]] - cs[system.indptr[:-1]]
 

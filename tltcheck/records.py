@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["to_jsonable", "write_json_atomic", "write_text_atomic", "append_jsonl", "machine_info", "mask_to_list"]
+__all__ = ["to_jsonable", "read_data_file", "write_json_atomic", "write_text_atomic", "append_jsonl", "machine_info", "mask_to_list"]
 
 
 def to_jsonable(obj: Any) -> Any:
@@ -118,3 +118,38 @@ def write_text_atomic(path: str | Path, text: str) -> None:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def read_data_file(path: str | Path, error: type[Exception], kind: str | None = None) -> Any:
+    """Read a JSON or TOML data file (by suffix, or ``kind``), raising ``error``
+    with a message that names the file (and the line, for a syntax error).
+
+    Every data file of tltcheck (scenarios, corpora, campaigns, witnesses,
+    cases) is read through here, so they all fail the same clear way.
+
+    Examples
+    --------
+    >>> read_data_file("no/such/file.toml", ValueError)
+    Traceback (most recent call last):
+    ...
+    ValueError: no/such/file.toml: cannot read file: No such file or directory
+    """
+    import tomllib
+
+    path = Path(path)
+    kind = kind or ("json" if path.suffix == ".json" else "toml")
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except OSError as exc:
+        raise error(f"{path}: cannot read file: {exc.strerror or exc}") from None
+    except UnicodeDecodeError:
+        raise error(f"{path}: not a UTF-8 text file") from None
+    if kind == "json":
+        try:
+            return json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise error(f"{path}: not valid JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{path}: not valid TOML: {exc}") from None

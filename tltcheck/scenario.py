@@ -63,7 +63,6 @@ tltcheck.errors.ScenarioError: demo.toml: field 'model': missing required field
 
 from __future__ import annotations
 
-import json
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -74,6 +73,7 @@ import numpy as np
 from .abstraction import Abstraction, Grid, InputSet, Region, cached_transitions
 from .dynamics import Model, get_model
 from .errors import InvalidArgument, ScenarioError
+from .records import read_data_file
 
 __all__ = ["Scenario", "load_scenario", "load_scenario_data", "resolve_scenario", "FORMAT_TAG", "CORPUS_DIR"]
 
@@ -86,8 +86,12 @@ _TOP = {"format", "name", "description", "model", "states", "inputs", "disturban
         "regions", "specification", "notes"}
 
 
-def _err(source: str, fld: str | None, msg: str) -> ScenarioError:
+def scenario_error(source: str, fld: str | None, msg: str) -> ScenarioError:
+    """The error for a bad data file: names the file and, where there is one, the field."""
     return ScenarioError(f"{source}: field {fld!r}: {msg}" if fld else f"{source}: {msg}")
+
+
+_err = scenario_error
 
 
 @dataclass(eq=False)
@@ -345,22 +349,7 @@ def load_scenario(path: str | Path) -> Scenario:
         naming the file and the field.
     """
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read file: {exc.strerror or exc}") from None
-    if path.suffix == ".json":
-        try:
-            data = json.loads(raw.decode("utf-8"))
-        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise ScenarioError(f"{path}: not valid JSON: {exc}") from None
-    else:
-        import tomllib
-
-        try:
-            data = tomllib.loads(raw.decode("utf-8"))
-        except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-            raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+    data = read_data_file(path, ScenarioError)
     return load_scenario_data(data, str(path))
 
 

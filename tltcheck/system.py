@@ -223,6 +223,22 @@ class CTS:
         counts = np.diff(self.indptr)
         return np.repeat(np.arange(self.n_pairs, dtype=_index_dtype(self.n_pairs + 1)), counts)
 
+    def edges_of_state(self, x: int) -> tuple[int, int, np.ndarray]:
+        """``(lo, hi, inputs)``: the transitions of state ``x`` are
+        ``succ[lo:hi]``, and ``inputs[i]`` is the input of ``succ[lo + i]``.
+
+        Cheap for one state: it never builds :attr:`pair_of_edge`.
+
+        Examples
+        --------
+        >>> s = CTS.from_edges(1, 2, [0, 0, 0], [0, 1, 1], [0, 0, 0])
+        >>> lo, hi, inp = s.edges_of_state(0); (lo, hi, inp.tolist())
+        (0, 2, [0, 1])
+        """
+        m = self.n_inputs
+        bounds = self.indptr[x * m : x * m + m + 1]
+        return int(bounds[0]), int(bounds[-1]), np.repeat(np.arange(m), np.diff(bounds))
+
     @cached_property
     def pair_nonempty(self) -> np.ndarray:
         """Boolean array over pairs: ``Post(x, u) != ∅``."""
