@@ -303,10 +303,15 @@ class CTS:
         >>> t.ap, t.same_transitions(s)
         (('a', 'o'), True)
         """
-        out = CTS._assemble(
-            self.n_states, self.n_inputs, self.indptr, self.succ, np.asarray(labels, bool), tuple(ap),
-            self.initial, self.name, self.state_names, self.input_names,
-        )
+        labels = np.ascontiguousarray(labels, dtype=bool)
+        ap = tuple(ap)
+        if labels.shape != (self.n_states, len(ap)):
+            raise InvalidArgument(f"labels must have shape ({self.n_states}, {len(ap)}), not {labels.shape}")
+        if len(set(ap)) != len(ap):
+            raise InvalidArgument("proposition names must be distinct")
+        # everything but the labels is already validated: no need to assemble again
+        out = CTS(self.n_states, self.n_inputs, self.indptr, self.succ, labels, ap, self.initial,
+                  self.name, self.state_names, self.input_names, dict(self.meta))
         for key in ("pair_of_edge", "pair_nonempty", "admissible", "reverse"):
             if key in self.__dict__:
                 out.__dict__[key] = self.__dict__[key]
