@@ -253,9 +253,10 @@ def free_port():
         return s.getsockname()[1]
 
 
-@pytest.mark.slow
 def test_dask_cluster_gives_the_local_results(tmp_path):
-    pytest.importorskip("distributed")
+    # distributed is in the test extra: in CI a missing install is a failure, not a skip
+    if not os.environ.get("CI"):
+        pytest.importorskip("distributed")
     port = free_port()
     addr = f"tcp://127.0.0.1:{port}"
     bindir = Path(PY).parent
