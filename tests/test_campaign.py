@@ -244,6 +244,9 @@ def test_failures_are_shrunk_stored_and_replay(tmp_path):
         assert "closed_loop_witness" in data
         r = cli("campaign", "--replay", cfg.directory / fl["file"])
         assert r.returncode == 1 and json.loads(r.stdout)["result"]["status"] == "violated"
+        # tltcheck replay takes the same file: exit 0 because the failure reproduces
+        r = cli("replay", cfg.directory / fl["file"], "--json")
+        assert r.returncode == 0 and json.loads(r.stdout)["result"]["status"] == "violated"
 
 
 # ------------------------------------------------------------------- dask

@@ -6,8 +6,9 @@ claim), the certified set, the exact winning set (the automaton game) and
 one violation per state of ``root \\ certified``. Exit code 0 when there is
 no violation, 1 when there is one, 2 on a bad file, formula or argument.
 
-``replay WITNESS.json`` re-walks a witness file on its own: exit 0 when it
-replays and shows a violation, 1 when it does not, 2 when the file is
+``replay WITNESS.json`` re-walks a witness file on its own (or re-runs a
+campaign's stored failing case): exit 0 when it replays and shows a
+violation, 1 when it does not, 2 when the file is
 malformed.
 """
 
@@ -104,8 +105,22 @@ def run_check(args) -> int:
 
 
 def run_replay(args) -> int:
+    from ..campaign import CASE_FORMAT, replay_failure
     from ..checker import replay_witness
+    from ..errors import WitnessError
+    from ..records import read_data_file
 
+    data = read_data_file(args.witness, WitnessError, kind="json")
+    if isinstance(data, dict) and data.get("format") == CASE_FORMAT:
+        # a campaign's stored failing case: re-run its property on its system and formula
+        rec = replay_failure(args.witness)
+        again = rec["result"]["status"] == "violated"
+        if args.json:
+            print(json.dumps(rec))
+        else:
+            print(f"{args.witness}: {rec['property']} on {rec['formula']!r} ({rec['states']} states) "
+                  f"{'is still violated' if again else 'no longer fails'}")
+        return 0 if again else 1
     rep = replay_witness(args.witness)
     if args.json:
         print(json.dumps(rep.to_dict()))
