@@ -569,12 +569,13 @@ def build_transitions(model: Model, grid: Grid, inputs: InputSet, disturbance=No
                       ) -> tuple[np.ndarray, np.ndarray, dict]:
     """The CSR relation of the abstraction.
 
-    Two passes over the (cell, input) pairs in chunks: the first counts the
-    successors of every pair (the cells of the image's index box, plus the
-    outside state if the image leaves the working space), the second fills
-    them in, sorted (C-order enumeration of an index box is increasing, and
+    Two passes over the (cell, input) pairs in chunks: the first evaluates
+    the model and counts the successors of every pair (the cells of the
+    image's index box, plus the outside state if the image leaves the
+    working space), keeping each index box; the second fills them in, sorted (C-order enumeration of an index box is increasing, and
     the outside state, ``grid.n_cells``, comes last). Memory beyond the
-    result is bounded by the chunk sizes.
+    result is the kept index boxes (``4·dim + 1`` bytes per pair on grids
+    under 32768 cells a side) plus what the chunk sizes bound.
 
     Parameters
     ----------
@@ -618,9 +619,18 @@ def build_transitions(model: Model, grid: Grid, inputs: InputSet, disturbance=No
     counts = np.zeros(total_pairs, dtype=np.int64)  # the outside state's pairs stay empty
     leaving = 0
     bar = _progress(2 * n_pairs, "abstraction", progress)
+    # the index boxes of the first pass are kept (small ints: a few bytes per pair)
+    # so that the second pass does not evaluate the model again
+    idtype = np.int16 if max(grid.shape) < 2**15 else np.int32
+    box_first = np.empty((n_pairs, d), dtype=idtype)
+    box_sizes = np.empty((n_pairs, d), dtype=idtype)
+    box_leaves = np.empty(n_pairs, dtype=bool)
     for s in range(0, n_pairs, chunk_pairs):
         pairs = np.arange(s, min(n_pairs, s + chunk_pairs), dtype=np.int64)
-        _, _, inside, leaves = _ranges(imager, pairs)
+        first, sizes, inside, leaves = _ranges(imager, pairs)
+        box_first[s:s + len(pairs)] = first
+        box_sizes[s:s + len(pairs)] = sizes
+        box_leaves[s:s + len(pairs)] = leaves
         counts[s:s + len(pairs)] = inside + leaves
         leaving += int(leaves.sum())
         if bar is not None:
@@ -638,24 +648,32 @@ def build_transitions(model: Model, grid: Grid, inputs: InputSet, disturbance=No
         e = int(np.searchsorted(indptr, indptr[s] + chunk_transitions, side="right")) - 1
         e = min(max(e, s + 1), s + chunk_pairs, n_pairs)
         pairs = np.arange(s, e, dtype=np.int64)
-        first, sizes, inside, leaves = _ranges(imager, pairs)
+        first = box_first[s:e].astype(np.int64)
+        sizes = box_sizes[s:e].astype(np.int64)
+        leaves = box_leaves[s:e]
+        inside = np.prod(sizes, axis=1)
         base = indptr[s:e] - indptr[s]
         tot_in = int(inside.sum())
-        if tot_in:
-            rep = np.repeat(np.arange(len(pairs)), inside)
-            t = np.arange(tot_in, dtype=np.int64) - np.repeat(np.cumsum(inside) - inside, inside)
-            pos = base[rep] + t
-            cell = np.zeros(tot_in, dtype=np.int64)
-            # decompose the local index t over the box sizes in C order (last dimension fastest)
-            for k in range(d - 1, -1, -1):
-                nk = sizes[rep, k]
-                cell += (first[rep, k] + t % nk) * strides[k]
-                t //= nk
-            chunk = np.empty(int(indptr[e] - indptr[s]), dtype=sdtype)
-            chunk[pos] = cell
-        else:
-            chunk = np.empty(int(indptr[e] - indptr[s]), dtype=sdtype)
+        chunk = np.empty(int(indptr[e] - indptr[s]), dtype=sdtype)
         out_pos = (base + inside)[leaves]
+        if tot_in:
+            # Per-pair values are expanded with np.repeat (a sequential pass)
+            # rather than gathered per transition; t is each transition's index
+            # inside its pair's box, decomposed in C order (last dimension fastest).
+            t = np.arange(tot_in, dtype=sdtype) - np.repeat((np.cumsum(inside) - inside).astype(sdtype), inside)
+            cell = np.repeat((first * np.asarray(strides)).sum(axis=1).astype(sdtype), inside)
+            for k in range(d - 1, 0, -1):
+                q, r = np.divmod(t, np.repeat(sizes[:, k].astype(sdtype), inside))
+                cell += r * sdtype(strides[k])
+                t = q
+            cell += t * sdtype(strides[0])
+            if len(out_pos):
+                # the inside cells fill every slot but the outside ones, in order
+                keep = np.ones(len(chunk), dtype=bool)
+                keep[out_pos] = False
+                chunk[keep] = cell
+            else:
+                chunk[:] = cell
         chunk[out_pos] = outside
         succ[indptr[s]:indptr[e]] = chunk
         if bar is not None:
