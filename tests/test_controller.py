@@ -189,3 +189,40 @@ def test_cli_control_prints_progressed_task(grid, capsys):
     rec = json.loads(capsys.readouterr().out)
     assert rec["label"] == ["a0", "a6"] and not rec["stuck"]
     assert parse(rec["progressed_task"]) == to_tree_form(parse(f"{PHI1} & {PHI4} & {PHI5}"))
+
+
+# --------------------------------------------------------------- commit-fg
+from hypothesis import example  # noqa: E402
+
+from tltcheck.logic import translate  # noqa: E402
+from tltcheck.system import CTS  # noqa: E402
+
+COMMIT_FORMULAS = ["F G a & F G b", "F G a & F G !b & G (a | b)", "F G a & G a & F G (a & b)",
+                   "G b & F G a & (a U b)", "F G (a | b) & F G a & G b", "F G a"]
+
+
+def _letters_invariant(s):
+    """G(the label of some state): holds on every word of the system."""
+    F = spot.formula
+    letters = []
+    for x in range(s.n_states):
+        lab = s.label_of(x)
+        letters.append(F.And([F.ap(a) if a in lab else F.Not(F.ap(a)) for a in s.ap]))
+    return F.G(F.Or(letters))
+
+
+@given(systems(max_states=5, max_inputs=2), st.sampled_from(COMMIT_FORMULAS))
+@example(CTS.from_edges(2, 2, [0, 0, 1], [0, 1, 0], [0, 1, 1], {"a": [0], "b": [0]}, ["a", "b"]),
+         "F G a & F G b")
+@settings(max_examples=40)
+def test_commit_fg_only_strengthens_the_task(s, text):
+    """On every word of the system, the task after commit-fg implies the task
+    before it. Regression: two committed conjuncts with the same ⟦p⟧ each
+    dropped the other, so ``F G a & F G b`` with ⟦a⟧ = ⟦b⟧ became ``true``."""
+    phi = to_tree_form(parse(text, s.ap))
+    ctl = TreeController(s, phi, rules=["commit-fg"])
+    inv = _letters_invariant(s)
+    for x in range(s.n_states):
+        new = ctl.apply_rules(phi, x)
+        bad = spot.formula.And([new, inv, spot.formula.Not(phi)])
+        assert translate(bad).is_empty(), (x, str(new))

@@ -266,20 +266,22 @@ class TreeController:
         if "commit-fg" not in self.rules:
             return task
         conj = list(task) if task.kind() == spot.op_And else [task]
-        committed: list[tuple[spot.formula, np.ndarray]] = []
+        committed: dict[int, np.ndarray] = {}  # position of a committed G p -> ⟦p⟧
         for i, c in enumerate(conj):
             if c.kind() == spot.op_F and c[0].kind() == spot.op_G and c[0][0].is_boolean():
                 if self.builder.node(c[0]).set[x]:
                     conj[i] = c[0]
-                    committed.append((c[0], state_formula_mask(self.system, c[0][0])))
+                    committed[i] = state_formula_mask(self.system, c[0][0])
         if not committed:
             return task
 
-        def implied(c: spot.formula) -> bool:
-            # G p with ⟦p⟧ ⊆ ⟦s⟧ implies G s on every trajectory of this system
-            if c.kind() != spot.op_G or not c[0].is_boolean():
+        def implied(i: int, c: spot.formula) -> bool:
+            # G p with ⟦p⟧ ⊆ ⟦s⟧ implies G s on every trajectory of this system.
+            # Committed conjuncts are kept: two of them with the same ⟦p⟧ would
+            # otherwise each drop the other and the task would lose both.
+            if i in committed or c.kind() != spot.op_G or not c[0].is_boolean():
                 return False
             s_mask = state_formula_mask(self.system, c[0])
-            return any(g != c and not (p & ~s_mask).any() for g, p in committed)
+            return any(not (p & ~s_mask).any() for p in committed.values())
 
-        return self.monitor.canonical(spot.formula.And([c for c in conj if not implied(c)]))
+        return self.monitor.canonical(spot.formula.And([c for i, c in enumerate(conj) if not implied(i, c)]))
