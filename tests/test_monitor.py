@@ -1,7 +1,7 @@
 """Progression against Spot: w ⊨ φ iff w[1..] ⊨ prog(φ, w[0])."""
 
 import spot
-from hypothesis import given, settings, strategies as st
+from hypothesis import example, given, settings, strategies as st
 
 from tltcheck.logic import to_tree_form
 from tltcheck.monitor import Monitor, progress
@@ -77,3 +77,33 @@ def test_fulfilled_subformulas_drop_out():
     g = mon.progress(f, {"b"})
     assert spot.are_equivalent(g, spot.formula("G !o & F c"))
     assert str(mon.progress(f, {"o"})) == "0"
+
+
+def _in_tree_form(h):
+    ops = (spot.op_tt, spot.op_ff, spot.op_ap, spot.op_Not, spot.op_And, spot.op_Or, spot.op_X, spot.op_F,
+           spot.op_G, spot.op_U)
+    return h.kind() in ops and all(_in_tree_form(k) for k in h)
+
+
+@given(st.sampled_from(FORMULAS), st.lists(letters, min_size=1, max_size=3),
+       st.sampled_from(["bdd", "none", "spot"]))
+@example(spot.formula("a W b"), [frozenset({"a"})], "spot")
+@settings(max_examples=100)
+def test_progressed_tasks_stay_in_tree_form(f, word, simplify):
+    """Every task the monitor returns can be built as a tree. Regression:
+    ``simplify="spot"`` returned Spot's ``a W b`` for ``(a U b) | G a``."""
+    g = to_tree_form(f)
+    mon = Monitor(simplify)
+    for letter in word:
+        g = mon.progress(g, letter)
+        assert _in_tree_form(g), (simplify, str(g))
+
+
+def test_spot_simplifier_tasks_build_trees():
+    from tltcheck.checker import check_closed_loop
+    from tltcheck.controller import TreeController
+    from tltcheck.system import CTS
+
+    s = CTS.from_edges(2, 1, [0, 1], [0, 0], [1, 1], {"a": [0, 1], "b": [1]}, ["a", "b"])
+    ctl = TreeController(s, "a W b", simplify="spot")
+    assert check_closed_loop(s, "a W b", ctl).certified_states == [0, 1]

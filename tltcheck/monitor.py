@@ -35,7 +35,7 @@ import spot
 import buddy  # noqa: E402  (spot must be imported first)
 
 from .errors import InvalidArgument
-from .logic import TEMPORAL_KINDS, _OP_STRONG_X
+from .logic import TEMPORAL_KINDS, _OP_STRONG_X, to_tree_form
 
 __all__ = ["Monitor", "SIMPLIFY_MODES", "progress"]
 
@@ -181,7 +181,9 @@ class Monitor:
         if out is None:
             out = self._from_formula_of_vars(self._factored(self._to_bdd(f)))
             if self._simplifier is not None:
-                out = spot.negative_normal_form(self._simplifier.simplify(out))
+                # Spot's simplifier writes W, R, M (``(a U b) | G a`` -> ``a W b``):
+                # back to the operators the tree knows
+                out = to_tree_form(self._simplifier.simplify(out))
             self._canon[f] = out
             self._canon.setdefault(out, out)
         return out
