@@ -38,6 +38,7 @@ from tltcheck.checker import (
 from tltcheck.errors import WitnessError
 from tltcheck.protocol import MaskController
 from tltcheck.system import CTS
+from tltcheck.logic import canonical_text
 
 AP = ("a", "b")
 
@@ -807,3 +808,78 @@ def test_game_strategy_certifies_W_on_a_large_grid():
         game = solve_game(system, text)
         res = check_closed_loop(system, text, game.strategy())
         assert res.certified.tolist() == np.asarray(game.winning, bool).tolist()
+
+
+# ==================================================== cross-process witnesses
+def _reordered_text(f) -> str:
+    """Spot syntax of ``f`` with the operands of every ``&`` and ``|`` in reverse
+    order: the same formula, printed as another process (whose formulas were
+    created in another order) may print it."""
+    k = f.kind()
+    if k in (spot.op_And, spot.op_Or):
+        sep = " & " if k == spot.op_And else " | "
+        return sep.join(f"({_reordered_text(g)})" for g in reversed(list(f)))
+    if k in (spot.op_tt, spot.op_ff, spot.op_ap):
+        return str(f)
+    if k == spot.op_Not:
+        return f"!({_reordered_text(f[0])})"
+    if k in (spot.op_X, spot.op_F, spot.op_G):
+        return f"{ {spot.op_X: 'X', spot.op_F: 'F', spot.op_G: 'G'}[k]}({_reordered_text(f[0])})"
+    op = {spot.op_U: "U", spot.op_W: "W", spot.op_R: "R", spot.op_M: "M"}[k]
+    return f"({_reordered_text(f[0])}) {op} ({_reordered_text(f[1])})"
+
+
+def test_tree_witness_replays_whatever_order_its_memories_were_printed_in():
+    """Regression: Spot prints the operands of ``&``/``|`` in creation order, so
+    the memories recorded by one process (``str`` of the task) need not be
+    the text this process prints for the same task; 15 of the 52 committed
+    witnesses in ``reports/paper-rules/failures`` did not replay in a fresh
+    process. Memories are compared as formulas, and written canonically."""
+    system = CTS.from_edges(4, 2, [0, 0, 1, 1, 2, 3], [0, 1, 0, 1, 0, 0], [1, 2, 0, 3, 2, 3],
+                            {"a": [2], "b": [3]}, ("a", "b"))
+    text = "(F a & F b) | X X F b"
+    ctrl = TreeController(system, text)
+    res = check_closed_loop(system, text, ctrl)
+    assert res.witnesses
+    for w in res.witnesses:
+        rec = json.loads(json.dumps(res.witness_record(w)))
+        for s in rec["prefix"] + rec["cycle"]:
+            assert s["memory"] == canonical_text(spot.formula(s["memory"]))
+            s["memory"] = _reordered_text(spot.formula(s["memory"]))
+        rep = replay_witness(rec)
+        assert rep.ok and rep.controller_checked, rep.problems
+        # a memory that is a different formula is still caught
+        rec["prefix" if rec["prefix"] else "cycle"][0]["memory"] = "F a"
+        assert not replay_witness(rec).ok
+
+
+def test_memory_text_does_not_depend_on_creation_order():
+    later = spot.formula("F zq9")  # created first, so Spot prints it first
+    f = spot.formula.And([spot.formula("F zp9"), later])
+    assert str(f) == "Fzq9 & Fzp9"
+    assert memory_to_json(f) == "Fzp9 & Fzq9" and memory_to_json((f, 1)) == ["Fzp9 & Fzq9", 1]
+
+
+def test_lasso_word_check_leaves_its_formula_alone():
+    """Regression: the word check translated the caller's formula with
+    ``spot.translate``, which (Spot 2.13) rewrites its argument in place: the
+    caller's ``G(zr8 | F zr8)`` became ``GFzr8``, under its lru_cache key too."""
+    f = spot.formula("G(zr8 | F zr8)")
+    assert not lasso_word_violates(f, [], [["zr8"]], ["zr8"])
+    assert str(f) == "G(zr8 | Fzr8)"
+
+
+def test_quoted_proposition_names():
+    """Propositions Spot must quote (``"a b"``, ``"X1"``) are read by their bare
+    names (``ap_name``), never by their printed form: same verdicts as the
+    system with plain names."""
+    plain = CTS.from_edges(3, 2, [0, 0, 1, 2], [0, 1, 0, 0], [0, 1, 2, 2], {"a": [2], "b": [0]}, ("a", "b"))
+    quoted = plain.with_labels(plain.labels, ("a b", "X1"))
+    for text in ("F a & G F b", "F(a & X !b) | G b", "b U a"):
+        qtext = text.replace("a", '"a b"').replace("b", '"X1"').replace('"a "X1""', '"a b"')
+        for ctrl in (MaskController(np.array([[True, True], [True, False], [True, False]])),):
+            r1, r2 = check_closed_loop(plain, text, ctrl), check_closed_loop(quoted, qtext, ctrl)
+            assert r1.certified.tolist() == r2.certified.tolist()
+            for w in r2.witnesses:
+                assert replay_witness(json.loads(json.dumps(r2.witness_record(w))), controller=ctrl).ok
+        assert solve_game(plain, text).winning.tolist() == solve_game(quoted, qtext).winning.tolist()

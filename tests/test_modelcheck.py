@@ -127,3 +127,13 @@ def test_modelcheck_command(tmp_path, capsys):
     rec = json.loads(capsys.readouterr().out)
     assert rec["universal"] == [1] and rec["all_paths"] == [0, 1] and rec["existential"] == [0, 1]
     assert main(["modelcheck", str(path), "--formula", "G r"]) == 2
+
+
+def test_quoted_proposition_names():
+    """Regression: the tree sets read a proposition by ``str(g)``, which quotes
+    names like ``"a b"`` and ``"X1"``, and failed on them; names are bare."""
+    s = CTS.from_edges(2, 1, [0, 0, 1], [0, 0, 0], [0, 1, 1], {"p": [0], "q": [1]})
+    t = s.with_labels(s.labels, ("a b", "X1"))
+    for text, qtext in (("G p | F q", 'G "a b" | F "X1"'), ("p U !q", '"a b" U !"X1"')):
+        for fn in (universal_set, all_paths_set, existential_set):
+            assert fn(s, text).tolist() == fn(t, qtext).tolist(), (fn.__name__, text)

@@ -71,7 +71,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
 from .errors import FormulaError, InvalidArgument, SystemFormatError, WitnessError
-from .logic import parse
+from .logic import canonical_text, parse, translate as translate_safely
 from .protocol import Controller
 from .records import read_data_file, to_jsonable
 from .system import CTS
@@ -100,7 +100,8 @@ def memory_to_json(memory: Any, controller: Any = None) -> Any:
 
     A controller may define ``memory_to_json(m)`` and it is used first.
     Otherwise: ``None``, booleans, integers (numpy included), floats and
-    strings as themselves, a :class:`spot.formula` as its Spot syntax,
+    strings as themselves, a :class:`spot.formula` as its Spot syntax
+    (:func:`~tltcheck.logic.canonical_text`, the same in every process),
     tuples, lists and frozensets as lists (frozensets sorted), and anything
     else as its ``repr`` (readable, and still comparable on replay because
     the replaying controller's memory goes through the same function).
@@ -118,7 +119,8 @@ def memory_to_json(memory: Any, controller: Any = None) -> Any:
     if isinstance(memory, (int, np.integer)):
         return int(memory)
     if isinstance(memory, spot.formula):
-        return str(memory)
+        # canonical: Spot's own text orders the operands of & and | by creation
+        return canonical_text(memory)
     if isinstance(memory, (tuple, list)):
         return [memory_to_json(v) for v in memory]
     if isinstance(memory, (set, frozenset)):
@@ -129,6 +131,28 @@ def memory_to_json(memory: Any, controller: Any = None) -> Any:
 def _json_equal(a: Any, b: Any) -> bool:
     # compare through a JSON round trip, so tuples and lists, ints and equal floats agree
     return json.dumps(to_jsonable(a), sort_keys=True) == json.dumps(to_jsonable(b), sort_keys=True)
+
+
+def _recorded_memory_is(recorded: Any, memory: Any, controller: Any) -> bool:
+    """Is the JSON value ``recorded`` (read from a witness) the memory ``memory``?
+
+    Formulas are compared as formulas, not as text: a witness written by
+    another process (or by an older tltcheck, which wrote ``str``) may print
+    the operands of ``&`` and ``|`` in another order.
+    """
+    if callable(getattr(controller, "memory_to_json", None)):
+        return _json_equal(recorded, memory_to_json(memory, controller))
+    if isinstance(memory, spot.formula):
+        if not isinstance(recorded, str):
+            return False
+        try:
+            return spot.formula(recorded) == memory
+        except SyntaxError:
+            return False
+    if isinstance(memory, (tuple, list)):
+        return (isinstance(recorded, list) and len(recorded) == len(memory)
+                and all(_recorded_memory_is(r, m, None) for r, m in zip(recorded, memory)))
+    return _json_equal(recorded, memory_to_json(memory, controller))
 
 
 # --------------------------------------------------------- controller naming
@@ -281,7 +305,7 @@ def _letter(aut: spot.twa_graph, system: CTS, row: np.ndarray) -> Any:
     b = buddy.bddtrue
     for a in aut.ap():
         v = d.varnum(a)
-        b = buddy.bdd_and(b, buddy.bdd_ithvar(v) if row[system.ap_index(str(a))] else buddy.bdd_nithvar(v))
+        b = buddy.bdd_and(b, buddy.bdd_ithvar(v) if row[system.ap_index(a.ap_name())] else buddy.bdd_nithvar(v))
     return b
 
 
@@ -712,7 +736,8 @@ class ReplayResult:
 def _word_check_automata(formula: spot.formula) -> tuple[spot.twa_graph, spot.twa_graph]:
     # Spot's default translation (not the checker's options): replay should
     # not share a translation setting with the checker it is checking
-    return spot.translate(spot.formula.Not(formula)), spot.translate(formula)
+    # logic.translate: Spot 2.13 rewrites its argument in place (here the cache key)
+    return translate_safely(spot.formula.Not(formula)), translate_safely(formula)
 
 
 def lasso_word_violates(formula: spot.formula, prefix_labels: list[Iterable[str]],
@@ -854,7 +879,7 @@ def replay_witness(
         last_stuck = kind == "stuck" and i == len(path) - 1
         if controller is not None:
             mems.append(mem)
-            if "memory" in s and not _json_equal(s["memory"], memory_to_json(mem, controller)):
+            if "memory" in s and not _recorded_memory_is(s["memory"], mem, controller):
                 problems.append(f"{where}: recorded memory {s['memory']!r} is not the controller's "
                                 f"{memory_to_json(mem, controller)!r}")
             offered = [int(v) for v in np.asarray(controller.control(x, mem)).ravel().tolist()]

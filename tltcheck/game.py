@@ -151,7 +151,7 @@ def translate(system: CTS, formula: spot.formula) -> ParityAutomaton:
     (('a',), [[False], [True]], [0, 1])
     """
     aut = _parity_automaton(formula)
-    ap = tuple(str(a) for a in aut.ap())
+    ap = tuple(a.ap_name() for a in aut.ap())  # bare names: str() quotes names like "a b"
     cols = [system.ap_index(a) for a in ap]
     projected = system.labels[:, cols] if cols else np.zeros((system.n_states, 0), dtype=bool)
     if system.n_states:

@@ -124,9 +124,9 @@ def _tlt_set(system: CTS, formula, pre_name: str) -> np.ndarray:
         elif k == spot.op_ff:
             out = np.zeros(n, dtype=bool)
         elif k == spot.op_ap:
-            out = system.label_set(str(g)) & live
+            out = system.label_set(g.ap_name()) & live
         elif k == spot.op_Not:
-            out = ~system.label_set(str(g[0])) & live
+            out = ~system.label_set(g[0].ap_name()) & live
         elif k == spot.op_And:
             out = np.logical_and.reduce([go(c) for c in g])
         elif k == spot.op_Or:
