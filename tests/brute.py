@@ -131,3 +131,40 @@ def systems(draw, max_states: int = 6, max_inputs: int = 3, ap=("a", "b"), min_s
 
 def masks(n: int):
     return st.lists(st.booleans(), min_size=n, max_size=n).map(lambda v: np.array(v, bool))
+
+
+def zielonka(vertices, owner, succ, prio) -> set:
+    """Vertices won by player 1 in a max-parity game with priorities on vertices
+    (player 1 wins a play whose largest priority seen infinitely often is odd),
+    by Zielonka's recursive algorithm, straight from its definition. Every
+    vertex must have a successor (encode dead ends with a sink)."""
+
+    def attractor(target, p, V):
+        A = set(target)
+        changed = True
+        while changed:
+            changed = False
+            for v in V - A:
+                ss = [w for w in succ[v] if w in V]
+                if (owner[v] == p and any(w in A for w in ss)) or (owner[v] != p and all(w in A for w in ss)):
+                    A.add(v)
+                    changed = True
+        return A
+
+    def solve(V):
+        if not V:
+            return set(), set()
+        d = max(prio[v] for v in V)
+        p = d % 2
+        A = attractor({v for v in V if prio[v] == d}, p, V)
+        W = solve(V - A)
+        if not W[1 - p]:
+            won = [set(), set()]
+            won[p] = set(V)
+            return won[0], won[1]
+        B = attractor(W[1 - p], 1 - p, V)
+        W = list(solve(V - B))
+        W[1 - p] |= B
+        return W[0], W[1]
+
+    return solve(set(vertices))[1]

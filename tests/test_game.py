@@ -21,7 +21,7 @@ from tltcheck.export import automaton_hoa, game_pgsolver, pgsolver_start_vertice
 from tltcheck.game import solve_game
 from tltcheck.system import CTS
 
-from brute import holds
+from brute import holds, zielonka
 
 
 # ------------------------------------------------------------- strategies
@@ -195,6 +195,50 @@ def test_strategy_and_winning_set_on_random_ltl(s, seed):
     for x0 in range(s.n_states):
         wins = closed_loop_wins(s, f, c, x0)
         assert wins == bool(r.winning[x0]), (f, x0)
+
+
+def zielonka_winning(s: CTS, formula: str) -> list[bool]:
+    """W by Zielonka's algorithm on a product built here, with Python loops,
+    from the reference automaton: controller vertices ``(x, q, c)`` carry the
+    colour ``c`` of the automaton transition entering them, a deadlock moves
+    to a sink the disturbance owns (priority 0: the controller loses)."""
+    ref = ReferenceAutomaton(formula)
+    q0 = ref.aut.get_init_state_number()
+    owner, succ, prio, todo = {}, {}, {}, []
+
+    def vertex(v, who, p):
+        if v not in owner:
+            owner[v], prio[v] = who, p
+            todo.append(v)
+        return v
+
+    starts = [vertex(("C", x, ref.step(q0, s.label_of(x))[0]), 1, 0) for x in range(s.n_states)]
+    while todo:
+        v = todo.pop()
+        if v[0] == "C":
+            x, q = v[1], v[2]
+            succ[v] = [vertex(("D", x, q, u), 0, 0) for u in range(s.n_inputs) if post(s, x, u)]
+            succ[v] = succ[v] or [vertex(("sink",), 0, 0)]
+        elif v[0] == "D":
+            x, q, u = v[1:]
+            succ[v] = []
+            for y in sorted(post(s, x, u)):
+                qn, c = ref.step(q, s.label_of(y))
+                succ[v].append(vertex(("C", y, qn) if c == 0 else ("C", y, qn, c), 1, c))
+        else:
+            succ[v] = [v]
+    won = zielonka(list(owner), owner, succ, prio)
+    return [v in won for v in starts]
+
+
+@given(systems(max_states=5, max_inputs=2), st.integers(0, 2**31 - 1), st.booleans())
+def test_winning_set_equals_zielonka_on_random_ltl(s, seed, reachable_only):
+    """Any formula: W is exactly the controller's winning region, by an
+    independent product and solver (the random-LTL strategy test above only
+    shows that the strategy wins on W, not that W is as large as it can be)."""
+    f = str(next(iter(spot.randltl(["p", "q"], 1, seed=seed, tree_size=(2, 15)))))
+    note(f)
+    assert solve_game(s, f, reachable_only=reachable_only).winning.tolist() == zielonka_winning(s, f), f
 
 
 # ---------------------------------------------------------------- edge cases
