@@ -40,6 +40,15 @@ def test_incremental_builder_builds_the_plain_trees(s, f):
     assert {str(n.formula): n.set.tolist() for n in a.subtrees()} == {str(n.formula): n.set.tolist() for n in b.subtrees()}
 
 
+def test_incremental_builder_without_the_cut():
+    """Regression: with ``cut_to_live=False`` the builder's ``live`` is every
+    state, not a controlled invariant, and removal from it kept deadlocks in ``G a``."""
+    from tltcheck.system import CTS
+
+    s = CTS.from_edges(2, 1, [0], [0], [1], {"a": [0, 1]})
+    assert IncrementalTreeBuilder(s, cut_to_live=False).tree("G a").root.tolist() == [False, False]
+
+
 # ------------------------------------------------------- differential test
 def _fresh_equal(ctl: AdaptiveController, m, rng_states):
     """The adaptive controller's (incrementally derived) tree for m equals a

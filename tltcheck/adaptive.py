@@ -151,7 +151,9 @@ class IncrementalTreeBuilder(TreeBuilder):
         return out
 
     def _make(self, f: spot.formula):
-        if f.kind() == spot.op_G and f[0].is_boolean():
+        # removal from Live needs Live to be a controlled invariant: without the
+        # cut, self.live is every state, deadlocks included
+        if self.cut_to_live and f.kind() == spot.op_G and f[0].is_boolean():
             c = self.node(f[0])  # the leaf ⟦s⟧ ∩ Live
             return self._new("always", f, rci_below_invariant(self.system, self.live, self._good_live, c.set), [c])
         return super()._make(f)
