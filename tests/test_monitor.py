@@ -107,3 +107,13 @@ def test_spot_simplifier_tasks_build_trees():
     s = CTS.from_edges(2, 1, [0, 1], [0, 0], [1, 1], {"a": [0, 1], "b": [1]}, ["a", "b"])
     ctl = TreeController(s, "a W b", simplify="spot")
     assert check_closed_loop(s, "a W b", ctl).certified_states == [0, 1]
+
+
+def test_a_proposition_named_like_a_bdd_variable_is_kept():
+    """Regression: the BDD variable of a temporal subformula was named
+    ``__tltcheck_t<i>``, the one of an atom by the atom's name, so an atom with
+    that name was merged with ``F a`` and the conjunct dropped out."""
+    for text in ['F a & "__tltcheck_t1"', '(F a | X b) & "__tltcheck_t0"', 'F a & "v1"', 'G b & "v0" & F "v1"']:
+        g = to_tree_form(spot.formula(text))
+        c = Monitor("bdd").canonical(g)
+        assert spot.are_equivalent(c, g), (text, str(c))

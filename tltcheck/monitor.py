@@ -119,10 +119,10 @@ class Monitor:
     def _var(self, atom: spot.formula) -> int:
         v = self._var_of.get(atom)
         if v is None:
-            if atom.kind() == spot.op_ap:
-                name = atom.ap_name()
-            else:
-                name = f"__tltcheck_t{len(self._var_of)}"
+            # every variable, atoms included, gets a private name: a proposition
+            # may be called anything, even like a generated name, and two
+            # variables with one name would be one BDD variable
+            name = f"v{len(self._var_of)}"
             v = self._owner.register_ap(name)
             self._var_of[atom] = v
             self._atom_of_name[name] = atom
