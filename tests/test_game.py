@@ -362,8 +362,10 @@ def test_formula_is_reported_as_given():
     s = CTS.from_edges(1, 1, [0], [0], [0], {"p": [0], "q": []})
     f = spot.formula("G(p | F p)")
     r = solve_game(s, f)
-    assert r.formula == "G(p | Fp)" and str(f) == "G(p | Fp)"
-    assert r.to_dict()["formula"] == "G(p | Fp)"
+    assert str(f) == "G(p | Fp)"
+    # records carry the process-independent text of the formula asked, not Spot's simplification
+    assert spot.formula(r.formula) == spot.formula("G(p | F p)") and r.formula == "G(Fp | p)"
+    assert r.to_dict()["formula"] == r.formula
 
 
 @pytest.mark.parametrize("text", ["GFa M FX(a R Xb)", "F(a & X G !b) M G b", "X(a W b) R F G a"])

@@ -388,7 +388,7 @@ class CheckResult:
             "format": WITNESS_FORMAT,
             "tool": f"tltcheck {__version__}",
             "spot": spot.version(),
-            "formula": str(self.formula),
+            "formula": canonical_text(self.formula),
             "controller": self.controller,
             "system": self.system.to_dict(),
         }
@@ -411,7 +411,7 @@ class CheckResult:
 
     def to_dict(self) -> dict:
         return to_jsonable({
-            "formula": str(self.formula),
+            "formula": canonical_text(self.formula),
             "controller": self.controller,
             "checked": np.flatnonzero(self.checked),
             "certified": np.flatnonzero(self.certified),

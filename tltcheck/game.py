@@ -51,6 +51,7 @@ import numpy as np
 import spot  # spot before buddy: spottl ships buddy inside the spot package
 import buddy
 
+from .logic import canonical_text
 from .logic import translate as translate_safely
 from .system import CTS
 
@@ -588,7 +589,7 @@ def solve_game(
     winning = vwin[sid] if n else np.zeros(0, dtype=bool)
     timings = {"translate": t1 - t0, "product": t2 - t1, "arena": t3 - t2, "arena_text": t_text,
                "solve": t4 - t3, "total": t4 - t0}
-    return GameResult(str(f), winning, vwin, pa, game, choice, system.n_inputs, timings, arena if keep_arena else None)
+    return GameResult(canonical_text(f), winning, vwin, pa, game, choice, system.n_inputs, timings, arena if keep_arena else None)
 
 
 def _check_edge_numbering(arena: Any, game: GameArena) -> np.ndarray:
