@@ -111,6 +111,24 @@ def test_unknown_regions_read_false_until_sensed():
     assert "o" in m.known and ctl._ctl(m).system.label_set("o").tolist() == [False, True, False]
 
 
+def test_a_proposition_of_two_regions_is_read_once_both_are_known():
+    """Regression: environments were keyed by the known propositions, and a
+    proposition of two regions is "known" after the first one while its labels
+    stay hidden until the second: the environment reached after the second
+    kept the hidden (false) labels."""
+    from tltcheck.system import CTS
+
+    s = CTS.from_edges(3, 1, [0, 1, 2], [0, 0, 0], [1, 2, 2], {"a": [2], "o": [1, 2]})
+    ex = Exploration({"r1": np.array([True, False, False]), "r2": np.array([False, True, False])},
+                     props={"r1": ("o",), "r2": ("o",)})
+    ctl = AdaptiveController(s, "F a", Planner(ex))
+    m = ctl.initial_memory(0)
+    assert not ctl._ctl(m).system.label_set("o").any()
+    m = ctl.update(m, 0, 0, 1)
+    assert ctl._ctl(m).system.label_set("o").tolist() == [False, True, True]
+    _fresh_equal(ctl, m, None)
+
+
 # ------------------------------------------------------------ verification
 def test_verification_finds_the_livelock_of_the_plain_conjunct():
     """With the paper's φ' = φ ∧ G !o the until's layers ignore the obstacle: the

@@ -177,3 +177,16 @@ def test_cli_run_writes_records_and_figures(tmp_path):
     assert summ["all_reached"] and summ["none_visited"] == {"a3": True, "a4": True}
     for f in ("trajectories.png", "realization0.png", "tasks.png"):
         assert (out / f).stat().st_size > 1000
+
+
+def test_plan_state_json_does_not_depend_on_creation_order():
+    """Regression: ``PlanState.to_json`` wrote ``str(task)``, whose operand order
+    is Spot's creation order (differs between processes, so a recorded adaptive
+    memory did not match the replaying one)."""
+    import spot
+    from tltcheck.planner import PlanState
+
+    keep = spot.formula("zqc U zqd")  # created first: Spot prints it first
+    f = spot.formula("(zqa U zqb) | (zqc U zqd)")
+    assert str(f).startswith("(zqc") and keep is not None
+    assert PlanState(f, frozenset(), frozenset(), 0).to_json()["task"] == "(zqa U zqb) | (zqc U zqd)"

@@ -49,7 +49,7 @@ from .controller import TreeController
 from .errors import InvalidArgument, ScenarioError
 from .scenario import scenario_error
 from .records import read_data_file
-from .logic import parse, to_tree_form
+from .logic import canonical_text, parse, to_tree_form
 from .monitor import Monitor
 from .operators import _counts, _gather, _unique, good_pairs
 from .planner import Event, Exploration, Planner, PlanState, sensing_masks
@@ -216,16 +216,22 @@ class AdaptiveController:
                 lab[:, i] = False
         return lab
 
+    def _visible(self, known: frozenset) -> frozenset:
+        """The propositions with their true labels in the environment ``known``
+        (a proposition of two regions stays hidden until both are known, so
+        ``known`` itself is not the key)."""
+        return frozenset(self.system.ap) - self.planner.exploration.hidden_props(known)
+
     def env(self, known: frozenset, parent: frozenset | None) -> TreeController:
         """The tree controller of the environment ``known`` (built on first use,
         derived from the environment ``parent``'s builder)."""
-        props = frozenset(known) & frozenset(self.system.ap)
+        props = self._visible(known)
         got = self._env.get(props)
         if got is not None:
             return got
         t0 = time.perf_counter()
         sys_k = self.system.with_labels(self.env_labels(known), self.system.ap)
-        base = self._env.get(parent & frozenset(self.system.ap)) if parent is not None else None
+        base = self._env.get(self._visible(parent)) if parent is not None else None
         if self.incremental and base is not None:
             builder = base.builder.relabel(sys_k)
         else:
@@ -240,7 +246,7 @@ class AdaptiveController:
         return ctl
 
     def _ctl(self, m: PlanState) -> TreeController:
-        got = self._env.get(m.known & frozenset(self.system.ap))
+        got = self._env.get(self._visible(m.known))
         return got if got is not None else self.env(m.known, None)
 
     # ------------------------------------------------------------- protocol
@@ -284,7 +290,7 @@ class AdaptiveController:
         return m.to_json()
 
     def describe(self) -> dict:
-        return {"kind": "adaptive", "formula": str(self.formula), "until": self.until, "selection": self.selection,
+        return {"kind": "adaptive", "formula": canonical_text(self.formula), "until": self.until, "selection": self.selection,
                 "simplify": self.simplify, "rules": list(self.rules),
                 "explored": sorted(self.planner.exploration.sensed_at), "events": [e.name for e in self.planner.events]}
 

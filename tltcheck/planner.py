@@ -52,7 +52,7 @@ import numpy as np
 import spot
 
 from .errors import InvalidArgument
-from .logic import parse, to_tree_form
+from .logic import canonical_text, parse, to_tree_form
 from .monitor import Monitor
 from .system import CTS
 from .tree import state_formula_mask
@@ -83,7 +83,9 @@ class PlanState(NamedTuple):
     step: int
 
     def to_json(self) -> dict:
-        return {"task": str(self.task), "known": sorted(self.known), "fired": sorted(self.fired), "step": self.step}
+        # canonical_text: Spot's own text orders & and | operands by creation (differs between processes)
+        return {"task": canonical_text(self.task), "known": sorted(self.known), "fired": sorted(self.fired),
+                "step": self.step}
 
 
 def substitute(f: spot.formula, old: spot.formula, new: spot.formula) -> spot.formula:
@@ -296,11 +298,12 @@ class Planner:
         """``g``: the planner state after the system moved from ``x`` to ``x_next``.
 
         ``letter`` is the label of ``x`` in the known environment (default:
-        the true label restricted to the known propositions — the task reads
-        no other).
+        the true label without the propositions of regions not yet known —
+        the task reads no other).
         """
         if letter is None:
-            letter = [a for a in system.label_of(x) if a in state.known]
+            hidden = self.exploration.hidden_props(state.known)
+            letter = [a for a in system.label_of(x) if a not in hidden]
         task = self.monitor.progress(state.task, letter)
         task, known, _ = self.explore(system, task, state.known, x_next)
         step = min(state.step + 1, self.horizon)
