@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
+from conftest import examples
+
 from tltcheck import operators
 from tltcheck.abstraction import (Abstraction, Grid, InputSet, Region, build_transitions, cached_transitions,
                                   polarize)
@@ -56,7 +58,7 @@ def test_every_model_has_a_soundness_config():
 
 # ------------------------------------------------------------------ soundness
 @pytest.mark.parametrize("name", sorted(CONFIGS))
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=examples(150), deadline=None)
 @given(data=st.data())
 def test_concrete_successor_is_in_post(name, data):
     """For a random cell, input, point of the cell and disturbance, the true
@@ -134,7 +136,7 @@ def _brute_single_integrator(grid, inputs, w_lo, w_hi):
     return out
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=examples(25), deadline=None)
 @given(nx=st.integers(1, 6), ny=st.integers(1, 5), eta=st.sampled_from([0.25, 0.5, 1.0]),
        wx=st.sampled_from([0.0, 0.125, 0.25, 0.5]), ux=st.lists(st.sampled_from([-1.0, -0.5, -0.25, 0.0, 0.75, 1.5]),
                                                                min_size=1, max_size=3, unique=True))

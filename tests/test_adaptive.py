@@ -8,6 +8,8 @@ import pytest
 import spot
 from hypothesis import given, settings, strategies as st
 
+from conftest import examples
+
 import brute
 from brute import masks, systems
 from test_tree import FORMULAS
@@ -23,7 +25,7 @@ AP = ("a", "b", "o1", "o2")
 
 # ------------------------------------------------------- incremental RCI
 @given(st.data())
-@settings(max_examples=150)
+@settings(max_examples=examples(150))
 def test_rci_below_live_is_definition_7(data):
     s = data.draw(systems(ap=()))
     om = data.draw(masks(s.n_states))
@@ -34,7 +36,7 @@ def test_rci_below_live_is_definition_7(data):
 
 
 @given(systems(ap=AP[:2]), st.sampled_from(FORMULAS))
-@settings(max_examples=80)
+@settings(max_examples=examples(80))
 def test_incremental_builder_builds_the_plain_trees(s, f):
     a, b = IncrementalTreeBuilder(s).tree(f), TreeBuilder(s).tree(f)
     assert {str(n.formula): n.set.tolist() for n in a.subtrees()} == {str(n.formula): n.set.tolist() for n in b.subtrees()}
@@ -74,7 +76,7 @@ events_st = st.lists(st.tuples(st.sampled_from(["add", "remove", "replace"]), st
 
 
 @given(st.data())
-@settings(max_examples=80)
+@settings(max_examples=examples(80))
 def test_incremental_update_equals_rebuild_after_every_planner_step(data):
     s = data.draw(systems(ap=AP), label="system")
     f = data.draw(st.sampled_from(FORMULAS), label="formula")

@@ -5,6 +5,8 @@ import json
 import pytest
 from hypothesis import given, settings
 
+from conftest import examples
+
 from tltcheck.cli import main
 from tltcheck.compare import CompareJob, compare_pair, refute_winning, run_compare
 from tltcheck.corpus import load_corpus_data
@@ -63,7 +65,7 @@ def test_layered_until_forces_the_progress_the_set_variant_does_not():
     assert v["layered"]["verdict"] == "sound" and v["layered"]["certified"] == [0, 1]
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=examples(40), deadline=None)
 @given(systems(max_states=5, max_inputs=3, ap=("a", "b")), formulas(ap=("a", "b"), max_size=8))
 def test_records_are_consistent_on_random_cases(system, formula):
     rec = compare_pair(system, formula, until=["set", "layered"], selection=["any", "time-optimal"])

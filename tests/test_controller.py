@@ -6,6 +6,8 @@ import pytest
 import spot
 from hypothesis import given, settings, strategies as st
 
+from conftest import examples
+
 import brute
 from brute import systems
 from test_tree import FORMULAS, naive
@@ -54,7 +56,7 @@ def naive_cset(s, f, x, live, until):
 
 
 @given(systems(ap=AP), st.sampled_from(FORMULAS), st.sampled_from(["set", "layered"]))
-@settings(max_examples=100)
+@settings(max_examples=examples(100))
 def test_control_sets_follow_design_5(s, f, until):
     live = brute.rci(s, np.ones(s.n_states, bool))
     c = TreeController(s, f, until=until)
@@ -69,7 +71,7 @@ def test_control_sets_follow_design_5(s, f, until):
 
 
 @given(systems(ap=AP), st.sampled_from(FORMULAS))
-@settings(max_examples=60)
+@settings(max_examples=examples(60))
 def test_selections_and_variants_only_restrict(s, f):
     any_ = TreeController(s, f)
     opt = TreeController(s, f, selection="time-optimal", builder=any_.builder)
@@ -214,7 +216,7 @@ def _letters_invariant(s):
 @given(systems(max_states=5, max_inputs=2), st.sampled_from(COMMIT_FORMULAS))
 @example(CTS.from_edges(2, 2, [0, 0, 1], [0, 1, 0], [0, 1, 1], {"a": [0], "b": [0]}, ["a", "b"]),
          "F G a & F G b")
-@settings(max_examples=40)
+@settings(max_examples=examples(40))
 def test_commit_fg_only_strengthens_the_task(s, text):
     """On every word of the system, the task after commit-fg implies the task
     before it. Regression: two committed conjuncts with the same ⟦p⟧ each

@@ -3,6 +3,8 @@
 import spot
 from hypothesis import example, given, settings, strategies as st
 
+from conftest import examples
+
 from tltcheck.logic import to_tree_form
 from tltcheck.monitor import Monitor, progress
 
@@ -23,7 +25,7 @@ FORMULAS = random_formulas(7, 40) + [spot.formula(t) for t in
 
 @given(st.sampled_from(FORMULAS), st.lists(letters, max_size=3), st.lists(letters, min_size=1, max_size=3),
        st.sampled_from(["bdd", "none", "spot"]))
-@settings(max_examples=150)
+@settings(max_examples=examples(150))
 def test_progression_agrees_with_spot(f, prefix, cycle, simplify):
     g = to_tree_form(f)
     mon = Monitor(simplify)
@@ -34,7 +36,7 @@ def test_progression_agrees_with_spot(f, prefix, cycle, simplify):
 
 
 @given(st.sampled_from(FORMULAS))
-@settings(max_examples=40)
+@settings(max_examples=examples(40))
 def test_canonical_form_keeps_the_function_and_the_temporal_subformulas(f):
     g = to_tree_form(f)
     mon = Monitor("bdd")
@@ -88,7 +90,7 @@ def _in_tree_form(h):
 @given(st.sampled_from(FORMULAS), st.lists(letters, min_size=1, max_size=3),
        st.sampled_from(["bdd", "none", "spot"]))
 @example(spot.formula("a W b"), [frozenset({"a"})], "spot")
-@settings(max_examples=100)
+@settings(max_examples=examples(100))
 def test_progressed_tasks_stay_in_tree_form(f, word, simplify):
     """Every task the monitor returns can be built as a tree. Regression:
     ``simplify="spot"`` returned Spot's ``a W b`` for ``(a U b) | G a``."""

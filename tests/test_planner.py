@@ -7,6 +7,8 @@ import pytest
 import spot
 from hypothesis import given, settings, strategies as st
 
+from conftest import examples
+
 from brute import masks, systems
 from test_tree import FORMULAS
 from tltcheck.controller import TreeController
@@ -18,7 +20,7 @@ AP = ("a", "b", "o")
 
 
 @given(systems(ap=AP[:2]), st.sampled_from(FORMULAS), st.data())
-@settings(max_examples=60)
+@settings(max_examples=examples(60))
 def test_planner_without_exploration_or_events_is_the_monitor(s, f, data):
     """The planner's monitor part is exactly the tree controller's task update."""
     p = Planner()
@@ -37,7 +39,7 @@ def test_planner_without_exploration_or_events_is_the_monitor(s, f, data):
 
 
 @given(st.sampled_from(FORMULAS), st.sampled_from(["!o", "a | !o", "!a & !o"]))
-@settings(max_examples=60)
+@settings(max_examples=examples(60))
 def test_strengthened_untils_mean_the_same_under_the_invariant(f, s):
     """(f ∧ G s) ≡ (strengthen(f, s) ∧ G s), decided by Spot."""
     g = to_tree_form(f)
@@ -95,7 +97,7 @@ def test_bad_events_are_refused():
 
 
 @given(st.data())
-@settings(max_examples=40)
+@settings(max_examples=examples(40))
 def test_sensing_masks_are_distances_to_the_box(data):
     from tltcheck.abstraction import Abstraction, Grid, InputSet, Region
     from tltcheck.dynamics import get_model

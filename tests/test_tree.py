@@ -5,6 +5,8 @@ import networkx as nx
 import spot
 from hypothesis import given, settings, strategies as st
 
+from conftest import examples
+
 from tltcheck.logic import to_tree_form
 from tltcheck.system import CTS
 from tltcheck.tree import TreeBuilder, build_tree
@@ -46,7 +48,7 @@ FORMULAS = formulas() + [spot.formula(t) for t in ["a W b", "a R b", "a M b", "G
 
 
 @given(systems(ap=AP), st.sampled_from(FORMULAS))
-@settings(max_examples=120)
+@settings(max_examples=examples(120))
 def test_root_sets_follow_the_rule_table(s, f):
     live = brute.live_by_policies(s) if s.n_states <= 5 and s.n_inputs <= 2 else brute.rci(s, np.ones(s.n_states, bool))
     tree = build_tree(s, f)
@@ -57,7 +59,7 @@ def test_root_sets_follow_the_rule_table(s, f):
 
 
 @given(systems(ap=AP), st.sampled_from(FORMULAS))
-@settings(max_examples=30)
+@settings(max_examples=examples(30))
 def test_uncut_leaves_are_the_paper_rules(s, f):
     tree = build_tree(s, f, cut_to_live=False)
     assert tree.root.tolist() == naive(s, to_tree_form(f), np.ones(s.n_states, bool)).tolist()
