@@ -631,12 +631,12 @@ def realization(ab, ctl: AdaptiveController, x0: Sequence[float], steps: int, se
     events = []
     for k in range(1, len(mem)):
         for e in ctl.planner.events_between(ctl.system, mem[k - 1], mem[k]):
-            events.append({**e, "step": k, "state": run.states[k], "task": str(mem[k].task)})
+            events.append({**e, "step": k, "state": run.states[k], "task": canonical_text(mem[k].task)})
         if mem[k].task != mem[k - 1].task and not any(e["step"] == k for e in events):
-            events.append({"kind": "monitor", "step": k, "state": run.states[k], "task": str(mem[k].task)})
+            events.append({"kind": "monitor", "step": k, "state": run.states[k], "task": canonical_text(mem[k].task)})
     start = PlanState(ctl.formula, ctl._root_env_known(), frozenset(), 0)
     for e in ctl.planner.events_between(ctl.system, start, mem[0]):
-        events.insert(0, {**e, "step": 0, "state": run.states[0], "task": str(mem[0].task)})
+        events.insert(0, {**e, "step": 0, "state": run.states[0], "task": canonical_text(mem[0].task)})
     deviations = []
     if nominal_input is not None:
         nom = np.asarray(nominal_input, dtype=float)
@@ -652,7 +652,7 @@ def realization(ab, ctl: AdaptiveController, x0: Sequence[float], steps: int, se
         "seed": seed, "stop": run.stop, "steps": len(run.inputs), "reached": reached,
         "states": run.states, "cells": run.cells, "inputs": run.inputs, "input_values": run.input_values,
         "control_sets": run.control_sets, "disturbances": run.disturbances,
-        "tasks": [str(m.task) for m in mem], "known": [sorted(m.known) for m in mem],
+        "tasks": [canonical_text(m.task) for m in mem], "known": [sorted(m.known) for m in mem],
         "events": events, "deviations": deviations, "abstraction_violations": run.abstraction_violations,
     }
 

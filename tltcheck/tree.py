@@ -41,7 +41,7 @@ import numpy as np
 import spot
 
 from .errors import InvalidArgument
-from .logic import parse, to_tree_form
+from .logic import canonical_text, parse, to_tree_form
 from .operators import ReachResult, live, pre, rci, reach
 from .system import CTS
 
@@ -267,9 +267,9 @@ class Tree:
         (sorted list) and ``formula``, operator nodes ``op``."""
         import networkx as nx
 
-        g = nx.DiGraph(formula=str(self.formula))
+        g = nx.DiGraph(formula=canonical_text(self.formula))
         for n in self.subtrees():
-            g.add_node(("set", n.id), kind="set", formula=str(n.formula), states=np.flatnonzero(n.set).tolist())
+            g.add_node(("set", n.id), kind="set", formula=canonical_text(n.formula), states=np.flatnonzero(n.set).tolist())
             if n.kind != "leaf":
                 g.add_node(("op", n.id), kind="op", op=n.kind, symbol=OPERATOR_SYMBOL[n.kind])
                 g.add_edge(("set", n.id), ("op", n.id))
@@ -286,7 +286,7 @@ class Tree:
         out = ["digraph TLT {", '  node [fontname="Helvetica"];']
         for n in self.subtrees():
             size = int(n.set.sum())
-            out.append(f'  s{n.id} [shape=box, label="{esc(str(n.formula))}\\n|Y|={size}"];')
+            out.append(f'  s{n.id} [shape=box, label="{esc(canonical_text(n.formula))}\\n|Y|={size}"];')
             if n.kind != "leaf":
                 out.append(f'  o{n.id} [shape=circle, label="{esc(OPERATOR_SYMBOL[n.kind])}"];')
                 out.append(f"  s{n.id} -> o{n.id};")
@@ -298,13 +298,13 @@ class Tree:
     def to_dict(self) -> dict:
         """JSON-ready record: every distinct subtree with its set."""
         return {
-            "formula": str(self.formula),
+            "formula": canonical_text(self.formula),
             "root": np.flatnonzero(self.root).tolist(),
             "nodes": [
                 {
                     "id": n.id,
                     "kind": n.kind,
-                    "formula": str(n.formula),
+                    "formula": canonical_text(n.formula),
                     "set": np.flatnonzero(n.set).tolist(),
                     "children": [c.id for c in n.children],
                     **({"layers": n.reach.layer.tolist()} if n.reach is not None else {}),
