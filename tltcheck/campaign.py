@@ -68,7 +68,7 @@ import spot
 from .errors import InvalidArgument, ScenarioError, TltcheckError
 from .logic import atoms, formula_size, parse
 from .properties import PROPERTIES, VIOLATED, CaseContext, PropertyResult, run_property
-from .records import append_jsonl, read_data_file, to_jsonable, write_json_atomic
+from .records import append_jsonl, make_dir, read_data_file, to_jsonable, write_json_atomic
 from .strategies import FORMULA_GENERATORS, SYSTEM_GENERATORS, Case, RandomSource, formula_text
 from .system import CTS
 
@@ -659,20 +659,35 @@ def _run_guarded(cfg: CampaignConfig, index: int) -> dict:
     return rec
 
 
-def _worker_main(conn, snapshot: dict) -> None:
-    """A worker process: receive case indices, send back records, until told to stop."""
+def _worker_main(conn, snapshot: dict, parent_end=None, parent_pid: int | None = None) -> None:
+    """A worker process: receive case indices, send back records, until told to stop.
+
+    The worker also stops when its parent is gone (killed with SIGKILL, say):
+    it closes the parent's end of its pipe, which it inherited through the
+    fork, and checks every second that the parent is still its parent (other
+    workers forked later hold copies of the parent's ends, so EOF alone
+    cannot be relied on).
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when to stop
+    if parent_end is not None:
+        parent_end.close()
     cfg = _job_from_snapshot(snapshot)
     _limit_memory(cfg.memory_limit)
     while True:
         try:
+            while not conn.poll(1.0):
+                if parent_pid is not None and os.getppid() != parent_pid:
+                    return  # orphaned: nobody will read what we compute
             index = conn.recv()
-        except EOFError:
+        except (EOFError, OSError):
             return
         if index is None:
             return
         rec = _run_guarded(cfg, index)
-        conn.send(rec)
+        try:
+            conn.send(rec)
+        except OSError:  # the parent is gone
+            return
         if rec["status"] == "memory":
             return  # a process that ran out of memory is not trusted with the next case
 
@@ -755,7 +770,7 @@ def run_local(cfg: CampaignConfig, indices: Sequence[int], on_result: Callable[[
         def __init__(self):
             parent, child = ctx.Pipe()
             self.conn = parent
-            self.proc = ctx.Process(target=_worker_main, args=(child, snapshot), daemon=True)
+            self.proc = ctx.Process(target=_worker_main, args=(child, snapshot, parent, os.getpid()), daemon=True)
             self.proc.start()
             child.close()
             self.index: int | None = None
@@ -842,9 +857,11 @@ def run_dask(cfg: CampaignConfig, indices: Sequence[int], on_result: Callable[[d
         from distributed import Client, as_completed
     except ImportError:
         raise TltcheckError("--scheduler needs dask.distributed: pip install 'dask[distributed]'") from None
+    if not connect_timeout > 0:
+        raise InvalidArgument(f"--connect-timeout must be a positive number of seconds, not {connect_timeout!r}")
     try:
         client = Client(address, timeout=connect_timeout)
-    except (OSError, TimeoutError) as exc:
+    except (OSError, TimeoutError, ValueError) as exc:  # ValueError: an address Dask cannot parse
         raise TltcheckError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
     try:
         snapshot = cfg.to_dict()
@@ -960,8 +977,7 @@ def run_campaign(cfg: CampaignConfig, *, scheduler: str | None = None, connect_t
         when the directory holds results of a configuration with another
         fingerprint (resume would mix two campaigns).
     """
-    d = cfg.directory
-    d.mkdir(parents=True, exist_ok=True)
+    d = make_dir(cfg.directory)
     meta_path = d / "campaign.json"
     if fresh:
         for p in [cfg.results_path, d / "summary.json"]:

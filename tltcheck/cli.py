@@ -19,8 +19,16 @@ from .errors import TltcheckError
 __all__ = ["main", "build_parser"]
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are one line on stderr (exit 2),
+    like every other error of the command."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="tltcheck", description="Verification testbed for Temporal Logic Tree control synthesis.")
+    parser = _Parser(prog="tltcheck", description="Verification testbed for Temporal Logic Tree control synthesis.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for mod in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):
@@ -38,6 +46,19 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except BrokenPipeError:  # pragma: no cover - e.g. piping into head
         return 0
+    except KeyboardInterrupt:
+        # long runs append every finished record as it comes, so nothing finished is lost
+        print(f"tltcheck {args.command}: interrupted (finished results are kept; run again to resume)",
+              file=sys.stderr)
+        return 130
+    except OSError as exc:  # a file error no reader or writer turned into a TltcheckError
+        where = exc.filename2 or exc.filename
+        print(f"tltcheck {args.command}: error: {where + ': ' if where else ''}{exc.strerror or exc}",
+              file=sys.stderr)
+        return 2
+    except MemoryError as exc:
+        print(f"tltcheck {args.command}: error: out of memory{': ' + str(exc) if str(exc) else ''}", file=sys.stderr)
+        return 2
     return int(code or 0)
 
 

@@ -64,7 +64,7 @@ import spot
 from .corpus import Corpus, formula_class, load_corpus, load_corpus_data
 from .errors import InvalidArgument, ScenarioError
 from .logic import canonical_text, formula_size, parse
-from .records import append_jsonl, machine_info, mask_to_list, write_json_atomic
+from .records import append_jsonl, machine_info, make_dir, mask_to_list, write_json_atomic
 from .system import CTS
 
 __all__ = [
@@ -460,8 +460,10 @@ def run_compare(corpus: Corpus | str | Path, *, output: str | Path | None = None
         corpus = load_corpus(corpus)
     job = CompareJob(corpus, output, workers)
     pairs = corpus.pairs()
-    d = job.directory
-    d.mkdir(parents=True, exist_ok=True)
+    if not pairs:
+        raise ScenarioError(f"{corpus.source}: the corpus has no (system, formula) pairs "
+                            "(no formulas, or every pattern needs more propositions than its system has)")
+    d = make_dir(job.directory)
     meta_path = d / "compare.json"
     if fresh and job.results_path.exists():
         job.results_path.unlink()

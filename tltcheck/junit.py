@@ -24,34 +24,44 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Mapping, Sequence
 
+from .errors import ScenarioError
 from .records import write_text_atomic
 
 __all__ = ["junit_xml", "write_junit"]
+
+
+def _add(rec: dict, cells: dict, lost: dict) -> None:
+    """Count one campaign record into the cells (property × variant) and the lost cases."""
+    if rec.get("status") != "ok":
+        lost[rec.get("status", "?")] = lost.get(rec.get("status", "?"), 0) + 1
+        return
+    for r in rec.get("results", []):
+        key = r["property"] + (f"[{r['until']}/{r['selection']}]" if "until" in r else "")
+        c = cells.setdefault(key, {"n": 0, "violated": 0, "error": 0, "skipped": 0, "smallest": None,
+                                   "property": r["property"], "until": r.get("until")})
+        c["n"] += 1
+        st = r["status"]
+        if st in ("violated", "error"):
+            c[st] += 1
+            if st == "violated":
+                for fl in rec.get("failures", []):
+                    if fl["property"] == r["property"] and fl.get("until") in (None, r.get("until")):
+                        k = (fl.get("states", 0), len(fl.get("formula", "")), rec["index"])
+                        if c["smallest"] is None or k < c["smallest"][0]:
+                            c["smallest"] = (k, fl.get("file"), fl.get("formula"))
+        elif st in ("skipped", "unavailable"):
+            c["skipped"] += 1
 
 
 def _testcases(name: str, records: Sequence[dict]) -> list[ET.Element]:
     cells: dict[str, dict] = {}
     lost: dict[str, int] = {}
     for rec in records:
-        if rec.get("status") != "ok":
-            lost[rec.get("status", "?")] = lost.get(rec.get("status", "?"), 0) + 1
-            continue
-        for r in rec.get("results", []):
-            key = r["property"] + (f"[{r['until']}/{r['selection']}]" if "until" in r else "")
-            c = cells.setdefault(key, {"n": 0, "violated": 0, "error": 0, "skipped": 0, "smallest": None,
-                                       "property": r["property"], "until": r.get("until")})
-            c["n"] += 1
-            st = r["status"]
-            if st in ("violated", "error"):
-                c[st] += 1
-                if st == "violated":
-                    for fl in rec.get("failures", []):
-                        if fl["property"] == r["property"] and fl.get("until") in (None, r.get("until")):
-                            k = (fl.get("states", 0), len(fl.get("formula", "")), rec["index"])
-                            if c["smallest"] is None or k < c["smallest"][0]:
-                                c["smallest"] = (k, fl.get("file"), fl.get("formula"))
-            elif st in ("skipped", "unavailable"):
-                c["skipped"] += 1
+        try:
+            _add(rec, cells, lost)
+        except (KeyError, IndexError, TypeError, AttributeError) as exc:
+            where = str(rec.get("_source", name)) + (f": line {rec['_line']}" if "_line" in rec else "")
+            raise ScenarioError(f"{where}: not a campaign result record ({type(exc).__name__}: {exc})") from None
     out = []
     for key, c in sorted(cells.items()):
         tc = ET.Element("testcase", classname=name, name=key)
@@ -73,7 +83,13 @@ def _testcases(name: str, records: Sequence[dict]) -> list[ET.Element]:
 
 
 def junit_xml(campaigns: Mapping[str, Sequence[dict]]) -> str:
-    """JUnit XML text for ``{campaign name: its result records}``."""
+    """JUnit XML text for ``{campaign name: its result records}``.
+
+    Raises
+    ------
+    ScenarioError
+        naming the file and line of a record that is not a campaign result.
+    """
     root = ET.Element("testsuites", name="tltcheck")
     for name, records in campaigns.items():
         cases = _testcases(name, records)
@@ -93,7 +109,10 @@ def write_junit(paths: Sequence[str | Path], out: str | Path) -> dict:
     campaigns: dict[str, list[dict]] = {}
     for p in paths:
         recs = [r for r in load_results([p]) if r["_kind"] == "campaign"]
-        name = (Path(p) if Path(p).is_dir() else Path(p).parent).name
+        if not recs:
+            raise ScenarioError(f"{p}: no campaign result records (junit reads the results of tltcheck campaign, "
+                                "not of tltcheck compare)")
+        name = (Path(p) if Path(p).is_dir() else Path(p).resolve().parent).name
         campaigns[name] = recs
     text = junit_xml(campaigns)
     write_text_atomic(out, text)

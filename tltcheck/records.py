@@ -19,7 +19,40 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["to_jsonable", "read_data_file", "write_json_atomic", "write_text_atomic", "append_jsonl", "machine_info", "mask_to_list"]
+from .errors import TltcheckError
+
+__all__ = ["to_jsonable", "read_data_file", "write_json_atomic", "write_text_atomic", "append_jsonl", "machine_info",
+           "mask_to_list", "make_dir", "OutputError"]
+
+
+class OutputError(TltcheckError, OSError):
+    """An output file or directory cannot be written (a missing or read-only
+    directory, a file where a directory should be, a full disk). The message
+    names the path the caller asked for, not a temporary file."""
+
+
+def _cannot_write(path: Path, exc: OSError, what: str = "file") -> OutputError:
+    return OutputError(f"{path}: cannot write {what}: {exc.strerror or exc}")
+
+
+def make_dir(path: str | Path) -> Path:
+    """``mkdir -p path``, raising :class:`OutputError` that names ``path``.
+
+    Examples
+    --------
+    >>> make_dir("/proc/no/such/dir")
+    Traceback (most recent call last):
+    ...
+    tltcheck.records.OutputError: /proc/no/such/dir: cannot write directory: No such file or directory
+    """
+    path = Path(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        raise OutputError(f"{path}: cannot write directory: a file of that name is in the way") from None
+    except OSError as exc:
+        raise _cannot_write(path, exc, "directory") from None
+    return path
 
 
 def to_jsonable(obj: Any) -> Any:
@@ -51,30 +84,23 @@ def mask_to_list(mask: np.ndarray) -> list[int]:
 def write_json_atomic(path: str | Path, data: Any, indent: int | None = 1) -> None:
     """Write JSON to ``path`` through a temporary file and a rename, so that a
     reader never sees a half-written file."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            json.dump(to_jsonable(data), fh, indent=indent)
-            fh.write("\n")
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    text = json.dumps(to_jsonable(data), indent=indent) + "\n"
+    write_text_atomic(path, text)
 
 
 def append_jsonl(path: str | Path, record: Any) -> None:
     """Append one record as a line, flushed and synced, so that a killed run
     keeps every line it finished."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    make_dir(path.parent)
     line = json.dumps(to_jsonable(record), separators=(",", ":")) + "\n"
-    with open(path, "a", encoding="utf-8") as fh:
-        fh.write(line)
-        fh.flush()
-        os.fsync(fh.fileno())
+    try:
+        with open(path, "a", encoding="utf-8") as fh:
+            fh.write(line)
+            fh.flush()
+            os.fsync(fh.fileno())
+    except OSError as exc:
+        raise _cannot_write(path, exc) from None
 
 
 def machine_info() -> dict:
@@ -108,15 +134,22 @@ def machine_info() -> dict:
 def write_text_atomic(path: str | Path, text: str) -> None:
     """Write text through a temporary file and a rename."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    make_dir(path.parent)
+    if path.is_dir():
+        raise OutputError(f"{path}: cannot write file: it is a directory")
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as exc:
+        raise _cannot_write(path, exc) from None
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(text)
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         if os.path.exists(tmp):
             os.unlink(tmp)
+        if isinstance(exc, OSError):
+            raise _cannot_write(path, exc) from None
         raise
 
 

@@ -93,8 +93,14 @@ def load_results(paths: Iterable[str | Path]) -> list[dict]:
             path = path / "results.jsonl"
         if not path.exists():
             raise ScenarioError(f"{path}: no such results file")
-        lines = path.read_bytes().split(b"\n")
+        try:
+            lines = path.read_bytes().split(b"\n")
+        except OSError as exc:
+            raise ScenarioError(f"{path}: cannot read file: {exc.strerror or exc}") from None
         complete = lines[:-1]  # the part after the last newline is empty or torn
+        if not any(line.strip() for line in complete):
+            raise ScenarioError(f"{path}: no result records (the file is empty"
+                                + (", or holds only an unfinished line)" if lines[-1].strip() else ")"))
         for n, line in enumerate(complete, 1):
             if not line.strip():
                 continue
@@ -105,6 +111,7 @@ def load_results(paths: Iterable[str | Path]) -> list[dict]:
             if not isinstance(rec, dict) or "index" not in rec or "status" not in rec:
                 raise ScenarioError(f"{path}: line {n}: field 'index'/'status': not a result record")
             rec["_source"] = str(path)
+            rec["_line"] = n
             rec["_kind"] = "compare" if "runs" in rec or "system_kind" in rec else "campaign"
             out.append(rec)
     return out
@@ -189,69 +196,76 @@ def build_report(records: Sequence[dict], *, sources: Sequence[str] = (), title:
             c["_key"], c["smallest"] = k, {"verdict": v, "witness": wid}
 
     for rec in records:
-        kind = rec.get("_kind", "compare" if "runs" in rec else "campaign")
-        statuses[kind][rec["status"]] = statuses[kind].get(rec["status"], 0) + 1
-        if rec["status"] != "ok":
-            lost.append({"id": _record_id(rec), "status": rec["status"], "system": rec.get("system"),
-                         "formula": rec.get("formula"), "error": rec.get("error")})
-            continue
+        kind = "result"
         try:
-            cls = rec.get("class") or formula_class(rec["formula"])
-        except Exception:  # a formula Spot cannot read back is reported, not fatal
-            cls = "unknown"
-        rid = _record_id(rec)
-        if kind == "campaign":
-            for var, v, w in _campaign_cells(rec):
+            kind = rec.get("_kind", "compare" if "runs" in rec else "campaign")
+            statuses[kind][rec["status"]] = statuses[kind].get(rec["status"], 0) + 1
+            if rec["status"] != "ok":
+                lost.append({"id": _record_id(rec), "status": rec["status"], "system": rec.get("system"),
+                             "formula": rec.get("formula"), "error": rec.get("error")})
+                continue
+            try:
+                cls = rec.get("class") or formula_class(rec["formula"])
+            except Exception:  # a formula Spot cannot read back is reported, not fatal
+                cls = "unknown"
+            rid = _record_id(rec)
+            if kind == "campaign":
+                for var, v, w in _campaign_cells(rec):
+                    wid = None
+                    if v != "sound":
+                        wid = f"{rid}-{var.replace('/', '-')}"
+                        witnesses[wid] = {"id": wid, "kind": "campaign", "verdict": v, "formula": rec.get("formula"),
+                                          "system": rec.get("system"), "variant": var, "detail": w, "source": rec["_source"]}
+                    note(cell(cls, var), v, _size_key(rec, 0), wid)
+                continue
+            oc = rec.get("over_claim")
+            if oc:
+                d = over_by_class.setdefault(cls, {"pairs": 0, "refuted": 0})
+                d["pairs"] += 1
+                d["refuted"] += bool(oc.get("refutation", {}).get("refuted"))
+            nW = rec["exact"]["n"]
+            if rec.get("ratios", {}).get("root_over_winning") is not None:
+                root_ratio.append(rec["ratios"]["root_over_winning"])
+            timing.append({"id": rid, "tree_s": float(f'{rec["tree"]["seconds"]:.3g}'),
+                           "game_s": float(f'{rec["exact"]["seconds"]:.3g}'), "class": cls})
+            if rec.get("peak_mib") is not None:
+                peaks.append(rec["peak_mib"])
+            for run in rec["runs"]:
+                var = f"{run['until']}/{run['selection']}"
+                v = run["verdict"]
+                if run.get("certified_over_winning") is not None:
+                    conserv.setdefault(var, []).append(round(run["certified_over_winning"], 4))
                 wid = None
+                wlen = 0
                 if v != "sound":
                     wid = f"{rid}-{var.replace('/', '-')}"
-                    witnesses[wid] = {"id": wid, "kind": "campaign", "verdict": v, "formula": rec.get("formula"),
-                                      "system": rec.get("system"), "variant": var, "detail": w, "source": rec["_source"]}
-                note(cell(cls, var), v, _size_key(rec, 0), wid)
-            continue
-        oc = rec.get("over_claim")
-        if oc:
-            d = over_by_class.setdefault(cls, {"pairs": 0, "refuted": 0})
-            d["pairs"] += 1
-            d["refuted"] += bool(oc.get("refutation", {}).get("refuted"))
-        nW = rec["exact"]["n"]
-        if rec.get("ratios", {}).get("root_over_winning") is not None:
-            root_ratio.append(rec["ratios"]["root_over_winning"])
-        timing.append({"id": rid, "tree_s": float(f'{rec["tree"]["seconds"]:.3g}'),
-                       "game_s": float(f'{rec["exact"]["seconds"]:.3g}'), "class": cls})
-        if rec.get("peak_mib") is not None:
-            peaks.append(rec["peak_mib"])
-        for run in rec["runs"]:
-            var = f"{run['until']}/{run['selection']}"
-            v = run["verdict"]
-            if run.get("certified_over_winning") is not None:
-                conserv.setdefault(var, []).append(round(run["certified_over_winning"], 4))
-            wid = None
-            wlen = 0
-            if v != "sound":
-                wid = f"{rid}-{var.replace('/', '-')}"
-                if v == "over-claims":
-                    w = {"state": oc["state"], "states": oc["states"], "refutation": oc.get("refutation"),
-                         "run": oc.get("closed_loop")}
-                elif v == "violated":
-                    w = {"certified_outside_root": run.get("certified_outside_root"),
-                         "certified_outside_winning": run.get("certified_outside_winning")}
-                else:
-                    w = {"run": run.get("witness"), "kinds": run.get("witness_kinds")}
-                r = w.get("run") or {}
-                wlen = len(r.get("prefix", [])) + len(r.get("cycle", []))
-                witnesses[wid] = {"id": wid, "kind": "compare", "verdict": v, "formula": rec["formula"],
-                                  "spec": rec.get("spec"), "system": rec.get("system"), "source": rec.get("source"),
-                                  "variant": var, "detail": w, "system_inline": rec.get("system_inline"),
-                                  "sizes": rec.get("sizes"), "n_winning": nW, "n_root": rec["tree"]["n"]}
-            note(cell(cls, var), v, _size_key(rec, wlen), wid)
-        if rec.get("layout") and "winning" in rec["exact"]:
-            interest = 0 if oc else (1 if any(r["verdict"] == "stuck" for r in rec["runs"]) else 2)
-            maps.append({"_key": (interest, rec["sizes"]["states"], rec["index"]), "id": rid,
-                         "system": rec["system"], "formula": rec["formula"], "layout": rec["layout"],
-                         "root": rec["tree"]["root"], "winning": rec["exact"]["winning"],
-                         "certified": rec["runs"][0].get("certified", []),
-                         "variant": f"{rec['runs'][0]['until']}/{rec['runs'][0]['selection']}"})
+                    if v == "over-claims":
+                        w = {"state": oc["state"], "states": oc["states"], "refutation": oc.get("refutation"),
+                             "run": oc.get("closed_loop")}
+                    elif v == "violated":
+                        w = {"certified_outside_root": run.get("certified_outside_root"),
+                             "certified_outside_winning": run.get("certified_outside_winning")}
+                    else:
+                        w = {"run": run.get("witness"), "kinds": run.get("witness_kinds")}
+                    r = w.get("run") or {}
+                    wlen = len(r.get("prefix", [])) + len(r.get("cycle", []))
+                    witnesses[wid] = {"id": wid, "kind": "compare", "verdict": v, "formula": rec["formula"],
+                                      "spec": rec.get("spec"), "system": rec.get("system"), "source": rec.get("source"),
+                                      "variant": var, "detail": w, "system_inline": rec.get("system_inline"),
+                                      "sizes": rec.get("sizes"), "n_winning": nW, "n_root": rec["tree"]["n"]}
+                note(cell(cls, var), v, _size_key(rec, wlen), wid)
+            if rec.get("layout") and "winning" in rec["exact"]:
+                interest = 0 if oc else (1 if any(r["verdict"] == "stuck" for r in rec["runs"]) else 2)
+                maps.append({"_key": (interest, rec["sizes"]["states"], rec["index"]), "id": rid,
+                             "system": rec["system"], "formula": rec["formula"], "layout": rec["layout"],
+                             "root": rec["tree"]["root"], "winning": rec["exact"]["winning"],
+                             "certified": rec["runs"][0].get("certified", []),
+                             "variant": f"{rec['runs'][0]['until']}/{rec['runs'][0]['selection']}"})
+        except (KeyError, IndexError, TypeError, AttributeError, ValueError) as exc:
+            # a record that has the index and status but not the shape of a result
+            where = f"{rec.get('_source', '<records>')}" + (f": line {rec['_line']}" if "_line" in rec else "")
+            raise ScenarioError(f"{where}: not a {kind} result record ({type(exc).__name__}: {exc})") from None
+
     # only the witnesses some cell links to are kept (the report stays small)
     linked = {c["smallest"]["witness"] for row in findings.values() for c in row.values() if c["smallest"]}
     for row in findings.values():

@@ -115,12 +115,24 @@ def simulate(abstraction: Abstraction, controller: Any, x0: Sequence[float], ste
     record_memory : bool
         Keep ``str(memory)`` of every step.
     """
+    # every argument is checked before the first step: a run that happens to get
+    # stuck at once must not hide a misspelt rule
+    if not callable(selection) and selection not in SELECTION_RULES:
+        raise InvalidArgument(f"selection must be one of {SELECTION_RULES} or a callable, not {selection!r}")
+    if disturbance not in DISTURBANCE_RULES:
+        raise InvalidArgument(f"disturbance must be one of {DISTURBANCE_RULES}, not {disturbance!r}")
+    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 0:
+        raise InvalidArgument(f"steps must be a non-negative integer, not {steps!r}")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
+        raise InvalidArgument(f"seed must be a non-negative integer or None, not {seed!r}")
     rng = np.random.default_rng(seed)
     ab = abstraction
     d = ab.grid.dim
     x = np.asarray(x0, dtype=np.float64).ravel()
     if x.shape != (d,):
         raise InvalidArgument(f"x0 must have {d} components, got {len(x)}")
+    if not np.all(np.isfinite(x)):
+        raise InvalidArgument(f"x0 must be finite, got {x.tolist()}")
     if ab.disturbance is None:
         w_lo = w_hi = np.zeros(d)
     else:
@@ -167,4 +179,6 @@ def simulate_many(abstraction: Abstraction, controller: Any, x0: Sequence[float]
     """``realizations`` runs with seeds ``seed, seed+1, ...`` (reproducible one by one)."""
     if realizations < 1:
         raise InvalidArgument("realizations must be at least 1")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InvalidArgument(f"seed must be a non-negative integer, not {seed!r}")
     return [simulate(abstraction, controller, x0, seed=seed + i, **kw) for i in range(realizations)]

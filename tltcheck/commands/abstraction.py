@@ -122,6 +122,8 @@ def run_simulate(args) -> int:
     from ..records import write_json_atomic
     from ..simulation import simulate_many
 
+    if args.realizations < 1 or args.steps < 1 or args.seed < 0:
+        raise InvalidArgument("--realizations and --steps must be at least 1, --seed at least 0")
     sc, ab, cached, _ = _load(args.scenario, args.no_cache)
     text = args.formula or sc.formula
     if not text:

@@ -1,7 +1,10 @@
 """``tltcheck run SCENARIO``: the adaptive closed loop on the concrete dynamics.
 
 Writes to ``reports/<scenario>/``: ``runs.jsonl`` (one record per
-realization, appended as each finishes), ``summary.json`` (counts, where
+realization, appended as each finishes; a run that is interrupted and
+started again with the same scenario, realizations, seed and step budget keeps the
+realizations already finished and runs only the others, ``--fresh`` starts
+over), ``run.json`` (what those records were computed from), ``summary.json`` (counts, where
 regions were first sensed and manoeuvres started, the task sequence, and
 with ``--verify`` the exact check of the adaptive closed loop on the
 abstraction), and the figures ``trajectories.png`` (all realizations, Fig.
@@ -14,6 +17,7 @@ from __future__ import annotations
 import json
 import sys
 import time
+from pathlib import Path
 
 
 def register(sub) -> None:
@@ -27,44 +31,76 @@ def register(sub) -> None:
                    help="also check the adaptive closed loop exactly on the abstraction from the start cell")
     p.add_argument("--no-figures", action="store_true")
     p.add_argument("--no-cache", action="store_true")
+    p.add_argument("--fresh", action="store_true", help="discard the realizations of an earlier, interrupted run")
     p.set_defaults(func=run)
 
 
-def run(args) -> int:
-    from pathlib import Path
+def _fingerprint(spec, ab, n: int, seed: int, steps: int) -> str:
+    """Hash of everything the realizations' records depend on."""
+    import hashlib
 
+    from .. import __version__
+
+    h = hashlib.sha256()
+    for src in (spec.source, spec.scenario.source):
+        try:
+            h.update(Path(src).read_bytes())
+        except OSError:
+            h.update(str(src).encode())
+    h.update(json.dumps({"key": ab.key, "realizations": n, "seed": seed, "steps": steps, "run": spec.run, "version": __version__},
+                        sort_keys=True, default=str).encode())
+    return h.hexdigest()[:16]
+
+
+def run(args) -> int:
     import numpy as np
     from tqdm import tqdm
 
     from ..adaptive import load_adaptive, realization, regions_visited, resolve_adaptive, verify
     from ..errors import InvalidArgument
-    from ..records import append_jsonl, machine_info, write_json_atomic
+    from ..records import append_jsonl, machine_info, make_dir, write_json_atomic
 
     spec = load_adaptive(resolve_adaptive(args.scenario))
     n = args.realizations if args.realizations is not None else spec.run.get("realizations", 1)
     seed = args.seed if args.seed is not None else spec.run.get("seed", 0)
     steps = args.steps if args.steps is not None else spec.run.get("steps", 200)
-    if n < 1 or steps < 1:
-        raise InvalidArgument("--realizations and --steps must be at least 1")
+    if n < 1 or steps < 1 or seed < 0:
+        raise InvalidArgument("--realizations and --steps must be at least 1, --seed at least 0")
     out = Path(args.out_dir) if args.out_dir else Path("reports") / spec.name
-    out.mkdir(parents=True, exist_ok=True)
+    make_dir(out)
     t0 = time.perf_counter()
     ab, ctl = spec.build(use_cache=not args.no_cache, progress=None)
     t_build = time.perf_counter() - t0
     c0 = int(ab.quantize(np.asarray([spec.x0]))[0])
     root0 = bool(ctl.env(ctl._root_env_known(), None).builder.node(ctl.formula).set[c0])
+    from ..campaign import read_results
+
     jsonl = out / "runs.jsonl"
-    jsonl.unlink(missing_ok=True)
+    meta = out / "run.json"
+    fp = _fingerprint(spec, ab, n, seed, steps)
+    try:
+        old = json.loads(meta.read_text()) if meta.exists() else {}
+    except (OSError, ValueError):
+        old = {}
+    if args.fresh or not isinstance(old, dict) or old.get("fingerprint") != fp:
+        jsonl.unlink(missing_ok=True)  # records of another scenario, seed or budget
+    write_json_atomic(meta, {"format": "tltcheck.adaptive-run-progress/1", "scenario": spec.name,
+                             "source": spec.source, "realizations": n, "seed": seed, "steps": steps,
+                             "fingerprint": fp})
+    done = read_results(jsonl, repair=True)  # keyed by "index" (= the realization); a torn last line is cut
     explored = sorted(spec.explored)
     avoid = list(explored)
     stop_when = spec.run.get("stop_when")
     summary_runs = []
     records = []
     for i in tqdm(range(n), desc=f"run {spec.name}", unit="run", disable=None, file=sys.stderr):
-        rec = realization(ab, ctl, spec.x0, steps, seed + i, stop_when, spec.run.get("nominal_input"),
-                          spec.run.get("disturbance", "uniform"))
-        rec["visited"] = regions_visited(ab, rec, avoid)
-        append_jsonl(jsonl, {"realization": i, **rec})
+        if i in done:  # finished by an earlier, interrupted run
+            rec = done[i]
+        else:
+            rec = realization(ab, ctl, spec.x0, steps, seed + i, stop_when, spec.run.get("nominal_input"),
+                              spec.run.get("disturbance", "uniform"))
+            rec["visited"] = regions_visited(ab, rec, avoid)
+            append_jsonl(jsonl, {"index": i, "realization": i, **rec})
         summary_runs.append({k: rec[k] for k in ("seed", "stop", "steps", "reached", "visited", "deviations")}
                             | {"events": [{k: e[k] for k in e if k != "task"} for e in rec["events"]]})
         if i < 100:  # the figures draw at most 100 realizations (the paper's Fig. 10)

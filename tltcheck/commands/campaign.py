@@ -35,6 +35,8 @@ def run(args) -> int:
         return 1 if rec["result"]["status"] == "violated" else 0
     if not args.config:
         raise InvalidArgument("give a campaign file (or --replay FILE)")
+    if not args.connect_timeout > 0:
+        raise InvalidArgument(f"--connect-timeout must be a positive number of seconds, not {args.connect_timeout}")
     overrides = {"workers": args.workers, "cases": args.cases, "seed": args.seed, "output": args.output}
     cfg = load_config(args.config, overrides)
     if args.summary:

@@ -15,7 +15,6 @@ all-paths set (Spot) and the existential TLT set, which nest in that order.
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 
 def register(sub) -> None:
@@ -35,11 +34,9 @@ def register(sub) -> None:
 
 
 def _write(path: str, text: str) -> None:
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp")
-    tmp.write_text(text, encoding="ascii")
-    tmp.replace(out)
+    from ..records import write_text_atomic
+
+    write_text_atomic(path, text)
 
 
 def run_export(args) -> int:

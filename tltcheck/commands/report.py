@@ -43,6 +43,8 @@ def run_compare_cmd(args) -> int:
 
     if args.workers is not None and args.workers < 1:
         raise InvalidArgument("--workers must be at least 1")
+    if args.max_pairs is not None and args.max_pairs < 1:
+        raise InvalidArgument(f"--max-pairs must be at least 1, not {args.max_pairs}")
     corpus = load_corpus(args.corpus)
     summary = run_compare(corpus, output=args.output, workers=args.workers, scheduler=args.scheduler,
                           fresh=args.fresh, progress=not args.no_progress, max_new=args.max_pairs)
