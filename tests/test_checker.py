@@ -883,3 +883,23 @@ def test_quoted_proposition_names():
             for w in r2.witnesses:
                 assert replay_witness(json.loads(json.dumps(r2.witness_record(w))), controller=ctrl).ok
         assert solve_game(plain, text).winning.tolist() == solve_game(quoted, qtext).winning.tolist()
+
+
+@pytest.mark.parametrize("field, value", [("rules", None), ("rules", 3), ("until", 1.5), ("selection", ["any"])])
+def test_replay_refuses_malformed_controller_fields(tmp_path, field, value):
+    """A witness whose controller description has the wrong types is a
+    malformed file (WitnessError naming the file and field), not a crash."""
+    s = CTS.from_edges(4, 2, [0, 0, 1, 1, 2, 3], [0, 1, 0, 1, 0, 0], [1, 2, 0, 3, 2, 3],
+                       {"a": [2], "b": [3]}, ("a", "b"))
+    res = check_closed_loop(s, "F a | F b", TreeController(s, "F a | F b"))
+    rec = json.loads(json.dumps(res.witness_record(0)))
+    rec["controller"][field] = value
+    path = tmp_path / "w.json"
+    path.write_text(json.dumps(rec))
+    with pytest.raises(WitnessError, match=rf"w\.json: field 'controller\.{field}'"):
+        replay_witness(path)
+    rec = json.loads(json.dumps(res.witness_record(0)))
+    rec["cycle"][0]["label"] = 7
+    path.write_text(json.dumps(rec))
+    with pytest.raises(WitnessError, match=r"cycle\[0\]: 'label' must be a list"):
+        replay_witness(path)

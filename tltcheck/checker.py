@@ -204,7 +204,14 @@ def controller_from_description(description: Mapping, system: CTS, formula: spot
         opts = {k: description[k] for k in ("until", "selection", "simplify", "rules") if k in description}
         if isinstance(description.get("options"), Mapping):
             opts.update(description["options"])
-        return TreeController(system, description.get("formula", str(formula)), **opts)
+        for k, v in opts.items():
+            ok = (isinstance(v, list) and all(isinstance(r, str) for r in v)) if k == "rules" else isinstance(v, str)
+            if not ok:
+                raise WitnessError(f"field 'controller.{k}' must be {'a list of rule names' if k == 'rules' else 'a string'}, got {v!r}")
+        try:
+            return TreeController(system, description.get("formula", str(formula)), **opts)
+        except (InvalidArgument, FormulaError, TypeError) as exc:
+            raise WitnessError(f"field 'controller': cannot rebuild the tree controller: {exc}") from None
     if kind in GAME_KINDS:
         from .game import solve_game
 
@@ -827,6 +834,8 @@ def _validate(data: dict, source: str) -> tuple[CTS, spot.formula, list[dict], l
                 raise bad(f"{where}: 'state' must be a state index in [0, {system.n_states}), got {x!r}")
             if not (u is None or (isinstance(u, int) and not isinstance(u, bool))):
                 raise bad(f"{where}: 'input' must be an integer or null, got {u!r}")
+            if "label" in s and not (isinstance(s["label"], list) and all(isinstance(a, str) for a in s["label"])):
+                raise bad(f"{where}: 'label' must be a list of proposition names, got {s['label']!r}")
         steps[key] = data[key]
     if data["kind"] == "lasso" and not steps["cycle"]:
         raise bad("a lasso witness needs a non-empty 'cycle'")
@@ -862,7 +871,10 @@ def replay_witness(
     system, f, prefix, cycle = _validate(data, source)
     kind, x0 = data["kind"], data["initial"]
     if controller is None:
-        controller = controller_factory(data["controller"], system, f)
+        try:
+            controller = controller_factory(data["controller"], system, f)
+        except WitnessError as exc:
+            raise WitnessError(f"{source}: {exc}") from None
     problems: list[str] = []
     path = prefix + cycle
     m_in = system.n_inputs
