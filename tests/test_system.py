@@ -131,3 +131,10 @@ def test_from_csr_validates():
         CTS.from_csr(2, 1, np.array([0, 2, 2]), np.array([1, 1]))
     s = CTS.from_csr(2, 1, np.array([0, 2, 2]), np.array([0, 1]))
     assert s.post(0, 0).tolist() == [0, 1]
+
+
+def test_absurd_sizes_are_refused_before_allocating(tmp_path):
+    path = tmp_path / "huge.json"
+    path.write_text(json.dumps(variant(states=10**12, transitions=[])))
+    with pytest.raises(SystemFormatError, match=r"field 'states'.*more than tltcheck handles"):
+        load_system(path)

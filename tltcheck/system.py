@@ -40,6 +40,10 @@ __all__ = ["CTS", "FORMAT_TAG", "load_system"]
 
 FORMAT_TAG = "tltcheck.cts/1"
 
+#: The most (state, input) pairs a system may have: the CSR's row pointer alone
+#: takes 8 bytes a pair, so this is 16 GiB before any transition.
+MAX_PAIRS = 2**31 - 1
+
 
 def _index_dtype(bound: int) -> type:
     return np.int32 if bound < 2**31 - 1 else np.int64
@@ -471,6 +475,9 @@ def _parse_system(data: Any, source: str) -> CTS:
         raise SystemFormatError(f"unsupported format tag {data['format']!r} (expected {FORMAT_TAG!r})", source=source, field="format")
     n, state_names = _count_or_names(data, "states", source)
     m, input_names = _count_or_names(data, "inputs", source)
+    if n * m > MAX_PAIRS:
+        raise SystemFormatError(f"{n} states × {m} inputs = {n * m} pairs is more than tltcheck handles ({MAX_PAIRS})",
+                                source=source, field="states")
     ap = data.get("ap", [])
     if not isinstance(ap, list):
         raise SystemFormatError("must be a list of proposition names", source=source, field="ap")
