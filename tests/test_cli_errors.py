@@ -52,7 +52,7 @@ def test_output_paths_that_cannot_be_written(tmp_path, capsys):
 def test_huge_state_count_is_one_line(tmp_path, capsys):
     f = tmp_path / "huge.json"
     f.write_text(json.dumps({"format": "tltcheck.cts/1", "states": 10 ** 17, "inputs": 1, "transitions": []}))
-    assert "out of memory" in _err(capsys, ["solve", f, "-f", "G 1"])
+    assert "field 'states'" in _err(capsys, ["solve", f, "-f", "G 1"])
 
 
 def test_campaign_bad_options(tmp_path, capsys):

@@ -23,6 +23,7 @@ __all__ = [
     "UnknownPropositionError",
     "ScenarioError",
     "WitnessError",
+    "OutputError",
 ]
 
 
@@ -72,3 +73,9 @@ class ScenarioError(TltcheckError, ValueError):
 
 class WitnessError(TltcheckError, ValueError):
     """A witness file is malformed (not: a witness that fails to replay, which is a verdict)."""
+
+
+class OutputError(TltcheckError, OSError):
+    """An output file or directory cannot be written (a missing or read-only
+    directory, a file where a directory should be, a full disk). The message
+    names the path the caller asked for, not a temporary file."""

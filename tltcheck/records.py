@@ -19,16 +19,10 @@ from typing import Any
 
 import numpy as np
 
-from .errors import TltcheckError
+from .errors import OutputError
 
 __all__ = ["to_jsonable", "read_data_file", "write_json_atomic", "write_text_atomic", "append_jsonl", "machine_info",
            "mask_to_list", "make_dir", "OutputError"]
-
-
-class OutputError(TltcheckError, OSError):
-    """An output file or directory cannot be written (a missing or read-only
-    directory, a file where a directory should be, a full disk). The message
-    names the path the caller asked for, not a temporary file."""
 
 
 def _cannot_write(path: Path, exc: OSError, what: str = "file") -> OutputError:
@@ -43,7 +37,7 @@ def make_dir(path: str | Path) -> Path:
     >>> make_dir("/proc/no/such/dir")
     Traceback (most recent call last):
     ...
-    tltcheck.records.OutputError: /proc/no/such/dir: cannot write directory: No such file or directory
+    tltcheck.errors.OutputError: /proc/no/such/dir: cannot write directory: No such file or directory
     """
     path = Path(path)
     try:
