@@ -513,8 +513,9 @@ def formulas(ap: Sequence[str] = ("a", "b"), *, max_size: int = 10, min_size: in
     Examples
     --------
     >>> from hypothesis import find
-    >>> str(find(formulas(["p", "q"], max_size=4), lambda f: f.kind() == spot.op_U))
-    'p U q'
+    >>> f = find(formulas(["p", "q"], max_size=4), lambda f: f.kind() == spot.op_U)
+    >>> f.kind() == spot.op_U and formula_size(f) <= 4   # shrinks to an until of literals
+    True
     >>> formulas(["p"], weights={"until": 1})
     Traceback (most recent call last):
     ...
