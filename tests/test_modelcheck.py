@@ -16,7 +16,7 @@ import numpy as np
 import spot
 from hypothesis import given, strategies as st
 
-from test_game import cpre, gfp, lab, lfp, systems  # the same random systems as the game tests
+from test_game import expected_winning, systems  # the same random systems as the game tests
 
 from tltcheck.game import solve_game
 from tltcheck.modelcheck import all_paths_set, existential_set, model_check, universal_set
@@ -59,18 +59,9 @@ def test_universal_is_exact_without_disjunction(s, f):
 
 
 def _all_paths_brute(s: CTS, name: str) -> set[int]:
-    """Fixpoints over the input-free graph, as for a one-input game."""
-    t = merged(s)
-    allx = set(range(t.n_states))
-    P, Qs = lab(t, "p"), lab(t, "q")
-    live = gfp(lambda Z: cpre(t, Z), allx)
-    if name == "F G p":
-        return lfp(lambda Y: gfp(lambda Z: cpre(t, Y) | (P & cpre(t, Z)), allx))
-    if name == "G F p":
-        return gfp(lambda Z: lfp(lambda Y: (P & cpre(t, Z)) | cpre(t, Y)), allx)
-    if name == "p W q":
-        return gfp(lambda Z: (Qs & live) | (P & cpre(t, Z)), allx)
-    raise KeyError(name)
+    """Fixpoints over the input-free graph: the game's reference fixpoints on
+    the system with its inputs merged into one (no choice left to the controller)."""
+    return expected_winning(merged(s), name)
 
 
 @given(systems(), st.sampled_from(["F G p", "G F p", "p W q"]))
