@@ -953,6 +953,44 @@ def format_summary(summary: dict) -> str:
 
 
 # ------------------------------------------------------------------ runner
+def run_and_record(job, todo: Sequence[int], done: dict[int, dict], *, total: int, desc: str, unit: str,
+                   counter: str, counts: Callable[[dict], Any], progress: bool, scheduler: str | None = None,
+                   connect_timeout: float = 30.0) -> int:
+    """Run the indices ``todo`` of ``job`` (local workers, or Dask at ``scheduler``)
+    and append every record to ``job.results_path`` the moment it arrives, so
+    that a killed run keeps everything finished. ``done`` is updated in place;
+    a progress bar shows how many records ``counts`` flags (failures,
+    over-claims). Shared by campaigns and comparisons; returns that count."""
+    count = sum(1 for r in done.values() if counts(r))
+    bar = None
+    if progress and todo:
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, initial=len(done), unit=unit, desc=desc, dynamic_ncols=True,
+                   file=sys.stderr, smoothing=0.05)
+        bar.set_postfix({counter: count})
+
+    def on_result(rec: dict) -> None:
+        nonlocal count
+        append_jsonl(job.results_path, rec)
+        done[int(rec["index"])] = rec
+        count += bool(counts(rec))
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix({counter: count})
+
+    try:
+        if todo:
+            if scheduler:
+                run_dask(job, todo, on_result, scheduler, connect_timeout)
+            else:
+                run_local(job, todo, on_result)
+    finally:
+        if bar is not None:
+            bar.close()
+    return count
+
+
 def run_campaign(cfg: CampaignConfig, *, scheduler: str | None = None, connect_timeout: float = 30.0, progress: bool = True,
                  fresh: bool = False, max_new: int | None = None) -> dict:
     """Run (or resume) a campaign; returns its summary.
@@ -999,34 +1037,8 @@ def run_campaign(cfg: CampaignConfig, *, scheduler: str | None = None, connect_t
     todo = [i for i in range(cfg.cases) if i not in done]
     if max_new is not None:
         todo = todo[:max_new]
-    failures = sum(1 for r in done.values() if _case_failed(r))
-    bar = None
-    if progress and todo:
-        from tqdm import tqdm
-
-        bar = tqdm(total=cfg.cases, initial=len(done), unit="case", desc=cfg.name, dynamic_ncols=True,
-                   file=sys.stderr, smoothing=0.05)
-        bar.set_postfix(failures=failures)
-
-    def on_result(rec: dict) -> None:
-        nonlocal failures
-        append_jsonl(cfg.results_path, rec)
-        done[int(rec["index"])] = rec
-        if _case_failed(rec):
-            failures += 1
-        if bar is not None:
-            bar.update(1)
-            bar.set_postfix(failures=failures)
-
-    try:
-        if todo:
-            if scheduler:
-                run_dask(cfg, todo, on_result, scheduler, connect_timeout)
-            else:
-                run_local(cfg, todo, on_result)
-    finally:
-        if bar is not None:
-            bar.close()
+    run_and_record(cfg, todo, done, total=cfg.cases, desc=cfg.name, unit="case", counter="failures",
+                   counts=_case_failed, progress=progress, scheduler=scheduler, connect_timeout=connect_timeout)
     summary = summarize(cfg, done)
     write_json_atomic(d / "summary.json", summary)
     return summary

@@ -64,7 +64,7 @@ import spot
 from .corpus import Corpus, formula_class, load_corpus, load_corpus_data
 from .errors import InvalidArgument, ScenarioError
 from .logic import canonical_text, formula_size, parse
-from .records import append_jsonl, machine_info, make_dir, mask_to_list, write_json_atomic
+from .records import machine_info, make_dir, mask_to_list, write_json_atomic
 from .system import CTS
 
 __all__ = [
@@ -454,7 +454,7 @@ def run_compare(corpus: Corpus | str | Path, *, output: str | Path | None = None
         when the directory holds results of another corpus or other
         variants (resuming would mix them).
     """
-    from .campaign import read_results, run_dask, run_local
+    from .campaign import read_results, run_and_record
 
     if not isinstance(corpus, Corpus):
         corpus = load_corpus(corpus)
@@ -484,33 +484,8 @@ def run_compare(corpus: Corpus | str | Path, *, output: str | Path | None = None
     todo = [i for i in range(len(pairs)) if i not in done]
     if max_new is not None:
         todo = todo[:max_new]
-    over = sum(1 for r in done.values() if r.get("over_claim"))
-    bar = None
-    if progress and todo:
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(pairs), initial=len(done), unit="pair", desc=corpus.name, dynamic_ncols=True,
-                   file=sys.stderr, smoothing=0.05)
-        bar.set_postfix(over_claims=over)
-
-    def on_result(rec: dict) -> None:
-        nonlocal over
-        append_jsonl(job.results_path, rec)
-        done[int(rec["index"])] = rec
-        over += bool(rec.get("over_claim"))
-        if bar is not None:
-            bar.update(1)
-            bar.set_postfix(over_claims=over)
-
-    try:
-        if todo:
-            if scheduler:
-                run_dask(job, todo, on_result, scheduler)
-            else:
-                run_local(job, todo, on_result)
-    finally:
-        if bar is not None:
-            bar.close()
+    over = run_and_record(job, todo, done, total=len(pairs), desc=corpus.name, unit="pair", counter="over_claims",
+                          counts=lambda r: r.get("over_claim"), progress=progress, scheduler=scheduler)
     statuses: dict[str, int] = {}
     for r in done.values():
         statuses[r["status"]] = statuses.get(r["status"], 0) + 1
