@@ -351,6 +351,17 @@ def _draw_grid(src, min_states, max_states, min_inputs, max_inputs, max_successo
     return CTS.from_edges(n, m, src_l, inp_l, dst_l, labels, ap, None, name)
 
 
+def _from_draw(draw_fn: Callable[..., Any], **knobs: Any) -> st.SearchStrategy:
+    """The Hypothesis strategy of a ``draw_*`` generator: one generator serves
+    both Hypothesis (which then shrinks it) and the seeded campaign source."""
+
+    @st.composite
+    def _strategy(draw):
+        return draw_fn(_HypothesisSource(draw), **knobs)
+
+    return _strategy()
+
+
 def systems(
     *,
     min_states: int = 1,
@@ -422,11 +433,7 @@ def systems(
                  input_rate=input_rate, label_density=label_density, ap=tuple(ap), grid=grid)
     _validate_system_knobs(**knobs)
 
-    @st.composite
-    def _systems(draw):
-        return draw_system(_HypothesisSource(draw), **knobs)
-
-    return _systems()
+    return _from_draw(draw_system, **knobs)
 
 
 # ----------------------------------------------------------------- formulas
@@ -525,11 +532,7 @@ def formulas(ap: Sequence[str] = ("a", "b"), *, max_size: int = 10, min_size: in
     _check_range("min_size", min_size, "max_size", max_size, 1)
     _weights(weights)
 
-    @st.composite
-    def _formulas(draw):
-        return draw_formula(_HypothesisSource(draw), ap=ap, max_size=max_size, min_size=min_size, weights=weights)
-
-    return _formulas()
+    return _from_draw(draw_formula, ap=ap, max_size=max_size, min_size=min_size, weights=weights)
 
 
 def draw_randltl(src: _Source, *, ap: Sequence[str] = ("a", "b"), max_size: int = 15,
@@ -573,11 +576,7 @@ def randltl_formulas(ap: Sequence[str] = ("a", "b"), *, max_size: int = 15,
     """
     ap = _check_ap(ap)
 
-    @st.composite
-    def _randltl(draw):
-        return draw_randltl(_HypothesisSource(draw), ap=ap, max_size=max_size, priorities=priorities)
-
-    return _randltl()
+    return _from_draw(draw_randltl, ap=ap, max_size=max_size, priorities=priorities)
 
 
 _STATE_OPS = ["!", "&", "|"]
@@ -602,11 +601,7 @@ def state_formulas(ap: Sequence[str] = ("a", "b"), *, max_size: int = 4) -> st.S
     """
     ap = _check_ap(ap)
 
-    @st.composite
-    def _state(draw):
-        return draw_state_formula(_HypothesisSource(draw), ap=ap, max_size=max_size)
-
-    return _state()
+    return _from_draw(draw_state_formula, ap=ap, max_size=max_size)
 
 
 #: The shapes of the exact fragment, in shrinking order.
@@ -637,11 +632,7 @@ def exact_formulas(ap: Sequence[str] = ("a", "b"), *, max_state_size: int = 3) -
     """
     ap = _check_ap(ap)
 
-    @st.composite
-    def _exact(draw):
-        return draw_exact_formula(_HypothesisSource(draw), ap=ap, max_state_size=max_state_size)
-
-    return _exact()
+    return _from_draw(draw_exact_formula, ap=ap, max_state_size=max_state_size)
 
 
 #: Formula generators by the name a campaign configuration uses.
@@ -736,11 +727,7 @@ def lasso_words(ap: Sequence[str] = ("a", "b"), *, max_prefix: int = 3, max_cycl
     if max_prefix < 0 or max_cycle < 1:
         raise InvalidArgument("max_prefix must be >= 0 and max_cycle >= 1")
 
-    @st.composite
-    def _lassos(draw):
-        return draw_lasso(_HypothesisSource(draw), ap=ap, max_prefix=max_prefix, max_cycle=max_cycle, density=density)
-
-    return _lassos()
+    return _from_draw(draw_lasso, ap=ap, max_prefix=max_prefix, max_cycle=max_cycle, density=density)
 
 
 # -------------------------------------------------------------------- cases
