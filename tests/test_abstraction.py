@@ -11,14 +11,14 @@ from hypothesis import given, settings, strategies as st
 
 from conftest import examples
 
-from tltcheck import operators
-from tltcheck.abstraction import (Abstraction, Grid, InputSet, Region, build_transitions, cached_transitions,
+from tltcheck.tlt import operators
+from tltcheck.abstraction.transitions import (Abstraction, Grid, InputSet, Region, build_transitions, cached_transitions,
                                   polarize)
-from tltcheck.dynamics import GrowthBoundModel, get_model, model_names, register_model
+from tltcheck.abstraction.dynamics import GrowthBoundModel, get_model, model_names, register_model
 from tltcheck.errors import InvalidArgument, ScenarioError
 from tltcheck.protocol import MaskController
-from tltcheck.scenario import load_scenario, load_scenario_data
-from tltcheck.simulation import simulate
+from tltcheck.abstraction.scenario import load_scenario, load_scenario_data
+from tltcheck.abstraction.simulation import simulate
 
 CORPUS = Path(__file__).resolve().parent.parent / "corpus" / "scenarios"
 PI = float(np.pi)
@@ -168,7 +168,7 @@ def test_csr_is_valid_and_chunking_does_not_matter():
 
 def test_representative_table_matches_direct_images():
     """The translation-invariance shortcut gives the same boxes as bounding every cell."""
-    from tltcheck.abstraction import _Imager
+    from tltcheck.abstraction.transitions import _Imager
 
     model, grid, inputs, dist = CONFIGS["scots_vehicle"]
     z = grid.eta / 1e10
@@ -196,7 +196,7 @@ def test_nonfinite_image_is_an_error():
         with pytest.raises(InvalidArgument, match="not finite"), np.errstate(divide="ignore", invalid="ignore"):
             build_transitions(Broken(), Grid.from_bounds([0], [1], [0.5]), InputSet(np.array([[0.0]])))
     finally:
-        from tltcheck import dynamics
+        from tltcheck.abstraction import dynamics
 
         dynamics._MODELS.pop("test_broken", None)
 

@@ -13,12 +13,13 @@ from conftest import examples
 import brute
 from brute import masks, systems
 from test_tree import FORMULAS
-from tltcheck.adaptive import (AdaptiveController, IncrementalTreeBuilder, load_adaptive, realization,
-                               regions_visited, rci_below_invariant, verify)
-from tltcheck.controller import TreeController
-from tltcheck.operators import good_pairs, live, rci
-from tltcheck.planner import Event, Exploration, Planner
-from tltcheck.tree import TreeBuilder
+from tltcheck.harness.casestudy import load_adaptive, realization, regions_visited, verify
+from tltcheck.tlt.adaptive import AdaptiveController
+from tltcheck.tlt.tree import IncrementalTreeBuilder, rci_below_invariant
+from tltcheck.tlt.controller import TreeController
+from tltcheck.tlt.operators import good_pairs, live, rci
+from tltcheck.tlt.planner import Event, Exploration, Planner
+from tltcheck.tlt.tree import TreeBuilder
 
 AP = ("a", "b", "o1", "o2")
 
@@ -197,7 +198,7 @@ def test_lane_change_100_realizations_and_verified(lane):
 # -------------------------------------------------------------- Example 4
 @pytest.mark.slow
 def test_example4_tasks_in_the_paper_order():
-    from tltcheck.abstraction import polarize
+    from tltcheck.abstraction.transitions import polarize
     from tltcheck.logic import parse, to_tree_form
 
     spec = load_adaptive("corpus/adaptive/example4.toml")

@@ -13,9 +13,9 @@ from pathlib import Path
 
 import pytest
 
-from tltcheck import campaign as cp
+from tltcheck.harness import campaign as cp
 from tltcheck.errors import ScenarioError
-from tltcheck.properties import HOLDS, PROPERTIES, PropertyResult, PropertySpec
+from tltcheck.harness.properties import HOLDS, PROPERTIES, PropertyResult, PropertySpec
 
 PY = sys.executable
 ROOT = Path(__file__).resolve().parents[1]
@@ -126,7 +126,7 @@ def test_cases_depend_on_seed_and_index_only(tmp_path):
     b = [cp.generate_case(cfg, i).to_dict() for i in (1, 3, 5)]
     assert a == [b[2], b[0], b[1]]
     # the same case in another process
-    code = ("import json,sys; from tltcheck import campaign as cp; "
+    code = ("import json,sys; from tltcheck.harness import campaign as cp; "
             f"cfg = cp.load_config({str(write_config(tmp_path))!r}); "
             "print(json.dumps(cp.generate_case(cfg, 3).to_dict()))")
     out = subprocess.run([PY, "-c", code], capture_output=True, text=True, check=True).stdout

@@ -27,14 +27,14 @@ import spot
 import buddy  # noqa: F401  (after spot)
 from hypothesis import given, strategies as st
 
-from tltcheck.checker import (
+from tltcheck.exact.checker import (
     WITNESS_FORMAT,
     check_closed_loop,
     describe_controller,
     lasso_word_violates,
     memory_to_json,
-    replay_witness,
 )
+from tltcheck.harness.replay import replay_witness
 from tltcheck.errors import WitnessError
 from tltcheck.protocol import MaskController
 from tltcheck.system import CTS
@@ -651,9 +651,9 @@ def test_replay_cli_exit_codes(tmp_path):
 
 
 # ================================================= with the tree and the game
-from tltcheck.controller import TreeController  # noqa: E402
-from tltcheck.game import solve_game  # noqa: E402
-from tltcheck.tree import build_tree  # noqa: E402
+from tltcheck.tlt.controller import TreeController  # noqa: E402
+from tltcheck.exact.game import solve_game  # noqa: E402
+from tltcheck.tlt.tree import build_tree  # noqa: E402
 
 TREE_VARIANTS = [(u, s) for u in ("set", "layered") for s in ("any", "time-optimal", "first")]
 

@@ -113,7 +113,7 @@ def _wait_dead(proc: mp.Process, seconds: float) -> bool:
 
 def test_campaign_worker_exits_when_its_parent_is_gone():
     """A worker whose parent was killed (SIGKILL: no cleanup) must not live on."""
-    from tltcheck.campaign import CampaignConfig, _worker_main
+    from tltcheck.harness.campaign import CampaignConfig, _worker_main
 
     cfg = CampaignConfig.from_dict({"campaign": {"name": "t", "cases": 1, "memory_limit": 0}}, "<t>")
     ctx = mp.get_context("fork")

@@ -8,11 +8,11 @@ from hypothesis import given, settings
 from conftest import examples
 
 from tltcheck.cli import main
-from tltcheck.compare import CompareJob, compare_pair, refute_winning, run_compare
-from tltcheck.corpus import load_corpus_data
+from tltcheck.harness.compare import CompareJob, compare_pair, refute_winning, run_compare
+from tltcheck.harness.corpus import load_corpus_data
 from tltcheck.errors import ScenarioError
-from tltcheck.game import solve_game
-from tltcheck.strategies import formulas, systems
+from tltcheck.exact.game import solve_game
+from tltcheck.harness.strategies import formulas, systems
 from tltcheck.system import CTS
 
 

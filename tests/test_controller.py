@@ -11,11 +11,11 @@ from conftest import examples
 import brute
 from brute import systems
 from test_tree import FORMULAS, naive
-from tltcheck.controller import TreeController
+from tltcheck.tlt.controller import TreeController
 from tltcheck.errors import InvalidArgument
 from tltcheck.logic import parse, to_tree_form
 from tltcheck.system import load_system
-from tltcheck.tree import build_tree
+from tltcheck.tlt.tree import build_tree
 
 AP = ("a", "b")
 
@@ -117,7 +117,7 @@ def test_example3_tree_has_the_fragments_of_fig_2a(grid):
     L = s.label_set
     O = L("a1") | L("a2") | L("a3") | L("a4")
     live = np.ones(s.n_states, bool)  # every cell can stay put
-    from tltcheck.operators import rci, reach
+    from tltcheck.tlt.operators import rci, reach
 
     Y1 = rci(s, L("a0") & ~O)
     Y2 = reach(s, L("a0") & ~L("a5"), L("a6")).mask

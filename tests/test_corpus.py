@@ -5,7 +5,7 @@ import json
 import pytest
 import spot
 
-from tltcheck.corpus import FAMILIES, load_corpus, load_corpus_data, map_atoms, pattern_family
+from tltcheck.harness.corpus import FAMILIES, load_corpus, load_corpus_data, map_atoms, pattern_family
 from tltcheck.errors import ScenarioError
 
 BASE = {"format": "tltcheck.corpus/1", "name": "t",

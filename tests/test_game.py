@@ -17,8 +17,8 @@ import spot
 from hypothesis import given, note, strategies as st
 
 from tltcheck.errors import FormulaError, InvalidArgument, UnknownPropositionError
-from tltcheck.export import automaton_hoa, game_pgsolver, pgsolver_start_vertices
-from tltcheck.game import solve_game
+from tltcheck.exact.export import automaton_hoa, game_pgsolver, pgsolver_start_vertices
+from tltcheck.exact.game import solve_game
 from tltcheck.system import CTS
 
 from brute import holds, zielonka
@@ -373,7 +373,7 @@ def test_parity_automaton_is_coloured_and_equivalent(text):
     """Spot 2.13 can ignore 'colored' (campaign case 620: an uncoloured
     transient edge); the automaton handed to the product must still have
     exactly one colour per edge and accept the formula's language."""
-    from tltcheck.game import _parity_automaton
+    from tltcheck.exact.game import _parity_automaton
 
     f = spot.formula(text)
     aut = _parity_automaton(f)

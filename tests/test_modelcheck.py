@@ -18,8 +18,8 @@ from hypothesis import given, strategies as st
 
 from test_game import expected_winning, systems  # the same random systems as the game tests
 
-from tltcheck.game import solve_game
-from tltcheck.modelcheck import all_paths_set, existential_set, model_check, universal_set
+from tltcheck.exact.game import solve_game
+from tltcheck.exact.modelcheck import all_paths_set, existential_set, model_check, universal_set
 from tltcheck.system import CTS
 
 

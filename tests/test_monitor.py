@@ -6,7 +6,7 @@ from hypothesis import example, given, settings, strategies as st
 from conftest import examples
 
 from tltcheck.logic import to_tree_form
-from tltcheck.monitor import Monitor, progress
+from tltcheck.tlt.monitor import Monitor, progress
 
 from spotword import satisfies, shift
 
@@ -102,8 +102,8 @@ def test_progressed_tasks_stay_in_tree_form(f, word, simplify):
 
 
 def test_spot_simplifier_tasks_build_trees():
-    from tltcheck.checker import check_closed_loop
-    from tltcheck.controller import TreeController
+    from tltcheck.exact.checker import check_closed_loop
+    from tltcheck.tlt.controller import TreeController
     from tltcheck.system import CTS
 
     s = CTS.from_edges(2, 1, [0, 1], [0, 0], [1, 1], {"a": [0, 1], "b": [1]}, ["a", "b"])

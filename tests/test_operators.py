@@ -3,7 +3,7 @@
 import numpy as np
 from hypothesis import example, given, strategies as st
 
-from tltcheck.operators import good_pairs, inputs_into, live, pre, rci, reach
+from tltcheck.tlt.operators import good_pairs, inputs_into, live, pre, rci, reach
 from tltcheck.system import CTS
 
 from brute import live_by_policies, masks, post_sets, pre as pre_bf, rci as rci_bf, reach_layers, systems

@@ -11,10 +11,10 @@ from conftest import examples
 
 from brute import masks, systems
 from test_tree import FORMULAS
-from tltcheck.controller import TreeController
+from tltcheck.tlt.controller import TreeController
 from tltcheck.errors import InvalidArgument, ScenarioError
 from tltcheck.logic import parse, to_tree_form
-from tltcheck.planner import Event, Exploration, Planner, sensing_masks, strengthen_untils, substitute
+from tltcheck.tlt.planner import Event, Exploration, Planner, sensing_masks, strengthen_untils, substitute
 
 AP = ("a", "b", "o")
 
@@ -99,8 +99,8 @@ def test_bad_events_are_refused():
 @given(st.data())
 @settings(max_examples=examples(40))
 def test_sensing_masks_are_distances_to_the_box(data):
-    from tltcheck.abstraction import Abstraction, Grid, InputSet, Region
-    from tltcheck.dynamics import get_model
+    from tltcheck.abstraction.transitions import Abstraction, Grid, InputSet, Region
+    from tltcheck.abstraction.dynamics import get_model
 
     nx, ny = data.draw(st.integers(1, 6)), data.draw(st.integers(1, 6))
     ab = Abstraction.build(get_model("single_integrator", dim=2), Grid.from_bounds([0, 0], [nx, ny], [1, 1]),
@@ -146,7 +146,7 @@ regions = { a3 = {} }
     ('colour = 1', "colour"),
 ])
 def test_bad_adaptive_files_name_file_and_field(tmp_path, edit, field):
-    from tltcheck.adaptive import load_adaptive
+    from tltcheck.harness.casestudy import load_adaptive
 
     base = 'format = "tltcheck.adaptive/1"\nscenario = "lane_change_fine"\n'
     text = base.replace(edit.split(" = ")[0] + " = ", "#") if edit.startswith(("format", "scenario")) else base
@@ -158,7 +158,7 @@ def test_bad_adaptive_files_name_file_and_field(tmp_path, edit, field):
 
 
 def test_good_file_loads_and_cli_exits_2_on_a_bad_one(tmp_path, capsys):
-    from tltcheck.adaptive import load_adaptive
+    from tltcheck.harness.casestudy import load_adaptive
     from tltcheck.cli import main
 
     spec = load_adaptive(_write(tmp_path, GOOD, "good.toml"))
@@ -186,7 +186,7 @@ def test_plan_state_json_does_not_depend_on_creation_order():
     is Spot's creation order (differs between processes, so a recorded adaptive
     memory did not match the replaying one)."""
     import spot
-    from tltcheck.planner import PlanState
+    from tltcheck.tlt.planner import PlanState
 
     keep = spot.formula("zqc U zqd")  # created first: Spot prints it first
     f = spot.formula("(zqa U zqb) | (zqc U zqd)")

@@ -7,7 +7,7 @@ import spot
 from hypothesis import example, given
 
 from tltcheck import strategies as tst
-from tltcheck.properties import (HOLDS, PROPERTIES, SKIPPED, VIOLATED, CaseContext, exact_fragment,
+from tltcheck.harness.properties import (HOLDS, PROPERTIES, SKIPPED, VIOLATED, CaseContext, exact_fragment,
                                  run_property)
 from tltcheck.system import CTS
 

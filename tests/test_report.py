@@ -12,12 +12,12 @@ from pathlib import Path
 import pytest
 
 from tltcheck.cli import main
-from tltcheck.compare import CompareJob
-from tltcheck.corpus import load_corpus_data
+from tltcheck.harness.compare import CompareJob
+from tltcheck.harness.corpus import load_corpus_data
 from tltcheck.errors import ScenarioError
-from tltcheck.junit import write_junit
+from tltcheck.report.junit import write_junit
 from tltcheck.records import append_jsonl
-from tltcheck.report import build_report, load_results, render_html, write_report
+from tltcheck.report.html import build_report, load_results, render_html, write_report
 
 EVIL = "<script>alert(1)</script>"
 

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from tltcheck import strategies as tst
 from tltcheck.errors import InvalidArgument
 from tltcheck.logic import atoms, formula_size
-from tltcheck.properties import exact_fragment
+from tltcheck.harness.properties import exact_fragment
 
 TEMPORAL = {spot.op_X, spot.op_F, spot.op_G, spot.op_U, spot.op_W, spot.op_R, spot.op_M}
 

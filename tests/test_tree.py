@@ -9,7 +9,7 @@ from conftest import examples
 
 from tltcheck.logic import to_tree_form
 from tltcheck.system import CTS
-from tltcheck.tree import TreeBuilder, build_tree
+from tltcheck.tlt.tree import TreeBuilder, build_tree
 
 import brute
 from brute import systems
@@ -105,7 +105,7 @@ def test_deadlocks_are_cut():
 def test_propositions_that_need_quoting():
     """Names like ``a.in`` or ``<script>`` are quoted in Spot's syntax; every
     stage must use the bare name, not the quoted text."""
-    from tltcheck.controller import TreeController
+    from tltcheck.tlt.controller import TreeController
 
     name = "<script>alert(1)</script>"
     s = CTS.from_edges(3, 1, [0, 1, 2], [0, 0, 0], [1, 2, 2], {name: [2], "o.k": [0, 1, 2]})

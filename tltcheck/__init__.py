@@ -1,19 +1,48 @@
 """tltcheck: a verification testbed for control synthesis with Temporal Logic Trees.
 
-The modules read as the pipeline reads:
+The packages name the architecture (``docs/architecture.md``):
 
-``system``      finite controlled transition systems (DESIGN §1)
-``operators``   exact Pre, R, RCI, Live (DESIGN §4)
-``logic``       the LTL front end on Spot (DESIGN §2)
-``tree``        the Temporal Logic Tree (DESIGN §4)
-``controller``  the online TLT controller and task progression (DESIGN §5)
-``game``        the automaton baseline: parity game with Spot (DESIGN §3)
-``checker``     exact closed-loop checking and witnesses (DESIGN §6)
-``abstraction`` sound finite abstraction of continuous dynamics (DESIGN §7)
+the ground      ``system``, ``gridworld``, ``logic``, ``protocol``, ``errors``, ``records``
+``tlt``         the method under test: operators, tree, monitor, controller, planner, adaptive
+``exact``       the oracle: parity game, closed-loop checker, model checking, export
+``abstraction`` sound finite abstraction of continuous dynamics
+``harness``     strategies, properties, campaigns, corpora, comparisons, case studies
+``report``      HTML, JUnit and figures
+
+The names most users need are re-exported here (imported on first use, so
+``import tltcheck`` stays cheap).
 """
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
 
 from .errors import TltcheckError
 from .system import CTS, load_system
 
 __version__ = "0.1.0"
-__all__ = ["CTS", "load_system", "TltcheckError", "__version__"]
+
+_LAZY = {
+    "build_tree": "tltcheck.tlt.tree",
+    "TreeBuilder": "tltcheck.tlt.tree",
+    "TreeController": "tltcheck.tlt.controller",
+    "solve_game": "tltcheck.exact.game",
+    "check_closed_loop": "tltcheck.exact.checker",
+    "replay_witness": "tltcheck.harness.replay",
+    "parse": "tltcheck.logic",
+}
+
+__all__ = ["CTS", "load_system", "TltcheckError", "__version__", *_LAZY]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'tltcheck' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))

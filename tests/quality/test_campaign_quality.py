@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from tltcheck import campaign as cp
+from tltcheck.harness import campaign as cp
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -20,15 +20,15 @@ SCOTS_REFERENCE = {"abstraction_seconds": 2.19, "transitions": 35_800_000, "game
 @benchmark("vehicle-abstraction")
 def vehicle_abstraction(quick: bool = False) -> dict:
     """SCOTS vehicle maze: abstraction (time, transitions/s) + reach-avoid winning set, peak RSS."""
-    from ..abstraction import Abstraction
-    from ..operators import reach
-    from ..scenario import load_scenario
+    from ..abstraction.transitions import Abstraction
+    from ..tlt.operators import reach
+    from ..abstraction.scenario import load_scenario
 
     path = Path(__file__).resolve().parents[2] / "corpus" / "scenarios" / "vehicle_maze.toml"
     sc = load_scenario(path)
     grid = sc.grid()
     if quick:  # a quarter of the maze's resolution in x and y, for smoke tests
-        from ..abstraction import Grid
+        from ..abstraction.transitions import Grid
 
         grid = Grid.from_bounds(sc.states["lower"], sc.states["upper"], [0.4, 0.4, 0.2], align="scots")
     t0 = time.perf_counter()

@@ -17,8 +17,8 @@ from . import benchmark
 
 
 def _lane_abstraction(eta_x: float, eta_y: float, inputs_eta=(1.0, 0.5)):
-    from ..abstraction import Abstraction, Grid, InputSet, Region
-    from ..dynamics import get_model
+    from ..abstraction.transitions import Abstraction, Grid, InputSet, Region
+    from ..abstraction.dynamics import get_model
 
     grid = Grid.from_bounds([0.0, -5.0], [150.0, 5.0], [eta_x, eta_y])
     inputs = InputSet.from_grid([-2.0, -0.5], [2.0, 0.5], list(inputs_eta))
@@ -29,11 +29,11 @@ def _lane_abstraction(eta_x: float, eta_y: float, inputs_eta=(1.0, 0.5)):
 
 
 def _measure(ab, with_game: bool, repeat: int = 3) -> dict:
-    from ..abstraction import polarize, region_props
-    from ..adaptive import AdaptiveController
-    from ..game import solve_game
-    from ..planner import Exploration, Planner, sensing_masks
-    from ..tree import TreeBuilder
+    from ..abstraction.transitions import polarize, region_props
+    from ..tlt.adaptive import AdaptiveController
+    from ..exact.game import solve_game
+    from ..tlt.planner import Exploration, Planner, sensing_masks
+    from ..tlt.tree import TreeBuilder
 
     s = ab.system
     names = list(ab.regions)

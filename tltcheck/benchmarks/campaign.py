@@ -18,11 +18,11 @@ from . import benchmark
 
 def _work(args: tuple[int, int, int]) -> int:
     seed, lo, hi = args
-    from ..checker import check_closed_loop
-    from ..controller import TreeController
-    from ..game import solve_game
-    from ..strategies import RandomSource, draw_formula, draw_system
-    from ..tree import build_tree
+    from ..exact.checker import check_closed_loop
+    from ..tlt.controller import TreeController
+    from ..exact.game import solve_game
+    from ..harness.strategies import RandomSource, draw_formula, draw_system
+    from ..tlt.tree import build_tree
     import spot
 
     for i in range(lo, hi):

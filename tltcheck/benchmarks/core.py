@@ -7,7 +7,7 @@ import time
 import numpy as np
 
 from . import benchmark
-from ..operators import live, reach, rci
+from ..tlt.operators import live, reach, rci
 from ..system import CTS
 
 

@@ -7,7 +7,7 @@ import os
 import numpy as np
 
 from . import benchmark
-from ..game import solve_game
+from ..exact.game import solve_game
 from ..system import CTS
 
 #: a formula whose automaton has three states and three colours
@@ -28,7 +28,7 @@ def _tree_seconds(system: CTS) -> tuple[float, int]:
     """Time of the tree engine's root set on the same system and formula (Live included)."""
     import time
 
-    from ..tree import build_tree
+    from ..tlt.tree import build_tree
 
     t0 = time.perf_counter()
     root = build_tree(system, FORMULA).root

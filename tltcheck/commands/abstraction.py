@@ -40,7 +40,7 @@ def register(sub) -> None:
 
 
 def _load(name: str, no_cache: bool):
-    from ..scenario import load_scenario, resolve_scenario
+    from ..abstraction.scenario import load_scenario, resolve_scenario
 
     sc = load_scenario(resolve_scenario(name))
     t0 = time.perf_counter()
@@ -70,10 +70,10 @@ def run_abstract(args) -> int:
 def solve(system, formula, engine: str):
     """Winning mask of ``formula`` (already polarised) with the chosen engine."""
     if engine == "tlt":
-        from ..tree import build_tree
+        from ..tlt.tree import build_tree
 
         return build_tree(system, formula).root
-    from ..game import solve_game
+    from ..exact.game import solve_game
 
     return solve_game(system, formula).winning
 
@@ -81,7 +81,7 @@ def solve(system, formula, engine: str):
 def run_solve(args) -> int:
     import numpy as np
 
-    from ..abstraction import polarize
+    from ..abstraction.transitions import polarize
     from ..errors import ScenarioError
     from ..records import to_jsonable
 
@@ -116,11 +116,11 @@ def run_solve(args) -> int:
 def run_simulate(args) -> int:
     from pathlib import Path
 
-    from ..abstraction import polarize
-    from ..controller import TreeController
+    from ..abstraction.transitions import polarize
+    from ..tlt.controller import TreeController
     from ..errors import InvalidArgument, ScenarioError
     from ..records import write_json_atomic
-    from ..simulation import simulate_many
+    from ..abstraction.simulation import simulate_many
 
     if args.realizations < 1 or args.steps < 1 or args.seed < 0:
         raise InvalidArgument("--realizations and --steps must be at least 1, --seed at least 0")

@@ -56,7 +56,7 @@ def run(args) -> int:
     import numpy as np
     from tqdm import tqdm
 
-    from ..adaptive import load_adaptive, realization, regions_visited, resolve_adaptive, verify
+    from ..harness.casestudy import load_adaptive, realization, regions_visited, resolve_adaptive, verify
     from ..errors import InvalidArgument
     from ..records import append_jsonl, machine_info, make_dir, write_json_atomic
 
@@ -73,7 +73,7 @@ def run(args) -> int:
     t_build = time.perf_counter() - t0
     c0 = int(ab.quantize(np.asarray([spec.x0]))[0])
     root0 = bool(ctl.env(ctl._root_env_known(), None).builder.node(ctl.formula).set[c0])
-    from ..campaign import read_results
+    from ..harness.campaign import read_results
 
     jsonl = out / "runs.jsonl"
     meta = out / "run.json"
@@ -152,7 +152,7 @@ def _figures(spec, ab, records, out) -> None:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from .. import figures as F
+    from ..report import figures as F
 
     regions = ab.regions
     g = ab.grid

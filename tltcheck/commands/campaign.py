@@ -26,7 +26,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from ..campaign import format_summary, load_config, read_results, replay_failure, run_campaign, summarize
+    from ..harness.campaign import format_summary, load_config, read_results, replay_failure, run_campaign, summarize
     from ..errors import InvalidArgument
 
     if args.replay:

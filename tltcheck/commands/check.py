@@ -49,13 +49,13 @@ def _ranges(states: list[int]) -> str:
 def run_check(args) -> int:
     import numpy as np
 
-    from ..checker import check_closed_loop
-    from ..controller import TreeController
-    from ..game import solve_game
+    from ..exact.checker import check_closed_loop
+    from ..tlt.controller import TreeController
+    from ..exact.game import solve_game
     from ..logic import parse
     from ..records import mask_to_list, to_jsonable
     from ..system import load_system
-    from ..tree import build_tree
+    from ..tlt.tree import build_tree
 
     system = load_system(args.system)
     f = parse(args.formula, system.ap)
@@ -105,8 +105,8 @@ def run_check(args) -> int:
 
 
 def run_replay(args) -> int:
-    from ..campaign import CASE_FORMAT, replay_failure
-    from ..checker import replay_witness
+    from ..harness.campaign import CASE_FORMAT, replay_failure
+    from ..harness.replay import replay_witness
     from ..errors import WitnessError
     from ..records import read_data_file
 

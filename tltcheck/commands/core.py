@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import json
 import time
-from pathlib import Path
 
 import numpy as np
 
-from ..errors import InvalidArgument, SystemFormatError
+from ..errors import InvalidArgument
 
 
 def register(sub) -> None:
@@ -50,12 +49,12 @@ def solve_record(system, formula: str, engine: str) -> dict:
     f = parse(formula, system.ap)
     t0 = time.perf_counter()
     if engine == "tlt":
-        from ..tree import build_tree
+        from ..tlt.tree import build_tree
 
         mask = build_tree(system, f).root
         extra: dict = {}
     else:
-        from ..game import solve_game
+        from ..exact.game import solve_game
 
         result = solve_game(system, f)
         mask = result.winning
@@ -84,7 +83,7 @@ def cmd_solve(args) -> int:
 
 
 def cmd_tlt(args) -> int:
-    from ..tree import build_tree
+    from ..tlt.tree import build_tree
 
     system = _load(args.system)
     tree = build_tree(system, args.formula)
@@ -100,7 +99,7 @@ def cmd_tlt(args) -> int:
 
 
 def cmd_control(args) -> int:
-    from ..controller import TreeController
+    from ..tlt.controller import TreeController
 
     system = _load(args.system)
     x = args.state

@@ -41,8 +41,8 @@ def _write(path: str, text: str) -> None:
 
 def run_export(args) -> int:
     from ..errors import InvalidArgument
-    from ..export import arena_hoa_text, automaton_hoa, game_pgsolver
-    from ..game import solve_game
+    from ..exact.export import arena_hoa_text, automaton_hoa, game_pgsolver
+    from ..exact.game import solve_game
     from ..logic import parse
     from ..system import load_system
 
@@ -74,7 +74,7 @@ def run_export(args) -> int:
 
 def run_modelcheck(args) -> int:
     from ..logic import parse
-    from ..modelcheck import model_check
+    from ..exact.modelcheck import model_check
     from ..system import load_system
 
     system = load_system(args.system)

@@ -36,10 +36,10 @@ def register(sub) -> None:
 
 
 def run_compare_cmd(args) -> int:
-    from ..compare import run_compare
-    from ..corpus import load_corpus
+    from ..harness.compare import run_compare
+    from ..harness.corpus import load_corpus
     from ..errors import InvalidArgument
-    from ..report import write_report
+    from ..report.html import write_report
 
     if args.workers is not None and args.workers < 1:
         raise InvalidArgument("--workers must be at least 1")
@@ -59,7 +59,7 @@ def run_compare_cmd(args) -> int:
 
 
 def run_report_cmd(args) -> int:
-    from ..report import write_report
+    from ..report.html import write_report
 
     out = write_report(args.results, args.out, title=args.title)
     print(open(out["md"], encoding="utf-8").read(), end="")
@@ -68,7 +68,7 @@ def run_report_cmd(args) -> int:
 
 
 def run_junit_cmd(args) -> int:
-    from ..junit import write_junit
+    from ..report.junit import write_junit
 
     counts = write_junit(args.results, args.out)
     print(json.dumps(counts))

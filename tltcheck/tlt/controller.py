@@ -37,17 +37,17 @@ Examples
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Iterable
 
 import numpy as np
 import spot
 
-from .errors import InvalidArgument
-from .logic import canonical_text, parse, to_tree_form
+from ..errors import InvalidArgument
+from ..logic import canonical_text, parse, to_tree_form
 from .monitor import Monitor
 from .operators import inputs_into
-from .system import CTS
+from ..system import CTS
 from .tree import Node, TreeBuilder, state_formula_mask
 
 __all__ = ["TreeController", "Decision", "UNTIL_VARIANTS", "SELECTIONS", "MONITOR_RULES"]
@@ -93,7 +93,7 @@ class TreeController:
     until : {"set", "layered"}
     selection : {"any", "time-optimal", "first"}
     simplify : {"bdd", "none", "spot"}
-        Canonical form of progressed tasks (see :class:`~tltcheck.monitor.Monitor`).
+        Canonical form of progressed tasks (see :class:`~tltcheck.tlt.monitor.Monitor`).
     rules : iterable of str
         Optional monitor rules (:data:`MONITOR_RULES`).
     builder : TreeBuilder, optional

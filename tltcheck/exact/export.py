@@ -27,7 +27,7 @@ vertex is named ``"x=.. q=.."`` (controller) or ``"x=.. q=.. u=.."``
 Examples
 --------
 >>> from tltcheck.system import CTS
->>> from tltcheck.game import solve_game
+>>> from tltcheck.exact.game import solve_game
 >>> s = CTS.from_edges(2, 1, [0], [0], [1], {"a": [1]})
 >>> print(game_pgsolver(solve_game(s, "F a"), s).splitlines()[0])
 parity 3;
@@ -38,7 +38,7 @@ from __future__ import annotations
 import numpy as np
 
 from .game import GameResult, arena_hoa
-from .system import CTS
+from ..system import CTS
 
 __all__ = ["game_pgsolver", "automaton_hoa", "arena_hoa_text", "pgsolver_start_vertices"]
 

@@ -70,11 +70,11 @@ import buddy  # noqa: E402  (spot must be imported first: it ships buddy)
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
-from .errors import FormulaError, InvalidArgument, SystemFormatError, WitnessError
-from .logic import canonical_text, parse, translate as translate_safely
-from .protocol import Controller
-from .records import read_data_file, to_jsonable
-from .system import CTS
+from ..errors import FormulaError, InvalidArgument, SystemFormatError, WitnessError
+from ..logic import canonical_text, parse, translate as translate_safely
+from ..protocol import Controller
+from ..records import read_data_file, to_jsonable
+from ..system import CTS
 
 __all__ = [
     "WITNESS_FORMAT",
@@ -84,7 +84,7 @@ __all__ = [
     "Witness",
     "build_closed_loop",
     "check_closed_loop",
-    "controller_from_description",
+    "no_controller",
     "describe_controller",
     "lasso_word_violates",
     "memory_to_json",
@@ -171,7 +171,7 @@ def describe_controller(controller: Any) -> dict:
         if isinstance(d, dict) and "kind" in d:
             return d
     cls = type(controller)
-    if cls.__module__ == "tltcheck.game" and cls.__name__ == "AutomatonStrategy":
+    if cls.__module__ == "tltcheck.exact.game" and cls.__name__ == "AutomatonStrategy":
         # the baseline strategy is a function of (system, formula): re-solving rebuilds it
         return {"kind": "game"}
     return {"kind": "none", "class": f"{cls.__module__}.{cls.__qualname__}"}
@@ -182,42 +182,14 @@ TREE_KINDS = ("tlt", "tree")
 GAME_KINDS = ("game", "automaton", "strategy", "parity-game")
 
 
-def controller_from_description(description: Mapping, system: CTS, formula: spot.formula) -> Controller | None:
-    """The default ``controller_factory`` of :func:`replay_witness`.
+def no_controller(description: Mapping, system: CTS, formula: spot.formula) -> None:
+    """The default ``controller_factory`` of :func:`replay_witness`: rebuild nothing.
 
-    ``tlt``/``tree`` descriptions rebuild a
-    :class:`~tltcheck.controller.TreeController` with the recorded options;
-    game descriptions re-solve the game and take its strategy; ``none``
-    returns ``None`` (nothing to rebuild).
-
-    Raises
-    ------
-    WitnessError
-        for a kind it does not know.
+    The oracle cannot rebuild a tree controller without importing the method
+    under test; :func:`tltcheck.harness.replay.replay_witness` passes a factory
+    that can.
     """
-    kind = description.get("kind")
-    if kind == "none":
-        return None
-    if kind in TREE_KINDS:
-        from .controller import TreeController
-
-        opts = {k: description[k] for k in ("until", "selection", "simplify", "rules") if k in description}
-        if isinstance(description.get("options"), Mapping):
-            opts.update(description["options"])
-        for k, v in opts.items():
-            ok = (isinstance(v, list) and all(isinstance(r, str) for r in v)) if k == "rules" else isinstance(v, str)
-            if not ok:
-                raise WitnessError(f"field 'controller.{k}' must be {'a list of rule names' if k == 'rules' else 'a string'}, got {v!r}")
-        try:
-            return TreeController(system, description.get("formula", str(formula)), **opts)
-        except (InvalidArgument, FormulaError, TypeError) as exc:
-            raise WitnessError(f"field 'controller': cannot rebuild the tree controller: {exc}") from None
-    if kind in GAME_KINDS:
-        from .game import solve_game
-
-        opts = dict(description.get("options", {})) if isinstance(description.get("options"), Mapping) else {}
-        return solve_game(system, description.get("formula", str(formula)), **opts).strategy()
-    raise WitnessError(f"unknown controller kind {kind!r} in the witness (known: none, {', '.join(TREE_KINDS + GAME_KINDS)})")
+    return None
 
 
 # --------------------------------------------------------------- closed loop
@@ -386,7 +358,7 @@ class CheckResult:
 
     def witness_record(self, x0: int | Witness) -> dict:
         """The self-contained witness file for start ``x0``."""
-        from . import __version__
+        from .. import __version__
 
         w = x0 if isinstance(x0, Witness) else self.witness_for(x0)
         if w is None:
@@ -404,7 +376,7 @@ class CheckResult:
 
     def write_witnesses(self, directory: str | Path, states: Iterable[int] | None = None) -> dict[int, Path]:
         """Write one ``witness-<x0>.json`` per witness (or per state of ``states``)."""
-        from .records import write_json_atomic
+        from ..records import write_json_atomic
 
         directory = Path(directory)
         wanted = None if states is None else {int(s) for s in states}
@@ -846,7 +818,7 @@ def _validate(data: dict, source: str) -> tuple[CTS, spot.formula, list[dict], l
 
 def replay_witness(
     witness: str | Path | Mapping,
-    controller_factory: Callable[[Mapping, CTS, spot.formula], Controller | None] = controller_from_description,
+    controller_factory: Callable[[Mapping, CTS, spot.formula], Controller | None] = no_controller,
     *,
     controller: Controller | None = None,
 ) -> ReplayResult:

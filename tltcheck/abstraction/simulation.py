@@ -11,8 +11,8 @@ violation (which would be a bug of the abstraction, never expected).
 
 Examples
 --------
->>> from tltcheck.abstraction import Abstraction, Grid, InputSet
->>> from tltcheck.dynamics import get_model
+>>> from tltcheck.abstraction.transitions import Abstraction, Grid, InputSet
+>>> from tltcheck.abstraction.dynamics import get_model
 >>> from tltcheck.protocol import MaskController
 >>> ab = Abstraction.build(get_model("single_integrator", dim=1), Grid.from_bounds([0], [4], [1]),
 ...                        InputSet(np.array([[1.0]])), measurement_error=0.0)
@@ -29,8 +29,8 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .abstraction import Abstraction
-from .errors import InvalidArgument
+from .transitions import Abstraction
+from ..errors import InvalidArgument
 
 __all__ = ["Run", "simulate", "simulate_many", "SELECTION_RULES", "DISTURBANCE_RULES"]
 

@@ -31,7 +31,7 @@ Hence ``universal ⊆ all-paths ⊆ existential`` for every system and formula,
 which ``tests/test_modelcheck.py`` checks on random systems and formulas.
 The fixpoints are plain Kleene iterations over numpy masks: each step costs
 one pass over the transitions, and they are written independently of
-:mod:`tltcheck.operators` so that the two can be compared.
+:mod:`tltcheck.tlt.operators` so that the two can be compared.
 
 Examples
 --------
@@ -51,8 +51,8 @@ from typing import Callable
 import numpy as np
 import spot
 
-from .logic import atoms, parse, to_tree_form, translate
-from .system import CTS
+from ..logic import atoms, parse, to_tree_form, translate
+from ..system import CTS
 
 __all__ = ["all_paths_set", "universal_set", "existential_set", "model_check", "forall_pre", "exists_pre"]
 

@@ -45,10 +45,10 @@ from typing import Any, Callable, Hashable
 import numpy as np
 import spot
 
-from .errors import InvalidArgument
-from .logic import parse, to_tree_form
-from .records import mask_to_list, to_jsonable
-from .system import CTS
+from ..errors import InvalidArgument
+from ..logic import parse, to_tree_form
+from ..records import mask_to_list, to_jsonable
+from ..system import CTS
 
 __all__ = [
     "PropertyResult",
@@ -149,7 +149,7 @@ class CaseContext:
     @property
     def tree(self):
         """The tree of the formula, built from scratch."""
-        return self._get("tree", lambda: _import("tree").build_tree(self.system, self.formula_copy()))
+        return self._get("tree", lambda: _import("tlt.tree").build_tree(self.system, self.formula_copy()))
 
     @property
     def root(self) -> np.ndarray:
@@ -170,18 +170,18 @@ class CaseContext:
     def winning(self) -> np.ndarray:
         """The exact winning set ``W`` (automaton baseline)."""
         return self._get("winning", lambda: np.asarray(
-            _import("game").solve_game(self.system, self.formula_copy()).winning, dtype=bool))
+            _import("exact.game").solve_game(self.system, self.formula_copy()).winning, dtype=bool))
 
     def controller(self, until: str, selection: str):
         """The TLT controller of the formula for a variant and a selection."""
         def make():
-            ctl = _import("controller")
+            ctl = _import("tlt.controller")
             return ctl.TreeController(self.system, self.formula_copy(), until=until, selection=selection)
         return self._get(("controller", until, selection), make)
 
     def check(self, until: str, selection: str):
         """The exact closed-loop check of that controller."""
-        return self._get(("check", until, selection), lambda: _import("checker").check_closed_loop(
+        return self._get(("check", until, selection), lambda: _import("exact.checker").check_closed_loop(
             self.system, self.formula_copy(), self.controller(until, selection)))
 
     def certified(self, until: str, selection: str) -> np.ndarray:
@@ -315,7 +315,7 @@ def _node_sets(tree) -> dict[str, tuple]:
 @_register("progression_matches_rebuild", per_controller=True)
 def progression_matches_rebuild(ctx: CaseContext, until: str = "set", selection: str = "any") -> PropertyResult:
     """The tree the controller uses for every reachable task equals the tree rebuilt from scratch for that task."""
-    tree_mod = _import("tree")
+    tree_mod = _import("tlt.tree")
     name = "progression_matches_rebuild"
     c = ctx.controller(until, selection)
     s = ctx.system
@@ -356,7 +356,9 @@ def progression_matches_rebuild(ctx: CaseContext, until: str = "set", selection:
 @_register("witnesses_replay", per_controller=True)
 def witnesses_replay(ctx: CaseContext, until: str = "set", selection: str = "any") -> PropertyResult:
     """Every witness the closed-loop checker returns replays on its own."""
-    checker = _import("checker")
+    checker = _import("exact.checker")
+    from .replay import controller_from_description
+
     name = "witnesses_replay"
     res = ctx.check(until, selection)
     rebuilt: dict = {}
@@ -366,7 +368,7 @@ def witnesses_replay(ctx: CaseContext, until: str = "set", selection: str = "any
         # once per check: every witness of one check names the same controller
         key = repr(sorted(description.items()))
         if key not in rebuilt:
-            rebuilt[key] = checker.controller_from_description(description, system, formula)
+            rebuilt[key] = controller_from_description(description, system, formula)
         return rebuilt[key]
 
     for w in res.witnesses:
@@ -380,11 +382,11 @@ def witnesses_replay(ctx: CaseContext, until: str = "set", selection: str = "any
 @_register("universal_mc_existential", per_controller=False)
 def universal_mc_existential(ctx: CaseContext, until=None, selection=None) -> PropertyResult:
     """Universal tree ⊆ model-checking set ⊆ existential tree (TLT paper, model checking)."""
-    mc = _import("modelcheck")
+    mc = _import("exact.modelcheck")
     name = "universal_mc_existential"
     sets = _modelcheck_sets(mc, ctx)
     if sets is None:
-        return PropertyResult(name, UNAVAILABLE, detail={"reason": "tltcheck.modelcheck has no known entry point"})
+        return PropertyResult(name, UNAVAILABLE, detail={"reason": "tltcheck.exact.modelcheck has no known entry point"})
     results = []
     for mode, (uni, exact, exi) in sets.items():
         det = _sizes(universal_tree=uni, exact=exact, existential_tree=exi)
@@ -398,7 +400,7 @@ def universal_mc_existential(ctx: CaseContext, until=None, selection=None) -> Pr
 
 
 def _modelcheck_sets(mc, ctx: CaseContext):
-    """``{mode: (universal tree, exact set, existential tree)}`` from :mod:`tltcheck.modelcheck`."""
+    """``{mode: (universal tree, exact set, existential tree)}`` from :mod:`tltcheck.exact.modelcheck`."""
     needed = ("universal_set", "all_paths_set", "existential_set")
     if not all(hasattr(mc, n) for n in needed):
         return None

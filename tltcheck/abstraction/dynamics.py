@@ -33,12 +33,11 @@ Examples
 
 from __future__ import annotations
 
-import math
-from typing import Any, ClassVar, Mapping
+from typing import Any, ClassVar
 
 import numpy as np
 
-from .errors import InvalidArgument
+from ..errors import InvalidArgument
 
 __all__ = [
     "Model",

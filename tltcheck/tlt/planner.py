@@ -5,7 +5,7 @@ every step ``x_k → x_{k+1}``:
 
 1. **monitor** — progress ``φ_k`` through the label of the state it left,
    ``L(x_k)``, and put the result in canonical form
-   (:class:`~tltcheck.monitor.Monitor`): fulfilled subformulas drop out;
+   (:class:`~tltcheck.tlt.monitor.Monitor`): fulfilled subformulas drop out;
 2. **exploration** — every region not yet known whose *sensing set* holds
    ``x_{k+1}`` becomes known: its propositions get their true labels and
    the task gains its conjunct (``G !r`` by default);
@@ -14,7 +14,7 @@ every step ``x_k → x_{k+1}``:
    or remove a subformula. Each event fires once.
 
 The optional monitor rules of the controller (``commit-fg``) need the tree
-and are applied by :class:`~tltcheck.adaptive.AdaptiveController` after
+and are applied by :class:`~tltcheck.tlt.adaptive.AdaptiveController` after
 these three parts.
 
 The planner's state is a :class:`PlanState` ``(task, known, fired, step)``:
@@ -51,10 +51,10 @@ from typing import Any, Iterable, Mapping, NamedTuple, Sequence
 import numpy as np
 import spot
 
-from .errors import InvalidArgument
-from .logic import canonical_text, parse, to_tree_form
+from ..errors import InvalidArgument
+from ..logic import canonical_text, parse, to_tree_form
 from .monitor import Monitor
-from .system import CTS
+from ..system import CTS
 from .tree import state_formula_mask
 
 __all__ = ["PlanState", "Exploration", "Event", "Planner", "substitute", "strengthen_untils", "sensing_masks", "EVENT_ACTIONS"]
@@ -329,8 +329,8 @@ def sensing_masks(abstraction, regions: Mapping[str, Any], sensing_range: float)
 
     Examples
     --------
-    >>> from tltcheck.abstraction import Abstraction, Grid, InputSet, Region
-    >>> from tltcheck.dynamics import get_model
+    >>> from tltcheck.abstraction.transitions import Abstraction, Grid, InputSet, Region
+    >>> from tltcheck.abstraction.dynamics import get_model
     >>> ab = Abstraction.build(get_model("single_integrator", dim=1), Grid.from_bounds([0], [6], [1]),
     ...                        InputSet(np.array([[1.0]])), measurement_error=0.0)
     >>> sensing_masks(ab, {"o": Region.boxes([[5, 6]])}, 2.0)["o"].astype(int).tolist()

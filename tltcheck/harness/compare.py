@@ -1,13 +1,13 @@
 """Differential comparison of the TLT method with the automaton baseline (``tltcheck compare``).
 
-For every (system, formula) pair of a corpus (:mod:`tltcheck.corpus`) the
+For every (system, formula) pair of a corpus (:mod:`tltcheck.harness.corpus`) the
 comparison computes
 
-* the exact winning set ``W`` (:func:`~tltcheck.game.solve_game`);
-* the tree's root set ``root`` (:func:`~tltcheck.tree.build_tree`): what the
+* the exact winning set ``W`` (:func:`~tltcheck.exact.game.solve_game`);
+* the tree's root set ``root`` (:func:`~tltcheck.tlt.tree.build_tree`): what the
   method claims;
 * for every until variant × selection, the set ``certified`` the closed loop
-  of the TLT controller delivers (:func:`~tltcheck.checker.check_closed_loop`);
+  of the TLT controller delivers (:func:`~tltcheck.exact.checker.check_closed_loop`);
 
 and records the sizes, the ratios ``|certified|/|W|`` and ``|root|/|W|``,
 the time of each stage, the worker's peak memory and, per variant, a
@@ -32,8 +32,8 @@ automaton the game used — so that no play satisfies ``φ``
 (:func:`refute_winning`); and (3) the TLT controller's own closed-loop
 witness from ``x`` (a lasso or a stuck path, replayable).
 
-Runs are jobs of the campaign machinery (:func:`tltcheck.campaign.run_local`,
-:func:`~tltcheck.campaign.run_dask`): every pair runs in an isolated worker
+Runs are jobs of the campaign machinery (:func:`tltcheck.harness.campaign.run_local`,
+:func:`~tltcheck.harness.campaign.run_dask`): every pair runs in an isolated worker
 process with a time and memory limit, records are appended to
 ``<output>/compare/<corpus>/results.jsonl`` as pairs finish, and a killed
 run resumes where it stopped.
@@ -51,7 +51,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import resource
 import sys
 import time
@@ -62,10 +61,10 @@ import numpy as np
 import spot
 
 from .corpus import Corpus, formula_class, load_corpus, load_corpus_data
-from .errors import InvalidArgument, ScenarioError
-from .logic import canonical_text, formula_size, parse
-from .records import machine_info, make_dir, mask_to_list, write_json_atomic
-from .system import CTS
+from ..errors import ScenarioError
+from ..logic import canonical_text, formula_size, parse
+from ..records import machine_info, make_dir, mask_to_list, write_json_atomic
+from ..system import CTS
 
 __all__ = [
     "VERDICTS",
@@ -116,7 +115,7 @@ def refute_winning(system: CTS, formula: str | spot.formula, x0: int, game: Any)
     """Show independently that the controller cannot win from ``x0``.
 
     Reads the environment's strategy from the solved arena of ``game`` (a
-    :class:`~tltcheck.game.GameResult` solved with ``keep_arena=True``),
+    :class:`~tltcheck.exact.game.GameResult` solved with ``keep_arena=True``),
     unfolds the plays it allows from ``x0`` into a finite graph — vertex
     ``(x, q)``, one edge per admissible input, to the successor the
     environment picks, each checked to be in ``Post(x, u)`` — and model-checks
@@ -133,14 +132,14 @@ def refute_winning(system: CTS, formula: str | spot.formula, x0: int, game: Any)
 
     Examples
     --------
-    >>> from tltcheck.game import solve_game
+    >>> from tltcheck.exact.game import solve_game
     >>> s = CTS.from_edges(2, 1, [0, 0, 1], [0, 0, 0], [0, 1, 1], {"a": [1]})
     >>> g = solve_game(s, "G a", keep_arena=True)
     >>> g.winning.tolist(), refute_winning(s, "G a", 0, g)["refuted"]
     ([False, True], True)
     """
-    from .checker import check_closed_loop
-    from .protocol import MaskController
+    from ..exact.checker import check_closed_loop
+    from ..protocol import MaskController
 
     f = parse(str(formula), system.ap)
     pa, arena, G = game.automaton, game.arena, game.game
@@ -257,10 +256,10 @@ def compare_pair(system: CTS, formula: str | spot.formula, *, until: Sequence[st
         ``over_claim`` (None, or the states and the checked witness),
         ``seconds``.
     """
-    from .checker import check_closed_loop
-    from .controller import TreeController
-    from .game import solve_game
-    from .tree import TreeBuilder, build_tree
+    from ..exact.checker import check_closed_loop
+    from ..tlt.controller import TreeController
+    from ..exact.game import solve_game
+    from ..tlt.tree import TreeBuilder, build_tree
 
     t_start = time.perf_counter()
     f = parse(str(formula), system.ap)
@@ -344,7 +343,7 @@ _JOBS: dict[str, "CompareJob"] = {}  # jobs of this process, found again by fork
 
 
 class CompareJob:
-    """A comparison run as a job of the campaign machinery (see :func:`tltcheck.campaign.run_local`).
+    """A comparison run as a job of the campaign machinery (see :func:`tltcheck.harness.campaign.run_local`).
 
     Parameters
     ----------
@@ -389,7 +388,7 @@ class CompareJob:
         """The snapshot workers receive (``job`` tells the campaign workers to build a CompareJob)."""
         fp = self.fingerprint()
         _JOBS[fp] = self
-        return {"job": "tltcheck.compare:CompareJob", "fingerprint": fp, "corpus": self.corpus.raw,
+        return {"job": "tltcheck.harness.compare:CompareJob", "fingerprint": fp, "corpus": self.corpus.raw,
                 "source": self.corpus.source, "base": str(Path(self.corpus.source).parent),
                 "output": self.output, "workers": self.workers}
 

@@ -34,18 +34,19 @@ Y={0,1,2}  U  Fa
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Iterable
 
 import numpy as np
 import spot
 
-from .errors import InvalidArgument
-from .logic import canonical_text, parse, to_tree_form
-from .operators import ReachResult, live, pre, rci, reach
-from .system import CTS
+from ..errors import InvalidArgument
+from ..logic import canonical_text, parse, to_tree_form
+from .operators import ReachResult, _gather, _unique, good_pairs, live, pre, rci, reach
+from ..system import CTS
 
-__all__ = ["Node", "TreeBuilder", "Tree", "build_tree", "state_formula_mask", "OPERATOR_SYMBOL"]
+__all__ = ["Node", "TreeBuilder", "IncrementalTreeBuilder", "rci_below_invariant", "Tree", "build_tree",
+           "state_formula_mask", "OPERATOR_SYMBOL"]
 
 OPERATOR_SYMBOL = {"leaf": "", "and": "∧", "or": "∨", "next": "○", "until": "U", "always": "□"}
 
@@ -170,7 +171,7 @@ class TreeBuilder:
         new = {a: system.labels[:, i] for i, a in enumerate(system.ap)}
         changed = {a for a in set(old) | set(new)
                    if a not in old or a not in new or not np.array_equal(old[a], new[a])}
-        out = TreeBuilder.__new__(TreeBuilder)
+        out = type(self).__new__(type(self))  # a subclass keeps its class and its extra tables (copied below)
         out.system = system
         out.cut_to_live = self.cut_to_live
         out.live = self.live
@@ -331,3 +332,94 @@ def build_tree(system: CTS, formula: str | spot.formula, cut_to_live: bool = Tru
         ``tree.root`` is the root set (a boolean mask).
     """
     return TreeBuilder(system, cut_to_live).tree(formula)
+
+
+# ------------------------------------------------------- incremental builder
+def rci_below_invariant(system: CTS, inv: np.ndarray, good_inv: np.ndarray, omega: np.ndarray) -> np.ndarray:
+    """``RCI(Ω ∩ Z)`` for a controlled invariant ``Z``, by removal from ``Z``.
+
+    Parameters
+    ----------
+    system : CTS
+    inv : bool mask
+        ``Z``; must be controlled invariant (``Z ⊆ Pre(Z)``), e.g. ``Live``.
+    good_inv : bool mask over pairs
+        ``good_pairs(system, Z)``, computed once and shared (not modified).
+    omega : bool mask
+
+    Returns
+    -------
+    bool mask
+        The largest controlled invariant subset of ``Ω ∩ Z``.
+
+    Notes
+    -----
+    Every controlled invariant subset of ``Ω ∩ Z`` lies below ``Z``, and the
+    greatest-fixpoint iteration ``Y ↦ Ω ∩ Pre(Y)`` started at ``Z`` (an
+    upper bound, since ``Z ⊆ Pre(Z)``) converges to it. The counters are
+    those of :func:`~tltcheck.tlt.operators.rci`, initialised from ``Z``'s
+    table; only the reverse transitions of removed states are read.
+
+    Examples
+    --------
+    >>> from tltcheck.tlt.operators import live, rci
+    >>> s = CTS.from_edges(3, 1, [0, 1, 2], [0, 0, 0], [1, 2, 0])
+    >>> z = live(s); om = np.array([True, True, False])
+    >>> rci_below_invariant(s, z, good_pairs(s, z), om).tolist() == rci(s, om & z).tolist()
+    True
+    """
+    n, m = system.n_states, system.n_inputs
+    inset = inv & omega
+    frontier = np.flatnonzero(inv & ~omega)
+    if len(frontier) == 0:
+        return inset
+    rindptr, rpair = system.reverse
+    good = good_inv.copy()
+    pair_scratch = np.empty(system.n_pairs, dtype=np.int64)
+    state_scratch = np.empty(n, dtype=np.int64)
+    while len(frontier):
+        pairs = _gather(rindptr, rpair, frontier)
+        pairs = _unique(pairs[good[pairs]], pair_scratch)
+        good[pairs] = False
+        states = pairs // m
+        states = states[inset[states]]
+        if len(states) == 0:
+            break
+        st = _unique(states, state_scratch)
+        # a state leaves when none of its inputs stays good: only the touched ones are looked at
+        alive = good.reshape(n, m)[st].any(axis=1)
+        frontier = st[~alive]
+        inset[frontier] = False
+    return inset
+
+
+class IncrementalTreeBuilder(TreeBuilder):
+    """A :class:`~tltcheck.tlt.tree.TreeBuilder` whose ``G s`` nodes (``s`` a state
+    formula) are computed by :func:`rci_below_invariant` from ``Live``.
+
+    The sets are exactly those of the plain builder (tests compare them);
+    :meth:`relabel` keeps the class and shares the ``Live`` table.
+
+    Examples
+    --------
+    >>> s = CTS.from_edges(3, 1, [0, 1, 2], [0, 0, 0], [1, 2, 2], {"o": [1]})
+    >>> IncrementalTreeBuilder(s).tree("G !o").root.tolist(), TreeBuilder(s).tree("G !o").root.tolist()
+    ([False, False, True], [False, False, True])
+    """
+
+    def __init__(self, system: CTS, cut_to_live: bool = True):
+        super().__init__(system, cut_to_live)
+        self._good_live = good_pairs(system, self.live)
+
+    def relabel(self, system: CTS) -> "IncrementalTreeBuilder":
+        out = super().relabel(system)
+        out._good_live = self._good_live
+        return out
+
+    def _make(self, f: spot.formula):
+        # removal from Live needs Live to be a controlled invariant: without the
+        # cut, self.live is every state, deadlocks included
+        if self.cut_to_live and f.kind() == spot.op_G and f[0].is_boolean():
+            c = self.node(f[0])  # the leaf ⟦s⟧ ∩ Live
+            return self._new("always", f, rci_below_invariant(self.system, self.live, self._good_live, c.set), [c])
+        return super()._make(f)

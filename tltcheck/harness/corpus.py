@@ -38,7 +38,7 @@ the file; ``corpus/compare/`` holds the project's corpora::
     formulas = ["!hazard U goal"]       # optional: formulas of this system only
 
     [[systems]]
-    kind = "random"                     # tltcheck.strategies.draw_system
+    kind = "random"                     # tltcheck.harness.strategies.draw_system
     name = "rnd"
     seeds = [1, 2, 3]                   # one system per seed
     knobs = { max_states = 8, ap = ["a", "b", "c", "d"] }
@@ -62,7 +62,7 @@ needs an atom ``p<i>`` with ``i`` beyond that list is *not* run on the
 system (counted in :attr:`Expansion.skipped`): folding two atoms onto one
 proposition would change the formula's meaning and its class. On a scenario
 the mapped formula, written over region names, is then read by polarity
-(:func:`~tltcheck.abstraction.polarize`): positive literals on the inner
+(:func:`~tltcheck.abstraction.transitions.polarize`): positive literals on the inner
 labelling, negative ones on the outer (DESIGN §7).
 
 Examples
@@ -88,13 +88,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-import numpy as np
 import spot
 import spot.gen as sgen
 
-from .errors import FormulaError, InvalidArgument, ScenarioError, SystemFormatError
-from .records import read_data_file
-from .system import CTS
+from ..errors import FormulaError, InvalidArgument, ScenarioError, SystemFormatError
+from ..records import read_data_file
+from ..system import CTS
 
 __all__ = [
     "FORMAT_TAG",
@@ -249,7 +248,7 @@ class SystemSpec:
         """The system (for a scenario: its abstraction, from the cache when there)."""
         p = self.params
         if self.kind == "grid":
-            from .gridworld import grid_world
+            from ..gridworld import grid_world
 
             regions = {r: _cells(spec) for r, spec in p["regions"].items()}
             return grid_world(p["width"], p["height"], regions, slip=p.get("slip", False),
@@ -259,7 +258,7 @@ class SystemSpec:
 
             return draw_system(RandomSource.for_case(p["seed"], 0, 0), name=self.id, **p.get("knobs", {}))
         if self.kind == "file":
-            from .system import load_system
+            from ..system import load_system
 
             return load_system(p["path"])
         sc = self.scenario()
@@ -268,7 +267,7 @@ class SystemSpec:
 
     def scenario(self):
         """The scenario of a ``scenario`` system."""
-        from .scenario import load_scenario, resolve_scenario
+        from ..abstraction.scenario import load_scenario, resolve_scenario
 
         return load_scenario(resolve_scenario(self.params["scenario"]))
 
@@ -390,8 +389,8 @@ class Corpus:
         the system's own, the extra formulas, then the families."""
         if self._expansion is not None:
             return self._expansion
-        from .abstraction import polarize
-        from .logic import parse
+        from ..abstraction.transitions import polarize
+        from ..logic import parse
 
         pairs: list[Pair] = []
         skipped: dict[str, int] = {}
@@ -444,7 +443,7 @@ class Corpus:
 
 
 def _parse_at(text: str, source: str, fld: str) -> spot.formula:
-    from .logic import parse
+    from ..logic import parse
 
     try:
         return parse(text)
@@ -588,7 +587,7 @@ def _system_entries(v: _V, i: int, e: Any, base: Path) -> list[SystemSpec]:
         if "scenario" not in e:
             raise v.fail(f"{fld}.scenario", "missing required field")
         ref = v.str_(e["scenario"], f"{fld}.scenario")
-        from .scenario import load_scenario, resolve_scenario
+        from ..abstraction.scenario import load_scenario, resolve_scenario
 
         try:
             sc = load_scenario(resolve_scenario(ref))
@@ -651,7 +650,7 @@ def load_corpus_data(data: Any, source: str = "<data>", base: str | Path = ".") 
         raise v.fail("description", "must be a string")
     cmp = v.table(d.get("compare", {}), "compare", ("until", "selection", "time_limit", "memory_limit", "workers",
                                                       "output", "chunk"))
-    from .controller import SELECTIONS, UNTIL_VARIANTS
+    from ..tlt.controller import SELECTIONS, UNTIL_VARIANTS
 
     compare: dict[str, Any] = {}
     for key, universe, default in (("until", UNTIL_VARIANTS, ["set", "layered"]),

@@ -1,43 +1,26 @@
-"""The adaptive controller: a task planner and one incrementally updated tree per known environment.
+"""The paper's case studies: adaptive scenarios, realizations and their exact verification.
 
-The controller's memory is a :class:`~tltcheck.planner.PlanState`: the
-current task and the known environment (plus the operator events fired and
-a saturated step counter). For each known environment it keeps the system
-with that labelling (the true labels of the known propositions, *false* for
-the others) and a tree builder derived from the builder of the environment
-it was first reached from (:meth:`~tltcheck.tree.TreeBuilder.relabel`):
-every subtree whose formula reads no newly known proposition is taken over,
-so after a new obstacle only the new conjunct ``G !a_new`` and the
-conjunctions above it are computed.
-
-The new conjunct's ``RCI`` is itself computed incrementally
-(:class:`IncrementalTreeBuilder`): ``RCI(⟦s⟧ ∩ Live)`` is the greatest
-fixpoint below ``Live``, which is a controlled invariant, so it is reached
-by *removing* states from ``Live`` — starting from ``Live \\ ⟦s⟧`` and
-propagating backwards along the reverse transitions — with the per-pair
-"all successors in Live" table computed once per system. The work is the
-in-degree of the states removed, not the size of the system.
-
-Because the controller is a deterministic function of (state, memory) it is
-a :class:`~tltcheck.protocol.Controller`: :func:`verify` runs the exact
-closed-loop checker on the *true* system with the full specification, and
-returns witnesses where some path violates it.
+An adaptive scenario (format ``tltcheck.adaptive/1``, see ``docs/adaptive.md``)
+names an abstraction scenario, the task, the adaptive controller's options, the
+exploration and the operator events. :func:`realization` runs the adaptive
+controller on the concrete dynamics; :func:`verify` checks its closed loop
+exactly on the true system (the oracle judges the method here, so this module
+sits in the harness, above both).
 
 Examples
 --------
+>>> import numpy as np
 >>> from tltcheck.system import CTS
->>> from tltcheck.planner import Exploration, Planner
+>>> from tltcheck.tlt.adaptive import AdaptiveController
+>>> from tltcheck.tlt.planner import Exploration, Planner
 >>> s = CTS.from_edges(4, 2, [0, 0, 1, 2, 3], [0, 1, 0, 0, 0], [1, 2, 3, 3, 3], {"t": [3], "o": [1]})
 >>> ctl = AdaptiveController(s, "F t", Planner(Exploration({"o": np.array([True, False, False, False])})))
->>> m = ctl.initial_memory(0); m.task == parse("F t & G !o"), ctl.control(0, m).tolist()   # o sensed at 0
-(True, [1])
 >>> verify(ctl, "F t & G !o", [0]).certified_states
 [0]
 """
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
@@ -45,281 +28,17 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 import spot
 
-from .controller import TreeController
-from .errors import InvalidArgument, ScenarioError
-from .scenario import scenario_error
-from .records import read_data_file
-from .logic import canonical_text, parse, to_tree_form
-from .monitor import Monitor
-from .operators import _counts, _gather, _unique, good_pairs
-from .planner import Event, Exploration, Planner, PlanState, sensing_masks
-from .system import CTS
-from .tree import TreeBuilder, state_formula_mask
+from ..abstraction.scenario import scenario_error
+from ..errors import InvalidArgument, ScenarioError
+from ..logic import canonical_text, parse
+from ..records import read_data_file
+from ..tlt.adaptive import ADAPTIVE_SELECTIONS, AdaptiveController
+from ..tlt.monitor import Monitor
+from ..tlt.planner import Event, Exploration, Planner, PlanState, sensing_masks
+from ..tlt.tree import state_formula_mask
 
-__all__ = ["IncrementalTreeBuilder", "rci_below_invariant", "AdaptiveController", "verify", "ADAPTIVE_SELECTIONS",
-           "AdaptiveSpec", "load_adaptive", "resolve_adaptive", "ADAPTIVE_FORMAT", "ADAPTIVE_DIR",
-           "nearest_input", "realization", "regions_visited"]
-
-#: The tree controller's selections, plus ``lexicographic``: among the
-#: offered inputs keep those minimising the worst-case remaining layer of
-#: the first conjunct of the task, then of the second, … (the paper's
-#: Example 4 minimises the completion time of ϕ2 ∨ ϕ3 first).
-ADAPTIVE_SELECTIONS = ("any", "time-optimal", "first", "lexicographic")
-
-
-# ======================================================= incremental RCI
-def rci_below_invariant(system: CTS, inv: np.ndarray, good_inv: np.ndarray, omega: np.ndarray) -> np.ndarray:
-    """``RCI(Ω ∩ Z)`` for a controlled invariant ``Z``, by removal from ``Z``.
-
-    Parameters
-    ----------
-    system : CTS
-    inv : bool mask
-        ``Z``; must be controlled invariant (``Z ⊆ Pre(Z)``), e.g. ``Live``.
-    good_inv : bool mask over pairs
-        ``good_pairs(system, Z)``, computed once and shared (not modified).
-    omega : bool mask
-
-    Returns
-    -------
-    bool mask
-        The largest controlled invariant subset of ``Ω ∩ Z``.
-
-    Notes
-    -----
-    Every controlled invariant subset of ``Ω ∩ Z`` lies below ``Z``, and the
-    greatest-fixpoint iteration ``Y ↦ Ω ∩ Pre(Y)`` started at ``Z`` (an
-    upper bound, since ``Z ⊆ Pre(Z)``) converges to it. The counters are
-    those of :func:`~tltcheck.operators.rci`, initialised from ``Z``'s
-    table; only the reverse transitions of removed states are read.
-
-    Examples
-    --------
-    >>> from tltcheck.operators import live, rci
-    >>> s = CTS.from_edges(3, 1, [0, 1, 2], [0, 0, 0], [1, 2, 0])
-    >>> z = live(s); om = np.array([True, True, False])
-    >>> rci_below_invariant(s, z, good_pairs(s, z), om).tolist() == rci(s, om & z).tolist()
-    True
-    """
-    n, m = system.n_states, system.n_inputs
-    inset = inv & omega
-    frontier = np.flatnonzero(inv & ~omega)
-    if len(frontier) == 0:
-        return inset
-    rindptr, rpair = system.reverse
-    good = good_inv.copy()
-    pair_scratch = np.empty(system.n_pairs, dtype=np.int64)
-    state_scratch = np.empty(n, dtype=np.int64)
-    while len(frontier):
-        pairs = _gather(rindptr, rpair, frontier)
-        pairs = _unique(pairs[good[pairs]], pair_scratch)
-        good[pairs] = False
-        states = pairs // m
-        states = states[inset[states]]
-        if len(states) == 0:
-            break
-        st = _unique(states, state_scratch)
-        # a state leaves when none of its inputs stays good: only the touched ones are looked at
-        alive = good.reshape(n, m)[st].any(axis=1)
-        frontier = st[~alive]
-        inset[frontier] = False
-    return inset
-
-
-class IncrementalTreeBuilder(TreeBuilder):
-    """A :class:`~tltcheck.tree.TreeBuilder` whose ``G s`` nodes (``s`` a state
-    formula) are computed by :func:`rci_below_invariant` from ``Live``.
-
-    The sets are exactly those of the plain builder (tests compare them);
-    :meth:`relabel` keeps the class and shares the ``Live`` table.
-
-    Examples
-    --------
-    >>> s = CTS.from_edges(3, 1, [0, 1, 2], [0, 0, 0], [1, 2, 2], {"o": [1]})
-    >>> IncrementalTreeBuilder(s).tree("G !o").root.tolist(), TreeBuilder(s).tree("G !o").root.tolist()
-    ([False, False, True], [False, False, True])
-    """
-
-    def __init__(self, system: CTS, cut_to_live: bool = True):
-        super().__init__(system, cut_to_live)
-        self._good_live = good_pairs(system, self.live)
-
-    def relabel(self, system: CTS) -> "IncrementalTreeBuilder":
-        out = super().relabel(system)
-        out.__class__ = type(self)  # the base class builds a plain TreeBuilder; the tables carry over
-        out._good_live = self._good_live
-        return out
-
-    def _make(self, f: spot.formula):
-        # removal from Live needs Live to be a controlled invariant: without the
-        # cut, self.live is every state, deadlocks included
-        if self.cut_to_live and f.kind() == spot.op_G and f[0].is_boolean():
-            c = self.node(f[0])  # the leaf ⟦s⟧ ∩ Live
-            return self._new("always", f, rci_below_invariant(self.system, self.live, self._good_live, c.set), [c])
-        return super()._make(f)
-
-
-# ==================================================== adaptive controller
-class AdaptiveController:
-    """Planner + per-environment trees, as a controller of the true system.
-
-    Parameters
-    ----------
-    system : CTS
-        The true system: every proposition with its true labels.
-    formula : str or spot.formula
-        The initial specification ``φ_0``.
-    planner : Planner, optional
-    until, simplify, rules
-        As for :class:`~tltcheck.controller.TreeController`.
-    selection : one of :data:`ADAPTIVE_SELECTIONS`
-    incremental : bool
-        Derive each environment's builder from the previous one (default);
-        ``False`` builds every environment's trees from scratch (the
-        reference the tests and benchmarks compare with).
-    """
-
-    def __init__(self, system: CTS, formula: str | spot.formula, planner: Planner | None = None,
-                 until: str = "set", selection: str = "any", simplify: str = "bdd",
-                 rules: Iterable[str] = (), incremental: bool = True):
-        if selection not in ADAPTIVE_SELECTIONS:
-            raise InvalidArgument(f"selection must be one of {ADAPTIVE_SELECTIONS}, not {selection!r}")
-        self.system = system
-        self.planner = planner if planner is not None else Planner(monitor=Monitor(simplify))
-        if self.planner.monitor.simplify != simplify:
-            raise InvalidArgument("the planner's monitor and the controller must use the same simplify mode")
-        self.until, self.selection, self.simplify = until, selection, simplify
-        self.rules = tuple(rules)
-        self.incremental = incremental
-        self.formula = to_tree_form(parse(formula, system.ap))
-        self._env: dict[frozenset, TreeController] = {}
-        self._cache: dict[tuple, np.ndarray] = {}
-        self._upd: dict[tuple, PlanState] = {}
-        #: per environment: how many subtrees were taken over, and seconds to derive it
-        self.env_stats: dict[frozenset, dict] = {}
-        hidden = self.planner.exploration.hidden_props(frozenset())
-        unknown = hidden - set(system.ap)
-        if unknown:
-            raise InvalidArgument(f"explored propositions not in the system: {sorted(unknown)}")
-        # derived transition arrays (reverse CSR, pair index) are computed once on the
-        # true system and shared by every environment's system (CTS.with_labels)
-        system.reverse  # noqa: B018
-        self._root_env = self.env(frozenset(system.ap) - hidden, None)
-
-    # --------------------------------------------------------- environments
-    def env_labels(self, known: frozenset) -> np.ndarray:
-        """The label matrix of the known environment: hidden propositions read false."""
-        hidden = self.planner.exploration.hidden_props(known)
-        lab = self.system.labels.copy()
-        for i, a in enumerate(self.system.ap):
-            if a in hidden:
-                lab[:, i] = False
-        return lab
-
-    def _visible(self, known: frozenset) -> frozenset:
-        """The propositions with their true labels in the environment ``known``
-        (a proposition of two regions stays hidden until both are known, so
-        ``known`` itself is not the key)."""
-        return frozenset(self.system.ap) - self.planner.exploration.hidden_props(known)
-
-    def env(self, known: frozenset, parent: frozenset | None) -> TreeController:
-        """The tree controller of the environment ``known`` (built on first use,
-        derived from the environment ``parent``'s builder)."""
-        props = self._visible(known)
-        got = self._env.get(props)
-        if got is not None:
-            return got
-        t0 = time.perf_counter()
-        sys_k = self.system.with_labels(self.env_labels(known), self.system.ap)
-        base = self._env.get(self._visible(parent)) if parent is not None else None
-        if self.incremental and base is not None:
-            builder = base.builder.relabel(sys_k)
-        else:
-            builder = (IncrementalTreeBuilder if self.incremental else TreeBuilder)(sys_k)
-        sel = "any" if self.selection == "lexicographic" else self.selection
-        ctl = TreeController(sys_k, self.formula, until=self.until, selection=sel, simplify=self.simplify,
-                             rules=self.rules, builder=builder)
-        ctl.monitor = self.planner.monitor  # one canonical form for every environment's tasks
-        self._env[props] = ctl
-        self.env_stats[props] = {"known": sorted(props), "reused": builder.stats["reused"],
-                                 "derive_seconds": time.perf_counter() - t0}
-        return ctl
-
-    def _ctl(self, m: PlanState) -> TreeController:
-        got = self._env.get(self._visible(m.known))
-        return got if got is not None else self.env(m.known, None)
-
-    # ------------------------------------------------------------- protocol
-    def initial_memory(self, x0: int) -> PlanState:
-        m = self.planner.initial(self.system, self.formula, int(x0))
-        ctl = self.env(m.known, self._root_env_known())
-        # the commit rule needs the tree; it is a no-op without rules
-        return m._replace(task=ctl.apply_rules(m.task, int(x0)))
-
-    def _root_env_known(self) -> frozenset:
-        return frozenset(self.system.ap) - self.planner.exploration.hidden_props(frozenset())
-
-    def control(self, x: int, m: PlanState) -> np.ndarray:
-        key = (int(x), m.task, m.known)
-        got = self._cache.get(key)
-        if got is None:
-            ctl = self._ctl(m)
-            got = ctl.control(int(x), m.task)
-            if self.selection == "lexicographic" and len(got) > 1:
-                got = self._lexicographic(ctl, int(x), m.task, got)
-            self._cache[key] = got
-        return got
-
-    def update(self, m: PlanState, x: int, u: int, x_next: int) -> PlanState:
-        # the planner reads the states, never the input: one computation per (m, x, x')
-        key = (m, int(x), int(x_next))
-        got = self._upd.get(key)
-        if got is None:
-            got = self._update(m, int(x), int(x_next))
-            self._upd[key] = got
-        return got
-
-    def _update(self, m: PlanState, x: int, x_next: int) -> PlanState:
-        ctl = self._ctl(m)
-        letter = ctl.system.label_of(int(x))  # the label in the known environment
-        nxt = self.planner.step(self.system, m, int(x), int(x_next), letter)
-        ctl2 = self.env(nxt.known, m.known)
-        return nxt._replace(task=ctl2.apply_rules(nxt.task, int(x_next)))
-
-    def memory_to_json(self, m: PlanState) -> dict:
-        return m.to_json()
-
-    def describe(self) -> dict:
-        return {"kind": "adaptive", "formula": canonical_text(self.formula), "until": self.until, "selection": self.selection,
-                "simplify": self.simplify, "rules": list(self.rules),
-                "explored": sorted(self.planner.exploration.sensed_at), "events": [e.name for e in self.planner.events]}
-
-    # -------------------------------------------------------------- queries
-    def control_set(self, x: int, m: PlanState) -> np.ndarray:
-        """``C_{φ_k}(x)`` in the known environment, as a boolean mask (before selection)."""
-        return self._ctl(m).control_set(int(x), m.task)
-
-    def tree_of(self, m: PlanState):
-        return self._ctl(m).tree_of(m.task)
-
-    def trace(self, cells: Sequence[int], inputs: Sequence[int]) -> list[PlanState]:
-        """The memories along a recorded run (cells ``x_0..x_K``, inputs ``u_0..``)."""
-        mem = [self.initial_memory(int(cells[0]))]
-        for k, u in enumerate(inputs):
-            if k + 1 >= len(cells):
-                break
-            mem.append(self.update(mem[-1], int(cells[k]), int(u), int(cells[k + 1])))
-        return mem
-
-    def _lexicographic(self, ctl: TreeController, x: int, task: spot.formula, offered: np.ndarray) -> np.ndarray:
-        node = ctl.builder.node(task)
-        keep = np.zeros(self.system.n_inputs, dtype=bool)
-        keep[offered] = True
-        for c in (node.children if node.kind == "and" else (node,)):
-            # the tree controller's worst-case remaining layer of this conjunct's pending untils
-            cost = np.where(keep, ctl.input_costs(c, x), np.iinfo(np.int64).max)
-            keep &= cost == cost.min()
-        return np.flatnonzero(keep)
+__all__ = ["verify", "AdaptiveSpec", "load_adaptive", "load_adaptive_data", "resolve_adaptive", "ADAPTIVE_FORMAT",
+           "ADAPTIVE_DIR", "nearest_input", "realization", "regions_visited"]
 
 
 def verify(controller: AdaptiveController, formula: str | spot.formula | None = None, starts=None, **kw):
@@ -328,9 +47,9 @@ def verify(controller: AdaptiveController, formula: str | spot.formula | None = 
     ``formula`` defaults to the initial specification conjoined with every
     explored region's conjunct (the full specification in the true
     environment). Returns the checker's
-    :class:`~tltcheck.checker.CheckResult` (certified starts, witnesses).
+    :class:`~tltcheck.exact.checker.CheckResult` (certified starts, witnesses).
     """
-    from .checker import check_closed_loop
+    from ..exact.checker import check_closed_loop
 
     if formula is None:
         p = controller.planner
@@ -358,7 +77,7 @@ class AdaptiveSpec:
     source: str
     name: str
     description: str
-    scenario: Any  # tltcheck.scenario.Scenario
+    scenario: Any  # tltcheck.abstraction.scenario.Scenario
     formula: str
     x0: list[float]
     controller: dict
@@ -373,7 +92,7 @@ class AdaptiveSpec:
 
     def build(self, use_cache: bool = True, progress: bool | None = False):
         """``(abstraction, AdaptiveController)`` for this scenario."""
-        from .abstraction import polarize, region_props
+        from ..abstraction.transitions import polarize, region_props
 
         ab, _ = self.scenario.abstraction(use_cache=use_cache, progress=progress)
         regions = self.scenario.regions()
@@ -407,7 +126,7 @@ class AdaptiveSpec:
         return ab, ctl
 
     def verify_formula(self) -> str:
-        from .abstraction import polarize
+        from ..abstraction.transitions import polarize
 
         names = list(self.scenario.regions_spec)
         f = self.verify.get("formula")
@@ -424,7 +143,7 @@ def _str(v, source, fld):
 
 
 def _formula_field(text, names, source, fld):
-    from .errors import FormulaError
+    from ..errors import FormulaError
 
     _str(text, source, fld)
     try:
@@ -436,7 +155,7 @@ def _formula_field(text, names, source, fld):
 
 def load_adaptive_data(data: Any, source: str, base_dir: Path | None = None) -> AdaptiveSpec:
     """Validate a parsed adaptive scenario; every error names ``source`` and the field."""
-    from .scenario import load_scenario, resolve_scenario
+    from ..abstraction.scenario import load_scenario, resolve_scenario
 
     if not isinstance(data, dict):
         raise _err(source, None, "the top level must be a table")
@@ -594,7 +313,7 @@ def resolve_adaptive(name_or_path: str) -> Path:
 
 # ============================================================ online runs
 def nearest_input(points: np.ndarray, nominal: Sequence[float]):
-    """A selection rule for :func:`~tltcheck.simulation.simulate`: the offered
+    """A selection rule for :func:`~tltcheck.abstraction.simulation.simulate`: the offered
     input closest to ``nominal`` (Euclidean; ties to the smaller index)."""
     pts = np.asarray(points, dtype=float)
     nom = np.asarray(nominal, dtype=float)
@@ -618,8 +337,8 @@ def realization(ab, ctl: AdaptiveController, x0: Sequence[float], steps: int, se
     after each sensing event whose applied input differs from the nominal
     one (where the manoeuvre starts).
     """
-    from .abstraction import polarize
-    from .simulation import simulate
+    from ..abstraction.transitions import polarize
+    from ..abstraction.simulation import simulate
 
     until = None
     if stop_when is not None:

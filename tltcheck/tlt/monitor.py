@@ -34,8 +34,8 @@ from typing import Iterable
 import spot
 import buddy  # noqa: E402  (spot must be imported first)
 
-from .errors import InvalidArgument
-from .logic import TEMPORAL_KINDS, _OP_STRONG_X, to_tree_form
+from ..errors import InvalidArgument
+from ..logic import _OP_STRONG_X, to_tree_form
 
 __all__ = ["Monitor", "SIMPLIFY_MODES", "progress"]
 

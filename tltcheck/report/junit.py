@@ -24,8 +24,8 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Mapping, Sequence
 
-from .errors import ScenarioError
-from .records import write_text_atomic
+from ..errors import ScenarioError
+from ..records import write_text_atomic
 
 __all__ = ["junit_xml", "write_junit"]
 
@@ -104,7 +104,7 @@ def junit_xml(campaigns: Mapping[str, Sequence[dict]]) -> str:
 
 def write_junit(paths: Sequence[str | Path], out: str | Path) -> dict:
     """Write the JUnit XML of campaign result files; returns counts per suite."""
-    from .report import load_results
+    from .html import load_results
 
     campaigns: dict[str, list[dict]] = {}
     for p in paths:

@@ -1,8 +1,8 @@
 """Resumable property-based soundness campaigns (``tltcheck campaign``).
 
 A campaign is a TOML file naming how cases are drawn (a system generator
-and a formula generator from :mod:`tltcheck.strategies`, with their knobs),
-which properties of :mod:`tltcheck.properties` to check, the until variants
+and a formula generator from :mod:`tltcheck.harness.strategies`, with their knobs),
+which properties of :mod:`tltcheck.harness.properties` to check, the until variants
 × selections of the controller, the number of cases, the seed, per-case time
 and memory limits and the number of workers. ``docs/campaigns.md`` describes
 the file; ``corpus/campaigns/`` holds the project's campaigns.
@@ -10,7 +10,7 @@ the file; ``corpus/campaigns/`` holds the project's campaigns.
 How a campaign keeps its promises
 ---------------------------------
 *Deterministic cases.* Case ``i`` is drawn from a numpy generator seeded by
-``(seed, i)`` alone (:meth:`~tltcheck.strategies.RandomSource.for_case`), so
+``(seed, i)`` alone (:meth:`~tltcheck.harness.strategies.RandomSource.for_case`), so
 it is the same case on every run, every worker and every machine, whatever
 order cases run in.
 
@@ -58,19 +58,19 @@ import sys
 import time
 import traceback
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 import spot
 
-from .errors import InvalidArgument, ScenarioError, TltcheckError
-from .logic import atoms, formula_size, parse
+from ..errors import InvalidArgument, ScenarioError, TltcheckError
+from ..logic import atoms, formula_size, parse
 from .properties import PROPERTIES, VIOLATED, CaseContext, PropertyResult, run_property
-from .records import append_jsonl, make_dir, read_data_file, to_jsonable, write_json_atomic
+from ..records import append_jsonl, make_dir, read_data_file, to_jsonable, write_json_atomic
 from .strategies import FORMULA_GENERATORS, SYSTEM_GENERATORS, Case, RandomSource, formula_text
-from .system import CTS
+from ..system import CTS
 
 __all__ = [
     "CampaignConfig",
@@ -91,7 +91,7 @@ __all__ = [
 CASE_FORMAT = "tltcheck.campaign-case/1"
 
 try:  # the controller module names its variants; fall back while it is absent
-    from .controller import SELECTIONS, UNTIL_VARIANTS
+    from ..tlt.controller import SELECTIONS, UNTIL_VARIANTS
 except ImportError:  # pragma: no cover
     UNTIL_VARIANTS, SELECTIONS = ("set", "layered"), ("any", "time-optimal", "first")
 
@@ -571,8 +571,8 @@ def _closed_loop_witness(case: Case, result: PropertyResult, until: str, selecti
     if not result.violated or x is None:
         return {}
     try:
-        from .checker import check_closed_loop
-        from .controller import TreeController
+        from ..exact.checker import check_closed_loop
+        from ..tlt.controller import TreeController
 
         ctl = TreeController(case.system, case.formula, until=until, selection=selection)
         res = check_closed_loop(case.system, case.formula, ctl, starts=[int(x)])
@@ -695,7 +695,7 @@ def _worker_main(conn, snapshot: dict, parent_end=None, parent_pid: int | None =
 def _job_from_snapshot(snapshot: dict) -> Any:
     """The job a worker runs: a campaign, or another job that reuses these isolated workers.
 
-    Other jobs (for instance :class:`tltcheck.compare.CompareJob`) put
+    Other jobs (for instance :class:`tltcheck.harness.compare.CompareJob`) put
     ``"job": "module:Class"`` in their snapshot; the class has
     ``from_snapshot``, ``evaluate_case(index, arm_shrink)``,
     ``describe_case(index)`` and the attributes ``time_limit``,

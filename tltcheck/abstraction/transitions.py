@@ -1,11 +1,11 @@
 """Sound finite abstraction of continuous dynamics (DESIGN §7).
 
 The pipeline: a :class:`Grid` of cells over a box working space, a finite
-:class:`InputSet`, a disturbance box, and a :class:`~tltcheck.dynamics.Model`
+:class:`InputSet`, a disturbance box, and a :class:`~tltcheck.abstraction.dynamics.Model`
 give :func:`build_transitions`, the CSR relation ``Post(cell, u)``:
 
 - every cell some point of ``cell`` reaches under ``u`` and some disturbance
-  is in ``Post(cell, u)`` (the model's :meth:`~tltcheck.dynamics.Model.image_box`
+  is in ``Post(cell, u)`` (the model's :meth:`~tltcheck.abstraction.dynamics.Model.image_box`
   over-approximates the image; every grid cell whose *closed* box meets it
   is a successor);
 - if the image box is not inside the working space (the union of the
@@ -33,7 +33,7 @@ whose ``key`` is a content hash of every parameter of the transitions, and
 
 Examples
 --------
->>> from tltcheck.dynamics import get_model
+>>> from tltcheck.abstraction.dynamics import get_model
 >>> grid = Grid.from_bounds([0.0], [4.0], [1.0])
 >>> inputs = InputSet(np.array([[1.0]]))
 >>> model = get_model("single_integrator", dim=1)
@@ -62,8 +62,8 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 
 from .dynamics import Model, get_model
-from .errors import InvalidArgument, ScenarioError
-from .system import CTS
+from ..errors import InvalidArgument, ScenarioError
+from ..system import CTS
 
 __all__ = [
     "Grid",
@@ -446,7 +446,7 @@ def polarize(formula, regions: Iterable[str]):
     >>> str(polarize("F a5 & G !a5", ["a5"]))
     'Fa5_in & G!a5_out'
     """
-    from .logic import parse, rename_literals
+    from ..logic import parse, rename_literals
 
     names = list(regions)
     f = parse(formula, names)
@@ -686,7 +686,7 @@ def build_transitions(model: Model, grid: Grid, inputs: InputSet, disturbance=No
 
 # ================================================================ persistence
 def _canonical(obj: Any) -> str:
-    from .records import to_jsonable
+    from ..records import to_jsonable
 
     return json.dumps(to_jsonable(obj), sort_keys=True, separators=(",", ":"))
 
@@ -841,7 +841,7 @@ class Abstraction:
         """Write ``path`` (``.npz``: the CSR arrays) and ``path`` with suffix
         ``.json`` (format tag, parameters, key, checksum, regions, sizes).
         Both are written through a temporary file and a rename."""
-        from .records import write_json_atomic
+        from ..records import write_json_atomic
 
         path = Path(path).with_suffix(".npz")
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -922,7 +922,7 @@ def _checksum(indptr: np.ndarray, succ: np.ndarray) -> str:
 
 
 def _version() -> str:
-    from . import __version__
+    from .. import __version__
 
     return __version__
 

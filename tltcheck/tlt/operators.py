@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .system import CTS
+from ..system import CTS
 
 __all__ = ["ReachResult", "good_pairs", "pre", "inputs_into", "reach", "rci", "live"]
 

@@ -1,7 +1,7 @@
 """Soundness reports from comparison and campaign results (``tltcheck report``).
 
 :func:`build_report` reads result files — comparison runs
-(:mod:`tltcheck.compare`) and campaigns (:mod:`tltcheck.campaign`), each a
+(:mod:`tltcheck.harness.compare`) and campaigns (:mod:`tltcheck.harness.campaign`), each a
 ``results.jsonl`` — and computes the report as one JSON-ready record;
 :func:`write_report` writes it three ways:
 
@@ -21,11 +21,11 @@
 The findings matrix
 -------------------
 Rows are formula classes (Spot's :func:`spot.mp_class`, see
-:data:`tltcheck.corpus.FORMULA_CLASSES`), columns until variant ×
+:data:`tltcheck.harness.corpus.FORMULA_CLASSES`), columns until variant ×
 selection, and a cell counts the pairs by verdict (worst first):
 ``violated`` (``certified ⊄ root ∩ W``), ``over-claims`` (``root ⊄ W``),
 ``stuck`` (``certified ⊊ root ⊆ W``), ``sound`` (``certified = root ⊆ W``);
-see :func:`tltcheck.compare.verdict`. Campaign cases enter the same matrix
+see :func:`tltcheck.harness.compare.verdict`. Campaign cases enter the same matrix
 from their properties ``certified_subset_root_winning`` and
 ``root_subset_winning``.
 
@@ -55,9 +55,9 @@ import statistics
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
-from .corpus import FORMULA_CLASSES, formula_class
-from .errors import ScenarioError
-from .records import machine_info, write_json_atomic, write_text_atomic
+from ..harness.corpus import FORMULA_CLASSES, formula_class
+from ..errors import ScenarioError
+from ..records import machine_info, write_json_atomic, write_text_atomic
 
 __all__ = ["load_results", "build_report", "render_html", "render_markdown", "write_report", "REPORT_FORMAT"]
 
@@ -168,7 +168,7 @@ def _campaign_cells(rec: dict) -> list[tuple[str, str, dict]]:
 
 def build_report(records: Sequence[dict], *, sources: Sequence[str] = (), title: str = "tltcheck soundness report") -> dict:
     """The report as one JSON-ready record (see the module docstring)."""
-    from . import __version__
+    from .. import __version__
 
     findings: dict[str, dict[str, dict]] = {}
     variants: list[str] = []
@@ -420,8 +420,8 @@ def _run_strip(run: Mapping) -> str:
 
 
 def _graph(system: Mapping, highlight: Iterable[int] = ()) -> str:
-    from .errors import SystemFormatError
-    from .system import CTS
+    from ..errors import SystemFormatError
+    from ..system import CTS
 
     try:  # the stored system file, read by the system's own reader (states may be names)
         cts = CTS.from_dict(system, "<witness system>")

@@ -1,7 +1,7 @@
 """Figures of adaptive runs (matplotlib, Agg backend): the paper's Fig. 9 and Fig. 10.
 
 Every function takes an optional ``ax`` and returns it, so figures compose.
-Inputs are plain data: regions as :class:`~tltcheck.abstraction.Region`,
+Inputs are plain data: regions as :class:`~tltcheck.abstraction.transitions.Region`,
 runs as the JSON records written by ``tltcheck run``.
 
 - :func:`plot_workspace` — the working space with its regions (boxes);
@@ -13,7 +13,7 @@ runs as the JSON records written by ``tltcheck run``.
 
 Examples
 --------
->>> from tltcheck.abstraction import Region
+>>> from tltcheck.abstraction.transitions import Region
 >>> ax = plot_workspace({"o": Region.boxes([[1, 2, 0, 1]])}, [0, 0], [4, 2])
 >>> ax = plot_trajectories([{"states": [[0.5, 0.5], [3.5, 1.5]], "events": []}], ax=ax)
 >>> len(ax.lines)

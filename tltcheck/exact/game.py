@@ -51,9 +51,9 @@ import numpy as np
 import spot  # spot before buddy: spottl ships buddy inside the spot package
 import buddy
 
-from .logic import canonical_text
-from .logic import translate as translate_safely
-from .system import CTS
+from ..logic import canonical_text
+from ..logic import translate as translate_safely
+from ..system import CTS
 
 __all__ = [
     "ParityAutomaton",
@@ -546,8 +546,8 @@ def solve_game(
     FormulaError, UnknownPropositionError
         for a formula that does not parse or names an unknown proposition.
     """
-    from .errors import InvalidArgument
-    from .logic import parse
+    from ..errors import InvalidArgument
+    from ..logic import parse
 
     if builder not in ("hoa", "new_edge"):
         raise InvalidArgument(f"unknown arena builder {builder!r}; expected 'hoa' or 'new_edge'")

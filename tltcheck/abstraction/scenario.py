@@ -1,7 +1,7 @@
 """Corpus scenarios: continuous dynamics, grid, regions and specification as data.
 
 A scenario file (TOML, or JSON with the same structure) names a registered
-model (:mod:`tltcheck.dynamics`) and its parameters; nothing in it is ever
+model (:mod:`tltcheck.abstraction.dynamics`) and its parameters; nothing in it is ever
 executed. Every mistake is reported as a :class:`~tltcheck.errors.ScenarioError`
 naming the file and the field. Format ``tltcheck.scenario/1``::
 
@@ -70,10 +70,10 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .abstraction import Abstraction, Grid, InputSet, Region, cached_transitions
+from .transitions import Abstraction, Grid, InputSet, Region, cached_transitions
 from .dynamics import Model, get_model
-from .errors import InvalidArgument, ScenarioError
-from .records import read_data_file
+from ..errors import InvalidArgument, ScenarioError
+from ..records import read_data_file
 
 __all__ = ["Scenario", "load_scenario", "load_scenario_data", "resolve_scenario", "FORMAT_TAG", "CORPUS_DIR"]
 
@@ -317,8 +317,8 @@ def load_scenario_data(data: Any, source: str = "<data>") -> Scenario:
     formulas = spec.get("formulas", {})
     if not isinstance(formulas, dict) or not all(isinstance(v, str) for v in formulas.values()):
         raise _err(source, "specification.formulas", "must be a table of formula strings")
-    from .errors import FormulaError
-    from .logic import parse
+    from ..errors import FormulaError
+    from ..logic import parse
 
     for fld, text in [("specification.formula", formula)] + [(f"specification.formulas.{k}", v) for k, v in formulas.items()]:
         if text is None:

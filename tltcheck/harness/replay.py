@@ -1,0 +1,69 @@
+"""Replaying a witness with its controller rebuilt from the witness's own description.
+
+The exact side (:mod:`tltcheck.exact.checker`) replays a witness on its own
+system and formula; rebuilding a *tree* controller needs the method under
+test, which the oracle never imports. This module sits above both and joins
+them: :func:`controller_from_description` rebuilds tree controllers (from
+:mod:`tltcheck.tlt`) and game strategies (from :mod:`tltcheck.exact`), and
+:func:`replay_witness` is the checker's replay with that factory.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Mapping
+
+import spot
+
+from ..errors import FormulaError, InvalidArgument, WitnessError
+from ..exact.checker import GAME_KINDS, TREE_KINDS, ReplayResult
+from ..exact.checker import replay_witness as _replay
+from ..protocol import Controller
+from ..system import CTS
+
+__all__ = ["controller_from_description", "replay_witness"]
+
+
+def controller_from_description(description: Mapping, system: CTS, formula: spot.formula) -> Controller | None:
+    """The ``controller_factory`` of :func:`replay_witness`.
+
+    ``tlt``/``tree`` descriptions rebuild a
+    :class:`~tltcheck.tlt.controller.TreeController` with the recorded options;
+    game descriptions re-solve the game and take its strategy; ``none``
+    returns ``None`` (nothing to rebuild).
+
+    Raises
+    ------
+    WitnessError
+        for a kind it does not know.
+    """
+    kind = description.get("kind")
+    if kind == "none":
+        return None
+    if kind in TREE_KINDS:
+        from ..tlt.controller import TreeController
+
+        opts = {k: description[k] for k in ("until", "selection", "simplify", "rules") if k in description}
+        if isinstance(description.get("options"), Mapping):
+            opts.update(description["options"])
+        for k, v in opts.items():
+            ok = (isinstance(v, list) and all(isinstance(r, str) for r in v)) if k == "rules" else isinstance(v, str)
+            if not ok:
+                raise WitnessError(f"field 'controller.{k}' must be {'a list of rule names' if k == 'rules' else 'a string'}, got {v!r}")
+        try:
+            return TreeController(system, description.get("formula", str(formula)), **opts)
+        except (InvalidArgument, FormulaError, TypeError) as exc:
+            raise WitnessError(f"field 'controller': cannot rebuild the tree controller: {exc}") from None
+    if kind in GAME_KINDS:
+        from ..exact.game import solve_game
+
+        opts = dict(description.get("options", {})) if isinstance(description.get("options"), Mapping) else {}
+        return solve_game(system, description.get("formula", str(formula)), **opts).strategy()
+    raise WitnessError(f"unknown controller kind {kind!r} in the witness (known: none, {', '.join(TREE_KINDS + GAME_KINDS)})")
+
+
+def replay_witness(witness: str | Path | Mapping, *, controller: Controller | None = None) -> ReplayResult:
+    """:func:`tltcheck.exact.checker.replay_witness` with the controller rebuilt
+    from the witness's description (:func:`controller_from_description`)
+    unless one is given."""
+    return _replay(witness, controller_from_description, controller=controller)

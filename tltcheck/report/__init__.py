@@ -1,0 +1,1 @@
+"""Reports: the HTML/Markdown soundness report, JUnit XML and case-study figures."""
