@@ -1,4 +1,4 @@
-"""Soundness and exactness of the finite abstraction (DESIGN §7), scenarios, persistence, closed loop."""
+"""Soundness and exactness of the finite abstraction (docs/semantics.md §7), scenarios, persistence, closed loop."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The exact closed-loop checker (DESIGN §6) against independent definitions.
+"""The exact closed-loop checker (docs/semantics.md §6) against independent definitions.
 
 A wrong "certified" is the worst bug tltcheck could ship, so the checker is
 tested against three references that share none of its code:

@@ -80,7 +80,7 @@ def test_records_are_consistent_on_random_cases(system, formula):
         assert ref["game_says_losing"] and ref["refuted"], ref
     for run in rec["runs"]:
         cert = set(run["certified"])
-        assert cert <= root & W, run  # DESIGN §6 invariants
+        assert cert <= root & W, run  # docs/semantics.md §6 invariants
         assert run["verdict"] == ("over-claims" if over else "stuck" if root - cert else "sound")
 
 

@@ -1,4 +1,4 @@
-"""The online controller: control sets against DESIGN §5 written naively, and
+"""The online controller: control sets against docs/semantics.md §5 written naively, and
 the paper's Examples 2-4 on a grid version of the Example 1 workspace."""
 
 import numpy as np
@@ -21,7 +21,7 @@ AP = ("a", "b")
 
 
 def naive_cset(s, f, x, live, until):
-    """C_ψ(x) of DESIGN §5, from the naive rule-table sets."""
+    """C_ψ(x) of docs/semantics.md §5, from the naive rule-table sets."""
     P = brute.post_sets(s)
     m = s.n_inputs
     Y = naive(s, f, live)

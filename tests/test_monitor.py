@@ -56,7 +56,7 @@ def test_canonical_form_keeps_the_function_and_the_temporal_subformulas(f):
 
 
 def test_reachable_tasks_stay_finite():
-    """DESIGN §5's example: plain constant propagation grows without bound; the BDD form does not."""
+    """docs/semantics.md §5's example: plain constant propagation grows without bound; the BDD form does not."""
     f = to_tree_form(spot.formula("F((q | F!p) R Fq)"))
     for mode, bounded in (("bdd", True), ("none", False)):
         mon = Monitor(mode)

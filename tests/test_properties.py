@@ -1,4 +1,4 @@
-"""The soundness properties: the invariants DESIGN §6 requires hold on random
+"""The soundness properties: the invariants docs/semantics.md §6 requires hold on random
 cases (ci profile), and each check reports a planted violation with a witness."""
 
 import numpy as np

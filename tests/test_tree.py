@@ -1,4 +1,4 @@
-"""The tree's root sets against the rule table of DESIGN §4, evaluated naively."""
+"""The tree's root sets against the rule table of docs/semantics.md §4, evaluated naively."""
 
 import numpy as np
 import networkx as nx

@@ -1,10 +1,10 @@
-"""The LTL front end on Spot (DESIGN §2).
+"""The LTL front end on Spot (docs/semantics.md §2).
 
 Formulas are written in Spot's LTL syntax and parsed by Spot. This module
 turns text into a checked :class:`spot.formula` (with errors that give the
 column of a syntax error, name an unknown proposition, or refuse PSL/SERE),
 puts it in negation normal form, and rewrites every LTL operator into the
-operators the tree knows (DESIGN §2)::
+operators the tree knows (docs/semantics.md §2)::
 
     F p = true U p        p W q = (p U q) | G p
     p R q = q W (p & q)   p M q = q U (p & q)     X[!] p = X p
@@ -172,7 +172,7 @@ def rename_literals(f: spot.formula, positive: dict[str, str], negative: dict[st
 
     A positive occurrence ``a`` becomes ``positive[a]`` and a negated one
     ``!a`` becomes ``!negative[a]`` (the inner and outer labellings of a
-    region, DESIGN §7). Propositions in neither map are left alone.
+    region, docs/semantics.md §7). Propositions in neither map are left alone.
 
     Examples
     --------

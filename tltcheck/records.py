@@ -1,4 +1,4 @@
-"""Plain, JSON-ready records, and writing them safely (DESIGN §8).
+"""Plain, JSON-ready records, and writing them safely (docs/semantics.md §8).
 
 Examples
 --------

@@ -1,4 +1,4 @@
-"""Finite controlled transition systems (DESIGN §1).
+"""Finite controlled transition systems (docs/semantics.md §1).
 
 A :class:`CTS` holds states ``0..n-1``, inputs ``0..m-1`` and ``Post`` as CSR
 arrays over the pairs ``p = x * m + u``: the successors of pair ``p`` are
@@ -257,7 +257,7 @@ class CTS:
         return np.flatnonzero(self.admissible[int(x)])
 
     def deadlocks(self) -> np.ndarray:
-        """States with no admissible input (DESIGN §1: they satisfy no formula)."""
+        """States with no admissible input (docs/semantics.md §1: they satisfy no formula)."""
         return np.flatnonzero(~self.admissible.any(axis=1))
 
     @cached_property

@@ -1,4 +1,4 @@
-"""Continuous dynamics with bounded disturbance, and how to bound their images (DESIGN §7).
+"""Continuous dynamics with bounded disturbance, and how to bound their images (docs/semantics.md §7).
 
 A *model* is a discrete-time map ``x+ = F(x, u, w)`` over one sampling time
 (an ODE is integrated inside :meth:`Model.step`) together with a sound

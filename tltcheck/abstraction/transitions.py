@@ -1,4 +1,4 @@
-"""Sound finite abstraction of continuous dynamics (DESIGN §7).
+"""Sound finite abstraction of continuous dynamics (docs/semantics.md §7).
 
 The pipeline: a :class:`Grid` of cells over a box working space, a finite
 :class:`InputSet`, a disturbance box, and a :class:`~tltcheck.abstraction.dynamics.Model`
@@ -434,7 +434,7 @@ def region_props(name: str) -> tuple[str, str]:
 
 
 def polarize(formula, regions: Iterable[str]):
-    """Read a formula over region names by polarity (DESIGN §7).
+    """Read a formula over region names by polarity (docs/semantics.md §7).
 
     In negation normal form a positive literal ``r`` becomes ``r_in`` and a
     negative one ``!r`` becomes ``!r_out``.

@@ -1,4 +1,4 @@
-"""``tltcheck check`` and ``tltcheck replay``: exact closed-loop checking (DESIGN §6).
+"""``tltcheck check`` and ``tltcheck replay``: exact closed-loop checking (docs/semantics.md §6).
 
 ``check SYSTEM.json --formula F`` builds the TLT controller, checks its
 closed loop exactly from every state and prints the root set (the tree's

@@ -1,4 +1,4 @@
-"""Exact closed-loop checking with replayable witnesses (DESIGN §6).
+"""Exact closed-loop checking with replayable witnesses (docs/semantics.md §6).
 
 Given a system, an LTL formula ``φ`` and any controller of the
 :mod:`~tltcheck.protocol` (initial memory, set-valued control map, memory
@@ -18,7 +18,7 @@ How it decides
 3. **Product.** Node ``(c, q)`` means "at configuration ``c``, the automaton
    in ``q`` has not yet read ``L(x_c)``"; so the product's start node for
    ``x0`` is ``((x0, m0), q_init)`` and the first letter read is ``L(x0)``
-   (DESIGN §1). Each automaton edge is evaluated once per *distinct* label
+   (docs/semantics.md §1). Each automaton edge is evaluated once per *distinct* label
    of the system, not once per transition.
 4. **Emptiness.** Strongly connected components of the explicit product
    (``scipy.sparse.csgraph``); an SCC is accepting when it has an internal

@@ -1,4 +1,4 @@
-"""The automaton baseline: the exact winning set as a parity game (DESIGN §3).
+"""The automaton baseline: the exact winning set as a parity game (docs/semantics.md §3).
 
 The formula is translated by Spot into a deterministic, complete, coloured
 parity automaton (``parity max odd``). The product *game* with the system
@@ -14,7 +14,7 @@ Colour 0 on the controller's edges never decides a play: every cycle of the
 arena also crosses a disturbance edge, whose colour is ≥ 0, and the
 condition reads the *largest* colour seen infinitely often. A deadlock ``x``
 gives controller vertices without successors, which Spot's solver counts as
-lost by their owner — the controller — as DESIGN §1 requires.
+lost by their owner — the controller — as docs/semantics.md §1 requires.
 
 A start state ``x0`` is the vertex ``(x0, δ(q0, L(x0)))``: the automaton has
 already read the first letter, the label of ``x0``. The exact winning set W
@@ -242,7 +242,7 @@ def _ranges(starts: np.ndarray, lens: np.ndarray) -> tuple[np.ndarray, np.ndarra
 
 
 def build_game(system: CTS, pa: ParityAutomaton, reachable_only: bool = False) -> GameArena:
-    """The product game of DESIGN §3 as arrays, without any Python loop over edges.
+    """The product game of docs/semantics.md §3 as arrays, without any Python loop over edges.
 
     With ``reachable_only``, only the vertices reachable from the start
     vertices ``(x0, δ(q0, L(x0)))`` of all states are kept: W and the
@@ -456,7 +456,7 @@ class GameResult:
     ----------
     formula : str
     winning : ndarray of bool
-        W over the system's states (DESIGN §3).
+        W over the system's states (docs/semantics.md §3).
     vertex_winning : ndarray of bool
         The winner of every arena vertex (True: the controller).
     automaton : ParityAutomaton

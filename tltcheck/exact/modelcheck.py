@@ -7,14 +7,14 @@ are computed on it:
 ``all_paths_set``
     the exact answer, by Spot: the states ``x`` from which every *maximal*
     path is infinite and satisfies φ. A path that ends in a deadlock counts
-    as a violation (DESIGN §1: a deadlock satisfies no formula), so ``x``
+    as a violation (docs/semantics.md §1: a deadlock satisfies no formula), so ``x``
     must not reach a deadlock at all. Computed as the complement of the
     states from which the product of the system with Spot's automaton for
     ``!φ`` reaches an accepting SCC, or from which a deadlock is reachable.
 
 ``universal_set``
     the root set of the *universal* TLT of Gao et al. (TAC 2022): the tree
-    of DESIGN §4 with ``Pre`` replaced by ``∀Pre(Y) = {x : x has a successor
+    of docs/semantics.md §4 with ``Pre`` replaced by ``∀Pre(Y) = {x : x has a successor
     and all its successors lie in Y}`` (every input, every successor) and the
     leaves cut to ``Live∀ = νZ. ∀Pre(Z)``. It under-approximates the
     all-paths set: ``∧``, ``X``, ``U``, ``G`` are exact for "all paths", and

@@ -63,7 +63,7 @@ system (counted in :attr:`Expansion.skipped`): folding two atoms onto one
 proposition would change the formula's meaning and its class. On a scenario
 the mapped formula, written over region names, is then read by polarity
 (:func:`~tltcheck.abstraction.transitions.polarize`): positive literals on the inner
-labelling, negative ones on the outer (DESIGN §7).
+labelling, negative ones on the outer (docs/semantics.md §7).
 
 Examples
 --------

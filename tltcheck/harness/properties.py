@@ -1,4 +1,4 @@
-"""Soundness properties as reusable checks (DESIGN §6).
+"""Soundness properties as reusable checks (docs/semantics.md §6).
 
 Each property takes a :class:`CaseContext` (a system and a formula, with
 the expensive objects — tree, game, closed-loop checks — computed once and
@@ -185,7 +185,7 @@ class CaseContext:
             self.system, self.formula_copy(), self.controller(until, selection)))
 
     def certified(self, until: str, selection: str) -> np.ndarray:
-        """Start states the closed loop certifies (DESIGN §6)."""
+        """Start states the closed loop certifies (docs/semantics.md §6)."""
         return _certified_mask(self.check(until, selection), self.system.n_states)
 
 
@@ -204,7 +204,7 @@ def _certified_mask(result: Any, n: int) -> np.ndarray:
 
 # ------------------------------------------------------------------ helpers
 def exact_fragment(formula: str | spot.formula) -> bool:
-    """Whether the tree is exact for ``formula`` (DESIGN §6).
+    """Whether the tree is exact for ``formula`` (docs/semantics.md §6).
 
     True for ``p U q``, ``F p``, ``G p`` and ``X p`` with state formulas
     ``p`` and ``q`` (after negation normal form), and for state formulas

@@ -26,7 +26,7 @@ Strategies
     formulas from Spot's ``randltl`` with a drawn seed.
 :func:`exact_formulas`
     the fragment on which the tree is exact (``p U q``, ``F p``, ``G p``,
-    ``X p`` with state formulas ``p``, ``q``; DESIGN §6).
+    ``X p`` with state formulas ``p``, ``q``; docs/semantics.md §6).
 :func:`state_formulas`
     formulas without temporal operators.
 :func:`lasso_words`
@@ -392,7 +392,7 @@ def systems(
     nondeterminism : float
         Chance of each further successor of a pair, up to ``max_successors``.
     deadlock_rate : float
-        Chance that a state has no admissible input (DESIGN §1).
+        Chance that a state has no admissible input (docs/semantics.md §1).
     input_rate : float
         Chance that an input other than 0 is admissible at a live state.
     label_density : float
@@ -491,7 +491,7 @@ def draw_formula(src: _Source, *, ap: Sequence[str] = ("a", "b"), max_size: int 
 
 def formulas(ap: Sequence[str] = ("a", "b"), *, max_size: int = 10, min_size: int = 1,
              weights: Mapping[str, float] | None = None) -> st.SearchStrategy[spot.formula]:
-    """Strategy for LTL formulas over every operator of DESIGN §2.
+    """Strategy for LTL formulas over every operator of docs/semantics.md §2.
 
     A size target ``min_size..max_size`` is drawn first; each position is
     then a leaf or an operator, chosen with ``weights``, with the leaf first
@@ -618,7 +618,7 @@ def draw_exact_formula(src: _Source, *, ap: Sequence[str] = ("a", "b"), max_stat
 
 
 def exact_formulas(ap: Sequence[str] = ("a", "b"), *, max_state_size: int = 3) -> st.SearchStrategy[spot.formula]:
-    """Strategy for the fragment where the tree is exact (DESIGN §6).
+    """Strategy for the fragment where the tree is exact (docs/semantics.md §6).
 
     Spot may fold a constant operand (``F true`` is ``true``), so a drawn
     formula can also be a plain state formula, on which the tree is exact too.

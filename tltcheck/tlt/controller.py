@@ -1,4 +1,4 @@
-"""The online TLT controller (DESIGN §5), the method under test.
+"""The online TLT controller (docs/semantics.md §5), the method under test.
 
 The controller's memory is the current task ``ψ`` (a formula in tree form).
 At state ``x`` it offers ``C_ψ(x) ⊆ U(x)``, computed on the tree of ``ψ`` by
@@ -84,7 +84,7 @@ class Decision:
 
 
 class TreeController:
-    """The TLT controller of DESIGN §5, implementing the controller protocol.
+    """The TLT controller of docs/semantics.md §5, implementing the controller protocol.
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""The task monitor: LTL progression with a canonical boolean form (DESIGN §5).
+"""The task monitor: LTL progression with a canonical boolean form (docs/semantics.md §5).
 
 ``progress(ψ, σ)`` is the formula a word must satisfy from its second letter
 when its first letter is ``σ``:  ``σ w ⊨ ψ  iff  w ⊨ progress(ψ, σ)``.

@@ -1,4 +1,4 @@
-"""Exact reachability operators on a finite CTS (paper Definitions 6–7, DESIGN §4).
+"""Exact reachability operators on a finite CTS (paper Definitions 6–7, docs/semantics.md §4).
 
 Sets of states are boolean masks. Every operator is a counter (worklist)
 algorithm run frontier by frontier on numpy arrays: each transition is
@@ -10,7 +10,7 @@ force a visit to Ω2 *within* k steps, staying in Ω1 before it" (the layers
 of the classical attractor). Read literally, with every trajectory hitting Ω2
 at exactly step k, the union over k is strictly smaller than the set of
 states satisfying ``Ω1 U Ω2`` under nondeterminism (two successors that
-reach Ω2 at different times), and DESIGN §6 requires ``root = W`` for
+reach Ω2 at different times), and docs/semantics.md §6 requires ``root = W`` for
 ``p U q``; the layered reading is the one that makes that true, so it is
 the one implemented (see ``docs/decisions.md``).
 
@@ -242,5 +242,5 @@ def rci(system: CTS, omega: np.ndarray) -> np.ndarray:
 
 def live(system: CTS) -> np.ndarray:
     """``Live = RCI(all states)``: the states from which the controller can
-    keep the system running forever (DESIGN §4)."""
+    keep the system running forever (docs/semantics.md §4)."""
     return rci(system, np.ones(system.n_states, dtype=bool))

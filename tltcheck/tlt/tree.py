@@ -1,4 +1,4 @@
-"""The Temporal Logic Tree (paper Definition 9, DESIGN §4).
+"""The Temporal Logic Tree (paper Definition 9, docs/semantics.md §4).
 
 A tree alternates *set nodes* and *operator nodes*: every subtree is stored
 as a :class:`Node` holding its root set ``Y``, its operator (``leaf``,
@@ -113,7 +113,7 @@ class TreeBuilder:
     ----------
     system : CTS
     cut_to_live : bool
-        Cut leaves to ``Live`` (DESIGN §4; default). ``False`` gives the
+        Cut leaves to ``Live`` (docs/semantics.md §4; default). ``False`` gives the
         paper's uncut rules, which over-claim on systems that can block.
     """
 
@@ -227,7 +227,7 @@ class Tree:
 
     @property
     def root(self) -> np.ndarray:
-        """The root set: what the method claims (DESIGN §6)."""
+        """The root set: what the method claims (docs/semantics.md §6)."""
         return self.top.set
 
     @property
@@ -316,7 +316,7 @@ class Tree:
 
 
 def build_tree(system: CTS, formula: str | spot.formula, cut_to_live: bool = True) -> Tree:
-    """Build the TLT of ``formula`` on ``system`` (DESIGN §4).
+    """Build the TLT of ``formula`` on ``system`` (docs/semantics.md §4).
 
     Parameters
     ----------
@@ -324,7 +324,7 @@ def build_tree(system: CTS, formula: str | spot.formula, cut_to_live: bool = Tru
     formula : str or spot.formula
         Any LTL formula over the system's propositions.
     cut_to_live : bool
-        Cut leaves to ``Live`` (default, DESIGN §4).
+        Cut leaves to ``Live`` (default, docs/semantics.md §4).
 
     Returns
     -------
