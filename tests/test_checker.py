@@ -748,7 +748,7 @@ def test_invariants_tree_and_game(data):
     for w in strat.witnesses[:1]:
         # outside W the strategy offers nothing; the file names the game, which replay re-solves
         rec = json.loads(json.dumps(strat.witness_record(w)))
-        assert rec["controller"] == {"kind": "game"}
+        assert rec["controller"] == {"kind": "game", "options": {"solver": "ours"}}
         rep = replay_witness(rec)
         assert rep.ok and rep.controller_checked, rep.problems
     root = np.asarray(build_tree(system, f).root, bool)

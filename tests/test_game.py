@@ -270,7 +270,9 @@ def test_result_record_and_errors():
     json.dumps(d)
     assert d["engine"] == "automaton" and d["winning"] == [0, 1] and d["states"] == 2
     assert set(d["timings"]) >= {"translate", "product", "solve"}
-    assert d["sizes"]["vertices"] == r.game.n_vertices
+    assert d["solver"] == "ours" and d["sizes"]["vertices"] == 3 + 2
+    # reachable: (0, q0), (1, q0), (1, q1) — q1 once p was read — and the pairs (0, q0), (1, q1)
+    assert solve_game(s, "F p", solver="spot").to_dict()["sizes"]["vertices"] == solve_game(s, "F p", solver="spot").game.n_vertices
     with pytest.raises(UnknownPropositionError):
         solve_game(s, "F z")
     with pytest.raises(FormulaError):
@@ -288,7 +290,7 @@ def test_builders_and_pruning_agree(s):
         a = solve_game(s, f, builder="hoa")
         b = solve_game(s, f, builder="new_edge")
         assert (a.vertex_winning == b.vertex_winning).all()
-        full = solve_game(s, f, reachable_only=False)
+        full = solve_game(s, f, reachable_only=False, solver="spot")
         assert (full.winning == a.winning).all()
         assert full.game.n_vertices >= a.game.n_vertices
         for x0 in np.flatnonzero(full.winning).tolist():
@@ -305,7 +307,7 @@ def test_letters_evaluated_once_per_distinct_label():
 # -------------------------------------------------------------------- export
 @given(systems(max_states=5), st.sampled_from(["F G p", "p U q", "G F p & G F q", "X p"]), st.booleans())
 def test_pgsolver_export_solves_to_the_same_winning_set(s, formula, reachable_only):
-    r = solve_game(s, formula, reachable_only=reachable_only)
+    r = solve_game(s, formula, reachable_only=reachable_only, solver="spot")
     text = game_pgsolver(r, s)
     g = spot.automaton(text)
     spot.solve_parity_game(g, True)
@@ -373,7 +375,7 @@ def test_parity_automaton_is_coloured_and_equivalent(text):
     """Spot 2.13 can ignore 'colored' (campaign case 620: an uncoloured
     transient edge); the automaton handed to the product must still have
     exactly one colour per edge and accept the formula's language."""
-    from tltcheck.exact.game import _parity_automaton
+    from tltcheck.exact.automaton import _parity_automaton
 
     f = spot.formula(text)
     aut = _parity_automaton(f)

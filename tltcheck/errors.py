@@ -24,6 +24,7 @@ __all__ = [
     "ScenarioError",
     "WitnessError",
     "OutputError",
+    "SizeLimitError",
 ]
 
 
@@ -79,3 +80,8 @@ class OutputError(TltcheckError, OSError):
     """An output file or directory cannot be written (a missing or read-only
     directory, a file where a directory should be, a full disk). The message
     names the path the caller asked for, not a temporary file."""
+
+
+class SizeLimitError(TltcheckError, MemoryError):
+    """A computation would need more memory than its limit allows; refused
+    before anything large is allocated. The message names the sizes and the limit."""

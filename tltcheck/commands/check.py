@@ -20,8 +20,10 @@ import sys
 
 def register(sub) -> None:
     p = sub.add_parser("check", help="check the TLT controller's closed loop exactly, with witnesses")
-    p.add_argument("system", help="system file (tltcheck.cts/1 JSON)")
-    p.add_argument("--formula", "-f", required=True, help="LTL formula (Spot syntax)")
+    p.add_argument("system", help="system file (tltcheck.cts/1 JSON), or a scenario: a name under corpus/scenarios/ "
+                                  "or a scenario file (the formula is then read by polarity)")
+    p.add_argument("--formula", "-f", help="LTL formula (Spot syntax); for a scenario, default: its specification")
+    p.add_argument("--solver", choices=["ours", "spot"], default="ours", help="solver of the exact winning set")
     p.add_argument("--until", default="set", help="until variant: set | layered (default: set)")
     p.add_argument("--selection", default="any", help="input selection: any | time-optimal | first (default: any)")
     p.add_argument("--json", action="store_true", help="print one JSON record")
@@ -52,16 +54,14 @@ def run_check(args) -> int:
     from ..exact.checker import check_closed_loop
     from ..tlt.controller import TreeController
     from ..exact.game import solve_game
-    from ..logic import parse
     from ..records import mask_to_list, to_jsonable
-    from ..system import load_system
     from ..tlt.tree import build_tree
+    from .core import load_target
 
-    system = load_system(args.system)
-    f = parse(args.formula, system.ap)
+    system, f, where = load_target(args.system, args.formula)
     ctrl = TreeController(system, f, until=args.until, selection=args.selection)
     root = np.asarray(build_tree(system, f).root, dtype=bool)
-    exact = np.asarray(solve_game(system, f).winning, dtype=bool)
+    exact = np.asarray(solve_game(system, f, solver=args.solver).winning, dtype=bool)
     # every state is checked (so certified ⊆ root is itself tested); witnesses only for the root
     res = check_closed_loop(system, f, ctrl, witness_starts=root)
     violating = np.flatnonzero(root & ~res.certified).tolist()
@@ -73,6 +73,7 @@ def run_check(args) -> int:
             v["witness"] = str(paths[x])
         violations.append(v)
     record = {
+        **where,
         "formula": str(f),
         "controller": res.controller,
         "root": mask_to_list(root),

@@ -49,7 +49,7 @@ def run_export(args) -> int:
     if not (args.game or args.automaton or args.arena):
         raise InvalidArgument("nothing to export: give --game, --automaton and/or --arena")
     system = load_system(args.system)
-    result = solve_game(system, parse(args.formula, system.ap))
+    result = solve_game(system, parse(args.formula, system.ap), solver="spot")  # the export is of the explicit arena
     written = {}
     if args.game:
         _write(args.game, game_pgsolver(result, system))

@@ -29,7 +29,7 @@ Examples
 >>> from tltcheck.system import CTS
 >>> from tltcheck.exact.game import solve_game
 >>> s = CTS.from_edges(2, 1, [0], [0], [1], {"a": [1]})
->>> print(game_pgsolver(solve_game(s, "F a"), s).splitlines()[0])
+>>> print(game_pgsolver(solve_game(s, "F a", solver="spot"), s).splitlines()[0])
 parity 3;
 """
 
@@ -52,13 +52,21 @@ def arena_hoa_text(result: GameResult) -> str:
     """The arena exactly as tltcheck gave it to Spot (HOA with ``spot-state-player:``)."""
     pa = result.automaton
     acc = str(pa.aut.get_acceptance()) if pa.n_colours else "f"
-    return arena_hoa(result.game, acc)
+    return arena_hoa(_explicit(result), acc)
+
+
+def _explicit(result: GameResult):
+    if result.game is None:
+        from ..errors import InvalidArgument
+
+        raise InvalidArgument("exporting the arena needs a game solved with solver='spot' (it keeps the explicit arena)")
+    return result.game
 
 
 def _copies(result: GameResult) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Controller copies: sorted keys ``v * C + colour``, the copy index of each
     disturbance edge's target, and the canonical (first) copy of each controller vertex."""
-    g = result.game
+    g = _explicit(result)
     C = g.n_colours
     nC = g.n_controller
     d_lo = int(g.out_ptr[nC])
@@ -82,7 +90,7 @@ def pgsolver_start_vertices(result: GameResult, system: CTS) -> np.ndarray:
 
 def game_pgsolver(result: GameResult, system: CTS) -> str:
     """The product game in PGSolver format (see the module notes for the encoding)."""
-    g = result.game
+    g = _explicit(result)
     C, nC = g.n_colours, g.n_controller
     keys, edge_copy, _ = _copies(result)
     n_copies = len(keys)
