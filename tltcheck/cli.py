@@ -28,7 +28,13 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="tltcheck", description="Verification testbed for Temporal Logic Tree control synthesis.")
+    from . import __version__
+
+    parser = _Parser(prog="tltcheck", description="Verification testbed for Temporal Logic Tree control synthesis.",
+                     epilog="Built-in systems, scenarios, corpora and campaigns: tltcheck corpus list. "
+                            "Semantics: docs/semantics.md in the source distribution.")
+    parser.add_argument("--version", action="version", version=f"tltcheck {__version__}",
+                        help="print the version and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for mod in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):

@@ -79,6 +79,7 @@ __all__ = ["Scenario", "load_scenario", "load_scenario_data", "resolve_scenario"
 
 FORMAT_TAG = "tltcheck.scenario/1"
 #: Where ``tltcheck`` looks for a scenario given by bare name.
+#: where the built-in scenarios live in a source checkout (installed: tltcheck/_corpus/scenarios)
 CORPUS_DIR = Path("corpus") / "scenarios"
 
 _NAME = re.compile(r"^[a-z_][a-z0-9_]*$")
@@ -354,13 +355,9 @@ def load_scenario(path: str | Path) -> Scenario:
 
 
 def resolve_scenario(name_or_path: str) -> Path:
-    """A path as given, or a bare name looked up as ``corpus/scenarios/NAME.toml``
-    (or ``.json``) from the current directory."""
-    p = Path(name_or_path)
-    if p.exists():
-        return p
-    for suffix in (".toml", ".json"):
-        q = CORPUS_DIR / f"{name_or_path}{suffix}"
-        if q.exists():
-            return q
-    raise ScenarioError(f"{name_or_path}: no such scenario file (nor {CORPUS_DIR}/{name_or_path}.toml)")
+    """A path as given, or a bare name looked up among the built-in scenarios
+    (``corpus/scenarios/NAME.toml``, shipped with the package; see
+    :mod:`tltcheck.resources`), from any directory."""
+    from ..resources import resolve
+
+    return resolve("scenario", name_or_path)

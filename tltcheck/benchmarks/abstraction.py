@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import resource
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -24,7 +23,9 @@ def vehicle_abstraction(quick: bool = False) -> dict:
     from ..tlt.operators import reach
     from ..abstraction.scenario import load_scenario
 
-    path = Path(__file__).resolve().parents[2] / "corpus" / "scenarios" / "vehicle_maze.toml"
+    from ..resources import resolve
+
+    path = resolve("scenario", "vehicle_maze")  # the built-in scenario, from any directory
     sc = load_scenario(path)
     grid = sc.grid()
     if quick:  # a quarter of the maze's resolution in x and y, for smoke tests

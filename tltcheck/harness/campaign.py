@@ -298,7 +298,7 @@ class CampaignConfig:
 
 
 def load_config(path: str | Path, overrides: Mapping[str, Any] | None = None) -> CampaignConfig:
-    """Read and validate a campaign TOML file.
+    """Read and validate a campaign TOML file, or a built-in campaign by name.
 
     Parameters
     ----------
@@ -313,7 +313,9 @@ def load_config(path: str | Path, overrides: Mapping[str, Any] | None = None) ->
         if the file cannot be read, is not TOML, or any field is wrong; the
         message names the file and the field.
     """
-    path = Path(path)
+    from ..resources import resolve
+
+    path = resolve("campaign", path)  # a path, or a built-in campaign by name (smoke, ...)
     data = read_data_file(path, ScenarioError, kind="toml")
     if overrides:
         data.setdefault("campaign", {})
@@ -856,7 +858,7 @@ def run_dask(cfg: CampaignConfig, indices: Sequence[int], on_result: Callable[[d
     try:
         from distributed import Client, as_completed
     except ImportError:
-        raise TltcheckError("--scheduler needs dask.distributed: pip install 'dask[distributed]'") from None
+        raise TltcheckError("--scheduler needs the 'dask' extra: pip install 'tltcheck[dask]'") from None
     if not connect_timeout > 0:
         raise InvalidArgument(f"--connect-timeout must be a positive number of seconds, not {connect_timeout!r}")
     try:

@@ -300,15 +300,11 @@ def load_adaptive(path: str | Path) -> AdaptiveSpec:
 
 
 def resolve_adaptive(name_or_path: str) -> Path:
-    """A path as given, or ``corpus/adaptive/NAME.toml`` (or ``.json``)."""
-    p = Path(name_or_path)
-    if p.exists():
-        return p
-    for suffix in (".toml", ".json"):
-        q = ADAPTIVE_DIR / f"{name_or_path}{suffix}"
-        if q.exists():
-            return q
-    raise ScenarioError(f"{name_or_path}: no such adaptive scenario (nor {ADAPTIVE_DIR}/{name_or_path}.toml)")
+    """A path as given, or a bare name looked up among the built-in adaptive
+    scenarios (``corpus/adaptive/NAME.toml``, shipped with the package), from any directory."""
+    from ..resources import resolve
+
+    return resolve("adaptive", name_or_path)
 
 
 # ============================================================ online runs

@@ -687,7 +687,7 @@ def load_corpus_data(data: Any, source: str = "<data>", base: str | Path = ".") 
 
 
 def load_corpus(path: str | Path) -> Corpus:
-    """Read and validate a corpus file (``.toml`` or ``.json``).
+    """Read and validate a corpus file (``.toml`` or ``.json``), or a built-in corpus by name.
 
     Raises
     ------
@@ -695,6 +695,8 @@ def load_corpus(path: str | Path) -> Corpus:
         if the file cannot be read or parsed, or a field is wrong; the
         message names the file and the field.
     """
-    path = Path(path)
+    from ..resources import resolve
+
+    path = resolve("corpus", path)  # a path, or a built-in corpus by name (small, whole)
     data = read_data_file(path, ScenarioError)
     return load_corpus_data(data, str(path), path.parent)

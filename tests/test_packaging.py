@@ -1,0 +1,127 @@
+"""The package as users get it: what is tracked, what ships, and that it runs from anywhere."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+import tltcheck
+from tltcheck.cli import main
+from tltcheck.errors import ScenarioError
+from tltcheck.resources import KINDS, builtin, corpus_root, resolve
+
+ROOT = Path(__file__).resolve().parents[1]
+PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text())
+MB = 1_000_000
+
+
+def _tracked() -> list[Path]:
+    if shutil.which("git") is None or not (ROOT / ".git").exists():
+        pytest.skip("not a git checkout")
+    out = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, capture_output=True, check=True).stdout
+    return [ROOT / p for p in out.decode().split("\0") if p]
+
+
+def test_no_big_tracked_files_outside_reports():
+    # the first commit carried 52 MB of numpy/scipy wheels by mistake; nothing like it again
+    big = [(str(p.relative_to(ROOT)), p.stat().st_size) for p in _tracked()
+           if p.is_file() and p.stat().st_size > MB and p.relative_to(ROOT).parts[0] != "reports"]
+    assert not big, f"tracked files over 1 MB outside reports/: {big}"
+
+
+def test_every_package_is_listed_for_the_wheel():
+    # pyproject lists the packages explicitly (tltcheck._corpus is mapped from corpus/);
+    # a new package missing from the list would be missing from every installed copy
+    on_disk = {".".join(p.parent.relative_to(ROOT).parts) for p in (ROOT / "tltcheck").rglob("__init__.py")}
+    listed = set(PYPROJECT["tool"]["setuptools"]["packages"])
+    assert listed == on_disk | {"tltcheck._corpus"}
+    assert PYPROJECT["tool"]["setuptools"]["package-dir"] == {"tltcheck._corpus": "corpus"}
+
+
+def test_package_data_patterns_cover_the_corpus():
+    # every data file of corpus/ matches a package-data pattern, so the wheel carries all of it
+    pats = PYPROJECT["tool"]["setuptools"]["package-data"]["tltcheck._corpus"]
+    files = [p.relative_to(ROOT / "corpus") for p in (ROOT / "corpus").rglob("*") if p.is_file()]
+    assert files
+    missing = [str(f) for f in files if not any(f.match(pat) and len(f.parts) == len(Path(pat).parts) for pat in pats)]
+    assert not missing, f"corpus files no package-data pattern ships: {missing}"
+
+
+def test_runtime_dependencies_include_hypothesis():
+    deps = " ".join(PYPROJECT["project"]["dependencies"])
+    assert "hypothesis" in deps  # the public strategies and campaigns draw with it
+
+
+def test_metadata_files():
+    assert (ROOT / "LICENSE").read_text().lstrip().startswith("GNU GENERAL PUBLIC LICENSE")
+    assert PYPROJECT["project"]["license"] == "GPL-3.0-or-later"
+    assert (ROOT / "tltcheck" / "py.typed").exists()
+    cff = (ROOT / "CITATION.cff").read_text()
+    assert "cff-version:" in cff and "Adaptive Task Planning and Formal Control Synthesis Using Temporal Logic Trees" in cff
+    assert PYPROJECT["project"]["version"] == tltcheck.__version__
+
+
+def test_version_and_module_entry(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0
+    assert capsys.readouterr().out.strip() == f"tltcheck {tltcheck.__version__}"
+    r = subprocess.run([sys.executable, "-m", "tltcheck", "--version"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0 and r.stdout.strip() == f"tltcheck {tltcheck.__version__}"
+
+
+def test_builtin_names_resolve_from_any_directory(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert resolve("scenario", "lane_change") == corpus_root() / "scenarios" / "lane_change.toml"
+    assert resolve("adaptive", "lane_change") == corpus_root() / "adaptive" / "lane_change.toml"
+    assert resolve("corpus", "small").name == "small.toml"
+    assert resolve("campaign", "smoke.toml").name == "smoke.toml"
+    (tmp_path / "mine.toml").write_text("x = 1\n")
+    assert resolve("scenario", "mine.toml") == Path("mine.toml")  # a path wins over a name
+    with pytest.raises(ScenarioError, match="no such corpus file.*built in: small, whole"):
+        resolve("corpus", "nope")
+    assert resolve("corpus", "sub/small") == Path("sub/small")  # a path with a folder is a path, never a name
+    from tltcheck.harness.corpus import load_corpus
+    from tltcheck.harness.campaign import load_config
+
+    assert load_corpus("small").name == "small"
+    assert load_config("smoke").name == "smoke"
+
+
+def test_builtin_kinds_match_the_corpus_folders():
+    folders = {p.name for p in corpus_root().iterdir() if p.is_dir()}
+    assert {f for f, _, _ in KINDS.values()} == folders
+    assert all(builtin(k) for k in KINDS)
+
+
+def test_corpus_list(capsys):
+    assert main(["corpus", "list", "--json"]) == 0
+    rec = json.loads(capsys.readouterr().out)
+    assert "lane_change" in rec["kinds"]["adaptive"]["names"] and "small" in rec["kinds"]["corpus"]["names"]
+    assert main(["corpus", "list", "--kind", "campaign"]) == 0
+    out = capsys.readouterr().out
+    assert "smoke" in out and "lane_change" not in out
+    assert main(["corpus", "path", "scenario", "vehicle_maze"]) == 0
+    assert Path(capsys.readouterr().out.strip()).is_file()
+
+
+def test_cache_info_and_clear(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("TLTCHECK_CACHE_DIR", str(tmp_path / "c"))
+    assert main(["cache", "info"]) == 0
+    assert "does not exist yet" in capsys.readouterr().out
+    (tmp_path / "c").mkdir()
+    (tmp_path / "c" / "k.npz").write_bytes(b"x" * 1500)
+    (tmp_path / "c" / "k.json").write_text("{}")
+    (tmp_path / "c" / "keep.txt").write_text("not ours")
+    assert main(["cache", "info", "--json"]) == 0
+    rec = json.loads(capsys.readouterr().out)
+    assert rec == {"directory": str(tmp_path / "c"), "exists": True, "entries": 1, "bytes": 1502}
+    assert main(["cache", "clear"]) == 0
+    assert "removed 1 abstractions, 1.5 KB" in capsys.readouterr().out
+    assert sorted(p.name for p in (tmp_path / "c").iterdir()) == ["keep.txt"]

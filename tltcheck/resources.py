@@ -1,0 +1,97 @@
+"""The built-in corpus: the systems, scenarios, corpora, campaigns and adaptive
+scenarios that ship with tltcheck.
+
+The repository keeps them as data in its top-level ``corpus/`` directory; an
+installed tltcheck carries the same files as package data
+(``tltcheck/_corpus/``, mapped from ``corpus/`` when the wheel is built), and
+an editable install or a source checkout reads ``corpus/`` itself. Either way
+a bare name such as ``lane_change`` or ``small`` resolves from any directory:
+
+>>> resolve("scenario", "lane_change").name
+'lane_change.toml'
+>>> sorted(builtin("corpus"))
+['small', 'whole']
+>>> resolve("scenario", "no_such_thing")
+Traceback (most recent call last):
+...
+tltcheck.errors.ScenarioError: no_such_thing: no such scenario file, nor a built-in scenario of that name (built in: example1_workspace, lane_change, lane_change_fine, vehicle_maze; see tltcheck corpus list)
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+from .errors import ScenarioError, SystemFormatError, TltcheckError
+
+__all__ = ["KINDS", "corpus_root", "builtin", "resolve", "listing"]
+
+#: kind -> (folder under corpus/, what it is, the error a failed lookup raises)
+KINDS: dict[str, tuple[str, str, type[TltcheckError]]] = {
+    "system": ("systems", "explicit systems (tltcheck.cts/1)", SystemFormatError),
+    "scenario": ("scenarios", "continuous-dynamics scenarios (tltcheck.scenario/1)", ScenarioError),
+    "adaptive": ("adaptive", "adaptive case studies of tltcheck run (tltcheck.adaptive/1)", ScenarioError),
+    "corpus": ("compare", "comparison corpora of tltcheck compare (tltcheck.corpus/1)", ScenarioError),
+    "campaign": ("campaigns", "soundness campaigns of tltcheck campaign", ScenarioError),
+}
+
+_SUFFIXES = (".toml", ".json")
+
+
+def corpus_root() -> Path:
+    """The directory that holds the built-in corpus.
+
+    An installed wheel has it at ``tltcheck/_corpus``; a source checkout (and
+    an editable install, which imports from one) at ``corpus/`` beside the
+    package.
+    """
+    here = Path(__file__).resolve().parent
+    for cand in (here / "_corpus", here.parent / "corpus"):
+        if (cand / "scenarios").is_dir():
+            return cand
+    spec = importlib.util.find_spec("tltcheck._corpus")  # e.g. an editable install's own mapping
+    for loc in (spec.submodule_search_locations or []) if spec else []:
+        if (Path(loc) / "scenarios").is_dir():
+            return Path(loc)
+    raise TltcheckError(f"the built-in corpus is missing (looked in {here / '_corpus'} and {here.parent / 'corpus'}); "
+                        "reinstall tltcheck")
+
+
+def builtin(kind: str) -> dict[str, Path]:
+    """The built-in files of one kind, by name (the file name without its suffix)."""
+    folder = corpus_root() / KINDS[kind][0]
+    out: dict[str, Path] = {}
+    for p in sorted(folder.iterdir()) if folder.is_dir() else []:
+        if p.suffix in _SUFFIXES and p.is_file():
+            out.setdefault(p.stem, p)
+    return out
+
+
+def resolve(kind: str, name_or_path: str | Path) -> Path:
+    """A path as given if that file exists or it names a folder, else the
+    built-in file of that name (``lane_change``, ``small.toml``).
+
+    Raises
+    ------
+    TltcheckError
+        (the kind's own error class) naming what was looked for and what is built in.
+    """
+    p = Path(name_or_path)
+    if p.is_file() or p.parent != Path("."):
+        return p  # a path (one with a folder is never a name): the reader reports a missing file
+    known = builtin(kind)
+    stem = p.name[: -len(p.suffix)] if p.suffix in _SUFFIXES else p.name
+    if stem in known:
+        return known[stem]
+    what, err = kind, KINDS[kind][2]
+    hint = f"built in: {', '.join(known)}; " if known else ""
+    raise err(f"{name_or_path}: no such {what} file, nor a built-in {what} of that name ({hint}see tltcheck corpus list)")
+
+
+def listing() -> dict[str, dict]:
+    """What is built in, as a JSON-ready record (``tltcheck corpus list --json``)."""
+    root = corpus_root()
+    return {"root": str(root),
+            "kinds": {k: {"folder": folder, "description": desc,
+                          "names": {n: str(p.relative_to(root)) for n, p in builtin(k).items()}}
+                      for k, (folder, desc, _) in KINDS.items()}}
