@@ -1,6 +1,7 @@
 """The online controller: control sets against docs/semantics.md §5 written naively, and
 the paper's Examples 2-4 on a grid version of the Example 1 workspace."""
 
+import json
 import numpy as np
 import pytest
 import spot
@@ -14,7 +15,7 @@ from test_tree import FORMULAS, naive
 from tltcheck.tlt.controller import TreeController
 from tltcheck.errors import InvalidArgument
 from tltcheck.logic import parse, to_tree_form
-from tltcheck.system import load_system
+from tltcheck.system import CTS, load_system
 from tltcheck.tlt.tree import build_tree
 
 AP = ("a", "b")
@@ -228,3 +229,40 @@ def test_commit_fg_only_strengthens_the_task(s, text):
         new = ctl.apply_rules(phi, x)
         bad = spot.formula.And([new, inv, spot.formula.Not(phi)])
         assert translate(bad).is_empty(), (x, str(new))
+
+
+# ------------------------------------------------------------ lexicographic
+_LEX_SCRIPT = r"""
+import json, sys
+import spot
+for text in sys.argv[1:]:
+    spot.formula(text)  # formula history: which conjunct Spot creates first
+from tltcheck.system import CTS
+from tltcheck.tlt.controller import TreeController
+s = CTS.from_edges(4, 2, [0, 0, 1, 2, 3], [0, 1, 0, 0, 0], [1, 2, 3, 3, 3], {"a": [1, 3], "b": [2, 3]})
+c = TreeController(s, "F a & F b", selection="lexicographic")
+print(json.dumps([c.control(0, c.initial_memory(0)).tolist(),
+                  [str(x.formula) for x in TreeController.conjuncts(c.builder.node(c.formula))]]))
+"""
+
+
+def test_lexicographic_does_not_depend_on_formula_history():
+    """Spot orders a conjunction's operands by creation order: the ranking must not."""
+    import subprocess
+    import sys
+
+    outs = [subprocess.run([sys.executable, "-c", _LEX_SCRIPT, *first], capture_output=True, text=True,
+                           timeout=120, check=True).stdout for first in (["F a", "F b"], ["F b", "F a"])]
+    assert outs[0] == outs[1]
+    inputs, order = json.loads(outs[0])
+    assert order == ["Fa", "Fb"]
+    assert inputs == [0]  # input 0 reaches a in one step; b only after it
+
+
+def test_lexicographic_priority_ranks_first():
+    s = CTS.from_edges(4, 2, [0, 0, 1, 2, 3], [0, 1, 0, 0, 0], [1, 2, 3, 3, 3], {"a": [1, 3], "b": [2, 3]})
+    c = TreeController(s, "F a & F b", selection="lexicographic", priority=["F b"])
+    assert c.control(0, c.initial_memory(0)).tolist() == [1]
+    assert c.describe()["priority"] == ["Fb"]
+    with pytest.raises(InvalidArgument):
+        TreeController(s, "F a & F b", selection="any", priority=["F b"])

@@ -120,7 +120,8 @@ class AdaptiveSpec:
         try:
             ctl = AdaptiveController(ab.system, polarize(self.formula, names), planner, until=c.get("until", "set"),
                                      selection=c.get("selection", "time-optimal"), simplify=c.get("simplify", "bdd"),
-                                     rules=c.get("rules", []))
+                                     rules=c.get("rules", []),
+                                     priority=[polarize(f, names) for f in c.get("priority", [])])
         except InvalidArgument as exc:
             raise _err(self.source, "controller", str(exc)) from None
         return ab, ctl
@@ -197,11 +198,17 @@ def load_adaptive_data(data: Any, source: str, base_dir: Path | None = None) -> 
         if k == "rules":
             if not isinstance(v, list) or not all(r in ("commit-fg",) for r in v):
                 raise _err(source, "controller.rules", f"must be a list of rules from ('commit-fg',), got {v!r}")
+        elif k == "priority":
+            if not isinstance(v, list) or ctl.get("selection") != "lexicographic":
+                raise _err(source, "controller.priority",
+                           "must be a list of formulas, and only with selection = 'lexicographic'")
+            for i, f in enumerate(v):
+                _formula_field(f, names, source, f"controller.priority[{i}]")
         elif k in allowed:
             if v not in allowed[k]:
                 raise _err(source, f"controller.{k}", f"must be one of {allowed[k]}, got {v!r}")
         else:
-            raise _err(source, f"controller.{k}", "unknown field (allowed: until, selection, simplify, rules)")
+            raise _err(source, f"controller.{k}", "unknown field (allowed: until, selection, simplify, rules, priority)")
     ex = data.get("exploration", {})
     if not isinstance(ex, dict):
         raise _err(source, "exploration", "must be a table")

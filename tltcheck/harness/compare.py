@@ -60,7 +60,8 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 import spot
 
-from .corpus import Corpus, formula_class, load_corpus, load_corpus_data
+from .corpus import Corpus, load_corpus, load_corpus_data
+from .patterns import formula_class
 from ..errors import ScenarioError
 from ..logic import canonical_text, formula_size, parse
 from ..records import machine_info, make_dir, mask_to_list, write_json_atomic

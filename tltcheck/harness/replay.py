@@ -43,13 +43,14 @@ def controller_from_description(description: Mapping, system: CTS, formula: spot
     if kind in TREE_KINDS:
         from ..tlt.controller import TreeController
 
-        opts = {k: description[k] for k in ("until", "selection", "simplify", "rules") if k in description}
+        opts = {k: description[k] for k in ("until", "selection", "simplify", "rules", "priority") if k in description}
         if isinstance(description.get("options"), Mapping):
             opts.update(description["options"])
         for k, v in opts.items():
-            ok = (isinstance(v, list) and all(isinstance(r, str) for r in v)) if k == "rules" else isinstance(v, str)
+            listy = k in ("rules", "priority")
+            ok = (isinstance(v, list) and all(isinstance(r, str) for r in v)) if listy else isinstance(v, str)
             if not ok:
-                raise WitnessError(f"field 'controller.{k}' must be {'a list of rule names' if k == 'rules' else 'a string'}, got {v!r}")
+                raise WitnessError(f"field 'controller.{k}' must be {'a list of strings' if listy else 'a string'}, got {v!r}")
         try:
             return TreeController(system, description.get("formula", str(formula)), **opts)
         except (InvalidArgument, FormulaError, TypeError) as exc:

@@ -55,7 +55,7 @@ import statistics
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
-from ..harness.corpus import FORMULA_CLASSES, formula_class
+from ..harness.patterns import FORMULA_CLASSES, formula_class
 from ..errors import ScenarioError
 from ..records import machine_info, write_json_atomic, write_text_atomic
 

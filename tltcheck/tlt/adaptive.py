@@ -44,18 +44,17 @@ import spot
 from ..errors import InvalidArgument
 from ..logic import canonical_text, parse, to_tree_form
 from ..system import CTS
-from .controller import TreeController
+from .controller import SELECTIONS, TreeController
 from .monitor import Monitor
 from .planner import Planner, PlanState
 from .tree import IncrementalTreeBuilder, TreeBuilder
 
 __all__ = ["AdaptiveController", "ADAPTIVE_SELECTIONS"]
 
-#: The tree controller's selections, plus ``lexicographic``: among the
-#: offered inputs keep those minimising the worst-case remaining layer of
-#: the first conjunct of the task, then of the second, … (the paper's
-#: Example 4 minimises the completion time of ϕ2 ∨ ϕ3 first).
-ADAPTIVE_SELECTIONS = ("any", "time-optimal", "first", "lexicographic")
+#: The adaptive controller takes every selection of the tree controller
+#: (``lexicographic`` included: :meth:`TreeController.conjuncts` orders the
+#: conjuncts by their canonical text).
+ADAPTIVE_SELECTIONS = SELECTIONS
 
 
 # ==================================================== adaptive controller
@@ -69,7 +68,7 @@ class AdaptiveController:
     formula : str or spot.formula
         The initial specification ``φ_0``.
     planner : Planner, optional
-    until, simplify, rules
+    until, simplify, rules, priority
         As for :class:`~tltcheck.tlt.controller.TreeController`.
     selection : one of :data:`ADAPTIVE_SELECTIONS`
     incremental : bool
@@ -80,7 +79,7 @@ class AdaptiveController:
 
     def __init__(self, system: CTS, formula: str | spot.formula, planner: Planner | None = None,
                  until: str = "set", selection: str = "any", simplify: str = "bdd",
-                 rules: Iterable[str] = (), incremental: bool = True):
+                 rules: Iterable[str] = (), incremental: bool = True, priority: Iterable[str | spot.formula] = ()):
         if selection not in ADAPTIVE_SELECTIONS:
             raise InvalidArgument(f"selection must be one of {ADAPTIVE_SELECTIONS}, not {selection!r}")
         self.system = system
@@ -89,6 +88,7 @@ class AdaptiveController:
             raise InvalidArgument("the planner's monitor and the controller must use the same simplify mode")
         self.until, self.selection, self.simplify = until, selection, simplify
         self.rules = tuple(rules)
+        self.priority = tuple(canonical_text(to_tree_form(parse(f, system.ap))) for f in priority)
         self.incremental = incremental
         self.formula = to_tree_form(parse(formula, system.ap))
         self._env: dict[frozenset, TreeController] = {}
@@ -135,9 +135,8 @@ class AdaptiveController:
             builder = base.builder.relabel(sys_k)
         else:
             builder = (IncrementalTreeBuilder if self.incremental else TreeBuilder)(sys_k)
-        sel = "any" if self.selection == "lexicographic" else self.selection
-        ctl = TreeController(sys_k, self.formula, until=self.until, selection=sel, simplify=self.simplify,
-                             rules=self.rules, builder=builder)
+        ctl = TreeController(sys_k, self.formula, until=self.until, selection=self.selection, simplify=self.simplify,
+                             rules=self.rules, builder=builder, priority=self.priority)
         ctl.monitor = self.planner.monitor  # one canonical form for every environment's tasks
         self._env[props] = ctl
         self.env_stats[props] = {"known": sorted(props), "reused": builder.stats["reused"],
@@ -164,8 +163,6 @@ class AdaptiveController:
         if got is None:
             ctl = self._ctl(m)
             got = ctl.control(int(x), m.task)
-            if self.selection == "lexicographic" and len(got) > 1:
-                got = self._lexicographic(ctl, int(x), m.task, got)
             self._cache[key] = got
         return got
 
@@ -190,7 +187,7 @@ class AdaptiveController:
 
     def describe(self) -> dict:
         return {"kind": "adaptive", "formula": canonical_text(self.formula), "until": self.until, "selection": self.selection,
-                "simplify": self.simplify, "rules": list(self.rules),
+                "simplify": self.simplify, "rules": list(self.rules), "priority": list(self.priority),
                 "explored": sorted(self.planner.exploration.sensed_at), "events": [e.name for e in self.planner.events]}
 
     # -------------------------------------------------------------- queries
@@ -209,13 +206,3 @@ class AdaptiveController:
                 break
             mem.append(self.update(mem[-1], int(cells[k]), int(u), int(cells[k + 1])))
         return mem
-
-    def _lexicographic(self, ctl: TreeController, x: int, task: spot.formula, offered: np.ndarray) -> np.ndarray:
-        node = ctl.builder.node(task)
-        keep = np.zeros(self.system.n_inputs, dtype=bool)
-        keep[offered] = True
-        for c in (node.children if node.kind == "and" else (node,)):
-            # the tree controller's worst-case remaining layer of this conjunct's pending untils
-            cost = np.where(keep, ctl.input_costs(c, x), np.iinfo(np.int64).max)
-            keep &= cost == cost.min()
-        return np.flatnonzero(keep)

@@ -21,7 +21,14 @@ A *selection* says which inputs of the set may be used: ``any`` (all: the
 least-restrictive claim), ``time-optimal`` (those minimising the worst-case
 remaining layer of the pending untils after the step — summed over a
 conjunction, the best disjunct of a disjunction — the paper's choice), ``first`` (the
-smallest input index, a deterministic rule).
+smallest input index, a deterministic rule), ``lexicographic`` (the inputs minimising
+the ``time-optimal`` cost of the task's first top-level conjunct, then among
+those of the second, …; the paper's Example 4 minimises the completion time of
+one conjunct first). The conjuncts are ranked by the optional ``priority`` list
+(conjuncts whose canonical text equals a listed formula's, in the list's order),
+the rest after them by :func:`~tltcheck.logic.canonical_text` — never by Spot's
+operand order, which depends on the order formulas were created in the process
+and would make the choice differ between runs.
 
 Examples
 --------
@@ -53,7 +60,7 @@ from .tree import Node, TreeBuilder, state_formula_mask
 __all__ = ["TreeController", "Decision", "UNTIL_VARIANTS", "SELECTIONS", "MONITOR_RULES"]
 
 UNTIL_VARIANTS = ("set", "layered")
-SELECTIONS = ("any", "time-optimal", "first")
+SELECTIONS = ("any", "time-optimal", "first", "lexicographic")
 #: Optional monitor rules. ``commit-fg``: once the state is in ``RCI(Y_p)``
 #: for a top-level conjunct ``F G p`` (``p`` a state formula), replace it by
 #: ``G p`` and drop top-level conjuncts ``G s`` (``s`` a state formula) with
@@ -91,11 +98,13 @@ class TreeController:
     system : CTS
     formula : str or spot.formula
     until : {"set", "layered"}
-    selection : {"any", "time-optimal", "first"}
+    selection : {"any", "time-optimal", "first", "lexicographic"}
     simplify : {"bdd", "none", "spot"}
         Canonical form of progressed tasks (see :class:`~tltcheck.tlt.monitor.Monitor`).
     rules : iterable of str
         Optional monitor rules (:data:`MONITOR_RULES`).
+    priority : iterable of str or spot.formula
+        For ``lexicographic``: the conjuncts to rank first, in this order.
     builder : TreeBuilder, optional
         Share memoised subtrees with other controllers on the same system.
     """
@@ -109,6 +118,7 @@ class TreeController:
         simplify: str = "bdd",
         rules: Iterable[str] = (),
         builder: TreeBuilder | None = None,
+        priority: Iterable[str | spot.formula] = (),
     ):
         if until not in UNTIL_VARIANTS:
             raise InvalidArgument(f"until variant must be one of {UNTIL_VARIANTS}, not {until!r}")
@@ -128,6 +138,10 @@ class TreeController:
         # the initial task keeps the user's syntax (the tree depends on it);
         # only progressed tasks are put in canonical form
         self.formula = to_tree_form(parse(formula, system.ap))
+        self.priority = tuple(canonical_text(to_tree_form(parse(f, system.ap))) for f in priority)
+        if self.priority and selection != "lexicographic":
+            raise InvalidArgument("a conjunct priority is only used by the 'lexicographic' selection")
+        self._rank = {text: i for i, text in reversed(list(enumerate(self.priority)))}
         self._cache: dict[tuple[spot.formula, int], np.ndarray] = {}
 
     # ------------------------------------------------------------ protocol
@@ -148,8 +162,11 @@ class TreeController:
 
     def describe(self) -> dict:
         """How to rebuild this controller (stored in witnesses)."""
-        return {"kind": "tlt", "formula": canonical_text(self.formula), "until": self.until, "selection": self.selection,
-                "simplify": self.monitor.simplify, "rules": list(self.rules)}
+        out = {"kind": "tlt", "formula": canonical_text(self.formula), "until": self.until, "selection": self.selection,
+               "simplify": self.monitor.simplify, "rules": list(self.rules)}
+        if self.priority:
+            out["priority"] = list(self.priority)
+        return out
 
     # -------------------------------------------------------------- queries
     @property
@@ -256,9 +273,39 @@ class TreeController:
             out = np.zeros_like(cset)
             out[np.argmax(cset)] = True
             return out
+        if self.selection == "lexicographic":
+            keep = cset.copy()
+            for c in self.conjuncts(node, self._rank):
+                cost = np.where(keep, self.input_costs(c, x), _INF)
+                keep &= cost == cost.min()
+            return keep
         cost = np.where(cset, self.input_costs(node, x), _INF)
         best = cost.min()
         return cset & (cost == best)
+
+    @staticmethod
+    def conjuncts(node: Node, rank: dict[str, int] | None = None) -> list[Node]:
+        """The top-level conjuncts of ``node`` in the order ``lexicographic``
+        ranks them: those named in ``rank`` (canonical text → position) first,
+        then the others, each group by :func:`~tltcheck.logic.canonical_text`
+        (a node that is not a conjunction is its own single conjunct).
+
+        Examples
+        --------
+        >>> from tltcheck.system import CTS
+        >>> s = CTS.from_edges(2, 1, [0, 1], [0, 0], [1, 1], {"a": [1], "b": [0]})
+        >>> b = TreeBuilder(s); n = b.node(parse("F b & F a & G b", s.ap))
+        >>> [canonical_text(c.formula) for c in TreeController.conjuncts(n)]
+        ['Fa', 'Fb', 'Gb']
+        >>> [canonical_text(c.formula) for c in TreeController.conjuncts(n, {"Gb": 0, "Fb": 1})]
+        ['Gb', 'Fb', 'Fa']
+        """
+        if node.kind != "and":
+            return [node]
+        rank = rank or {}
+        texts = [canonical_text(c.formula) for c in node.children]
+        order = sorted(range(len(texts)), key=lambda i: (rank.get(texts[i], len(rank)), texts[i]))
+        return [node.children[i] for i in order]
 
     def apply_rules(self, task: spot.formula, x: int) -> spot.formula:
         """The task after this controller's optional monitor rules at state ``x``
