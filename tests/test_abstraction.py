@@ -12,7 +12,7 @@ from hypothesis import given, settings, strategies as st
 from conftest import examples
 
 from tltcheck.tlt import operators
-from tltcheck.abstraction.transitions import (Abstraction, Grid, InputSet, Region, build_transitions, cached_transitions,
+from tltcheck.abstraction import (Abstraction, Grid, InputSet, Region, build_transitions, cached_transitions, scots_points,
                                   polarize)
 from tltcheck.abstraction.dynamics import GrowthBoundModel, get_model, model_names, register_model
 from tltcheck.errors import InvalidArgument, ScenarioError
@@ -41,6 +41,10 @@ CONFIGS = {
                       Grid.from_bounds([0, 0, -1.5], [3, 3, 1.5], [0.3, 0.3, 0.3], align="scots"),
                       InputSet.from_grid([-1, -1], [1, 1], [0.5, 0.5], align="scots"),
                       ([-0.01] * 3, [0.01] * 3)),
+    "boost_converter": (get_model("boost_converter", tau=0.5, substeps=5),
+                        Grid.from_bounds([1.15, 5.45], [1.55, 5.85], [0.01, 0.01], align="scots"),
+                        InputSet.from_grid([1], [2], [1], align="scots"),
+                        ([-0.001, -0.001], [0.001, 0.001])),
 }
 _BUILT: dict[str, Abstraction] = {}
 
@@ -203,12 +207,26 @@ def test_nonfinite_image_is_an_error():
 
 # ------------------------------------------------------------------ grids and labels
 def test_scots_grid_matches_scots_uniform_grid():
+    # SCOTS's own figures: 51 x 51 x 35 = 91,035 cells (theta from -3.4 to 3.4), 49 inputs
     g = Grid.from_bounds([0, 0, -3.5], [10, 10, 3.5], [0.2] * 3, align="scots")
-    assert g.shape == (51, 51, 37)
+    assert g.shape == (51, 51, 35) and g.n_cells == 91035
+    assert np.allclose(g.centers(np.arange(35))[:, 2], np.arange(-17, 18) * 0.2)
     assert len(InputSet.from_grid([-1, -1], [1, 1], [0.3, 0.3], align="scots")) == 49
     # the target [9, 9.5] x [0, 0.5]: centres 9.2, 9.4 and 0.2, 0.4 (SCOTS's exact test)
     t = Region.boxes([[9, 9.5, 0, 0.5]], dims=[0, 1]).inner(g)
-    assert t.sum() == 2 * 2 * 37
+    assert t.sum() == 2 * 2 * 35
+
+
+def test_scots_grid_sign_quirk_dcdc():
+    # SCOTS's dcdc grid: the positive lower bounds 1.15 and 5.45 are multiples of eta
+    # but the division rounds up, so their points are dropped: 800 x 799 = 639,200
+    g = Grid.from_bounds([1.15, 5.45], [1.55, 5.85], [2 / 4e3] * 2, align="scots")
+    assert g.shape == (800, 799) and g.n_cells == 639200
+    assert np.allclose(g.centers([0])[0], [1.1505, 5.4505])
+    assert InputSet.from_grid([1], [2], [1], align="scots").points.ravel().tolist() == [1.0, 2.0]
+    assert scots_points(0.0, 0.0, 1.0) == (0, 1) and scots_points(-1.0, -0.5, 0.2) == (-5, 3)
+    with pytest.raises(InvalidArgument, match="no multiple"):
+        Grid.from_bounds([0.05], [0.15], [0.2], align="scots")
 
 
 def test_tile_grid_rejects_non_integer_counts():
@@ -307,7 +325,7 @@ def test_corpus_scenarios_load():
 
 def test_vehicle_maze_has_the_issue_numbers():
     sc = load_scenario(CORPUS / "vehicle_maze.toml")
-    assert sc.grid().n_cells == 96237 and len(sc.inputs()) == 49
+    assert sc.grid().n_cells == 91035 and len(sc.inputs()) == 49
     assert len(sc.regions_spec["obstacle"]["boxes"]) == 15
     assert sc.formula == "!obstacle U target"
 
@@ -388,14 +406,106 @@ def test_cli_abstract_and_solve(tmp_path, monkeypatch, capsys):
     assert main(["solve-scenario", str(tmp_path / "missing.toml")]) == 2
 
 
+# ------------------------------------------------------------------ SCOTS parity
+def relation_checksum(ab) -> str:
+    """SHA-256 of the relation over the grid cells' pairs: successor counts (int64)
+    then the successor lists (int32, the outside state as ``n_cells``)."""
+    import hashlib
+
+    n_pairs = ab.n_cells * len(ab.inputs)
+    s = ab.system
+    h = hashlib.sha256()
+    h.update(np.diff(s.indptr[: n_pairs + 1]).astype(np.int64).tobytes())
+    h.update(np.asarray(s.succ[: s.indptr[n_pairs]]).astype(np.int32).tobytes())
+    return h.hexdigest()
+
+
+#: The relation computed by the code before SCOTS's grid rule was ported (commit
+#: 17d563e), on the lane change and on the vehicle with SCOTS's grid (faces given
+#: explicitly there): the new grid rule and storage must give the same successors.
+OLD_RELATION = {
+    "lane_change": (364780, "0de6d8831d008795a6d1c710ecf87a5f570dc7445338827b9c994716b670dc77"),
+    "vehicle_maze": (54057059, "896073c41d0b25d7b9d1ba1c17daab19827a6d5034df356079073e77781ee40d"),
+}
+
+
+def scots_way_transitions(ab, avoid=None) -> int:
+    """Transitions as SCOTS counts them: pairs that may leave the grid, and
+    (optionally) every pair of an ``avoid`` cell, have none."""
+    n, m = ab.n_cells, len(ab.inputs)
+    s = ab.system
+    deg = np.diff(s.indptr[: n * m + 1])
+    last = s.succ[np.maximum(s.indptr[1: n * m + 1] - 1, 0)]
+    ok = ~((deg > 0) & (last == n))
+    if avoid is not None:
+        ok &= ~np.repeat(avoid[:n], m)
+    return int(deg[ok].sum())
+
+
+def test_relation_unchanged_on_the_lane_change(tmp_path):
+    ab, _ = load_scenario(CORPUS / "lane_change.toml").abstraction(directory=tmp_path, progress=False)
+    assert (ab.n_transitions, relation_checksum(ab)) == OLD_RELATION["lane_change"]
+
+
+def test_scots_semantics_has_no_live_cut(capsys, tmp_path, monkeypatch):
+    from tltcheck.cli import main
+    from tltcheck.commands.abstraction import solve
+    from tltcheck.system import CTS
+
+    # 0 -> 1, and the target 1 is a deadlock: SCOTS counts both; docs/semantics.md asks for a continuation
+    s = CTS.from_edges(3, 1, [0, 2], [0, 0], [1, 2], {"t": [1]})
+    import spot
+
+    f = spot.formula("F t")
+    assert solve(s, f, "tlt", "scots").tolist() == [True, True, False]
+    assert solve(s, f, "tlt").tolist() == [False, False, False]
+    monkeypatch.setenv("TLTCHECK_CACHE_DIR", str(tmp_path))
+    assert main(["solve-scenario", str(CORPUS / "lane_change.toml"), "--semantics", "scots", "--json"]) == 0
+    rec = json.loads(capsys.readouterr().out)
+    assert rec["semantics"] == "scots" and rec["cells"] == 1500
+    assert rec["target_cells"] == 25 and rec["winning_cells"] == len(rec["winning"])
+    assert main(["solve-scenario", str(CORPUS / "lane_change.toml"), "--engine", "automaton",
+                 "--semantics", "scots"]) == 2
+
+
+@pytest.mark.slow
+def test_dcdc_has_scots_figures(tmp_path, monkeypatch, capsys):
+    """SCOTS v0.2's dcdc: 639,200 cells, 3,782,927 transitions, 593,089 winning (safety)."""
+    from tltcheck.cli import main
+
+    sc = load_scenario(CORPUS / "dcdc.toml")
+    ab, _ = sc.abstraction(directory=tmp_path, progress=False)
+    assert ab.grid.shape == (800, 799) and len(ab.inputs) == 2
+    assert scots_way_transitions(ab) == 3782927
+    monkeypatch.setenv("TLTCHECK_CACHE_DIR", str(tmp_path))
+    for semantics in ("scots", "tltcheck"):  # safety: the two agree
+        assert main(["solve-scenario", "--semantics", semantics, str(CORPUS / "dcdc.toml"), "--json"]) == 0
+        rec = json.loads(capsys.readouterr().out)
+        assert rec["cells"] == 639200 and rec["winning_cells"] == len(rec["winning"]) == 593089
+        assert rec["target_cells"] is None and rec["initial_winning"] == [True]
+
+
 # ------------------------------------------------------------------ the vehicle maze end to end
 @pytest.mark.slow
 def test_vehicle_maze_end_to_end(tmp_path, monkeypatch, capsys):
+    """SCOTS v0.2's vehicle: 91,035 cells, 49 inputs, 35,772,302 transitions counted
+    SCOTS's way, winning 48,018 cells plus 140 target cells; the relation is the one
+    the code before the grid fix computed on that grid."""
     from tltcheck.cli import main
 
+    sc = load_scenario(CORPUS / "vehicle_maze.toml")
+    ab, _ = sc.abstraction(directory=tmp_path, progress=False)
+    assert (ab.n_transitions, relation_checksum(ab)) == OLD_RELATION["vehicle_maze"]
+    assert scots_way_transitions(ab, ab.system.label_set("obstacle_out")) == 35772302
+    del ab
     monkeypatch.setenv("TLTCHECK_CACHE_DIR", str(tmp_path))
+    assert main(["solve-scenario", str(CORPUS / "vehicle_maze.toml"), "--semantics", "scots", "--json"]) == 0
+    rec = json.loads(capsys.readouterr().out)
+    assert rec["cells"] == 91035 and rec["inputs"] == 49 and rec["semantics"] == "scots"
+    assert rec["winning_cells"] == len(rec["winning"]) == 48018 + 140 and rec["target_cells"] == 140
+    assert rec["initial_winning"] == [True]
     assert main(["solve-scenario", str(CORPUS / "vehicle_maze.toml"), "--json"]) == 0
     rec = json.loads(capsys.readouterr().out)
-    assert rec["cells"] == 96237 and rec["inputs"] == 49
-    assert rec["initial_winning"] == [True]
-    assert 0 < rec["winning_cells"] < 96237
+    # docs/semantics.md: the target must allow an infinite continuation (the Live cut): fewer cells
+    assert rec["semantics"] == "tltcheck" and rec["initial_winning"] == [True]
+    assert 0 < rec["winning_cells"] <= 48158

@@ -46,6 +46,7 @@ __all__ = [
     "DoubleIntegrator",
     "Unicycle",
     "ScotsVehicle",
+    "BoostConverter",
     "register_model",
     "get_model",
     "model_names",
@@ -82,7 +83,7 @@ def get_model(name: str, **params: Any) -> "Model":
     >>> get_model("rocket")
     Traceback (most recent call last):
     ...
-    tltcheck.errors.InvalidArgument: unknown model 'rocket'; known: double_integrator, scots_vehicle, single_integrator, unicycle
+    tltcheck.errors.InvalidArgument: unknown model 'rocket'; known: boost_converter, double_integrator, scots_vehicle, single_integrator, unicycle
     """
     if name not in _MODELS:
         raise InvalidArgument(f"unknown model {name!r}; known: {', '.join(model_names())}")
@@ -426,3 +427,93 @@ class ScotsVehicle(GrowthBoundModel):
         c = np.abs(u[:, 0]) * np.sqrt(np.tan(u[:, 1]) ** 2 / 4.0 + 1.0)
         a = c * self.tau * r[:, 2]
         return np.column_stack([r[:, 0] + a, r[:, 1] + a, r[:, 2]])
+
+
+@register_model
+class BoostConverter(GrowthBoundModel):
+    """SCOTS's dcdc example: a boost DC-DC converter switching between 2 modes.
+
+    State ``(i_l, v_c)`` (inductor current, capacitor voltage), input the
+    mode ``u ∈ {1, 2}``; each mode is affine, ``ẋ = A_u x + b``, integrated
+    by RK4 with ``substeps`` steps over ``τ`` (0.5 s and 5 in SCOTS). The
+    growth bound integrates ``ṙ = M_u r`` by the same RK4, where ``M_u`` is
+    ``A_u`` with its off-diagonal entries made non-negative (the Metzler
+    majorant): for a linear map that is the classical bound
+    ``|e^{Aτ}| ≤ e^{Mτ}`` entrywise, and RK4 of a non-negative matrix step
+    keeps it (the same construction as SCOTS's).
+
+    The model is *not* translation invariant (the dynamics depend on the
+    state), so the abstraction evaluates it for every pair, in chunks.
+
+    Parameters
+    ----------
+    tau : float
+        Sampling time.
+    substeps : int
+        RK4 steps over τ.
+
+    Examples
+    --------
+    >>> m = get_model("boost_converter")
+    >>> x = m.step(np.array([[1.2, 5.5], [1.2, 5.5]]), np.array([[1.0], [2.0]]))
+    >>> np.round(x, 4).tolist()
+    [[1.356, 5.461], [1.1733, 5.5031]]
+    """
+
+    name = "boost_converter"
+    state_dim = 2
+    input_dim = 1
+    parameters = ("tau", "substeps")
+    invariant_dims = ()
+
+    # SCOTS's circuit constants
+    XC, XL, RC, RL, RO, VS = 70.0, 3.0, 0.005, 0.05, 1.0, 1.0
+
+    def __init__(self, tau: float = 0.5, substeps: int = 5):
+        if not (isinstance(substeps, int) and substeps >= 1):
+            raise InvalidArgument(f"substeps must be a positive integer, got {substeps!r}")
+        if not tau > 0:
+            raise InvalidArgument(f"tau must be positive, got {tau!r}")
+        self.tau = float(tau)
+        self.substeps = substeps
+        xc, xl, rc, rl, ro, vs = self.XC, self.XL, self.RC, self.RL, self.RO, self.VS
+        # rows: mode 1 (switch closed), mode 2 (open); A = [[a00, a01], [a10, a11]], b = (vs/xl, 0)
+        self._A = np.array([
+            [[-rl / xl, 0.0], [0.0, -1 / (xc * (ro + rc))]],
+            [[-(1 / xl) * (rl + ro * rc / (ro + rc)), -(1 / xl) * ro / (5 * (ro + rc))],
+             [(1 / xc) * 5 * ro / (ro + rc), -(1 / xc) * (1 / (ro + rc))]],
+        ])
+        self._M = self._A.copy()
+        self._M[:, 0, 1] = np.abs(self._M[:, 0, 1])
+        self._M[:, 1, 0] = np.abs(self._M[:, 1, 0])
+        self._b = np.array([vs / xl, 0.0])
+
+    def _mode(self, u: np.ndarray) -> np.ndarray:
+        mode = u[:, 0]
+        if not np.all((mode == 1.0) | (mode == 2.0)):
+            raise InvalidArgument("boost_converter: the input (mode) must be 1 or 2")
+        return (mode == 2.0).astype(np.intp)
+
+    def _rk4(self, mats: np.ndarray, x: np.ndarray, b) -> np.ndarray:
+        # ẋ = A x + b with one 2x2 matrix per row; the same RK4 steps as SCOTS
+        a00, a01, a10, a11 = mats[:, 0, 0], mats[:, 0, 1], mats[:, 1, 0], mats[:, 1, 1]
+        h = self.tau / self.substeps
+
+        def rhs(y0, y1):
+            return a00 * y0 + a01 * y1 + b[0], a10 * y0 + a11 * y1 + b[1]
+
+        x0, x1 = x[:, 0].copy(), x[:, 1].copy()
+        for _ in range(self.substeps):
+            k10, k11 = rhs(x0, x1)
+            k20, k21 = rhs(x0 + 0.5 * h * k10, x1 + 0.5 * h * k11)
+            k30, k31 = rhs(x0 + 0.5 * h * k20, x1 + 0.5 * h * k21)
+            k40, k41 = rhs(x0 + h * k30, x1 + h * k31)
+            x0 = x0 + (h / 6.0) * (k10 + 2.0 * k20 + 2.0 * k30 + k40)
+            x1 = x1 + (h / 6.0) * (k11 + 2.0 * k21 + 2.0 * k31 + k41)
+        return np.column_stack([x0, x1])
+
+    def nominal(self, x, u):
+        return self._rk4(self._A[self._mode(u)], x, self._b)
+
+    def growth(self, r, u):
+        return self._rk4(self._M[self._mode(u)], r, (0.0, 0.0))

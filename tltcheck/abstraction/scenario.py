@@ -70,7 +70,9 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .transitions import Abstraction, Grid, InputSet, Region, cached_transitions
+from .grid import Grid, InputSet
+from .regions import Region
+from .store import Abstraction, cached_transitions
 from .dynamics import Model, get_model
 from ..errors import InvalidArgument, ScenarioError
 from ..records import read_data_file

@@ -29,7 +29,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .transitions import Abstraction
+from .store import Abstraction
 from ..errors import InvalidArgument
 
 __all__ = ["Run", "simulate", "simulate_many", "SELECTION_RULES", "DISTURBANCE_RULES"]

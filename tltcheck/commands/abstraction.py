@@ -7,6 +7,10 @@ import resource
 import time
 
 
+#: ``--semantics`` values of ``solve-scenario``.
+SEMANTICS = ("tltcheck", "scots")
+
+
 def register(sub) -> None:
     p = sub.add_parser("abstract", help="build (or load from the cache) a scenario's abstraction and print its size")
     p.add_argument("scenario", help="scenario file, or a name under corpus/scenarios/")
@@ -20,6 +24,10 @@ def register(sub) -> None:
     p.add_argument("--engine", choices=("tlt", "automaton"), default="tlt",
                    help="tlt: the tree's root set; automaton: the exact parity-game winning set")
     p.add_argument("--formula", help="another formula over the scenario's regions (default: its specification)")
+    p.add_argument("--semantics", choices=SEMANTICS, default="tltcheck",
+                   help="tltcheck (default): docs/semantics.md, leaves cut to Live, so a run must be able to "
+                        "continue forever; scots: as SCOTS v0.2 solves its games, no Live cut (reaching the "
+                        "target ends the obligation; safety is the largest controlled invariant subset); tlt engine only")
     p.add_argument("--no-cache", action="store_true")
     p.add_argument("--json", action="store_true", help="print a JSON record with the winning cells")
     p.set_defaults(func=run_solve)
@@ -67,15 +75,39 @@ def run_abstract(args) -> int:
     return 0
 
 
-def solve(system, formula, engine: str):
-    """Winning mask of ``formula`` (already polarised) with the chosen engine."""
+def solve(system, formula, engine: str, semantics: str = "tltcheck"):
+    """Winning mask of ``formula`` (already polarised) with the chosen engine.
+
+    ``semantics="scots"`` (tlt engine only) builds the tree without the
+    ``Live`` cut: ``p U q`` is then plain reachability of ``q`` through
+    ``p`` (SCOTS's reachability game) and ``G p`` the largest controlled
+    invariant subset of ``p`` (SCOTS's invariance game).
+    """
     if engine == "tlt":
         from ..tlt.tree import build_tree
 
-        return build_tree(system, formula).root
+        return build_tree(system, formula, cut_to_live=semantics != "scots").root
+    if semantics != "tltcheck":
+        from ..errors import InvalidArgument
+
+        raise InvalidArgument(f"--semantics {semantics} is only defined for --engine tlt")
     from ..exact.game import solve_game
 
     return solve_game(system, formula).winning
+
+
+def target_mask(system, formula):
+    """``⟦q⟧`` for a formula ``p U q`` or ``F q`` (the target of a reachability
+    specification), else ``None``."""
+    import spot
+
+    from ..tlt.tree import state_formula_mask
+
+    if formula.kind() in (spot.op_U, spot.op_F):
+        q = formula[1] if formula.kind() == spot.op_U else formula[0]
+        if q.is_boolean():
+            return state_formula_mask(system, q)
+    return None
 
 
 def run_solve(args) -> int:
@@ -90,15 +122,24 @@ def run_solve(args) -> int:
     if not text:
         raise ScenarioError(f"{sc.source}: field 'specification.formula': none given (use --formula)")
     f = polarize(text, sc.regions_spec)
+    if args.semantics != "tltcheck" and args.engine != "tlt":
+        from ..errors import InvalidArgument
+
+        raise InvalidArgument(f"--semantics {args.semantics} is only defined for --engine tlt")
     t0 = time.perf_counter()
-    win = np.asarray(solve(ab.system, f, args.engine), dtype=bool)
+    win = np.asarray(solve(ab.system, f, args.engine, args.semantics), dtype=bool)
     t_solve = time.perf_counter() - t0
     cells = np.flatnonzero(win[: ab.n_cells])
     init = ab.quantize(sc.initial).tolist() if sc.initial else []
+    target = target_mask(ab.system, f)
     rec = {
         "scenario": sc.name, "formula": text, "polarized": str(f), "engine": args.engine,
+        "semantics": args.semantics,
         "cells": ab.n_cells, "inputs": len(ab.inputs), "transitions": ab.n_transitions,
-        "winning_cells": int(len(cells)), "initial_cells": init,
+        "winning_cells": int(len(cells)),
+        # reachability: how many winning cells are target cells (SCOTS does not count those)
+        "target_cells": None if target is None else int(np.count_nonzero(win[: ab.n_cells] & target[: ab.n_cells])),
+        "initial_cells": init,
         "initial_winning": [bool(win[c]) for c in init],
         "abstraction_seconds": round(t_abs, 3), "cached": cached, "solve_seconds": round(t_solve, 3),
         "peak_rss_mib": round(_peak_mib(), 1), "key": ab.key,
@@ -107,7 +148,9 @@ def run_solve(args) -> int:
         rec["winning"] = cells
         print(json.dumps(to_jsonable(rec)))
     else:
-        print(f"{sc.name}: {rec['winning_cells']} of {ab.n_cells} cells win {text!r} ({args.engine}); "
+        tc = "" if rec["target_cells"] is None else f", {rec['target_cells']} of them target cells"
+        print(f"{sc.name}: {rec['winning_cells']} of {ab.n_cells} cells win {text!r} "
+              f"({args.engine}, {args.semantics} semantics{tc}); "
               f"initial {init} winning {rec['initial_winning']}; abstraction {t_abs:.2f} s"
               f"{' (cached)' if cached else ''}, solve {t_solve:.2f} s, peak {rec['peak_rss_mib']:.0f} MiB")
     return 0

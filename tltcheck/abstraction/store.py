@@ -1,0 +1,340 @@
+"""The :class:`Abstraction`: transitions, labels, persistence and the cache (docs/semantics.md §7).
+
+The pipeline: a :class:`Grid` of cells over a box working space, a finite
+:class:`InputSet`, a disturbance box, and a :class:`~tltcheck.abstraction.dynamics.Model`
+give :func:`build_transitions`, the CSR relation ``Post(cell, u)``:
+
+- every cell some point of ``cell`` reaches under ``u`` and some disturbance
+  is in ``Post(cell, u)`` (the model's :meth:`~tltcheck.abstraction.dynamics.Model.image_box`
+  over-approximates the image; every grid cell whose *closed* box meets it
+  is a successor);
+- if the image box is not inside the working space (the union of the
+  cells), the explicit *outside* state (index ``n_cells``, the last one) is
+  a successor too; it has no successors itself, so leaving the working space
+  loses every specification;
+- the SCOTS measurement error ``z`` (default ``η·1e-10`` per dimension,
+  parameter ``measurement_error``) inflates the cell by ``z`` before the
+  image and the image by ``z`` after it, as SCOTS v0.2 does; it also absorbs
+  floating-point rounding of the image computation.
+
+Labels come from :class:`Region` objects (unions of boxes, unions of
+halfspace polytopes). Each region ``r`` gives two propositions: ``r_in``
+(the cell lies inside ``r``) and ``r_out`` (the closed cell meets ``r``,
+with a tolerance ``label_tolerance`` in the conservative direction, 1e-10 by
+default, so cells whose floating-point bounds lie on a region's edge still
+count). :func:`polarize` rewrites a formula over region names so that a
+positive literal reads ``r_in`` and a negated one ``!r_out``: a cell then
+satisfies a literal only if every point of it does.
+
+An :class:`Abstraction` bundles all of it with the labelled
+:class:`~tltcheck.system.CTS`; it is saved as ``.npz`` plus a JSON sidecar
+whose ``key`` is a content hash of every parameter of the transitions, and
+:func:`cached_transitions` reuses a saved build with the same key.
+
+Examples
+--------
+>>> from tltcheck.abstraction.dynamics import get_model
+>>> grid = Grid.from_bounds([0.0], [4.0], [1.0])
+>>> inputs = InputSet(np.array([[1.0]]))
+>>> model = get_model("single_integrator", dim=1)
+>>> ab = Abstraction.build(model, grid, inputs, disturbance=([-0.25], [0.25]), measurement_error=0.0,
+...                        regions={"goal": Region.boxes([[3.0, 4.0]])})
+>>> ab.post(0, 0).tolist(), ab.post(3, 0).tolist()   # [0,1] moves to [0.75, 2.25]; [3,4] can leave: outside = state 4
+([0, 1, 2], [3, 4])
+>>> ab.system.ap, ab.system.label_set("goal_in").tolist()
+(('goal_in', 'goal_out'), [False, False, False, True, False])
+>>> str(polarize("!goal U goal", ["goal"]))
+'!goal_out U goal_in'
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import time
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from .dynamics import Model, get_model
+from .grid import Grid, InputSet
+from .regions import Region, polarize, region_from_spec, region_props
+from .transitions import _as_box, _measurement_error, build_transitions
+from ..errors import ScenarioError
+from ..system import CTS
+
+__all__ = ["Abstraction", "cache_dir", "cached_transitions", "transition_params", "params_key", "FORMAT_TAG"]
+
+FORMAT_TAG = "tltcheck.abstraction/1"
+
+
+def _canonical(obj: Any) -> str:
+    from ..records import to_jsonable
+
+    return json.dumps(to_jsonable(obj), sort_keys=True, separators=(",", ":"))
+
+
+def transition_params(model: Model, grid: Grid, inputs: InputSet, disturbance, measurement_error) -> dict:
+    """Every parameter the transitions depend on, as a JSON-ready record."""
+    d = grid.dim
+    if disturbance is None:
+        dist = [[0.0] * d, [0.0] * d]
+    else:
+        lo, hi = _as_box(disturbance[0], disturbance[1], d, "the disturbance box")
+        dist = [lo.tolist(), hi.tolist()]
+    return {
+        "format": FORMAT_TAG,
+        "model": model.spec(),
+        "grid": grid.spec(),
+        "inputs": inputs.points.tolist(),
+        "disturbance": dist,
+        "measurement_error": _measurement_error(measurement_error, grid).tolist(),
+    }
+
+
+def params_key(params: Mapping[str, Any]) -> str:
+    """Content hash (SHA-256, hex) of a parameter record."""
+    return hashlib.sha256(_canonical(params).encode()).hexdigest()
+
+
+def cache_dir() -> Path:
+    """Where built abstractions are cached: ``$TLTCHECK_CACHE_DIR``, else
+    ``$XDG_CACHE_HOME/tltcheck/abstractions`` (``~/.cache/...``)."""
+    env = os.environ.get("TLTCHECK_CACHE_DIR")
+    if env:
+        return Path(env)
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "tltcheck" / "abstractions"
+
+
+@dataclass(eq=False)
+class Abstraction:
+    """A finite abstraction with its labels; :attr:`system` is the CTS.
+
+    States ``0..n_cells-1`` are the grid cells, state ``n_cells`` is the
+    outside state (no successors, no label). Inputs are the rows of
+    ``inputs.points``. Build with :meth:`build`, or load with :meth:`load`.
+    """
+
+    model: Model
+    grid: Grid
+    inputs: InputSet
+    disturbance: tuple[np.ndarray, np.ndarray] | None
+    measurement_error: Any
+    indptr: np.ndarray
+    succ: np.ndarray
+    regions: dict[str, Region] = field(default_factory=dict)
+    label_tolerance: float = 1e-10
+    name: str = "abstraction"
+    info: dict = field(default_factory=dict)
+
+    @classmethod
+    def build(cls, model: Model, grid: Grid, inputs: InputSet, disturbance=None,
+              measurement_error: Any = "scots", regions: Mapping[str, Region] | None = None,
+              label_tolerance: float = 1e-10, name: str = "abstraction", progress: bool | None = None,
+              **kw) -> "Abstraction":
+        """Compute the transitions (:func:`build_transitions`) and wrap them."""
+        t0 = time.perf_counter()
+        indptr, succ, info = build_transitions(model, grid, inputs, disturbance, measurement_error,
+                                               progress=progress, **kw)
+        info["build_seconds"] = time.perf_counter() - t0
+        return cls(model, grid, inputs, disturbance, measurement_error, indptr, succ, dict(regions or {}),
+                   float(label_tolerance), name, info)
+
+    # ------------------------------------------------------------ queries
+    @property
+    def n_cells(self) -> int:
+        return self.grid.n_cells
+
+    @property
+    def outside(self) -> int:
+        """Index of the outside state."""
+        return self.grid.n_cells
+
+    @property
+    def n_transitions(self) -> int:
+        return int(len(self.succ))
+
+    def post(self, cell: int, u: int) -> np.ndarray:
+        p = int(cell) * len(self.inputs) + int(u)
+        return self.succ[self.indptr[p]:self.indptr[p + 1]]
+
+    def params(self) -> dict:
+        return transition_params(self.model, self.grid, self.inputs, self.disturbance, self.measurement_error)
+
+    @property
+    def key(self) -> str:
+        """Content hash of the transition parameters."""
+        return params_key(self.params())
+
+    def labels(self) -> tuple[np.ndarray, list[str]]:
+        """The label matrix (states × propositions) and proposition names:
+        ``r_in`` and ``r_out`` for every region, in name order."""
+        names: list[str] = []
+        cols = []
+        for r in sorted(self.regions):
+            reg = self.regions[r]
+            inner, outer = reg.inner(self.grid), reg.outer(self.grid, self.label_tolerance)
+            cols += [np.append(inner, False), np.append(outer, False)]
+            names += list(region_props(r))
+        mat = np.column_stack(cols) if cols else np.zeros((self.n_cells + 1, 0), dtype=bool)
+        return mat, names
+
+    @cached_property
+    def system(self) -> CTS:
+        """The labelled CTS (states: cells then the outside state)."""
+        mat, names = self.labels()
+        cts = CTS.from_csr(self.n_cells + 1, len(self.inputs), self.indptr, self.succ, mat, names,
+                           initial=np.arange(self.n_cells), name=self.name, check=False)
+        cts.meta.update({"abstraction": self.key, "outside": self.outside})
+        return cts
+
+    def with_regions(self, regions: Mapping[str, Region]) -> "Abstraction":
+        """The same transitions with other regions (for instance after sensing)."""
+        return Abstraction(self.model, self.grid, self.inputs, self.disturbance, self.measurement_error,
+                           self.indptr, self.succ, dict(regions), self.label_tolerance, self.name, dict(self.info))
+
+    def quantize(self, points: np.ndarray) -> np.ndarray:
+        """Cell of each point; the outside state for points outside the grid."""
+        c = self.grid.locate(points)
+        c[c < 0] = self.outside
+        return c
+
+    def summary(self) -> dict:
+        """Sizes and parameters as a JSON-ready record."""
+        deg = np.diff(self.indptr[: self.n_cells * len(self.inputs) + 1])
+        return {
+            "name": self.name,
+            "model": self.model.spec(),
+            "cells": self.n_cells,
+            "states": self.n_cells + 1,
+            "grid_shape": list(self.grid.shape),
+            "inputs": len(self.inputs),
+            "transitions": self.n_transitions,
+            "transitions_inside": int(self.n_transitions - int(np.count_nonzero(self.succ == self.outside))),
+            "pairs_leaving": int(self.info.get("pairs_leaving", -1)),
+            "max_successors": int(deg.max()) if len(deg) else 0,
+            "regions": sorted(self.regions),
+            "key": self.key,
+            **({"build_seconds": round(self.info["build_seconds"], 4)} if "build_seconds" in self.info else {}),
+        }
+
+    # ------------------------------------------------------------ save/load
+    def save(self, path: str | Path) -> Path:
+        """Write ``path`` (``.npz``: the CSR arrays) and ``path`` with suffix
+        ``.json`` (format tag, parameters, key, checksum, regions, sizes).
+        Both are written through a temporary file and a rename."""
+        from ..records import write_json_atomic
+
+        path = Path(path).with_suffix(".npz")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
+        np.savez(tmp, indptr=self.indptr, succ=self.succ)
+        os.replace(tmp, path)
+        meta = {
+            "format": FORMAT_TAG,
+            "tltcheck": _version(),
+            "key": self.key,
+            "params": self.params(),
+            "checksum": _checksum(self.indptr, self.succ),
+            "name": self.name,
+            "regions": {r: reg.spec() for r, reg in sorted(self.regions.items())},
+            "label_tolerance": self.label_tolerance,
+            "summary": {"cells": self.n_cells, "inputs": len(self.inputs), "transitions": self.n_transitions},
+            "info": self.info,
+        }
+        write_json_atomic(path.with_suffix(".json"), meta)
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path, expect_key: str | None = None, verify: bool = True) -> "Abstraction":
+        """Read an abstraction written by :meth:`save`.
+
+        Raises
+        ------
+        ScenarioError
+            if a file is missing or malformed, its key differs from
+            ``expect_key``, or (with ``verify``) the arrays do not match the
+            checksum.
+        """
+        path = Path(path).with_suffix(".npz")
+        mpath = path.with_suffix(".json")
+        try:
+            meta = json.loads(mpath.read_text(encoding="utf-8"))
+        except (OSError, json.JSONDecodeError) as exc:
+            raise ScenarioError(f"{mpath}: cannot read abstraction metadata: {exc}") from None
+        if not isinstance(meta, dict) or meta.get("format") != FORMAT_TAG:
+            raise ScenarioError(f"{mpath}: field 'format': expected {FORMAT_TAG!r}")
+        params = meta.get("params", {})
+        if params_key(params) != meta.get("key"):
+            raise ScenarioError(f"{mpath}: field 'key' does not match the parameters")
+        if expect_key is not None and meta["key"] != expect_key:
+            raise ScenarioError(f"{mpath}: abstraction key {meta['key'][:12]} differs from the expected {expect_key[:12]}")
+        try:
+            with np.load(path) as z:
+                indptr, succ = z["indptr"], z["succ"]
+        except (OSError, KeyError, ValueError) as exc:
+            raise ScenarioError(f"{path}: cannot read abstraction arrays: {exc}") from None
+        if verify and _checksum(indptr, succ) != meta.get("checksum"):
+            raise ScenarioError(f"{path}: the arrays do not match the checksum in {mpath.name}")
+        model = get_model(params["model"]["name"], **params["model"]["params"])
+        grid = Grid.from_spec(params["grid"])
+        inputs = InputSet(np.asarray(params["inputs"], dtype=np.float64))
+        dist = params["disturbance"]
+        dist = None if not np.any(dist) else (np.asarray(dist[0]), np.asarray(dist[1]))
+        regions = {r: region_from_spec(s) for r, s in meta.get("regions", {}).items()}
+        ab = cls(model, grid, inputs, dist, np.asarray(params["measurement_error"]), indptr, succ, regions,
+                 float(meta.get("label_tolerance", 1e-10)), meta.get("name", "abstraction"), dict(meta.get("info", {})))
+        if ab.key != meta["key"]:  # the rebuilt objects must describe the same transitions
+            raise ScenarioError(f"{mpath}: parameters do not round-trip (key mismatch)")
+        return ab
+
+
+def _checksum(indptr: np.ndarray, succ: np.ndarray) -> str:
+    h = hashlib.sha256()
+    h.update(str(indptr.dtype).encode() + str(succ.dtype).encode())
+    h.update(np.ascontiguousarray(indptr).view(np.uint8))
+    h.update(np.ascontiguousarray(succ).view(np.uint8))
+    return h.hexdigest()
+
+
+def _version() -> str:
+    from .. import __version__
+
+    return __version__
+
+
+def cached_transitions(model: Model, grid: Grid, inputs: InputSet, disturbance=None,
+                       measurement_error: Any = "scots", regions: Mapping[str, Region] | None = None,
+                       label_tolerance: float = 1e-10, name: str = "abstraction",
+                       directory: str | Path | None = None, use_cache: bool = True,
+                       progress: bool | None = None) -> tuple[Abstraction, bool]:
+    """Load the abstraction with these parameters from the cache, or build
+    and store it. Returns ``(abstraction, loaded_from_cache)``.
+
+    The cache is keyed by the content hash of the transition parameters
+    only; regions are recomputed on every load (they are cheap), so changing
+    a label never rebuilds the transitions.
+    """
+    key = params_key(transition_params(model, grid, inputs, disturbance, measurement_error))
+    directory = Path(directory) if directory is not None else cache_dir()
+    path = directory / f"{key[:24]}.npz"
+    if use_cache and path.exists() and path.with_suffix(".json").exists():
+        try:
+            ab = Abstraction.load(path, expect_key=key)
+        except ScenarioError:
+            ab = None  # a corrupt or foreign entry: rebuild and overwrite it
+        if ab is not None:
+            ab = ab.with_regions(regions or {})
+            ab.label_tolerance = float(label_tolerance)
+            ab.name = name
+            return ab, True
+    ab = Abstraction.build(model, grid, inputs, disturbance, measurement_error, regions, label_tolerance,
+                           name, progress=progress)
+    if use_cache:
+        ab.save(path)
+    return ab, False
