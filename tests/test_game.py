@@ -265,7 +265,7 @@ def test_true_false_and_first_letter():
 
 def test_result_record_and_errors():
     s = CTS.from_edges(2, 1, [0, 1], [0, 0], [1, 1], {"p": [1]})
-    r = solve_game(s, "F p")
+    r = solve_game(s, "F p", reachable_only=True)
     d = r.to_dict()
     json.dumps(d)
     assert d["engine"] == "automaton" and d["winning"] == [0, 1] and d["states"] == 2

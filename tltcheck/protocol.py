@@ -17,6 +17,21 @@ must be deterministic functions of their arguments. The TLT controller's
 memory is the current task (a formula); the automaton baseline's memory is
 the automaton state.
 
+A controller may also implement the optional *bulk* interface
+(:class:`BulkController`), which the closed-loop checker uses to build the
+closed loop memory by memory with array operations instead of one call per
+configuration:
+
+``offered_mask(m) -> ndarray of bool, shape (n_states, n_inputs)``
+    row ``x`` is ``control(x, m)`` as a mask, for every state at once;
+``update_classes(m) -> (by_state, by_next)``
+    two integer arrays over states such that ``update(m, x, u, x')``
+    depends only on ``by_state[x]`` and ``by_next[x']`` (not on ``u``): the
+    checker calls ``update`` once per class pair it meets.
+
+Both must agree with the three methods above (a property test checks it
+for the controllers tltcheck ships).
+
 Examples
 --------
 A memoryless controller that always offers input 0:
@@ -36,7 +51,7 @@ from typing import Hashable, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["Controller", "MaskController"]
+__all__ = ["Controller", "BulkController", "MaskController", "is_bulk"]
 
 
 @runtime_checkable
@@ -46,6 +61,22 @@ class Controller(Protocol):
     def control(self, x: int, memory: Hashable) -> np.ndarray: ...
 
     def update(self, memory: Hashable, x: int, u: int, x_next: int) -> Hashable: ...
+
+
+@runtime_checkable
+class BulkController(Controller, Protocol):
+    def offered_mask(self, memory: Hashable) -> np.ndarray: ...
+
+    def update_classes(self, memory: Hashable) -> tuple[np.ndarray, np.ndarray]: ...
+
+
+def is_bulk(controller: object) -> bool:
+    """Does ``controller`` implement the bulk interface?
+
+    >>> is_bulk(MaskController(np.zeros((1, 1), bool))), is_bulk(object())
+    (True, False)
+    """
+    return callable(getattr(controller, "offered_mask", None)) and callable(getattr(controller, "update_classes", None))
 
 
 class MaskController:
@@ -69,3 +100,10 @@ class MaskController:
 
     def update(self, memory: None, x: int, u: int, x_next: int) -> None:
         return None
+
+    def offered_mask(self, memory: None) -> np.ndarray:
+        return self.allowed
+
+    def update_classes(self, memory: None) -> tuple[np.ndarray, np.ndarray]:
+        zero = np.zeros(self.allowed.shape[0], dtype=np.int64)
+        return zero, zero

@@ -243,7 +243,7 @@ def solve_game(
     system: CTS,
     formula: spot.formula | str,
     builder: str | None = None,
-    reachable_only: bool = True,
+    reachable_only: bool | None = None,
     keep_arena: bool = False,
     *,
     solver: str | None = None,
@@ -261,10 +261,12 @@ def solve_game(
         Spot's solver only: how the arena reaches Spot — HOA text written by
         numpy (fast, the default), or one ``new_edge`` call per edge (kept
         for measurement). Giving it selects ``solver="spot"``.
-    reachable_only : bool
+    reachable_only : bool, optional
         Solve only the vertices reachable from the start vertices of all
-        states (the default; W and the strategy are the same, the game is
-        smaller). ``False`` keeps every vertex.
+        states (W and the strategy are the same, the game may be smaller).
+        Default: True for Spot's solver (its arena is then smaller to write
+        and parse), False for ours (on abstractions nearly every vertex is
+        reachable, and finding them costs a pass over every transition).
     keep_arena : bool
         Keep the solved Spot arena on the result (``.arena``); selects
         ``solver="spot"``.
@@ -303,6 +305,8 @@ def solve_game(
     t0 = time.perf_counter()
     pa = translate(system, f)
     t1 = time.perf_counter()
+    if reachable_only is None:
+        reachable_only = solver == "spot"
     if solver == "ours":
         _refuse_if_too_large("the product game", system, pa, product_bytes_estimate(system, pa), limit)
         return _solve_ours(system, f, pa, reachable_only, t0, t1)

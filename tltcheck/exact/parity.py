@@ -60,13 +60,21 @@ def expand_ranges(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarra
     ([0, 0, 1], [3, 4, 0])
     """
     lens = (hi - lo).astype(np.int64)
+    return np.repeat(np.arange(len(lens), dtype=np.int64), lens), expand_positions(lo, lens)
+
+
+def expand_positions(lo: np.ndarray, lens: np.ndarray) -> np.ndarray:
+    """The positions ``lo[i], …, lo[i] + lens[i] - 1`` of every row, concatenated
+    (one ``repeat`` and one ``arange``: the hot step of every frontier).
+
+    >>> expand_positions(np.array([3, 0]), np.array([2, 1])).tolist()
+    [3, 4, 0]
+    """
     total = int(lens.sum())
-    row = np.repeat(np.arange(len(lens), dtype=np.int64), lens)
-    first = np.zeros(len(lens), dtype=np.int64)
-    if len(lens) > 1:
-        np.cumsum(lens[:-1], out=first[1:])
-    pos = np.arange(total, dtype=np.int64) - first[row] + lo[row]
-    return row, pos
+    if not total:
+        return np.zeros(0, dtype=np.int64)
+    first = np.cumsum(lens) - lens  # where each row starts in the output
+    return np.arange(total, dtype=np.int64) + np.repeat(lo.astype(np.int64) - first, lens)
 
 
 def chunks_by_weight(items: np.ndarray, weight: np.ndarray, limit: int = CHUNK) -> Iterator[np.ndarray]:
@@ -91,9 +99,23 @@ class Winning:
     disturbance: np.ndarray
 
 
-def _hits(idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Distinct values of ``idx`` and how often each occurs."""
+def _hits(idx: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Distinct values of ``idx`` (all in ``[0, n)``) and how often each occurs:
+    by counting when ``idx`` is dense in the range, by sorting when sparse."""
+    if len(idx) * 8 >= n:
+        k = np.bincount(idx, minlength=n)
+        vals = np.flatnonzero(k)
+        return vals, k[vals]
     return np.unique(idx, return_counts=True)
+
+
+def _distinct(idx: np.ndarray, n: int) -> np.ndarray:
+    """Distinct values of ``idx`` (all in ``[0, n)``), in no particular order."""
+    if len(idx) * 8 >= n:
+        seen = np.zeros(n, dtype=bool)
+        seen[idx] = True
+        return np.flatnonzero(seen)
+    return np.unique(idx)
 
 
 def attractor(arena, Gc: np.ndarray, Gd: np.ndarray, Tc: np.ndarray, Td: np.ndarray, player: int,
@@ -110,20 +132,20 @@ def attractor(arena, Gc: np.ndarray, Gd: np.ndarray, Tc: np.ndarray, Td: np.ndar
     """
     Ac, Ad = Tc.copy(), Td.copy()
     if player == CTRL:
-        cnt_d = arena.d_count_in(Gc).astype(np.int64)
+        cnt_d = arena.d_count_in(Gc)
     else:
-        cnt_c = arena.c_count_in(Gd).astype(np.int64)
+        cnt_c = arena.c_count_in(Gd)
     fc, fd = np.flatnonzero(Tc), np.flatnonzero(Td)
     while len(fc) or len(fd):
         new_d: list[np.ndarray] = []
         for pd in arena.d_preds(fc):
             pd = pd[Gd[pd] & ~Ad[pd]]
             if player == CTRL:
-                vals, k = _hits(pd)
+                vals, k = _hits(pd, arena.nd)
                 cnt_d[vals] -= k
                 got = vals[cnt_d[vals] == 0]
             else:
-                got = np.unique(pd)
+                got = _distinct(pd, arena.nd)
             Ad[got] = True
             new_d.append(got)
         new_c: list[np.ndarray] = []
@@ -135,7 +157,7 @@ def attractor(arena, Gc: np.ndarray, Gd: np.ndarray, Tc: np.ndarray, Td: np.ndar
                 if choice is not None:
                     choice[got] = origin[first]
             else:
-                vals, k = _hits(pc)
+                vals, k = _hits(pc, arena.nc)
                 cnt_c[vals] -= k
                 got = vals[cnt_c[vals] == 0]
             Ac[got] = True

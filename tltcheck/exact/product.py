@@ -40,7 +40,7 @@ import numpy as np
 
 from ..system import CTS
 from .automaton import ParityAutomaton
-from .parity import CHUNK, chunks_by_weight, expand_ranges
+from .parity import CHUNK, chunks_by_weight, expand_positions, expand_ranges
 
 __all__ = ["ProductArena", "product_bytes_estimate"]
 
@@ -127,9 +127,12 @@ class ProductArena:
         x = c // self.Q
         weight = rptr[x + 1] - rptr[x]
         for part in chunks_by_weight(c, weight):
-            xp, q = part // self.Q, part % self.Q
-            row, pos = expand_ranges(rptr[xp], rptr[xp + 1])
-            yield rpair[pos].astype(np.int64) * self.Q + q[row]
+            xp, q = np.divmod(part, self.Q)
+            lens = rptr[xp + 1] - rptr[xp]
+            out = rpair[expand_positions(rptr[xp], lens)].astype(np.int64)
+            out *= self.Q
+            out += np.repeat(q, lens)
+            yield out
 
     def c_preds(self, d: np.ndarray) -> Iterator[tuple[np.ndarray, np.ndarray]]:
         """Controller predecessors ``(x, p)`` of the disturbance vertices ``(x·m + u, q)``:

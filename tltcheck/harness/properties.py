@@ -379,6 +379,33 @@ def witnesses_replay(ctx: CaseContext, until: str = "set", selection: str = "any
     return PropertyResult(name, HOLDS, until, selection, detail={"witnesses": len(res.witnesses)})
 
 
+@_register("bulk_matches_per_configuration", per_controller=True)
+def bulk_matches_per_configuration(ctx: CaseContext, until: str = "set", selection: str = "any") -> PropertyResult:
+    """The checker's bulk closed loop (memory by memory, arrays) is the per-configuration one:
+    the same configurations, edges and stuck records, the same verdicts and witnesses."""
+    checker = _import("exact.checker")
+    name = "bulk_matches_per_configuration"
+    bulk = ctx.controller(until, selection)
+    # a second controller for the per-configuration path: no cache shared with the bulk one
+    plain = _import("tlt.controller").TreeController(ctx.system, ctx.formula_copy(), until=until, selection=selection)
+    starts = np.arange(ctx.system.n_states)
+    a = checker.build_closed_loop_bulk(ctx.system, bulk, starts)
+    b = checker.build_closed_loop(ctx.system, plain, starts)
+    det = {"configurations": a.n_configs, "edges": int(len(a.src)), "stuck": len(a.stuck)}
+    if not a.same_as(b):
+        return PropertyResult(name, VIOLATED, until, selection, detail=det, witness={
+            "bulk": {"configurations": a.n_configs, "edges": int(len(a.src)), "stuck": len(a.stuck)},
+            "per_configuration": {"configurations": b.n_configs, "edges": int(len(b.src)), "stuck": len(b.stuck)}})
+    ra = ctx.check(until, selection).to_dict()
+    rb = checker.check_closed_loop(ctx.system, ctx.formula_copy(), plain, closed_loop="per-configuration").to_dict()
+    for r in (ra, rb):
+        r["stats"] = {k: v for k, v in r["stats"].items() if not k.startswith("time_") and k != "closed_loop_build"}
+    if ra != rb:
+        diff = [k for k in ra if ra[k] != rb.get(k)]
+        return PropertyResult(name, VIOLATED, until, selection, detail=det, witness={"fields_differ": diff})
+    return PropertyResult(name, HOLDS, until, selection, detail=det)
+
+
 @_register("universal_mc_existential", per_controller=False)
 def universal_mc_existential(ctx: CaseContext, until=None, selection=None) -> PropertyResult:
     """Universal tree ⊆ model-checking set ⊆ existential tree (TLT paper, model checking)."""

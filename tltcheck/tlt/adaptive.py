@@ -182,6 +182,33 @@ class AdaptiveController:
         ctl2 = self.env(nxt.known, m.known)
         return nxt._replace(task=ctl2.apply_rules(nxt.task, int(x_next)))
 
+    # ----------------------------------------------------------------- bulk
+    def offered_mask(self, m: PlanState) -> np.ndarray:
+        """:meth:`control` at every state for ``m`` (the bulk interface of
+        :class:`tltcheck.protocol.BulkController`): the known environment's tree controller's mask."""
+        return self._ctl(m).offered_mask(m.task)
+
+    def update_classes(self, m: PlanState) -> tuple[np.ndarray, np.ndarray]:
+        """Classes such that :meth:`update` depends only on the class of the state
+        left — its label in the known environment — and of the state entered:
+        which unknown regions it senses and which pending event conditions hold
+        there (with monitor rules, which read the tree at the state entered,
+        every state is its own class)."""
+        n = self.system.n_states
+        by_state = self._ctl(m)._label_class()
+        if self.rules:
+            return by_state, np.arange(n, dtype=np.int64)
+        cols = [np.asarray(mask, dtype=bool) for r, mask in sorted(self.planner.exploration.sensed_at.items())
+                if r not in m.known]
+        for e in self.planner.events:
+            if e.name not in m.fired and e.at_step is None:
+                self.planner._holds(self.system, e.when, 0)  # builds and caches the condition's mask
+                cols.append(self.planner._when[(e.when, id(self.system))])
+        if not cols or not n:
+            return by_state, np.zeros(n, dtype=np.int64)
+        _, inv = np.unique(np.stack(cols, axis=1), axis=0, return_inverse=True)
+        return by_state, np.asarray(inv).reshape(-1).astype(np.int64)
+
     def memory_to_json(self, m: PlanState) -> dict:
         return m.to_json()
 

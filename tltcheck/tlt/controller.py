@@ -143,6 +143,7 @@ class TreeController:
             raise InvalidArgument("a conjunct priority is only used by the 'lexicographic' selection")
         self._rank = {text: i for i, text in reversed(list(enumerate(self.priority)))}
         self._cache: dict[tuple[spot.formula, int], np.ndarray] = {}
+        self._bulk: dict = {}  # whole-array results of the bulk interface
 
     # ------------------------------------------------------------ protocol
     def initial_memory(self, x0: int) -> spot.formula:
@@ -167,6 +168,160 @@ class TreeController:
         if self.priority:
             out["priority"] = list(self.priority)
         return out
+
+    # ----------------------------------------------------------------- bulk
+    def offered_mask(self, memory: spot.formula) -> np.ndarray:
+        """The inputs :meth:`control` offers at every state for ``memory``, as one
+        boolean matrix (states × inputs): the same rules, on whole arrays
+        (the bulk interface of :class:`tltcheck.protocol.BulkController`)."""
+        key = ("offered", memory)
+        got = self._bulk.get(key)
+        if got is None:
+            got = self._bulk[key] = self._selected_all(self.builder.node(memory))
+        return got
+
+    def update_classes(self, memory: spot.formula) -> tuple[np.ndarray, np.ndarray]:
+        """Classes of states such that :meth:`update` depends only on the class
+        of the state left (its label) and the class of the state entered
+        (which committed ``F G p`` conjuncts hold there: only with ``commit-fg``)."""
+        key = ("classes", memory)
+        got = self._bulk.get(key)
+        if got is None:
+            got = self._bulk[key] = (self._label_class(), self._rule_class(memory))
+        return got
+
+    def _label_class(self) -> np.ndarray:
+        got = self._bulk.get("labels")
+        if got is None:
+            s = self.system
+            if s.n_states and s.labels.shape[1]:
+                _, inv = np.unique(s.labels, axis=0, return_inverse=True)
+                got = np.asarray(inv).reshape(-1).astype(np.int64)
+            else:
+                got = np.zeros(s.n_states, dtype=np.int64)
+            self._bulk["labels"] = got
+        return got
+
+    def _rule_class(self, memory: spot.formula) -> np.ndarray:
+        n = self.system.n_states
+        if "commit-fg" not in self.rules or not n:
+            return np.zeros(n, dtype=np.int64)
+        labels = self._label_class()
+        reps = np.unique(labels, return_index=True)[1]
+        inner: dict[str, spot.formula] = {}
+        for x in reps.tolist():
+            task = self.monitor.progress(memory, self.system.label_of(x))
+            for c in (list(task) if task.kind() == spot.op_And else [task]):
+                if c.kind() == spot.op_F and c[0].kind() == spot.op_G and c[0][0].is_boolean():
+                    inner[canonical_text(c[0])] = c[0]
+        if not inner:
+            return np.zeros(n, dtype=np.int64)
+        bits = np.stack([self.builder.node(inner[k]).set for k in sorted(inner)], axis=1)
+        _, inv = np.unique(bits, axis=0, return_inverse=True)
+        return np.asarray(inv).reshape(-1).astype(np.int64)
+
+    def _into_all(self, target: np.ndarray) -> np.ndarray:
+        """``inputs_into`` at every state: ``u ∈ U(x)`` and ``Post(x, u) ⊆ target``."""
+        s = self.system
+        ok = s.pair_nonempty.copy()
+        nz = np.flatnonzero(ok)
+        if len(nz):
+            bad = np.add.reduceat(~target[s.succ], s.indptr[nz], dtype=np.int64)
+            ok[nz[bad > 0]] = False
+        return ok.reshape(s.n_states, s.n_inputs)
+
+    def _max_layer_all(self, layer: np.ndarray) -> np.ndarray:
+        """The largest layer among the successors of every pair (unreachable and
+        no successor: ``_INF``)."""
+        s = self.system
+        out = np.full(s.n_pairs, _INF, dtype=np.int64)
+        nz = np.flatnonzero(s.pair_nonempty)
+        if len(nz):
+            lay = layer[s.succ].astype(np.int64)
+            lay[lay < 0] = _INF
+            out[nz] = np.maximum.reduceat(lay, s.indptr[nz])
+        return out.reshape(s.n_states, s.n_inputs)
+
+    def _cset_all(self, n: Node) -> np.ndarray:
+        """:meth:`_cset` at every state at once (states × inputs)."""
+        key = ("cset", id(n))
+        got = self._bulk.get(key)
+        if got is not None:
+            return got[1]
+        nS, m = self.system.n_states, self.system.n_inputs
+        k = n.kind
+        if k == "leaf":
+            out = self._into_all(self.builder.live)
+        elif k == "and":
+            out = np.ones((nS, m), dtype=bool)
+            for c in n.children:
+                out &= self._cset_all(c)
+        elif k == "or":
+            out = np.zeros((nS, m), dtype=bool)
+            for c in n.children:
+                out |= self._cset_all(c)
+        elif k == "next":
+            out = self._into_all(n.children[0].set)
+        elif k == "always":
+            out = self._into_all(n.set) & self._cset_all(n.children[0])
+        elif k == "until":
+            left, right = n.children
+            if self.until == "set":
+                step = self._into_all(n.set)
+            else:
+                # into R_{k(x)-1}: every successor has a layer in [0, k(x) - 1]
+                lay = n.reach.layer.astype(np.int64)
+                step = self._max_layer_all(n.reach.layer) <= (lay - 1)[:, None]
+            out = np.where(right.set[:, None], self._cset_all(right), self._cset_all(left) & step)
+        else:
+            raise AssertionError(f"unknown node kind {k}")
+        out &= n.set[:, None]
+        self._bulk[key] = (n, out)  # the node is kept so that its id is not reused
+        return out
+
+    def _costs_all(self, n: Node) -> np.ndarray:
+        """:meth:`input_costs` at every state at once (states × inputs)."""
+        key = ("costs", id(n))
+        got = self._bulk.get(key)
+        if got is not None:
+            return got[1]
+        nS, m = self.system.n_states, self.system.n_inputs
+        k = n.kind
+        if k in ("leaf", "next"):
+            out = np.zeros((nS, m), dtype=np.int64)
+        elif k == "always":
+            out = self._costs_all(n.children[0])
+        elif k == "and":
+            out = np.sum([self._costs_all(c) for c in n.children], axis=0).clip(max=_INF)
+        elif k == "or":
+            out = np.full((nS, m), _INF, dtype=np.int64)
+            for c in n.children:
+                out = np.minimum(out, np.where(self._cset_all(c), self._costs_all(c), _INF))
+        else:  # until
+            left, right = n.children
+            out = np.where(right.set[:, None], self._costs_all(right), self._max_layer_all(n.reach.layer))
+        out = np.where(n.set[:, None], out, 0)
+        self._bulk[key] = (n, out)
+        return out
+
+    def _selected_all(self, node: Node) -> np.ndarray:
+        """:meth:`_selected` at every state at once."""
+        cset = self._cset_all(node)
+        if self.selection == "any" or not cset.shape[1]:
+            return cset.copy()
+        if self.selection == "first":
+            out = np.zeros_like(cset)
+            rows = np.flatnonzero(cset.any(axis=1))
+            out[rows, np.argmax(cset[rows], axis=1)] = True
+            return out
+        if self.selection == "lexicographic":
+            keep = cset.copy()
+            for c in self.conjuncts(node, self._rank):
+                cost = np.where(keep, self._costs_all(c), _INF)
+                keep &= cost == cost.min(axis=1, keepdims=True)
+            return keep
+        cost = np.where(cset, self._costs_all(node), _INF)
+        return cset & (cost == cost.min(axis=1, keepdims=True))
 
     # -------------------------------------------------------------- queries
     @property

@@ -1,0 +1,318 @@
+"""The reachable closed loop of a system and a controller (docs/semantics.md §6).
+
+Configurations are pairs ``(x, m)`` of a state and a controller memory. From
+``(x, m)``, for every offered ``u`` and every ``x' ∈ Post(x, u)`` there is an
+edge to ``(x', update(m, x, u, x'))``. A configuration is *stuck* when the
+controller offers nothing, or offers an input with ``Post(x, u) = ∅`` (an
+inadmissible input, or one out of range); stuck configurations are not
+expanded. Only configurations reachable from the start states are built.
+
+Two constructions, one result:
+
+* :func:`build_closed_loop` — one ``control`` call per configuration and one
+  ``update`` call per edge, breadth first; works for every controller;
+* :func:`build_closed_loop_bulk` — for controllers with the bulk interface
+  (:class:`tltcheck.protocol.BulkController`): memory by memory, the offered
+  inputs of every pending state come from one mask, the successors from the
+  system's CSR, and ``update`` is called once per class pair.
+
+Both end in the same *canonical* form, so that everything computed from the
+closed loop — verdicts, witnesses — is the same whichever built it: the
+distinct memories are ordered by their JSON text (:func:`memory_to_json`),
+configurations by ``(memory, state)``, and edges by ``(source, target)``
+with parallel edges merged into one carrying the smallest input (emptiness
+does not depend on inputs, and a witness needs one input per step).
+
+Examples
+--------
+>>> from tltcheck.system import CTS
+>>> from tltcheck.protocol import MaskController
+>>> s = CTS.from_edges(2, 2, [0, 0, 1], [0, 1, 0], [1, 1, 0], {"a": [1]})
+>>> c = MaskController(np.array([[True, True], [True, False]]))
+>>> a, b = build_closed_loop(s, c, [0, 1]), build_closed_loop_bulk(s, c, [0, 1])
+>>> a.src.tolist(), a.dst.tolist(), a.inp.tolist(), a.same_as(b)
+([0, 1], [1, 0], [0, 0], True)
+"""
+
+from __future__ import annotations
+
+import json
+from collections import deque
+from dataclasses import dataclass
+from typing import Any, Hashable, Iterable
+
+import numpy as np
+
+from ..protocol import Controller
+from ..system import CTS
+from .witness import memory_to_json
+
+__all__ = ["ClosedLoop", "build_closed_loop", "build_closed_loop_bulk"]
+
+
+@dataclass
+class ClosedLoop:
+    """The reachable closed loop, in canonical form (see the module notes).
+
+    Attributes
+    ----------
+    state : ndarray of int, the system state of each configuration
+    memory_id : ndarray of int, index into ``memories`` of each configuration's memory
+    memories : list, the distinct memories
+    src, dst, inp : ndarray of int, edges ``src --inp--> dst``, sorted by ``(src, dst)``
+    stuck : dict, configuration -> ``(offered inputs, blocked input or None)``
+    start_config : dict, start state -> its configuration
+    """
+
+    state: np.ndarray
+    memory_id: np.ndarray
+    memories: list
+    src: np.ndarray
+    dst: np.ndarray
+    inp: np.ndarray
+    stuck: dict[int, tuple[list[int], int | None]]
+    start_config: dict[int, int]
+
+    @property
+    def n_configs(self) -> int:
+        return int(len(self.state))
+
+    @property
+    def memory(self) -> list:
+        """The memory of every configuration."""
+        return [self.memories[k] for k in self.memory_id.tolist()]
+
+    def same_as(self, other: "ClosedLoop") -> bool:
+        """The same configurations, memories (by ``==``), edges, stuck records and starts."""
+        return (np.array_equal(self.state, other.state) and np.array_equal(self.memory_id, other.memory_id)
+                and len(self.memories) == len(other.memories)
+                and all(a == b for a, b in zip(self.memories, other.memories))
+                and np.array_equal(self.src, other.src) and np.array_equal(self.dst, other.dst)
+                and np.array_equal(self.inp, other.inp) and self.stuck == other.stuck
+                and self.start_config == other.start_config)
+
+
+def _memory_order(memories: list, controller: Any) -> np.ndarray:
+    """Rank of each distinct memory: by its JSON text, ties by discovery order."""
+    keys = [json.dumps(memory_to_json(m, controller), sort_keys=True) for m in memories]
+    order = sorted(range(len(memories)), key=lambda i: (keys[i], i))
+    rank = np.empty(len(memories), dtype=np.int64)
+    rank[order] = np.arange(len(memories))
+    return rank
+
+
+def _merge_edges(src: np.ndarray, dst: np.ndarray, inp: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Edges sorted by ``(src, dst)``, parallel ones merged with their smallest input."""
+    if not len(src):
+        z = np.zeros(0, np.int64)
+        return z, z.copy(), z.copy()
+    order = np.lexsort((inp, dst, src))
+    src, dst, inp = src[order], dst[order], inp[order]
+    first = np.ones(len(src), dtype=bool)
+    first[1:] = (src[1:] != src[:-1]) | (dst[1:] != dst[:-1])
+    return src[first], dst[first], inp[first]
+
+
+def _canonical(controller: Any, state: np.ndarray, mem_of: np.ndarray, memories: list, src: np.ndarray,
+               dst: np.ndarray, inp: np.ndarray, stuck: dict, start_config: dict) -> ClosedLoop:
+    """Renumber memories and configurations canonically and merge parallel edges."""
+    rank = _memory_order(memories, controller)
+    C = len(state)
+    perm = np.lexsort((state, rank[mem_of])) if C else np.zeros(0, np.int64)
+    new_id = np.empty(C, dtype=np.int64)
+    new_id[perm] = np.arange(C)
+    inv_rank = np.empty(len(memories), dtype=np.int64)
+    inv_rank[rank] = np.arange(len(memories))
+    s2, d2, i2 = _merge_edges(new_id[src], new_id[dst], inp)
+    return ClosedLoop(
+        state=state[perm].astype(np.int64), memory_id=rank[mem_of][perm].astype(np.int64),
+        memories=[memories[i] for i in inv_rank.tolist()], src=s2, dst=d2, inp=i2,
+        stuck={int(new_id[c]): v for c, v in sorted(stuck.items(), key=lambda kv: new_id[kv[0]])},
+        start_config={x0: int(new_id[c]) for x0, c in start_config.items()})
+
+
+def build_closed_loop(system: CTS, controller: Controller, starts: Iterable[int]) -> ClosedLoop:
+    """Breadth-first construction, one controller call per configuration and edge.
+
+    Stuck configurations are not expanded: every start that reaches one is
+    already a violation, whatever follows.
+    """
+    index: dict[tuple[int, Hashable], int] = {}
+    mem_index: dict[Hashable, int] = {}
+    memories: list = []
+    states: list[int] = []
+    mem_of: list[int] = []
+    src: list[int] = []
+    dst: list[int] = []
+    inp: list[int] = []
+    stuck: dict[int, tuple[list[int], int | None]] = {}
+    start_config: dict[int, int] = {}
+    queue: deque[int] = deque()
+    m_in = system.n_inputs
+
+    def config(x: int, m: Hashable) -> int:
+        key = (x, m)
+        c = index.get(key)
+        if c is None:
+            c = index[key] = len(states)
+            k = mem_index.get(m)
+            if k is None:
+                k = mem_index[m] = len(memories)
+                memories.append(m)
+            states.append(x)
+            mem_of.append(k)
+            queue.append(c)
+        return c
+
+    for x0 in starts:
+        x0 = int(x0)
+        start_config[x0] = config(x0, controller.initial_memory(x0))
+    while queue:
+        c = queue.popleft()
+        x, m = states[c], memories[mem_of[c]]
+        offered = [int(u) for u in np.asarray(controller.control(x, m)).ravel().tolist()]
+        if not offered:
+            stuck[c] = ([], None)
+            continue
+        blocked = next((u for u in offered if not (0 <= u < m_in) or not system.pair_nonempty[x * m_in + u]), None)
+        if blocked is not None:
+            stuck[c] = (offered, blocked)
+            continue
+        for u in offered:
+            for y in system.post(x, u).tolist():
+                d = config(y, controller.update(m, x, u, y))
+                src.append(c)
+                dst.append(d)
+                inp.append(u)
+    arr = lambda v: np.asarray(v, dtype=np.int64)  # noqa: E731
+    return _canonical(controller, arr(states), arr(mem_of), memories, arr(src), arr(dst), arr(inp), stuck, start_config)
+
+
+def build_closed_loop_bulk(system: CTS, controller: Any, starts: Iterable[int]) -> ClosedLoop:
+    """The same closed loop, memory by memory with array operations.
+
+    For one memory ``m``, the pending states (reached with ``m``, not yet
+    expanded) are expanded at once: their offered inputs are rows of
+    ``controller.offered_mask(m)``, stuck ones are set aside, the
+    successors of the rest come from the system's CSR, and the next memory
+    of every edge is looked up by its class pair (``update_classes``),
+    calling ``update`` once per class pair. No Python loop runs over
+    configurations or edges, only over memories and their frontiers.
+    """
+    n, m_in = system.n_states, system.n_inputs
+    adm = system.admissible
+    post_len = np.diff(system.indptr)
+    mem_index: dict[Hashable, int] = {}
+    memories: list = []
+    reached: list[np.ndarray] = []
+    done: list[np.ndarray] = []
+    offered_of: dict[int, np.ndarray] = {}
+    classes_of: dict[int, tuple[np.ndarray, np.ndarray, int]] = {}
+    pending: set[int] = set()
+
+    def mem_id(m: Hashable) -> int:
+        k = mem_index.get(m)
+        if k is None:
+            k = mem_index[m] = len(memories)
+            memories.append(m)
+            reached.append(np.zeros(n, dtype=bool))
+            done.append(np.zeros(n, dtype=bool))
+        return k
+
+    start_mem: dict[int, int] = {}
+    for x0 in starts:
+        x0 = int(x0)
+        k = mem_id(controller.initial_memory(x0))
+        start_mem[x0] = k
+        reached[k][x0] = True
+        pending.add(k)
+    stuck_k: list[int] = []
+    stuck_x: list[int] = []
+    stuck_v: list[tuple[list[int], int | None]] = []
+    e_k, e_x, e_u, e_nk, e_xp = [], [], [], [], []
+    while pending:
+        k = min(pending)  # deterministic order (the result does not depend on it)
+        pending.discard(k)
+        F = np.flatnonzero(reached[k] & ~done[k])
+        if not len(F):
+            continue
+        done[k][F] = True
+        mem = memories[k]
+        M = offered_of.get(k)
+        if M is None:
+            M = offered_of[k] = np.asarray(controller.offered_mask(mem), dtype=bool).reshape(n, -1)
+        off = M[F]
+        width = off.shape[1]
+        extra = off[:, m_in:].any(axis=1) if width > m_in else np.zeros(len(F), dtype=bool)
+        off = off[:, :m_in] if width >= m_in else np.pad(off, ((0, 0), (0, m_in - width)))
+        bad_in = off & ~adm[F]
+        is_stuck = ~(off.any(axis=1) | extra) | extra | bad_in.any(axis=1)
+        for i in np.flatnonzero(is_stuck).tolist():
+            row = np.flatnonzero(M[F[i]]).tolist()
+            blocked = next((u for u in row if u >= m_in or not adm[F[i], u]), None)
+            stuck_k.append(k)
+            stuck_x.append(int(F[i]))
+            stuck_v.append((row, blocked))
+        live = F[~is_stuck]
+        rows, us = np.nonzero(off[~is_stuck])
+        if not len(rows):
+            continue
+        xs_pair = live[rows]
+        pair = xs_pair * m_in + us
+        lens = post_len[pair]
+        total = int(lens.sum())
+        first = np.cumsum(lens) - lens
+        pos = np.arange(total, dtype=np.int64) + np.repeat(system.indptr[pair] - first, lens)
+        xp = system.succ[pos].astype(np.int64)
+        xs = np.repeat(xs_pair, lens)
+        ue = np.repeat(us, lens).astype(np.int64)
+        cl = classes_of.get(k)
+        if cl is None:
+            by_state, by_next = controller.update_classes(mem)
+            by_state = np.asarray(by_state, dtype=np.int64).reshape(n)
+            by_next = np.asarray(by_next, dtype=np.int64).reshape(n)
+            cl = classes_of[k] = (by_state, by_next, int(by_next.max()) + 1 if n else 1)
+        by_state, by_next, T = cl
+        key = by_state[xs] * T + by_next[xp]
+        ukeys, rep, inv = np.unique(key, return_index=True, return_inverse=True)
+        nxt = np.array([mem_id(controller.update(mem, int(xs[e]), int(ue[e]), int(xp[e]))) for e in rep.tolist()],
+                       dtype=np.int64)
+        nk = nxt[np.asarray(inv).reshape(-1)]
+        # one edge per (x, x', next memory), with its smallest input
+        K = len(memories)
+        comb = (xs * n + xp) * K + nk
+        order = np.lexsort((ue, comb))
+        comb_s = comb[order]
+        keep = np.ones(len(order), dtype=bool)
+        keep[1:] = comb_s[1:] != comb_s[:-1]
+        sel = order[keep]
+        xs, xp, ue, nk = xs[sel], xp[sel], ue[sel], nk[sel]
+        e_k.append(np.full(len(xs), k, dtype=np.int64))
+        e_x.append(xs)
+        e_u.append(ue)
+        e_nk.append(nk)
+        e_xp.append(xp)
+        for j in np.unique(nk).tolist():
+            tgt = xp[nk == j]
+            fresh = tgt[~reached[j][tgt]]
+            if len(fresh):
+                reached[j][fresh] = True
+                pending.add(j)
+    # configurations: (memory, state) for every reached pair, numbered memory by memory
+    K = len(memories)
+    counts = np.array([int(r.sum()) for r in reached], dtype=np.int64)
+    offset = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+    id_of = np.full((K, n), -1, dtype=np.int64)
+    state_parts, mem_parts = [], []
+    for k in range(K):
+        xs_k = np.flatnonzero(reached[k])
+        id_of[k, xs_k] = offset[k] + np.arange(len(xs_k))
+        state_parts.append(xs_k)
+        mem_parts.append(np.full(len(xs_k), k, dtype=np.int64))
+    cat = lambda v: np.concatenate(v) if v else np.zeros(0, np.int64)  # noqa: E731
+    state, mem_of = cat(state_parts), cat(mem_parts)
+    src = id_of[cat(e_k), cat(e_x)] if e_k else np.zeros(0, np.int64)
+    dst = id_of[cat(e_nk), cat(e_xp)] if e_k else np.zeros(0, np.int64)
+    stuck = {int(id_of[k, x]): v for k, x, v in zip(stuck_k, stuck_x, stuck_v)}
+    start_config = {x0: int(id_of[k, x0]) for x0, k in start_mem.items()}
+    return _canonical(controller, state, mem_of, memories, src, dst, cat(e_u), stuck, start_config)
