@@ -509,3 +509,24 @@ def test_vehicle_maze_end_to_end(tmp_path, monkeypatch, capsys):
     # docs/semantics.md: the target must allow an infinite continuation (the Live cut): fewer cells
     assert rec["semantics"] == "tltcheck" and rec["initial_winning"] == [True]
     assert 0 < rec["winning_cells"] <= 48158
+
+
+def test_boost_converter_affine_rk4_is_the_stepwise_rk4_and_near_the_exact_flow():
+    from scipy.linalg import expm
+
+    m = get_model("boost_converter")
+    rng = np.random.default_rng(3)
+    x = np.column_stack([rng.uniform(1.15, 1.55, 200), rng.uniform(5.45, 5.85, 200)])
+    u = rng.choice([1.0, 2.0], size=(200, 1))
+    assert np.allclose(m.nominal(x, u), m.nominal_stepwise(x, u), rtol=0, atol=1e-13)
+    for k, mode in enumerate((1.0, 2.0)):
+        A = m._A[k]
+        E = expm(A * m.tau)
+        exact = x @ E.T + np.linalg.solve(A, (E - np.eye(2)) @ m._b)
+        sel = u[:, 0] == mode
+        assert np.allclose(m.nominal(x[sel], u[sel]), exact[sel], atol=1e-6)
+        # the growth bound dominates the exact flow's |e^{Aτ}|
+        r = rng.uniform(0, 1e-3, (5, 2))
+        assert np.all(m.growth(r, np.full((5, 1), mode)) >= r @ np.abs(E).T - 1e-15)
+    with pytest.raises(InvalidArgument, match="mode"):
+        m.nominal(x[:1], np.array([[3.0]]))

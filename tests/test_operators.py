@@ -75,3 +75,22 @@ def test_large_frontier_paths_agree_with_small():
     assert reach(s, om1, om2).layer.tolist() == reach_layers(s, om1, om2)
     om = rng.random(n) < 0.9
     assert rci(s, om).tolist() == rci_bf(s, om).tolist()
+
+
+@given(system_and_sets(2))
+def test_pull_step_in_tiny_blocks_matches_definitions(case):
+    """The pull step reads the transitions block by block: blocks of a few
+    transitions (many block boundaries, pairs longer than a block) give the
+    same Pre, R layers, RCI and Live as the definitions."""
+    import tltcheck.tlt.operators as ops
+
+    s, om1, om2 = case
+    saved = ops.PULL_BLOCK, ops._Frontiers.PULL_FRACTION
+    try:
+        ops.PULL_BLOCK, ops._Frontiers.PULL_FRACTION = 3, 10**9  # pull every layer
+        assert pre(s, om2).tolist() == pre_bf(s, om2).tolist()
+        assert reach(s, om1, om2).layer.tolist() == reach_layers(s, om1, om2)
+        assert rci(s, om1).tolist() == rci_bf(s, om1).tolist()
+        assert live(s).tolist() == rci_bf(s, np.ones(s.n_states, bool)).tolist()
+    finally:
+        ops.PULL_BLOCK, ops._Frontiers.PULL_FRACTION = saved

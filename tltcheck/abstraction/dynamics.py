@@ -443,7 +443,11 @@ class BoostConverter(GrowthBoundModel):
     keeps it (the same construction as SCOTS's).
 
     The model is *not* translation invariant (the dynamics depend on the
-    state), so the abstraction evaluates it for every pair, in chunks.
+    state), so the abstraction evaluates it for every pair, in chunks. RK4
+    of a linear (affine) ODE with a fixed step is itself an affine map, so
+    the ``substeps`` RK4 steps are composed once per mode into
+    ``x ↦ Φ_u x + c_u`` (and ``r ↦ Ψ_u r``), found by running the RK4 on the
+    origin and the unit vectors; evaluating a pair is then one 2×2 product.
 
     Parameters
     ----------
@@ -487,6 +491,16 @@ class BoostConverter(GrowthBoundModel):
         self._M[:, 0, 1] = np.abs(self._M[:, 0, 1])
         self._M[:, 1, 0] = np.abs(self._M[:, 1, 0])
         self._b = np.array([vs / xl, 0.0])
+        # RK4 over tau of an affine ODE = one affine map per mode, composed once
+        eye = np.vstack([np.zeros(2), np.eye(2)])
+        self._phi, self._c, self._psi = [], [], []
+        for k in range(2):
+            mats = np.repeat(self._A[k][None], 3, axis=0)
+            y = self._rk4(mats, eye, self._b)
+            self._c.append(y[0])
+            self._phi.append((y[1:] - y[0]).T)
+            self._psi.append(self._rk4(np.repeat(self._M[k][None], 2, axis=0), np.eye(2), (0.0, 0.0)).T)
+        self._phi, self._c, self._psi = np.array(self._phi), np.array(self._c), np.array(self._psi)
 
     def _mode(self, u: np.ndarray) -> np.ndarray:
         mode = u[:, 0]
@@ -512,8 +526,21 @@ class BoostConverter(GrowthBoundModel):
             x1 = x1 + (h / 6.0) * (k11 + 2.0 * k21 + 2.0 * k31 + k41)
         return np.column_stack([x0, x1])
 
+    def _affine(self, mats: np.ndarray, x: np.ndarray, c: np.ndarray | None, mode: np.ndarray) -> np.ndarray:
+        out = np.empty_like(x)
+        for k in range(2):  # the rows of each mode at once
+            rows = np.flatnonzero(mode == k)
+            if len(rows):
+                y = x[rows] @ mats[k].T
+                out[rows] = y if c is None else y + c[k]
+        return out
+
     def nominal(self, x, u):
-        return self._rk4(self._A[self._mode(u)], x, self._b)
+        return self._affine(self._phi, x, self._c, self._mode(u))
 
     def growth(self, r, u):
-        return self._rk4(self._M[self._mode(u)], r, (0.0, 0.0))
+        return self._affine(self._psi, r, None, self._mode(u))
+
+    def nominal_stepwise(self, x, u):
+        """The same map RK4 step by step (a reference for :meth:`nominal`)."""
+        return self._rk4(self._A[self._mode(u)], x, self._b)

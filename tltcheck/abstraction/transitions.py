@@ -280,28 +280,28 @@ def build_transitions(model: Model, grid: Grid, inputs: InputSet, disturbance=No
         inside = np.prod(sizes, axis=1)
         base = indptr[s:e] - indptr[s]
         tot_in = int(inside.sum())
-        chunk = np.empty(int(indptr[e] - indptr[s]), dtype=sdtype)
         out_pos = (base + inside)[leaves]
+        chunk = succ[indptr[s]:indptr[e]]  # a view: written in place
         if tot_in:
-            # Per-pair values are expanded with np.repeat (a sequential pass)
-            # rather than gathered per transition; t is each transition's index
-            # inside its pair's box, decomposed in C order (last dimension fastest).
-            t = np.arange(tot_in, dtype=sdtype) - np.repeat((np.cumsum(inside) - inside).astype(sdtype), inside)
-            cell = np.repeat((first * np.asarray(strides)).sum(axis=1).astype(sdtype), inside)
-            for k in range(d - 1, 0, -1):
-                q, r = np.divmod(t, np.repeat(sizes[:, k].astype(sdtype), inside))
-                cell += r * sdtype(strides[k])
-                t = q
-            cell += t * sdtype(strides[0])
-            if len(out_pos):
-                # the inside cells fill every slot but the outside ones, in order
-                keep = np.ones(len(chunk), dtype=bool)
-                keep[out_pos] = False
-                chunk[keep] = cell
-            else:
-                chunk[:] = cell
+            # Pairs whose index boxes have the same shape share the offsets of
+            # their successors from the box's first cell (C order, increasing):
+            # one broadcast add and one scatter per shape, a few passes in all.
+            base_cell = (first * np.asarray(strides)).sum(axis=1).astype(sdtype)
+            key = np.ravel_multi_index(tuple(sizes.T), tuple(int(v) + 1 for v in sizes.max(axis=0)))
+            order = np.argsort(key, kind="stable")
+            ks = key[order]
+            starts = np.flatnonzero(np.r_[True, ks[1:] != ks[:-1]])
+            for g0, g1 in zip(starts, np.r_[starts[1:], len(ks)]):
+                sel = order[g0:g1]
+                shape = sizes[sel[0]]
+                if not shape.all():
+                    continue  # an empty box: no inside successor
+                offs = np.zeros(1, dtype=sdtype)
+                for k in range(d):  # C order: the last dimension fastest
+                    offs = (offs[:, None] + (np.arange(shape[k], dtype=sdtype) * sdtype(strides[k]))[None, :]).ravel()
+                pos = base[sel, None] + np.arange(len(offs), dtype=np.int64)[None, :]
+                chunk[pos] = base_cell[sel, None] + offs[None, :]
         chunk[out_pos] = outside
-        succ[indptr[s]:indptr[e]] = chunk
         if bar is not None:
             bar.update(len(pairs))
         s = e

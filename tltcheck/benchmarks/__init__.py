@@ -42,14 +42,24 @@ def registry() -> dict[str, tuple[Callable[..., dict], str]]:
     return dict(sorted(_REGISTRY.items()))
 
 
-def run_benchmark(name: str, out_dir: str | Path = "reports/benchmarks", quick: bool = False) -> dict:
-    """Run a named benchmark and write its record; returns the record."""
+def run_benchmark(name: str, out_dir: str | Path = "reports/benchmarks", quick: bool = False, **options) -> dict:
+    """Run a named benchmark and write its record; returns the record.
+
+    ``options`` (those not ``None``) go to the benchmark function as keyword
+    arguments; a benchmark that takes none rejects them."""
     reg = registry()
     if name not in reg:
         raise InvalidArgument(f"unknown benchmark {name!r}; known: {', '.join(reg) or 'none'}")
     fn, _ = reg[name]
     t0 = time.time()
-    figures = fn(quick=quick)
+    options = {k: v for k, v in options.items() if v is not None}
+    import inspect
+
+    accepted = set(inspect.signature(fn).parameters)
+    bad = sorted(set(options) - accepted)
+    if bad:
+        raise InvalidArgument(f"benchmark {name!r} takes no option --{bad[0].replace('_', '-')}")
+    figures = fn(quick=quick, **options)
     record = {
         "benchmark": name,
         "quick": quick,

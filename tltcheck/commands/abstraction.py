@@ -51,9 +51,9 @@ def _load(name: str, no_cache: bool):
     from ..abstraction.scenario import load_scenario, resolve_scenario
 
     sc = load_scenario(resolve_scenario(name))
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     ab, cached = sc.abstraction(use_cache=not no_cache)
-    return sc, ab, cached, time.perf_counter() - t0
+    return sc, ab, cached, time.perf_counter() - t0, time.process_time() - c0
 
 
 def _peak_mib() -> float:
@@ -61,7 +61,7 @@ def _peak_mib() -> float:
 
 
 def run_abstract(args) -> int:
-    sc, ab, cached, secs = _load(args.scenario, args.no_cache)
+    sc, ab, cached, secs, _ = _load(args.scenario, args.no_cache)
     if args.out:
         ab.save(args.out)
     rec = {"scenario": sc.name, **ab.summary(), "cached": cached, "seconds": round(secs, 3),
@@ -117,7 +117,7 @@ def run_solve(args) -> int:
     from ..errors import ScenarioError
     from ..records import to_jsonable
 
-    sc, ab, cached, t_abs = _load(args.scenario, args.no_cache)
+    sc, ab, cached, t_abs, c_abs = _load(args.scenario, args.no_cache)
     text = args.formula or sc.formula
     if not text:
         raise ScenarioError(f"{sc.source}: field 'specification.formula': none given (use --formula)")
@@ -126,9 +126,9 @@ def run_solve(args) -> int:
         from ..errors import InvalidArgument
 
         raise InvalidArgument(f"--semantics {args.semantics} is only defined for --engine tlt")
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     win = np.asarray(solve(ab.system, f, args.engine, args.semantics), dtype=bool)
-    t_solve = time.perf_counter() - t0
+    t_solve, c_solve = time.perf_counter() - t0, time.process_time() - c0
     cells = np.flatnonzero(win[: ab.n_cells])
     init = ab.quantize(sc.initial).tolist() if sc.initial else []
     target = target_mask(ab.system, f)
@@ -142,6 +142,7 @@ def run_solve(args) -> int:
         "initial_cells": init,
         "initial_winning": [bool(win[c]) for c in init],
         "abstraction_seconds": round(t_abs, 3), "cached": cached, "solve_seconds": round(t_solve, 3),
+        "abstraction_cpu_seconds": round(c_abs, 3), "solve_cpu_seconds": round(c_solve, 3),
         "peak_rss_mib": round(_peak_mib(), 1), "key": ab.key,
     }
     if args.json:
@@ -167,7 +168,7 @@ def run_simulate(args) -> int:
 
     if args.realizations < 1 or args.steps < 1 or args.seed < 0:
         raise InvalidArgument("--realizations and --steps must be at least 1, --seed at least 0")
-    sc, ab, cached, _ = _load(args.scenario, args.no_cache)
+    sc, ab, cached, _, _ = _load(args.scenario, args.no_cache)
     text = args.formula or sc.formula
     if not text:
         raise ScenarioError(f"{sc.source}: field 'specification.formula': none given (use --formula)")

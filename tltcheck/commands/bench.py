@@ -11,6 +11,9 @@ def register(sub) -> None:
     p.add_argument("--list", action="store_true", help="list the benchmarks")
     p.add_argument("--quick", action="store_true", help="small sizes, for smoke tests")
     p.add_argument("--out-dir", default="reports/benchmarks")
+    p.add_argument("--scots-bin", help="scots: directory with SCOTS v0.2's vehicle and dcdc binaries "
+                                       "(without it, tltcheck runs alone)")
+    p.add_argument("--rounds", type=int, help="scots: interleaved rounds (default 3)")
     p.set_defaults(func=run)
 
 
@@ -24,7 +27,7 @@ def run(args) -> int:
         return 0
     if args.name not in registry():
         raise InvalidArgument(f"unknown benchmark {args.name!r}")
-    record = run_benchmark(args.name, args.out_dir, quick=args.quick)
+    record = run_benchmark(args.name, args.out_dir, quick=args.quick, scots_bin=args.scots_bin, rounds=args.rounds)
     print(json.dumps(record["figures"], indent=1))
     print(f"written {args.out_dir}/{args.name}.json")
     return 0

@@ -106,12 +106,31 @@ def _gather(indptr: np.ndarray, values: np.ndarray, rows: np.ndarray) -> np.ndar
     return values[offsets + np.arange(total)]
 
 
+#: Transitions read at once by the pull step: its temporaries (a boolean and a
+#: running count per transition of the block) stay a few MiB whatever the system.
+PULL_BLOCK = 1 << 21
+
+
 def _hits_per_pair(system: CTS, frontier_mask: np.ndarray) -> np.ndarray:
     """For every pair, how many of its successors lie in ``frontier_mask``:
-    one sequential pass over all transitions (the *pull* step)."""
-    cs = np.zeros(system.n_transitions + 1, dtype=np.int32 if system.n_transitions < 2**31 else np.int64)
-    np.cumsum(frontier_mask[system.succ], out=cs[1:])
-    return cs[system.indptr[1:]] - cs[system.indptr[:-1]]
+    one sequential pass over all transitions (the *pull* step), block by block
+    of about :data:`PULL_BLOCK` transitions (whole pairs), so that no
+    transition-sized temporary is made."""
+    indptr, succ = system.indptr, system.succ
+    n_pairs = system.n_pairs
+    out = np.empty(n_pairs, dtype=np.int32 if system.n_transitions < 2**31 else np.int64)
+    a = 0
+    while a < n_pairs:
+        # whole pairs up to about PULL_BLOCK transitions (at least one pair)
+        b = int(np.searchsorted(indptr, indptr[a] + PULL_BLOCK, side="right")) - 1
+        b = min(max(b, a + 1), n_pairs)
+        lo, hi = int(indptr[a]), int(indptr[b])
+        cs = np.zeros(hi - lo + 1, dtype=np.int32)
+        np.cumsum(frontier_mask[succ[lo:hi]], out=cs[1:])
+        ends = indptr[a:b + 1] - lo
+        out[a:b] = cs[ends[1:]] - cs[ends[:-1]]
+        a = b
+    return out
 
 
 def _unique(values: np.ndarray, scratch: np.ndarray) -> np.ndarray:
@@ -215,7 +234,8 @@ def rci(system: CTS, omega: np.ndarray) -> np.ndarray:
     omega = _as_mask(system, omega)
     n, m = system.n_states, system.n_inputs
     fr = _Frontiers(system)
-    good = good_pairs(system, omega)
+    # Ω = every state (Live): every admissible pair stays in Ω, no pass over the transitions needed
+    good = system.pair_nonempty.copy() if omega.all() else good_pairs(system, omega)
     n_good = good.reshape(n, m).sum(axis=1).astype(np.int32)
     inset = omega.copy()
     frontier = np.flatnonzero(inset & (n_good == 0))

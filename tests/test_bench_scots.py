@@ -1,0 +1,63 @@
+"""``tltcheck bench scots``: SCOTS's controller files read in tltcheck's numbering, the comparison, the runner."""
+
+import json
+import sys
+
+import numpy as np
+import pytest
+
+from tltcheck.benchmarks.scots import _compare, read_scots_controller, run_measured
+
+
+def scots_file(cells_inputs: list[tuple[int, list[int]]], rows: int, cols: int) -> str:
+    """A controller.scs as SCOTS v0.2 writes it (grid vectors first, then the winning domain)."""
+    head = ["#SCOTS:v0.2", "#TYPE:STATICCONTROLLER", "#SCOTS:STATE_SPACE", "#TYPE:UNIFORMGRID",
+            "#MEMBER:DIM", "2", "#VECTOR:ETA", "#BEGIN:2", "0.20000000000000001", "0.5", "#END",
+            "#TYPE:WINNINGDOMAIN", "#SCOTS:i (state) j_0 ... j_n (valid inputs)", "#MATRIX:DATA",
+            f"#BEGIN:{rows} {cols}"]
+    body = [" ".join(str(v) for v in [c, *us]) + " " for c, us in cells_inputs]
+    return "\n".join(head + body + ["#END", ""])
+
+
+def test_scots_numbering_is_first_dimension_fastest(tmp_path):
+    # grid 3 x 4: SCOTS id = i0 + 3*i1; tltcheck id = 4*i0 + i1
+    p = tmp_path / "controller.scs"
+    p.write_text(scots_file([(0, [1]), (1, [0, 1]), (5, [0]), (11, [1])], 12, 2))
+    got = read_scots_controller(p, (3, 4)).tolist()
+    want = sorted(int(np.ravel_multi_index((i % 3, i // 3), (3, 4))) for i in (0, 1, 5, 11))
+    assert got == want == [0, 4, 9, 11]
+
+
+def test_compare_allows_exactly_the_target_cells():
+    text = scots_file([(0, [0]), (1, [0])], 12, 1)
+    same = _compare({"winning": [0, 4, 7], "target_cells": 1}, text, (3, 4))
+    assert same["only_scots"] == 0 and same["only_tltcheck"] == 1 and same["same_up_to_target_cells"]
+    assert not _compare({"winning": [0, 7], "target_cells": 1}, text, (3, 4))["same_up_to_target_cells"]
+
+
+def test_run_measured_reports_the_child_alone():
+    r = run_measured([sys.executable, "-c", "import time; x = bytearray(64 << 20); t = time.process_time()\n"
+                      "while time.process_time() - t < 0.2: pass\nprint('ok')"])
+    assert r["stdout"].strip() == "ok" and r["returncode"] == 0
+    assert r["cpu_seconds"] >= 0.2 and r["peak_rss_mib"] >= 64 and r["wall_seconds"] >= r["cpu_seconds"] * 0.5
+
+
+def test_bench_rejects_a_missing_scots_dir_and_unknown_options(tmp_path):
+    from tltcheck.cli import main
+
+    assert main(["bench", "scots", "--scots-bin", str(tmp_path), "--out-dir", str(tmp_path)]) == 2
+    assert main(["bench", "game", "--scots-bin", str(tmp_path), "--out-dir", str(tmp_path)]) == 2
+
+
+@pytest.mark.slow
+def test_bench_scots_alone_on_dcdc(tmp_path, capsys):
+    """Without --scots-bin: tltcheck alone, and the record says so (quick: dcdc, one round)."""
+    from tltcheck.cli import main
+
+    assert main(["bench", "scots", "--quick", "--out-dir", str(tmp_path)]) == 0
+    rec = json.loads((tmp_path / "scots.json").read_text())
+    fig = rec["figures"]
+    assert fig["scots_bin"] is None and "tltcheck alone" in fig["note"]
+    d = fig["problems"]["dcdc"]
+    assert d["cells"] == 639200 and d["winning_cells"] == 593089 and "scots" not in d
+    assert "tltcheck alone" in capsys.readouterr().out
