@@ -188,7 +188,12 @@ class CTS:
                 raise InvalidArgument(f"labels must have shape ({n}, {len(names)}), not {mat.shape}")
         if len(set(names)) != len(names):
             raise InvalidArgument("proposition names must be distinct")
-        init = np.arange(n, dtype=np.int64) if initial is None else np.unique(np.asarray(list(initial), dtype=np.int64))
+        if initial is None:
+            init = np.arange(n, dtype=np.int64)
+        else:
+            init = np.asarray(initial if isinstance(initial, np.ndarray) else list(initial), dtype=np.int64).ravel()
+            if len(init) > 1 and not np.all(init[1:] > init[:-1]):  # already sorted and unique: no sort
+                init = np.unique(init)
         if len(init) and (init.min() < 0 or init.max() >= n):
             raise InvalidArgument("an initial state is out of range")
         return cls(

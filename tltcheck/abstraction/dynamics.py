@@ -527,12 +527,15 @@ class BoostConverter(GrowthBoundModel):
         return np.column_stack([x0, x1])
 
     def _affine(self, mats: np.ndarray, x: np.ndarray, c: np.ndarray | None, mode: np.ndarray) -> np.ndarray:
+        # y = mats[mode] @ x (+ c[mode]) row by row, written out: a 2x2 product is
+        # cheaper as four multiply-adds over columns than as a (BLAS) matmul
+        m = mats[mode]
+        x0, x1 = x[:, 0], x[:, 1]
         out = np.empty_like(x)
-        for k in range(2):  # the rows of each mode at once
-            rows = np.flatnonzero(mode == k)
-            if len(rows):
-                y = x[rows] @ mats[k].T
-                out[rows] = y if c is None else y + c[k]
+        out[:, 0] = m[:, 0, 0] * x0 + m[:, 0, 1] * x1
+        out[:, 1] = m[:, 1, 0] * x0 + m[:, 1, 1] * x1
+        if c is not None:
+            out += c[mode]
         return out
 
     def nominal(self, x, u):
