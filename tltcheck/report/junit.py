@@ -104,7 +104,7 @@ def junit_xml(campaigns: Mapping[str, Sequence[dict]]) -> str:
 
 def write_junit(paths: Sequence[str | Path], out: str | Path) -> dict:
     """Write the JUnit XML of campaign result files; returns counts per suite."""
-    from .html import load_results
+    from .results import load_results
 
     campaigns: dict[str, list[dict]] = {}
     for p in paths:
