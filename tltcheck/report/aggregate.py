@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import Sequence
 
 from ..errors import ScenarioError
-from ..harness.corpus import FORMULA_CLASSES, formula_class
+from ..harness.patterns import FORMULA_CLASSES, formula_class
 from ..records import machine_info
 from .fmt import VERDICTS
 
