@@ -25,7 +25,7 @@ writes it three ways:
 The findings matrix
 -------------------
 Rows are formula classes (Spot's :func:`spot.mp_class`, see
-:data:`tltcheck.harness.corpus.FORMULA_CLASSES`), columns until variant ×
+:data:`tltcheck.harness.patterns.FORMULA_CLASSES`), columns until variant ×
 selection, and a cell counts the pairs by verdict (worst first):
 ``violated`` (``certified ⊄ root ∩ W``), ``over-claims`` (``root ⊄ W``),
 ``stuck`` (``certified ⊊ root ⊆ W``), ``sound`` (``certified = root ⊆ W``);

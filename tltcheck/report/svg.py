@@ -88,7 +88,7 @@ def histogram(values: Sequence[float], label: str, bins: int = 10, log: bool = F
     return svg(W, H, body, f"histogram: {label}")
 
 
-#: One Okabe–Ito colour per formula class (in :data:`tltcheck.harness.corpus.FORMULA_CLASSES` order).
+#: One Okabe–Ito colour per formula class (in :data:`tltcheck.harness.patterns.FORMULA_CLASSES` order).
 CLASS_COLOUR = [OKABE_ITO[i] for i in (0, 1, 2, 4, 5, 6, 7, 3)]  # yellow last: faint on white
 
 
