@@ -138,3 +138,13 @@ def test_absurd_sizes_are_refused_before_allocating(tmp_path):
     path.write_text(json.dumps(variant(states=10**12, transitions=[])))
     with pytest.raises(SystemFormatError, match=r"field 'states'.*more than tltcheck handles"):
         load_system(path)
+
+
+@given(systems())
+def test_reverse_lists_every_predecessor_pair_in_order(s):
+    """The reverse CSR against the definition: every pair with successor y, increasing."""
+    P = post_sets(s)
+    want = [[x * s.n_inputs + u for x in range(s.n_states) for u in range(s.n_inputs) if y in P[x][u]]
+            for y in range(s.n_states)]
+    rindptr, rpair = s.reverse
+    assert [rpair[rindptr[y]:rindptr[y + 1]].tolist() for y in range(s.n_states)] == want
