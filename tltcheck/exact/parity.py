@@ -181,6 +181,14 @@ def _zielonka(arena, Gc: np.ndarray, Gd: np.ndarray, choice: np.ndarray) -> tupl
     while Gc.any():
         d = int(prio[Gc].max())
         player = CTRL if d % 2 == 1 else DIST
+        if int(prio[Gc].min()) == d:
+            # one priority left: every infinite play sees only d, so its player wins everywhere
+            if player == CTRL:
+                top = np.flatnonzero(Gc)
+                choice[top] = arena.c_some_succ_in(top, Gd)
+                won_c |= Gc
+                won_d |= Gd
+            break
         Tc = Gc & (prio == d)
         Ac, Ad = attractor(arena, Gc, Gd, Tc, np.zeros_like(Gd), player, choice if player == CTRL else None)
         if player == CTRL:

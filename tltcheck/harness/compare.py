@@ -232,6 +232,22 @@ def _ratio(a: int, b: int) -> float | None:
     return round(a / b, 6) if b else None
 
 
+#: Largest Spot arena (estimated bytes) a comparison also solves with Spot, to cross-check our solver.
+SPOT_CROSS_CHECK_BYTES = 1_500_000_000
+
+
+def _spot_game(system: CTS, text: str) -> tuple[Any, str]:
+    """The game solved by Spot (arena kept, for refutations), or None and why not."""
+    from ..exact.arena import arena_bytes_estimate
+    from ..exact.automaton import translate
+    from ..exact.game import solve_game
+
+    need = arena_bytes_estimate(system, translate(system, spot.formula(text)))
+    if need > SPOT_CROSS_CHECK_BYTES:
+        return None, f"Spot's explicit arena would need about {need / 1e9:.1f} GB"
+    return solve_game(system, spot.formula(text), solver="spot", keep_arena=True), ""
+
+
 def _witness_len(w) -> int:
     return len(w.prefix) + len(w.cycle)
 
@@ -266,10 +282,12 @@ def compare_pair(system: CTS, formula: str | spot.formula, *, until: Sequence[st
     f = parse(str(formula), system.ap)
     text = canonical_text(f)
     t0 = time.perf_counter()
-    game = solve_game(system, spot.formula(text), keep_arena=True)  # a copy: translate rebinds its argument
+    game = solve_game(system, spot.formula(text))  # a copy: translate rebinds its argument
     t1 = time.perf_counter()
     tree = build_tree(system, spot.formula(text))
     t2 = time.perf_counter()
+    spot_game, spot_note = _spot_game(system, text)
+    t_spot = time.perf_counter() - t2
     W = np.asarray(game.winning, dtype=bool)
     root = np.asarray(tree.root, dtype=bool)
     nW, nR = int(W.sum()), int(root.sum())
@@ -279,7 +297,11 @@ def compare_pair(system: CTS, formula: str | spot.formula, *, until: Sequence[st
         "sizes": {"states": system.n_states, "inputs": system.n_inputs, "transitions": system.n_transitions,
                   "deadlocks": int(len(system.deadlocks())), "formula_size": formula_size(f)},
         "exact": {"n": nW, "seconds": round(t1 - t0, 6), "timings": {k: round(v, 6) for k, v in game.timings.items()},
-                  "game": game.sizes},
+                  "game": game.sizes, "solver": game.solver, "spot_seconds": round(t_spot, 6),
+                  # our solver's W against Spot's solve_parity_game, wherever Spot's arena fits
+                  "spot_agrees": (None if spot_game is None
+                                  else bool(np.array_equal(spot_game.winning, game.winning))),
+                  **({"spot_skipped": spot_note} if spot_note else {})},
         "tree": {"n": nR, "seconds": round(t2 - t1, 6), "nodes": len(list(tree.subtrees()))},
         "ratios": {"root_over_winning": _ratio(nR, nW)},
     }
@@ -294,7 +316,8 @@ def compare_pair(system: CTS, formula: str | spot.formula, *, until: Sequence[st
         for s in selection:
             t3 = time.perf_counter()
             ctl = TreeController(system, spot.formula(text), until=u, selection=s, builder=builder)
-            res = check_closed_loop(system, spot.formula(text), ctl)
+            # witnesses only where the report reads them: the root states the loop does not certify
+            res = check_closed_loop(system, spot.formula(text), ctl, witness_starts=root)
             t4 = time.perf_counter()
             cert = np.asarray(res.certified, dtype=bool)
             nC = int(cert.sum())
@@ -328,7 +351,9 @@ def compare_pair(system: CTS, formula: str | spot.formula, *, until: Sequence[st
     if bad.any():
         x = int(np.flatnonzero(bad)[0])
         oc: dict[str, Any] = {"states": mask_to_list(bad), "n": int(bad.sum()), "state": x,
-                              "refutation": refute_winning(system, text, x, game)}
+                              "refutation": (refute_winning(system, text, x, spot_game) if spot_game is not None else
+                                             {"game_says_losing": True, "refuted": False,
+                                              "reason": f"no Spot arena to read the environment's strategy from: {spot_note}"})}
         w = first_check.witness_for(x) if first_check is not None else None
         if w is not None:
             oc["closed_loop"] = {"until": runs[0]["until"], "selection": runs[0]["selection"], **w.to_dict()}
@@ -413,7 +438,7 @@ class CompareJob:
         spec = self.corpus.spec(p.system)
         system = self.corpus.system(p.system)
         measured = _reset_peak()
-        rec = compare_pair(system, p.formula, until=self.until, selection=self.selection)
+        rec = compare_pair(system, p.formula, until=spec.until or self.until, selection=spec.selection or self.selection)
         out = {"index": int(index), "status": "ok", "system": p.system, "system_kind": spec.kind,
                "spec": p.spec, "source": p.source, "pattern": p.pattern, **rec,
                "layout": spec.layout(system),

@@ -149,6 +149,8 @@ class SystemSpec:
     families: list[str] | None = None
     per_family: int | None = None
     source: str = "<corpus>"
+    until: list[str] | None = None
+    selection: list[str] | None = None
 
     def build(self) -> CTS:
         """The system (for a scenario: its abstraction, from the cache when there)."""
@@ -208,7 +210,8 @@ class SystemSpec:
 
     def to_dict(self) -> dict:
         return {"id": self.id, "kind": self.kind, "params": self.params, "propositions": self.propositions,
-                "formulas": self.formulas, "families": self.families, "per_family": self.per_family}
+                "formulas": self.formulas, "families": self.families, "per_family": self.per_family,
+                **({"until": self.until} if self.until else {}), **({"selection": self.selection} if self.selection else {})}
 
 
 def _cells(spec: list) -> list[tuple[int, int]]:
@@ -419,8 +422,25 @@ def _families(v: _V, data: Any, fld: str) -> list[str]:
 
 
 def _system_entries(v: _V, i: int, e: Any, base: Path) -> list[SystemSpec]:
+    specs = _system_entries_plain(v, i, e, base)
+    # optional per-system controller variants (a large abstraction may run fewer than the corpus's)
+    from ..tlt.controller import SELECTIONS, UNTIL_VARIANTS
+
+    for key, universe in (("until", UNTIL_VARIANTS), ("selection", SELECTIONS)):
+        if key in e:
+            names = v.strs(e[key], f"systems[{i}].{key}", nonempty=True)
+            for j, name in enumerate(names):
+                if name not in universe:
+                    raise v.fail(f"systems[{i}].{key}[{j}]", f"unknown name {name!r}; known: {', '.join(universe)}")
+            for spec in specs:
+                setattr(spec, key, names)
+    return specs
+
+
+def _system_entries_plain(v: _V, i: int, e: Any, base: Path) -> list[SystemSpec]:
     fld = f"systems[{i}]"
-    common = ("kind", "name", "propositions", "formulas", "families", "per_family", "description")
+    common = ("kind", "name", "propositions", "formulas", "families", "per_family", "description", "until",
+              "selection")
     if not isinstance(e, Mapping):
         raise v.fail(fld, "must be a table")
     kind = e.get("kind")

@@ -220,8 +220,24 @@ class TreeController:
         _, inv = np.unique(bits, axis=0, return_inverse=True)
         return np.asarray(inv).reshape(-1).astype(np.int64)
 
+    def _shared(self) -> dict:
+        """Whole-array results that depend only on the tree's sets, kept on the
+        tree builder so that controllers sharing it (several variants) share them."""
+        got = self.builder.__dict__.get("_bulk_arrays")
+        if got is None:
+            got = self.builder.__dict__["_bulk_arrays"] = {}
+        return got
+
     def _into_all(self, target: np.ndarray) -> np.ndarray:
-        """``inputs_into`` at every state: ``u ∈ U(x)`` and ``Post(x, u) ⊆ target``."""
+        """``inputs_into`` at every state: ``u ∈ U(x)`` and ``Post(x, u) ⊆ target``
+        (read-only: shared between controllers)."""
+        shared, key = self._shared(), ("into", id(target))
+        got = shared.get(key)
+        if got is None or got[0] is not target:
+            got = shared[key] = (target, self._into_all_fresh(target))
+        return got[1]
+
+    def _into_all_fresh(self, target: np.ndarray) -> np.ndarray:
         s = self.system
         ok = s.pair_nonempty.copy()
         nz = np.flatnonzero(ok)
@@ -232,7 +248,14 @@ class TreeController:
 
     def _max_layer_all(self, layer: np.ndarray) -> np.ndarray:
         """The largest layer among the successors of every pair (unreachable and
-        no successor: ``_INF``)."""
+        no successor: ``_INF``; read-only: shared between controllers)."""
+        shared, key = self._shared(), ("layer", id(layer))
+        got = shared.get(key)
+        if got is None or got[0] is not layer:
+            got = shared[key] = (layer, self._max_layer_fresh(layer))
+        return got[1]
+
+    def _max_layer_fresh(self, layer: np.ndarray) -> np.ndarray:
         s = self.system
         out = np.full(s.n_pairs, _INF, dtype=np.int64)
         nz = np.flatnonzero(s.pair_nonempty)
@@ -244,14 +267,14 @@ class TreeController:
 
     def _cset_all(self, n: Node) -> np.ndarray:
         """:meth:`_cset` at every state at once (states × inputs)."""
-        key = ("cset", id(n))
-        got = self._bulk.get(key)
-        if got is not None:
+        shared, key = self._shared(), ("cset", self.until, id(n))
+        got = shared.get(key)
+        if got is not None and got[0] is n:
             return got[1]
         nS, m = self.system.n_states, self.system.n_inputs
         k = n.kind
         if k == "leaf":
-            out = self._into_all(self.builder.live)
+            out = self._into_all(self.builder.live).copy()
         elif k == "and":
             out = np.ones((nS, m), dtype=bool)
             for c in n.children:
@@ -261,7 +284,7 @@ class TreeController:
             for c in n.children:
                 out |= self._cset_all(c)
         elif k == "next":
-            out = self._into_all(n.children[0].set)
+            out = self._into_all(n.children[0].set).copy()
         elif k == "always":
             out = self._into_all(n.set) & self._cset_all(n.children[0])
         elif k == "until":
@@ -276,14 +299,14 @@ class TreeController:
         else:
             raise AssertionError(f"unknown node kind {k}")
         out &= n.set[:, None]
-        self._bulk[key] = (n, out)  # the node is kept so that its id is not reused
+        shared[key] = (n, out)  # the node is kept so that its id is not reused
         return out
 
     def _costs_all(self, n: Node) -> np.ndarray:
         """:meth:`input_costs` at every state at once (states × inputs)."""
-        key = ("costs", id(n))
-        got = self._bulk.get(key)
-        if got is not None:
+        shared, key = self._shared(), ("costs", self.until, id(n))
+        got = shared.get(key)
+        if got is not None and got[0] is n:
             return got[1]
         nS, m = self.system.n_states, self.system.n_inputs
         k = n.kind
@@ -301,7 +324,7 @@ class TreeController:
             left, right = n.children
             out = np.where(right.set[:, None], self._costs_all(right), self._max_layer_all(n.reach.layer))
         out = np.where(n.set[:, None], out, 0)
-        self._bulk[key] = (n, out)
+        shared[key] = (n, out)
         return out
 
     def _selected_all(self, node: Node) -> np.ndarray:
