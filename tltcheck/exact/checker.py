@@ -224,9 +224,11 @@ def _next_hop(n: int, src: np.ndarray, dst: np.ndarray, targets: np.ndarray) -> 
     hop[targets] = -1
     if not len(src) or not len(targets):
         return hop
-    order = np.argsort(dst, kind="stable")  # incoming edges of each node, contiguous
-    rptr = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(np.bincount(dst, minlength=n), out=rptr[1:])
+    # incoming edges of each node, contiguous: a counting sort in scipy's C code
+    # (row = target, column = edge id: no two entries collide, the order within a row is kept)
+    E = len(src)
+    inc = csr_matrix((np.ones(E, dtype=np.int8), (dst, np.arange(E))), shape=(n, E))
+    order, rptr = inc.indices.astype(np.int64), inc.indptr.astype(np.int64)
     frontier = np.unique(np.asarray(targets, dtype=np.int64))
     while len(frontier):
         lo, lens = rptr[frontier], rptr[frontier + 1] - rptr[frontier]

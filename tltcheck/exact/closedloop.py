@@ -106,11 +106,38 @@ def _merge_edges(src: np.ndarray, dst: np.ndarray, inp: np.ndarray) -> tuple[np.
     if not len(src):
         z = np.zeros(0, np.int64)
         return z, z.copy(), z.copy()
+    C = int(max(src.max(), dst.max())) + 1
+    m = int(inp.max()) + 1
+    if C * C * m < 2**62:
+        # one int64 key (src, dst, inp): a plain sort, no index array
+        key = np.sort((src * C + dst) * m + inp)
+        pair = key // m
+        first = np.ones(len(key), dtype=bool)
+        first[1:] = pair[1:] != pair[:-1]
+        pair = pair[first]
+        return pair // C, pair % C, key[first] % m
     order = np.lexsort((inp, dst, src))
     src, dst, inp = src[order], dst[order], inp[order]
     first = np.ones(len(src), dtype=bool)
     first[1:] = (src[1:] != src[:-1]) | (dst[1:] != dst[:-1])
     return src[first], dst[first], inp[first]
+
+
+def _first_of_each(key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distinct values of a small non-negative ``key`` array, the first position of each,
+    and (second result) each entry's index among the distinct values — by a table
+    over the key range when it is small, by sorting otherwise."""
+    R = int(key.max()) + 1 if len(key) else 0
+    if R <= 4 * len(key) + 1024:
+        first = np.full(R, -1, dtype=np.int64)
+        pos = np.arange(len(key) - 1, -1, -1, dtype=np.int64)
+        first[key[::-1]] = pos  # the last write is the first occurrence
+        vals = np.flatnonzero(first >= 0)
+        index = np.full(R, -1, dtype=np.int64)
+        index[vals] = np.arange(len(vals))
+        return first[vals], index[key]
+    vals, rep, inv = np.unique(key, return_index=True, return_inverse=True)
+    return rep, np.asarray(inv).reshape(-1)
 
 
 def _canonical(controller: Any, state: np.ndarray, mem_of: np.ndarray, memories: list, src: np.ndarray,
@@ -274,26 +301,17 @@ def build_closed_loop_bulk(system: CTS, controller: Any, starts: Iterable[int]) 
             cl = classes_of[k] = (by_state, by_next, int(by_next.max()) + 1 if n else 1)
         by_state, by_next, T = cl
         key = by_state[xs] * T + by_next[xp]
-        ukeys, rep, inv = np.unique(key, return_index=True, return_inverse=True)
+        rep, inv = _first_of_each(key)
         nxt = np.array([mem_id(controller.update(mem, int(xs[e]), int(ue[e]), int(xp[e]))) for e in rep.tolist()],
                        dtype=np.int64)
-        nk = nxt[np.asarray(inv).reshape(-1)]
-        # one edge per (x, x', next memory), with its smallest input
-        K = len(memories)
-        comb = (xs * n + xp) * K + nk
-        order = np.lexsort((ue, comb))
-        comb_s = comb[order]
-        keep = np.ones(len(order), dtype=bool)
-        keep[1:] = comb_s[1:] != comb_s[:-1]
-        sel = order[keep]
-        xs, xp, ue, nk = xs[sel], xp[sel], ue[sel], nk[sel]
+        nk = nxt[inv]
         e_k.append(np.full(len(xs), k, dtype=np.int64))
         e_x.append(xs)
         e_u.append(ue)
         e_nk.append(nk)
         e_xp.append(xp)
-        for j in np.unique(nk).tolist():
-            tgt = xp[nk == j]
+        for j in np.unique(nxt).tolist():
+            tgt = xp if len(nxt) == 1 else xp[nk == j]
             fresh = tgt[~reached[j][tgt]]
             if len(fresh):
                 reached[j][fresh] = True

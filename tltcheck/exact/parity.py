@@ -111,7 +111,7 @@ def _hits(idx: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
 
 def _distinct(idx: np.ndarray, n: int) -> np.ndarray:
     """Distinct values of ``idx`` (all in ``[0, n)``), in no particular order."""
-    if len(idx) * 8 >= n:
+    if len(idx) * 64 >= n:
         seen = np.zeros(n, dtype=bool)
         seen[idx] = True
         return np.flatnonzero(seen)

@@ -103,6 +103,9 @@ class ProductArena:
             col = np.ascontiguousarray(Gc2[:, q])
             if not col.any():
                 continue
+            if col.all():  # every successor counts: the pair's out-degree, no gather
+                out[:, q] = self.post_len
+                continue
             out[nonempty, q] = np.add.reduceat(col[s.succ], idx, dtype=np.int32)
         return out.reshape(-1)
 

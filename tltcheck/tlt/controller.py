@@ -260,9 +260,10 @@ class TreeController:
         out = np.full(s.n_pairs, _INF, dtype=np.int64)
         nz = np.flatnonzero(s.pair_nonempty)
         if len(nz):
-            lay = layer[s.succ].astype(np.int64)
-            lay[lay < 0] = _INF
-            out[nz] = np.maximum.reduceat(lay, s.indptr[nz])
+            # in 32 bits (layers fit), unreachable as the largest int32, then widened per pair
+            lay32 = np.where(layer < 0, np.iinfo(np.int32).max, layer).astype(np.int32)
+            top = np.maximum.reduceat(lay32[s.succ], s.indptr[nz])
+            out[nz] = np.where(top == np.iinfo(np.int32).max, _INF, top)
         return out.reshape(s.n_states, s.n_inputs)
 
     def _cset_all(self, n: Node) -> np.ndarray:
