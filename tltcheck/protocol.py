@@ -29,7 +29,10 @@ configuration:
     depends only on ``by_state[x]`` and ``by_next[x']`` (not on ``u``): the
     checker calls ``update`` once per class pair it meets.
 
-Both must agree with the three methods above (a property test checks it
+Optionally, ``initial_classes() -> ndarray of int`` over states says which
+start states share their ``initial_memory`` (one call per class).
+
+All must agree with the three methods above (a property test checks it
 for the controllers tltcheck ships).
 
 Examples

@@ -247,12 +247,19 @@ def build_closed_loop_bulk(system: CTS, controller: Any, starts: Iterable[int]) 
         return k
 
     start_mem: dict[int, int] = {}
-    for x0 in starts:
-        x0 = int(x0)
-        k = mem_id(controller.initial_memory(x0))
-        start_mem[x0] = k
-        reached[k][x0] = True
+    starts = np.asarray(list(starts) if not isinstance(starts, np.ndarray) else starts, dtype=np.int64)
+    classes = getattr(controller, "initial_classes", None)
+    cls = np.asarray(classes(), dtype=np.int64).reshape(n) if callable(classes) else None
+    if cls is not None and len(starts):
+        # initial_memory depends only on the class of the start: one call per class
+        rep, inv = _first_of_each(cls[starts])
+        ks = np.array([mem_id(controller.initial_memory(int(starts[i]))) for i in rep.tolist()], dtype=np.int64)[inv]
+    else:
+        ks = np.array([mem_id(controller.initial_memory(int(x0))) for x0 in starts.tolist()], dtype=np.int64)
+    for k in np.unique(ks).tolist():
+        reached[k][starts[ks == k]] = True
         pending.add(k)
+    start_mem = dict(zip(starts.tolist(), ks.tolist()))
     stuck_k: list[int] = []
     stuck_x: list[int] = []
     stuck_v: list[tuple[list[int], int | None]] = []
@@ -274,7 +281,12 @@ def build_closed_loop_bulk(system: CTS, controller: Any, starts: Iterable[int]) 
         off = off[:, :m_in] if width >= m_in else np.pad(off, ((0, 0), (0, m_in - width)))
         bad_in = off & ~adm[F]
         is_stuck = ~(off.any(axis=1) | extra) | extra | bad_in.any(axis=1)
-        for i in np.flatnonzero(is_stuck).tolist():
+        nothing = ~(off.any(axis=1) | extra)
+        empty_rows = F[nothing]
+        stuck_k.extend([k] * len(empty_rows))
+        stuck_x.extend(empty_rows.tolist())
+        stuck_v.extend([([], None)] * len(empty_rows))
+        for i in np.flatnonzero(is_stuck & ~nothing).tolist():
             row = np.flatnonzero(M[F[i]]).tolist()
             blocked = next((u for u in row if u >= m_in or not adm[F[i], u]), None)
             stuck_k.append(k)

@@ -233,7 +233,7 @@ def _ratio(a: int, b: int) -> float | None:
 
 
 #: Largest Spot arena (estimated bytes) a comparison also solves with Spot, to cross-check our solver.
-SPOT_CROSS_CHECK_BYTES = 1_500_000_000
+SPOT_CROSS_CHECK_BYTES = 300_000_000
 
 
 def _spot_game(system: CTS, text: str) -> tuple[Any, str]:

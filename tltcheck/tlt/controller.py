@@ -190,6 +190,12 @@ class TreeController:
             got = self._bulk[key] = (self._label_class(), self._rule_class(memory))
         return got
 
+    def initial_classes(self) -> np.ndarray:
+        """Classes of start states with the same :meth:`initial_memory` (optional part
+        of the bulk interface): one class without monitor rules, else every state its own."""
+        n = self.system.n_states
+        return np.arange(n, dtype=np.int64) if "commit-fg" in self.rules else np.zeros(n, dtype=np.int64)
+
     def _label_class(self) -> np.ndarray:
         got = self._bulk.get("labels")
         if got is None:
