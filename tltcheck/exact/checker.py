@@ -265,6 +265,7 @@ def check_closed_loop(
     description: dict | None = None,
     witness_starts: Iterable[int] | np.ndarray | None = None,
     closed_loop: str = "auto",
+    max_witnesses: int | None = None,
 ) -> CheckResult:
     """Decide exactly, per start state, whether the closed loop satisfies ``φ``.
 
@@ -283,6 +284,10 @@ def check_closed_loop(
     witness_starts : iterable of int or boolean mask, optional
         Build witnesses only for these start states (default: every start
         that is not certified). The verdicts do not depend on it.
+    max_witnesses : int, optional
+        Build witnesses for at most this many of those starts (the smallest
+        states first); ``stats["violation_kinds"]`` still counts the kind of
+        every violation among them.
     closed_loop : {"auto", "bulk", "per-configuration"}
         How the closed loop is built: ``auto`` uses the bulk interface when
         the controller has it. The result is the same either way.
@@ -374,9 +379,16 @@ def check_closed_loop(
     c0s = np.array([loop.start_config[x0] for x0 in start_states.tolist()], dtype=np.int64)
     ok = (stuck_hop[c0s] == -2) & (lasso_hop[c0s * Q + q0] == -2) if len(c0s) else np.zeros(0, bool)
     certified[start_states[ok]] = True
-    for x0, c0 in zip(start_states[~ok].tolist(), c0s[~ok].tolist()):
-        if want is not None and x0 not in want:
-            continue
+    # the kind of every violation the caller wants, counted without building the witnesses
+    bad_x, bad_c = start_states[~ok], c0s[~ok]
+    if want is not None:
+        keep = np.isin(bad_x, np.fromiter(want, dtype=np.int64, count=len(want)))
+        bad_x, bad_c = bad_x[keep], bad_c[keep]
+    n_stuck = int(np.count_nonzero(stuck_hop[bad_c] != -2)) if len(bad_c) else 0
+    violation_kinds = {"stuck": n_stuck, "lasso": int(len(bad_c)) - n_stuck}
+    if max_witnesses is not None:
+        bad_x, bad_c = bad_x[:max_witnesses], bad_c[:max_witnesses]
+    for x0, c0 in zip(bad_x.tolist(), bad_c.tolist()):
         if stuck_hop[c0] != -2:
             witnesses.append(_stuck_witness(steps, loop, stuck_hop, x0, c0))
         else:
@@ -399,6 +411,7 @@ def check_closed_loop(
         "closed_loop_edges": int(len(loop.src)),
         "closed_loop_build": "bulk" if bulk else "per-configuration",
         "stuck_configurations": int(len(loop.stuck)),
+        "violation_kinds": violation_kinds,
         "automaton_states": Q,
         "automaton_acceptance": str(aut.get_acceptance()),
         "product_nodes": N,

@@ -232,6 +232,9 @@ def _ratio(a: int, b: int) -> float | None:
     return round(a / b, 6) if b else None
 
 
+#: Witnesses built per run (the report shows one; every violation's kind is counted regardless).
+MAX_WITNESSES = 200
+
 #: Largest Spot arena (estimated bytes) a comparison also solves with Spot, to cross-check our solver.
 SPOT_CROSS_CHECK_BYTES = 300_000_000
 
@@ -317,7 +320,7 @@ def compare_pair(system: CTS, formula: str | spot.formula, *, until: Sequence[st
             t3 = time.perf_counter()
             ctl = TreeController(system, spot.formula(text), until=u, selection=s, builder=builder)
             # witnesses only where the report reads them: the root states the loop does not certify
-            res = check_closed_loop(system, spot.formula(text), ctl, witness_starts=root)
+            res = check_closed_loop(system, spot.formula(text), ctl, witness_starts=root, max_witnesses=MAX_WITNESSES)
             t4 = time.perf_counter()
             cert = np.asarray(res.certified, dtype=bool)
             nC = int(cert.sum())
@@ -333,11 +336,10 @@ def compare_pair(system: CTS, formula: str | spot.formula, *, until: Sequence[st
             }
             if keep_sets:
                 run["certified"] = mask_to_list(cert)
-            kinds: dict[str, int] = {}
+            kinds = {k: v for k, v in res.stats["violation_kinds"].items() if v}
             best = None
             for w in res.witnesses:
                 if missing[w.initial]:
-                    kinds[w.kind] = kinds.get(w.kind, 0) + 1
                     if best is None or (_witness_len(w), w.initial) < (_witness_len(best), best.initial):
                         best = w
             run["witness_kinds"] = kinds

@@ -269,7 +269,7 @@ class TreeController:
             # in 32 bits (layers fit), unreachable as the largest int32, then widened per pair
             lay32 = np.where(layer < 0, np.iinfo(np.int32).max, layer).astype(np.int32)
             top = np.maximum.reduceat(lay32[s.succ], s.indptr[nz])
-            out[nz] = np.where(top == np.iinfo(np.int32).max, _INF, top)
+            out[nz] = np.where(top == np.iinfo(np.int32).max, _INF, top.astype(np.int64))  # int64 before _INF
         return out.reshape(s.n_states, s.n_inputs)
 
     def _cset_all(self, n: Node) -> np.ndarray:
