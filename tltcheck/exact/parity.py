@@ -207,15 +207,48 @@ def _zielonka(arena, Gc: np.ndarray, Gd: np.ndarray, choice: np.ndarray) -> tupl
                 won_d |= Gd
             break
         other = DIST if player == CTRL else CTRL
-        Bc, Bd = attractor(arena, Gc, Gd, opp_c, opp_d, other, choice if other == CTRL else None)
+        whole = np.array_equal(opp_c, sub_c) and np.array_equal(opp_d, sub_d)
+        if whole and _attractor_is_the_rest(arena, player, Tc, Ad, sub_d):
+            # the opponent wins all the rest, and its attractor cannot enter A (see
+            # _attractor_is_the_rest): it is the rest itself, computed for free
+            Bc, Bd = sub_c, sub_d
+        else:
+            Bc, Bd = attractor(arena, Gc, Gd, opp_c, opp_d, other, choice if other == CTRL else None)
         if other == CTRL:
             won_c |= Bc
             won_d |= Bd
+        if np.array_equal(Bc, sub_c) and np.array_equal(Bd, sub_d):
+            # the next round would solve A alone: A is its own attractor there (every
+            # vertex joined A through moves inside A) and nothing is left below it,
+            # so the player wins A; the top vertices now move inside A
+            if player == CTRL:
+                top = np.flatnonzero(Tc)
+                choice[top] = arena.c_some_succ_in(top, Ad)
+                won_c |= Ac
+                won_d |= Ad
+            break
         Gc &= ~Bc
         Gd &= ~Bd
     if Gd.any() and not Gc.any():
         raise AssertionError("a subgame kept disturbance vertices without successors")
     return won_c, won_d
+
+
+def _attractor_is_the_rest(arena, player: int, Tc: np.ndarray, Ad: np.ndarray, sub_d: np.ndarray) -> bool:
+    """Is the opponent's attractor to the whole rest ``G \\ A`` the rest itself?
+
+    ``A`` is ``player``'s attractor to the top vertices ``Tc`` (controller
+    vertices). Below the top, a vertex of ``player`` in ``A`` has a move
+    inside ``A`` and an opponent's vertex in ``A`` has all its moves inside
+    ``A``, so neither can be the first to join the opponent's attractor; only
+    a top vertex can: for ``player`` the controller, one with no move inside
+    ``A``; for ``player`` the disturbance (the opponent is the controller),
+    one with a move into the rest.
+    """
+    top = np.flatnonzero(Tc)
+    if player == CTRL:
+        return bool(np.all(arena.c_count_in(Ad)[top] > 0))
+    return bool(np.all(arena.c_count_in(sub_d)[top] == 0))
 
 
 def solve_parity(arena, Gc: np.ndarray | None = None, Gd: np.ndarray | None = None) -> tuple[Winning, np.ndarray]:

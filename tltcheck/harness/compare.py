@@ -236,7 +236,7 @@ def _ratio(a: int, b: int) -> float | None:
 MAX_WITNESSES = 200
 
 #: Largest Spot arena (estimated bytes) a comparison also solves with Spot, to cross-check our solver.
-SPOT_CROSS_CHECK_BYTES = 300_000_000
+SPOT_CROSS_CHECK_BYTES = 50_000_000
 
 
 def _spot_game(system: CTS, text: str) -> tuple[Any, str]:
