@@ -1,11 +1,11 @@
-"""Reports: findings matrix and witnesses, escaping of corpus strings, JUnit XML, the page in headless Chromium."""
+"""Reports: findings matrix and witnesses, escaping of corpus strings, campaign reports, JUnit XML, figures.
+
+The pages in headless Chromium: tests/test_report_browser.py.
+"""
 
 import json
 import os
 import re
-import shutil
-import subprocess
-import tempfile
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -200,43 +200,34 @@ def test_junit_of_a_campaign(tmp_path):
     assert main(["junit", str(p.parent), "--out", str(tmp_path / "j.xml")]) == 1
 
 
-# ------------------------------------------------------------------ browser
-CHROMIUM = "/usr/bin/chromium"
-FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+# ------------------------------------------------------------------ figures
+def test_figures_draw_on_the_given_axes_and_show_the_control_set_before_selection():
+    import matplotlib.pyplot as plt
+    import numpy as np
 
+    from tltcheck.abstraction.transitions import Region
+    from tltcheck.report import figures as F
 
-def chromium(url: str, *extra: str) -> tuple[str, list[str]]:
-    """Load ``url`` headless; return the DOM after load and the console messages."""
-    with tempfile.TemporaryDirectory() as profile:
-        proc = subprocess.run([CHROMIUM, *FLAGS, f"--user-data-dir={profile}", "--enable-logging=stderr", "--v=0",
-                               *extra, url], capture_output=True, text=True, timeout=120)
-    console = [ln for ln in proc.stderr.splitlines() if ":CONSOLE" in ln]
-    return proc.stdout, console
-
-
-@pytest.fixture
-def need_chromium():
-    if not os.path.exists(CHROMIUM):
-        if os.environ.get("CI") == "true":
-            pytest.fail(f"{CHROMIUM} is missing; .ci/run installs Debian's chromium")
-        pytest.skip(f"{CHROMIUM} is not installed (apt-get install -y chromium); CI runs this test")
-
-
-def test_report_page_loads_in_chromium_without_console_errors(need_chromium, fork_results, tmp_path):
-    out = write_report([fork_results], tmp_path / "rep")
-    # the console capture must see a message when there is one (else the test could not fail)
-    probe = tmp_path / "probe.html"
-    probe.write_text('<html><body><script>console.error("tltcheck-probe")</script></body></html>')
-    _, console = chromium(probe.as_uri(), "--dump-dom")
-    assert any("tltcheck-probe" in ln for ln in console), console
-    url = Path(out["html"]).resolve().as_uri()
-    dom, console = chromium(url, "--dump-dom")
-    assert console == []
-    assert re.search(r'<table id="findings">.*<th>safety∩guarantee</th>', dom, re.S)
-    shot = Path("reports") / "report-screenshot.png"
-    shot.parent.mkdir(exist_ok=True)
-    if shot.exists():
-        shot.unlink()
-    chromium(url, f"--screenshot={shot.resolve()}", "--window-size=1280,1600", "--hide-scrollbars")
-    assert shot.exists() and shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    points = np.array([[x, y] for x in (-1.0, 0.0, 1.0) for y in (-0.5, 0.5)])
+    run = {"states": [[0.2, 0.2], [1.2, 0.4], [2.5, 1.5]], "events": [{"kind": "sensed", "region": "o", "state": [1.2, 0.4]}],
+           "tasks": ["a U b", "(a & !o) U b", "(a & !o) U b"], "input_values": [[1.0, 0.5], [0.0, -0.5]],
+           "control_sets": [[5], [2]],  # after selection: one input each
+           "synthesised_control_sets": [[3, 5], [0, 2, 4]]}  # U(x_k) before it
+    fig, axes = plt.subplots(4, 1)
+    assert F.plot_workspace({"o": Region.boxes([[1, 2, 0, 1]])}, [0, 0], [4, 2], ax=axes[0], labels={"o": "O1"},
+                            dividers=[1.0]) is axes[0]
+    assert F.plot_trajectories([run], ax=axes[0], labels={"o": "O1"}) is axes[0]
+    texts = [t.get_text() for t in axes[0].texts]
+    assert "O1" in texts and any(t.startswith("O1 sensed at (1.2, 0.4)") for t in texts)
+    assert {h.get_label() for h in axes[0].get_legend_handles_labels()[0]} >= {"under φ₀", "under φ₁", "lane divider"}
+    assert axes[0].get_aspect() == 1.0
+    assert F.plot_inputs(run, points, 0, -1.0, 1.0, ax=axes[1], label="u0") is axes[1]
+    mesh = axes[1].collections[0].get_array()  # rows: the values -1, 0, 1; columns: the steps
+    shown = ~np.ma.getmaskarray(mesh).reshape(3, 2)
+    assert shown.tolist() == [[False, True], [True, True], [True, True]]  # U(x_0) = {0, 1} in u0, U(x_1) = {-1, 0, 1}
+    assert [t.get_text() for t in axes[1].get_legend().get_texts()][0].startswith("control set")
+    assert F.plot_tasks(run, ax=axes[2]) is axes[2]
+    assert [t.get_text() for t in axes[2].get_yticklabels()] == ["φ₀", "φ₁"]
+    F.task_key(fig, F.task_order([run]))
+    assert "φ₁ = (a & !o) U b" in fig.texts[-1].get_text()
+    plt.close(fig)

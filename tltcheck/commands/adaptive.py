@@ -9,7 +9,8 @@ regions were first sensed and manoeuvres started, the task sequence, and
 with ``--verify`` the exact check of the adaptive closed loop on the
 abstraction), and the figures ``trajectories.png`` (all realizations, Fig.
 10), ``realization0.png`` (states and inputs with control sets, Fig. 9) and
-``tasks.png``.
+``tasks.png``, each trajectory coloured by task phase φ₀, φ₁, … with the
+key under the figure, and ``figures.html``, a page showing the three.
 """
 
 from __future__ import annotations
@@ -104,7 +105,8 @@ def run(args) -> int:
         summary_runs.append({k: rec[k] for k in ("seed", "stop", "steps", "reached", "visited", "deviations")}
                             | {"events": [{k: e[k] for k in e if k != "task"} for e in rec["events"]]})
         if i < 100:  # the figures draw at most 100 realizations (the paper's Fig. 10)
-            records.append({k: rec[k] for k in ("states", "events", "control_sets", "input_values", "tasks")})
+            records.append({k: rec[k] for k in ("states", "events", "control_sets", "synthesised_control_sets",
+                                                "input_values", "tasks") if k in rec})
     stops: dict[str, int] = {}
     for r in summary_runs:
         stops[r["stop"]] = stops.get(r["stop"], 0) + 1
@@ -148,36 +150,78 @@ def run(args) -> int:
     return 0
 
 
+def _region_descriptions(source: str) -> dict[str, str]:
+    """The regions' descriptions of a scenario file (the validated scenario keeps only their geometry)."""
+    from ..errors import ScenarioError
+    from ..records import read_data_file
+
+    try:
+        regs = read_data_file(source, ScenarioError).get("regions", {})
+    except (ScenarioError, OSError, AttributeError):
+        return {}
+    return {r: str(v.get("description", "")) for r, v in regs.items() if isinstance(v, dict)}
+
+
 def _figures(spec, ab, records, out) -> None:
+    """trajectories.png (Fig. 10), realization0.png (Fig. 9) and tasks.png; see docs/adaptive.md."""
     import matplotlib.pyplot as plt
     import numpy as np
 
     from ..report import figures as F
+    from ..report.fmt import phi_key
 
     regions = ab.regions
     g = ab.grid
     dims = (0, 1)
-    desc = {r: spec.scenario.regions_spec[r].get("description", "") for r in regions}
+    fs = spec.figures
+    desc = _region_descriptions(spec.scenario.source)
     skip = [r for r in regions if np.all(regions[r].inner(g))]  # the whole working space
-    fig, ax = plt.subplots(figsize=(10, 3.2))
-    F.plot_workspace(regions, g.lower, g.upper, dims, skip=skip, ax=ax)
-    F.plot_trajectories(records, dims, ax=ax)
-    ax.set_title(f"{spec.name}: {len(records)} realizations")
-    ax.set_xlabel(spec.figures.get("xlabel", "x0")); ax.set_ylabel(spec.figures.get("ylabel", "x1"))
-    ax.legend(loc="upper right", fontsize=6)
+    stretch = float(fs.get("y_stretch", 1.0))
+    ws = dict(descriptions=desc, skip=skip, labels=fs.get("region_labels"), dividers=fs.get("lane_dividers", ()),
+              aspect=stretch)
+    xlabel, ylabel = fs.get("xlabel", "x0"), fs.get("ylabel", "x1")
+    if stretch != 1:
+        ylabel += f"  (drawn {stretch:g}× stretched)"
+    phases = F.task_order(records)
+    span = (g.upper[0] - g.lower[0], (g.upper[1] - g.lower[1]) * stretch)
+    width = 13.0
+    ws_height = max(2.0, min(7.0, width * 0.62 * span[1] / span[0]))
+
+    def workspace(ax, runs, title):
+        F.plot_workspace(regions, g.lower, g.upper, dims, ax=ax, **ws)
+        F.plot_trajectories(runs, dims, ax=ax, phases=phases, labels=fs.get("region_labels"))
+        ax.set_title(title, fontsize=11)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
+
+    sensed = any(e.get("kind") == "sensed" for r in records for e in r.get("events", []))
+    fig, ax = plt.subplots(figsize=(width, ws_height), layout="constrained")
+    workspace(ax, records, f"{spec.name}: state trajectories of {len(records)} realizations, coloured by task"
+              + (" (stars: where the first realization sensed a region)" if sensed else ""))
+    F.task_key(fig, phases)
     F.save(fig, out / "trajectories.png")
     r0 = records[0]
     k = ab.inputs.points.shape[1]
-    fig, axes = plt.subplots(1 + k, 1, figsize=(10, 3 + 2.2 * k))
-    F.plot_workspace(regions, g.lower, g.upper, dims, skip=skip, ax=axes[0])
-    F.plot_trajectories([r0], dims, ax=axes[0])
-    axes[0].set_title(f"{spec.name}: realization 0 (stars: regions sensed)")
-    labels = spec.figures.get("input_labels", [f"u{i}" for i in range(k)])
+    fig, axes = plt.subplots(1 + k, 1, figsize=(width, ws_height + 2.4 * k), layout="constrained",
+                             gridspec_kw={"height_ratios": [ws_height] + [2.2] * k})
+    workspace(axes[0], [r0], f"(a) {spec.name}: realization 0, coloured by task"
+              + (" (stars: regions sensed)" if any(e.get("kind") == "sensed" for e in r0.get("events", [])) else ""))
+    labels = fs.get("input_labels", [f"u{i}" for i in range(k)])
     lo, hi = ab.inputs.points.min(axis=0), ab.inputs.points.max(axis=0)
     for i in range(k):
-        F.plot_inputs(r0, ab.inputs.points, i, lo[i], hi[i], ax=axes[1 + i], label=labels[i] if i < len(labels) else None)
+        lab = labels[i] if i < len(labels) else f"u{i}"
+        F.plot_inputs(r0, ab.inputs.points, i, lo[i], hi[i], ax=axes[1 + i], label=lab)
+        axes[1 + i].set_title(f"({chr(ord('b') + i)}) input {lab} of realization 0", fontsize=11)
+    F.task_key(fig, phases)
     F.save(fig, out / "realization0.png")
-    fig, ax = plt.subplots(figsize=(10, 2.5))
-    F.plot_tasks(r0, ax=ax)
-    ax.set_title("task φ_k along realization 0")
+    fig, ax = plt.subplots(figsize=(width, 1.2 + 0.45 * len(phases)), layout="constrained")
+    F.plot_tasks(r0, ax=ax, phases=phases)
+    ax.set_title(f"{spec.name}: the task φ_k along realization 0 ({', '.join(phi_key(i) for i in range(len(phases)))})",
+                 fontsize=11)
+    F.task_key(fig, phases)
     F.save(fig, out / "tasks.png")
+    from ..records import write_text_atomic
+
+    write_text_atomic(out / "figures.html", F.case_study_page(f"tltcheck run {spec.name}", out,
+                                                              [spec.description] if spec.description else []))

@@ -335,6 +335,8 @@ def realization(ab, ctl: AdaptiveController, x0: Sequence[float], steps: int, se
 
     The disturbance is sampled in ``W`` (seeded); the input is the offered one
     nearest ``nominal_input`` (else uniformly random among the offered ones).
+    ``control_sets`` are the inputs offered after the controller's selection,
+    ``synthesised_control_sets`` the control sets 𝕌(x_k) before it.
     ``events`` lists every planner change with the step and the concrete
     state at which it happened, and ``deviations`` the first step at or
     after each sensing event whose applied input differs from the nominal
@@ -350,6 +352,8 @@ def realization(ab, ctl: AdaptiveController, x0: Sequence[float], steps: int, se
     selection = nearest_input(ab.inputs.points, nominal_input) if nominal_input is not None else "random"
     run = simulate(ab, ctl, x0, steps=steps, seed=seed, selection=selection, disturbance=disturbance, until=until)
     mem = ctl.trace(run.cells, run.inputs)
+    # the synthesised control set U(x_k) before any selection (the paper's Fig. 9 draws it)
+    synthesised = [np.flatnonzero(ctl.control_set(run.cells[k], mem[k])).tolist() for k in range(len(run.control_sets))]
     events = []
     for k in range(1, len(mem)):
         for e in ctl.planner.events_between(ctl.system, mem[k - 1], mem[k]):
@@ -373,7 +377,7 @@ def realization(ab, ctl: AdaptiveController, x0: Sequence[float], steps: int, se
     return {
         "seed": seed, "stop": run.stop, "steps": len(run.inputs), "reached": reached,
         "states": run.states, "cells": run.cells, "inputs": run.inputs, "input_values": run.input_values,
-        "control_sets": run.control_sets, "disturbances": run.disturbances,
+        "control_sets": run.control_sets, "synthesised_control_sets": synthesised, "disturbances": run.disturbances,
         "tasks": [canonical_text(m.task) for m in mem], "known": [sorted(m.known) for m in mem],
         "events": events, "deviations": deviations, "abstraction_violations": run.abstraction_violations,
     }

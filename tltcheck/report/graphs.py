@@ -39,7 +39,6 @@ from typing import Iterable, Mapping, Sequence
 import networkx as nx
 
 from .fmt import OKABE_ITO, VERDICT_COLOUR, e
-from .svg import svg
 
 __all__ = ["layered_layout", "witness_graph", "run_steps", "run_table"]
 
@@ -117,10 +116,8 @@ def witness_graph(system: Mapping, run: Mapping | None = None, highlight: Sequen
     lay = layered_layout(n, inputs, start)
     rows = max(v[1] for v in lay.values()) - min(v[1] for v in lay.values()) + 1
     n_layers = max(v[0] for v in lay.values()) + 1
-    W = 60 + (n_layers - 1) * _DX + 120
-    H = 70 + (rows - 1) * _DY + 60
-    y_mid = 40 + (rows - 1) * _DY / 2 + 10
-    P = {v: (60 + k * _DX, y_mid + i * _DY) for v, (k, i) in lay.items()}
+    P = {v: (k * _DX, i * _DY) for v, (k, i) in lay.items()}
+    extent: list[tuple[float, float, float]] = []  # (x, y, half width) of everything drawn: the view box
     on_run: dict[tuple[int, int], list[int]] = {}
     for k, (x, u, y, _) in enumerate(steps):
         if y is not None:
@@ -158,6 +155,8 @@ def witness_graph(system: Mapping, run: Mapping | None = None, highlight: Sequen
             lx, ly = 0.25 * sx + 0.5 * cx + 0.25 * ex, 0.25 * sy + 0.5 * cy + 0.25 * ey
         body.append(f'<path d="{path}" fill="none" stroke="{colour}" stroke-width="{width}" marker-end="url(#{marker})">'
                     f'<title>{x} → {y} under {e(text)}{" (run: " + steps_txt + ")" if taken else ""}</title></path>')
+        extent += [(lx, ly - 8, 3.5 * len(text) + 4), (lx, ly + (18 if taken else 6), 3.5 * len(steps_txt) + 4),
+                   (cx if x != y else x1, cy if x != y else y1 - _R - 30, 0)]
         labels.append(f'<text x="{lx:.1f}" y="{ly + 4:.1f}" text-anchor="middle" font-size="11" fill="{colour}" '
                       f'stroke="#fff" stroke-width="4" paint-order="stroke"'
                       f'{" font-weight=" + chr(34) + "bold" + chr(34) if taken else ""}>{e(text)}'
@@ -173,10 +172,18 @@ def witness_graph(system: Mapping, run: Mapping | None = None, highlight: Sequen
             props = f"{{{props}}}"
         body.append(f'{ring}<circle cx="{x:.1f}" cy="{y:.1f}" r="{_R}" fill="{fill}" stroke="#333" stroke-width="1.5"/>'
                     f'<text x="{x:.1f}" y="{y + 4:.1f}" text-anchor="middle" font-size="12" font-weight="bold">{v}</text>')
+        extent += [(x, y - _R - 5, _R + 5), (x, y + _R + 20, 3.3 * len(props) + 4)]
         labels.append(f'<text x="{x:.1f}" y="{y + _R + 15:.1f}" text-anchor="middle" font-size="11" fill="#333" '
                       f'stroke="#fff" stroke-width="4" paint-order="stroke">{e(props)}</text>')
     body += labels  # labels last: on top of every edge
-    return svg(W, H, body, f"system {system.get('name', '')} with the witness run")
+    m = 8
+    x0 = min(x - w for x, _, w in extent) - m
+    y0 = min(y for _, y, _ in extent) - m
+    W = max(x + w for x, _, w in extent) + m - x0
+    H = max(y for _, y, _ in extent) + m - y0
+    label = f"system {system.get('name', '')} with the witness run"
+    return (f'<svg xmlns="http://www.w3.org/2000/svg" width="{W:.0f}" height="{H:.0f}" '
+            f'viewBox="{x0:.0f} {y0:.0f} {W:.0f} {H:.0f}" role="img" aria-label="{e(label)}">' + "".join(body) + "</svg>")
 
 
 def run_table(run: Mapping | None) -> str:
@@ -195,7 +202,7 @@ def run_table(run: Mapping | None) -> str:
                                                 if isinstance(mem, dict) else str(mem))
         where = "cycle" if k >= n_pre else "prefix"
         rows.append(f'<tr class="{where}"><td>{k}{" ↺" if k == n_pre and run.get("cycle") else ""}</td><td>{e(x)}</td>'
-                    f"<td>{{{e(lab)}}}</td><td><code>{e(mem)}</code></td><td>{'' if u is None else 'u' + e(u)}</td>"
+                    f"<td>{{{e(lab) or '∅'}}}</td><td><code>{e(mem)}</code></td><td>{'' if u is None else 'u' + e(u)}</td>"
                     f"<td>{'' if y is None else e(y)}</td></tr>")
     end = ("the cycle repeats from step " + str(n_pre) + " for ever" if run.get("cycle")
            else "stuck: " + e(run.get("reason", "no input is offered")))

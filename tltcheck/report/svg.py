@@ -130,6 +130,10 @@ def scatter(points: Sequence[dict], classes: Sequence[str]) -> str:
     return svg(W, H, body, "log-log scatter of tree time against automaton time")
 
 
+#: Region outlines: neither the set's sky blue nor the over-claims' vermillion.
+_OUTLINE = ["#000000", OKABE_ITO[4], OKABE_ITO[6], OKABE_ITO[2], OKABE_ITO[0]]
+
+
 def _cell_xy(x: int, lay: Mapping) -> tuple[int, int]:
     cols, rows = lay["shape"]
     if lay.get("column_major"):
@@ -173,7 +177,7 @@ def grid_map(m: Mapping, which: str, size: int = 360) -> str:
         if not mem:
             continue
         at = {_cell_xy(x, lay) for x in mem}
-        colour = OKABE_ITO[(i + 4) % 8] if OKABE_ITO[(i + 4) % 8] != OKABE_ITO[1] else "#000"
+        colour = _OUTLINE[i % len(_OUTLINE)]
         segs = []
         for c, r in at:
             x0, y0 = X(c), Y(r)
