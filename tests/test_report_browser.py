@@ -61,8 +61,10 @@ CHECK_JS = r"""(() => {
   }
   for (const img of document.images)
     if (!img.complete || img.naturalWidth === 0) bad.push({problem: "image did not load", alt: img.alt});
+  const card = document.querySelector(".wit");
   return {bad, svgs: document.querySelectorAll("svg").length, images: document.images.length,
-          height: document.documentElement.scrollHeight};
+          height: document.documentElement.scrollHeight,
+          first_card: card ? card.getBoundingClientRect().top + window.scrollY : null};
 })()"""
 
 
@@ -73,9 +75,12 @@ class Browser:
         to_chrome_r, self._w = os.pipe()
         self._r, from_chrome_w = os.pipe()
 
-        def fds():
-            os.dup2(to_chrome_r, 3)
-            os.dup2(from_chrome_w, 4)
+        def fds():  # in the child: the pipe ends at fds 3 and 4, whatever numbers they had (even 3 or 4)
+            a, b = os.dup(to_chrome_r), os.dup(from_chrome_w)
+            os.dup2(a, 3)
+            os.dup2(b, 4)
+            os.set_inheritable(3, True)
+            os.set_inheritable(4, True)
 
         self.proc = subprocess.Popen([CHROMIUM, *FLAGS, f"--user-data-dir={profile}", "--remote-debugging-pipe",
                                       "about:blank"], preexec_fn=fds, close_fds=False,
@@ -242,12 +247,12 @@ THUMBNAILS = {"whole-corpus-report": Path("reports/compare/whole/screenshot.png"
               "example4-figures": Path("reports/example4/screenshot.png")}
 
 
-def thumbnail(src: Path, dst: Path, factor: int = 2, max_height: int = 2600) -> Path:
-    """A ``factor``-times smaller copy (box filter) of the top ``max_height`` px of a screenshot."""
+def thumbnail(src: Path, dst: Path, factor: int = 2, max_height: int = 2600, top: int = 0) -> Path:
+    """A ``factor``-times smaller copy (box filter) of ``max_height`` px of a screenshot from ``top``."""
     import matplotlib.image as mi
     import matplotlib.pyplot as plt
 
-    a = mi.imread(src)[:max_height, :, :3]
+    a = mi.imread(src)[top:top + max_height, :, :3]
     h, w = (a.shape[0] // factor) * factor, (a.shape[1] // factor) * factor
     small = a[:h, :w].reshape(h // factor, factor, w // factor, factor, 3).mean(axis=(1, 3))
     plt.imsave(dst, small)
@@ -276,6 +281,9 @@ def main() -> None:
                     sys.exit(f"{name}: {res['console']} {res['bad'][:5]}")
                 b.screenshot(SHOTS / f"{name}.png", res["height"])
                 print(thumbnail(SHOTS / f"{name}.png", THUMBNAILS[name]))
+                if res.get("first_card") is not None:  # and the first witness cards
+                    dst = THUMBNAILS[name].with_name("screenshot-witnesses.png")
+                    print(thumbnail(SHOTS / f"{name}.png", dst, max_height=2000, top=max(0, int(res["first_card"]) - 20)))
         finally:
             b.close()
 

@@ -180,12 +180,11 @@ def _figures(spec, ab, records, out) -> None:
     ws = dict(descriptions=desc, skip=skip, labels=fs.get("region_labels"), dividers=fs.get("lane_dividers", ()),
               aspect=stretch)
     xlabel, ylabel = fs.get("xlabel", "x0"), fs.get("ylabel", "x1")
-    if stretch != 1:
-        ylabel += f"  (drawn {stretch:g}× stretched)"
+    note = f"; y drawn {stretch:g}× stretched" if stretch != 1 else ""
     phases = F.task_order(records)
     span = (g.upper[0] - g.lower[0], (g.upper[1] - g.lower[1]) * stretch)
     width = 13.0
-    ws_height = max(2.0, min(7.0, width * 0.62 * span[1] / span[0]))
+    ws_height = max(2.0, min(7.5, width * 0.72 * span[1] / span[0])) + 1.0  # + title and x label
 
     def workspace(ax, runs, title):
         F.plot_workspace(regions, g.lower, g.upper, dims, ax=ax, **ws)
@@ -198,7 +197,7 @@ def _figures(spec, ab, records, out) -> None:
     sensed = any(e.get("kind") == "sensed" for r in records for e in r.get("events", []))
     fig, ax = plt.subplots(figsize=(width, ws_height), layout="constrained")
     workspace(ax, records, f"{spec.name}: state trajectories of {len(records)} realizations, coloured by task"
-              + (" (stars: where the first realization sensed a region)" if sensed else ""))
+              + ("; stars: where realization 0 sensed a region" if sensed else "") + note)
     F.task_key(fig, phases)
     F.save(fig, out / "trajectories.png")
     r0 = records[0]
@@ -206,7 +205,7 @@ def _figures(spec, ab, records, out) -> None:
     fig, axes = plt.subplots(1 + k, 1, figsize=(width, ws_height + 2.4 * k), layout="constrained",
                              gridspec_kw={"height_ratios": [ws_height] + [2.2] * k})
     workspace(axes[0], [r0], f"(a) {spec.name}: realization 0, coloured by task"
-              + (" (stars: regions sensed)" if any(e.get("kind") == "sensed" for e in r0.get("events", [])) else ""))
+              + ("; stars: regions sensed" if any(e.get("kind") == "sensed" for e in r0.get("events", [])) else "") + note)
     labels = fs.get("input_labels", [f"u{i}" for i in range(k)])
     lo, hi = ab.inputs.points.min(axis=0), ab.inputs.points.max(axis=0)
     for i in range(k):

@@ -257,7 +257,7 @@ def figure_page(title: str, figures: Sequence[tuple[str, bytes]], notes: Sequenc
     return ('<!DOCTYPE html><html lang="en"><head><meta charset="utf-8">'
             f'<meta http-equiv="Content-Security-Policy" content="{CSP}"><title>{e(title)}</title>'
             "<style>body{font-family:system-ui,sans-serif;margin:1.5em auto;max-width:1340px;padding:0 1em;color:#222}"
-            "figure{margin:1em 0}img{max-width:100%;height:auto;border:1px solid #ddd}"
+            "figure{margin:1em 0}img{max-width:100%;height:auto;border:1px solid #ddd;box-sizing:border-box}"
             "figcaption{font-size:13px;color:#555}</style></head><body>"
             f"<h1>{e(title)}</h1>" + "".join(f"<p>{e(n)}</p>" for n in notes) + body + "</body></html>\n")
 
