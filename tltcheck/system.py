@@ -288,10 +288,46 @@ class CTS:
         return frozenset(a for a, v in zip(self.ap, self.labels[int(x)]) if v)
 
     def state_name(self, x: int) -> str:
+        """The name of state ``x`` (its index as text when states have no names)."""
         return self.state_names[x] if self.state_names else str(int(x))
 
     def input_name(self, u: int) -> str:
+        """The name of input ``u`` (its index as text when inputs have no names)."""
         return self.input_names[u] if self.input_names else str(int(u))
+
+    def state_index(self, ref: int | str) -> int:
+        """The index of a state given by index or by name (``"3"`` is index 3 unless a state is named so).
+
+        Examples
+        --------
+        >>> s = CTS.from_dict({"format": "tltcheck.cts/1", "states": ["start", "goal"], "inputs": 1,
+        ...                    "transitions": [["start", 0, ["goal"]], ["goal", 0, ["goal"]]]})
+        >>> s.state_index("goal"), s.state_index(0), s.post(0, 0).tolist()
+        (1, 0, [1])
+        >>> s.state_index("nowhere")
+        Traceback (most recent call last):
+        ...
+        tltcheck.errors.InvalidArgument: no state 'nowhere' (states: 'start', 'goal')
+        """
+        return _lookup(ref, self.state_names, self.n_states, "state")
+
+    def input_index(self, ref: int | str) -> int:
+        """The index of an input given by index or by name."""
+        return _lookup(ref, self.input_names, self.n_inputs, "input")
+
+    def name_record(self, x: int, u: int | None = None) -> dict:
+        """``{"state_name": ..., "input_name": ...}`` for a step record, only for the kinds
+        that have names (empty for a system without names)."""
+        out: dict[str, str] = {}
+        if self.state_names:
+            out["state_name"] = self.state_names[int(x)]
+        if self.input_names and u is not None:
+            out["input_name"] = self.input_names[int(u)]
+        return out
+
+    def state_names_of(self, states: Iterable[int]) -> list[str]:
+        """Names (or indices as text) of the given states, in order."""
+        return [self.state_name(int(x)) for x in states]
 
     def with_labels(self, labels: np.ndarray, ap: Sequence[str]) -> "CTS":
         """The same transitions with another labelling (used when the environment changes).
@@ -327,6 +363,89 @@ class CTS:
         if self.indptr is other.indptr and self.succ is other.succ:
             return True
         return np.array_equal(self.indptr, other.indptr) and np.array_equal(self.succ, other.succ)
+
+    def deadlock_warning(self) -> str | None:
+        """One line saying how many states are deadlocks, or None when there are none.
+
+        Examples
+        --------
+        >>> CTS.from_edges(3, 1, [0], [0], [1]).deadlock_warning()
+        '2 of 3 states have no admissible input (deadlocks: 1, 2): no infinite run starts there, so they satisfy no formula'
+        """
+        dead = self.deadlocks()
+        if not len(dead):
+            return None
+        shown = ", ".join(self.state_names_of(dead[:10])) + (", ..." if len(dead) > 10 else "")
+        return (f"{len(dead)} of {self.n_states} states have no admissible input (deadlocks: {shown}): "
+                "no infinite run starts there, so they satisfy no formula")
+
+    # ------------------------------------------------------------- display
+    def __repr__(self) -> str:
+        """A short description; the arrays are not printed.
+
+        Examples
+        --------
+        >>> CTS.from_edges(3, 2, [0, 1], [0, 1], [1, 2], {"a": [2]}, name="demo")
+        CTS('demo': 3 states, 2 inputs, 2 transitions, ap=['a'], 1 deadlock)
+        """
+        dead = len(self.deadlocks())
+        extra = f", {dead} deadlock{'s' if dead != 1 else ''}" if dead else ""
+        if len(self.initial) != self.n_states:
+            extra += f", {len(self.initial)} initial"
+        return (f"CTS({self.name!r}: {self.n_states} states, {self.n_inputs} inputs, {self.n_transitions} transitions, "
+                f"ap={list(self.ap)}{extra})")
+
+    def to_dot(self, max_states: int = 200) -> str:
+        """Graphviz DOT of the system: one node per state (name and label), one edge per
+        (state, input, successor) labelled with the input; initial states doubly circled,
+        deadlocks drawn grey.
+
+        Examples
+        --------
+        >>> print(CTS.from_edges(2, 1, [0, 1], [0, 0], [1, 1], {"a": [1]}, initial=[0]).to_dot())
+        digraph "system" {
+          rankdir=LR; node [shape=circle, fontname="Helvetica"]; edge [fontname="Helvetica", fontsize=10];
+          0 [label="0\\n{}", shape=doublecircle];
+          1 [label="1\\n{a}"];
+          0 -> 1 [label="0"];
+          1 -> 1 [label="0"];
+        }
+        """
+        if self.n_states > max_states:
+            raise InvalidArgument(f"{self.n_states} states are too many to draw (at most {max_states})")
+        from .drawing import dot_quote
+
+        init = set(self.initial.tolist())
+        dead = set(self.deadlocks().tolist())
+        lines = [f"digraph {dot_quote(self.name)} {{",
+                 '  rankdir=LR; node [shape=circle, fontname="Helvetica"]; edge [fontname="Helvetica", fontsize=10];']
+        for x in range(self.n_states):
+            lab = "{" + ", ".join(sorted(self.label_of(x))) + "}"
+            attrs = [f"label={dot_quote(self.state_name(x) + chr(10) + lab)}"]
+            if x in init and len(init) != self.n_states:
+                attrs.append("shape=doublecircle")
+            if x in dead:
+                attrs.append('style=filled, fillcolor="#dddddd"')
+            lines.append(f"  {x} [{', '.join(attrs)}];")
+        src = (self.pair_of_edge // max(self.n_inputs, 1)).tolist()
+        inp = (self.pair_of_edge % max(self.n_inputs, 1)).tolist()
+        for s, u, d in zip(src, inp, self.succ.tolist()):
+            lines.append(f"  {s} -> {d} [label={dot_quote(self.input_name(u))}];")
+        lines.append("}")
+        return "\n".join(lines)
+
+    def _repr_svg_(self) -> str | None:
+        """Jupyter's picture of a small system (Graphviz ``dot`` if installed, else a
+        plain circular drawing); None (the text repr) above 60 states."""
+        if self.n_states > 60:
+            return None
+        from .drawing import svg
+
+        src = (self.pair_of_edge // max(self.n_inputs, 1)).tolist()
+        inp = (self.pair_of_edge % max(self.n_inputs, 1)).tolist()
+        nodes = [(self.state_name(x), "{" + ",".join(sorted(self.label_of(x))) + "}") for x in range(self.n_states)]
+        edges = [(s, d, self.input_name(u)) for s, u, d in zip(src, inp, self.succ.tolist())]
+        return svg(self.to_dot(), nodes, edges, layout="circle")
 
     def summary(self) -> dict:
         """Sizes as a JSON-ready record."""
@@ -433,7 +552,26 @@ class CTS:
 
 # ---------------------------------------------------------------- validation
 def _is_int(v: Any) -> bool:
-    return isinstance(v, int) and not isinstance(v, bool)
+    return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
+
+
+def _lookup(ref: Any, names: tuple[str, ...] | None, bound: int, what: str) -> int:
+    """Index of ``ref`` (an index, a name, or an index written as text) among ``bound`` items."""
+    plural = "states" if what == "state" else "inputs"
+    if isinstance(ref, str):
+        if names and ref in names:
+            return names.index(ref)
+        if ref.strip().lstrip("-").isdigit():
+            ref = int(ref)
+        else:
+            known = ", ".join(map(repr, (names or ())[:8])) + (", ..." if names and len(names) > 8 else "")
+            raise InvalidArgument(f"no {what} {ref!r} ({plural}: {known})" if names else
+                                  f"no {what} {ref!r}: the {plural} have no names, give an index in [0, {bound})")
+    if not _is_int(ref):
+        raise InvalidArgument(f"a {what} is an index or a name, not {ref!r}")
+    if not 0 <= int(ref) < bound:
+        raise InvalidArgument(f"{what} {int(ref)} is out of range (the system has {bound} {plural})")
+    return int(ref)
 
 
 def _count_or_names(data: dict, key: str, source: str) -> tuple[int, list[str] | None]:
@@ -455,14 +593,30 @@ def _count_or_names(data: dict, key: str, source: str) -> tuple[int, list[str] |
     raise SystemFormatError(f"must be a count or a list of names, got {type(v).__name__}", source=source, field=key)
 
 
-def _index(v: Any, bound: int, what: str, source: str, fld: str) -> int:
+def _index(v: Any, bound: int, what: str, source: str, fld: str, names: Mapping[str, int] | None = None) -> int:
+    """An index in ``[0, bound)``, or a declared name (when ``names`` is given) turned into its index."""
+    if isinstance(v, str):
+        plural = "states" if what == "state" or what == "successor" else "inputs"
+        if names is None:
+            raise SystemFormatError(f"{what} {v!r} is a name, but {plural!r} is a count: declare names with "
+                                    f"\"{plural}\": [\"...\", ...] or use an index", source=source, field=fld)
+        if v not in names:
+            known = list(names)
+            shown = ", ".join(map(repr, known[:8])) + (", ..." if len(known) > 8 else "")
+            raise SystemFormatError(f"unknown {what} name {v!r} (declared: {shown})", source=source, field=fld)
+        return names[v]
     if not _is_int(v):
-        raise SystemFormatError(f"{what} must be an integer index, got {v!r}", source=source, field=fld)
+        raise SystemFormatError(f"{what} must be an integer index or a name, got {v!r}", source=source, field=fld)
     if v < 0:
         raise SystemFormatError(f"{what} must be non-negative, got {v}", source=source, field=fld)
     if v >= bound:
         raise SystemFormatError(f"{what} {v} is out of range (there are {bound})", source=source, field=fld)
     return v
+
+
+#: the fields of a ``tltcheck.cts/1`` record; anything else is a mistake (a typo such as
+#: ``"intial"`` would otherwise be ignored silently)
+FIELDS = ("format", "name", "states", "inputs", "ap", "labels", "transitions", "initial")
 
 
 def _parse_system(data: Any, source: str) -> CTS:
@@ -472,11 +626,16 @@ def _parse_system(data: Any, source: str) -> CTS:
         raise SystemFormatError(f"missing required field (expected {FORMAT_TAG!r})", source=source, field="format")
     if data["format"] != FORMAT_TAG:
         raise SystemFormatError(f"unsupported format tag {data['format']!r} (expected {FORMAT_TAG!r})", source=source, field="format")
+    for k in data:
+        if k not in FIELDS:
+            raise SystemFormatError(f"unknown field (allowed: {', '.join(FIELDS)})", source=source, field=str(k))
     n, state_names = _count_or_names(data, "states", source)
     m, input_names = _count_or_names(data, "inputs", source)
     if n * m > MAX_PAIRS:
         raise SystemFormatError(f"{n} states × {m} inputs = {n * m} pairs is more than tltcheck handles ({MAX_PAIRS})",
                                 source=source, field="states")
+    snames = {s: i for i, s in enumerate(state_names)} if state_names is not None else None
+    inames = {s: i for i, s in enumerate(input_names)} if input_names is not None else None
     ap = data.get("ap", [])
     if not isinstance(ap, list):
         raise SystemFormatError("must be a list of proposition names", source=source, field="ap")
@@ -495,10 +654,10 @@ def _parse_system(data: Any, source: str) -> CTS:
         if a not in seen:
             raise SystemFormatError(f"proposition {a!r} is not declared in 'ap'", source=source, field=f"labels.{a}")
         if not isinstance(states, list):
-            raise SystemFormatError("must be a list of state indices", source=source, field=f"labels.{a}")
+            raise SystemFormatError("must be a list of states (indices or names)", source=source, field=f"labels.{a}")
         col = ap.index(a)
         for j, x in enumerate(states):
-            mat[_index(x, n, "state", source, f"labels.{a}[{j}]"), col] = True
+            mat[_index(x, n, "state", source, f"labels.{a}[{j}]", snames), col] = True
     if "transitions" not in data:
         raise SystemFormatError("missing required field", source=source, field="transitions")
     trans = data["transitions"]
@@ -507,21 +666,28 @@ def _parse_system(data: Any, source: str) -> CTS:
     src: list[int] = []
     inp: list[int] = []
     dst: list[int] = []
+    first: dict[tuple[int, int], int] = {}
     for i, t in enumerate(trans):
         fld = f"transitions[{i}]"
         if not (isinstance(t, list) and len(t) == 3 and isinstance(t[2], list)):
             raise SystemFormatError("must be [state, input, [successors]]", source=source, field=fld)
-        x = _index(t[0], n, "state", source, f"{fld}[0]")
-        u = _index(t[1], m, "input", source, f"{fld}[1]")
+        x = _index(t[0], n, "state", source, f"{fld}[0]", snames)
+        u = _index(t[1], m, "input", source, f"{fld}[1]", inames)
+        if (x, u) in first:
+            # two entries for one pair would be merged silently; Post(x, u) is one list
+            raise SystemFormatError(f"second entry for state {t[0]!r} and input {t[1]!r} (the first is "
+                                    f"transitions[{first[x, u]}]): list all successors of a pair in one entry",
+                                    source=source, field=fld)
+        first[x, u] = i
         for j, y in enumerate(t[2]):
-            dst.append(_index(y, n, "state", source, f"{fld}[2][{j}]"))
+            dst.append(_index(y, n, "state", source, f"{fld}[2][{j}]", snames))
             src.append(x)
             inp.append(u)
     initial = None
     if "initial" in data:
         if not isinstance(data["initial"], list):
-            raise SystemFormatError("must be a list of state indices", source=source, field="initial")
-        initial = [_index(x, n, "state", source, f"initial[{j}]") for j, x in enumerate(data["initial"])]
+            raise SystemFormatError("must be a list of states (indices or names)", source=source, field="initial")
+        initial = [_index(x, n, "state", source, f"initial[{j}]", snames) for j, x in enumerate(data["initial"])]
     name = data.get("name", Path(source).stem if source and not source.startswith("<") else "system")
     if not isinstance(name, str):
         raise SystemFormatError("must be a string", source=source, field="name")
@@ -529,7 +695,7 @@ def _parse_system(data: Any, source: str) -> CTS:
 
 
 def load_system(path: str | Path) -> CTS:
-    """Read a ``tltcheck.cts/1`` JSON file.
+    """Read a ``tltcheck.cts/1`` JSON file, or a built-in system by name (``example``).
 
     Raises
     ------
@@ -537,7 +703,9 @@ def load_system(path: str | Path) -> CTS:
         if the file cannot be read, is not JSON, or any field is wrong; the
         message names the file and the field.
     """
-    path = Path(path)
+    from .resources import resolve
+
+    path = resolve("system", path)  # a path as given, else a built-in system of that name
     try:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:

@@ -9,18 +9,25 @@ import time
 
 #: ``--semantics`` values of ``solve-scenario``.
 SEMANTICS = ("tltcheck", "scots")
+#: ``simulate``'s choices (tltcheck.abstraction.simulation's SELECTION_RULES, DISTURBANCE_RULES and the
+#: controller's UNTIL_VARIANTS; tests/test_cli_help.py checks they agree)
+SIM_SELECTIONS = ("random", "first", "last")
+SIM_DISTURBANCES = ("uniform", "vertices", "zero")
+UNTIL = ("set", "layered")
+SCENARIO_HELP = "scenario file, or a built-in scenario by name (tltcheck corpus list --kind scenario)"
+NO_CACHE_HELP = "rebuild the abstraction instead of loading it from the cache (tltcheck cache info), and do not store it"
 
 
 def register(sub) -> None:
     p = sub.add_parser("abstract", help="build (or load from the cache) a scenario's abstraction and print its size")
-    p.add_argument("scenario", help="scenario file, or a name under corpus/scenarios/")
-    p.add_argument("--no-cache", action="store_true", help="rebuild, and do not store the result")
+    p.add_argument("scenario", help=SCENARIO_HELP)
+    p.add_argument("--no-cache", action="store_true", help=NO_CACHE_HELP)
     p.add_argument("--out", help="also save the abstraction to this .npz path (plus its .json sidecar)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=run_abstract)
 
     p = sub.add_parser("solve-scenario", help="winning set of a scenario's specification on its abstraction")
-    p.add_argument("scenario")
+    p.add_argument("scenario", help=SCENARIO_HELP)
     p.add_argument("--engine", choices=("tlt", "automaton"), default="tlt",
                    help="tlt: the tree's root set; automaton: the exact parity-game winning set")
     p.add_argument("--formula", help="another formula over the scenario's regions (default: its specification)")
@@ -28,22 +35,25 @@ def register(sub) -> None:
                    help="tltcheck (default): docs/semantics.md, leaves cut to Live, so a run must be able to "
                         "continue forever; scots: as SCOTS v0.2 solves its games, no Live cut (reaching the "
                         "target ends the obligation; safety is the largest controlled invariant subset); tlt engine only")
-    p.add_argument("--no-cache", action="store_true")
+    p.add_argument("--no-cache", action="store_true", help=NO_CACHE_HELP)
     p.add_argument("--json", action="store_true", help="print a JSON record with the winning cells")
     p.set_defaults(func=run_solve)
 
     p = sub.add_parser("simulate", help="run the TLT controller of a formula on the true dynamics")
-    p.add_argument("scenario")
+    p.add_argument("scenario", help=SCENARIO_HELP)
     p.add_argument("--formula", help="formula over the scenario's regions (default: its specification)")
-    p.add_argument("--realizations", type=int, default=1)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--steps", type=int, default=200)
+    p.add_argument("--realizations", type=int, default=1, help="number of disturbance realizations (default 1)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the first realization; realization i uses seed+i (default 0)")
+    p.add_argument("--steps", type=int, default=200, help="step budget of each realization (default 200)")
     p.add_argument("--x0", help="start point, comma-separated (default: the scenario's first initial point)")
-    p.add_argument("--selection", default="random", help="input selection rule: random, first, last")
-    p.add_argument("--disturbance", default="uniform", help="uniform, vertices or zero")
-    p.add_argument("--until", default="set", help="TLT until variant (set or layered)")
+    p.add_argument("--selection", choices=SIM_SELECTIONS, default="random",
+                   help="which input of the control set the simulation applies (default: random)")
+    p.add_argument("--disturbance", choices=SIM_DISTURBANCES, default="uniform",
+                   help="how the disturbance is drawn from its box: uniform, its vertices, or zero (default: uniform)")
+    p.add_argument("--until", choices=UNTIL, default="set", help="TLT until variant (default: set)")
     p.add_argument("--out", help="write the runs to this JSON file (default: reports/simulations/SCENARIO.json)")
-    p.add_argument("--no-cache", action="store_true")
+    p.add_argument("--no-cache", action="store_true", help=NO_CACHE_HELP)
+    p.add_argument("--json", action="store_true", help="print the summary as a JSON record")
     p.set_defaults(func=run_simulate)
 
 
@@ -188,12 +198,16 @@ def run_simulate(args) -> int:
     for r in runs:
         stops[r.stop] = stops.get(r.stop, 0) + 1
     out = Path(args.out) if args.out else Path("reports") / "simulations" / f"{sc.name}.json"
-    write_json_atomic(out, {
+    head = {
         "scenario": sc.name, "formula": text, "polarized": str(f), "x0": x0, "seed": args.seed,
         "selection": args.selection, "disturbance": args.disturbance, "until": args.until,
         "in_root": bool(ctrl.root[ab.quantize([x0])[0]]), "stops": stops,
         "abstraction_violations": sum(len(r.abstraction_violations) for r in runs),
-        "runs": [r.to_dict() for r in runs],
-    }, indent=None)
-    print(f"{sc.name}: {len(runs)} runs of {text!r} from {x0}: {stops}; written {out}")
+    }
+    write_json_atomic(out, {**head, "runs": [r.to_dict() for r in runs]}, indent=None)
+    if args.json:
+        print(json.dumps({**head, "written": str(out)}))
+    else:
+        print(f"{sc.name}: {len(runs)} runs of {text!r} from {x0}: "
+              f"{', '.join(f'{k} {v}' for k, v in sorted(stops.items()))}; written {out}")
     return 0

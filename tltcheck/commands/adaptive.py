@@ -21,16 +21,18 @@ from pathlib import Path
 
 
 def register(sub) -> None:
-    p = sub.add_parser("run", help="simulate an adaptive scenario (corpus/adaptive/NAME.toml) and write figures")
-    p.add_argument("scenario", help="adaptive scenario file, or a name under corpus/adaptive/")
+    p = sub.add_parser("run", help="simulate an adaptive case study (e.g. lane_change) and write its figures")
+    p.add_argument("scenario", help="adaptive scenario file, or a built-in one by name (tltcheck corpus list --kind adaptive)")
     p.add_argument("--realizations", type=int, help="disturbance realizations (default: the scenario's, else 1)")
     p.add_argument("--seed", type=int, help="seed of the first realization (default: the scenario's, else 0)")
     p.add_argument("--steps", type=int, help="step budget per realization (default: the scenario's, else 200)")
     p.add_argument("--out-dir", help="default: reports/<scenario>")
     p.add_argument("--verify", action="store_true",
                    help="also check the adaptive closed loop exactly on the abstraction from the start cell")
-    p.add_argument("--no-figures", action="store_true")
-    p.add_argument("--no-cache", action="store_true")
+    p.add_argument("--no-figures", action="store_true", help="write the records only, no PNG figures")
+    p.add_argument("--no-cache", action="store_true",
+                   help="rebuild the abstraction instead of loading it from the cache (tltcheck cache info)")
+    p.add_argument("--json", action="store_true", help="print the summary record (summary.json) instead of text")
     p.add_argument("--fresh", action="store_true", help="discard the realizations of an earlier, interrupted run")
     p.set_defaults(func=run)
 
@@ -88,6 +90,10 @@ def run(args) -> int:
                              "source": spec.source, "realizations": n, "seed": seed, "steps": steps,
                              "fingerprint": fp})
     done = read_results(jsonl, repair=True)  # keyed by "index" (= the realization); a torn last line is cut
+    done = {i: r for i, r in done.items() if 0 <= i < n}
+    if done:  # say so: a rerun reuses the realizations already finished
+        print(f"run {spec.name}: resuming: {len(done)} of {n} done" if len(done) < n else
+              f"run {spec.name}: all {n} realizations already done (--fresh starts over)", file=sys.stderr)
     explored = sorted(spec.explored)
     avoid = list(explored)
     stop_when = spec.run.get("stop_when")
@@ -119,6 +125,7 @@ def run(args) -> int:
         "machine": machine_info(), "x0": spec.x0, "start_cell": c0, "start_in_root": root0,
         "realizations": n, "seed": seed, "steps": steps, "stops": stops,
         "all_reached": all(r["reached"] for r in summary_runs) if stop_when else None,
+        "reached": sum(bool(r["reached"]) for r in summary_runs) if stop_when else None,
         "none_visited": {r: not any(s["visited"][r] for s in summary_runs) for r in avoid},
         "abstraction": ab.summary(), "build_seconds": round(t_build, 3),
         "environments": [dict(v) for v in ctl.env_stats.values()],
@@ -142,10 +149,32 @@ def run(args) -> int:
     write_json_atomic(out / "summary.json", summary)
     if not args.no_figures:
         _figures(spec, ab, records, out)
-    print(f"{spec.name}: {n} realizations from {spec.x0}: {stops}; all reached: {summary['all_reached']}; "
-          f"avoided: {summary['none_visited']}"
-          + (f"; verified: {summary['verification']['certified']}" if args.verify else "") + f"; written {out}/")
+    if args.json:
+        print(json.dumps(summary))
+        return 0
+    print(format_run_summary(summary, out, figures=not args.no_figures))
     return 0
+
+
+def format_run_summary(summary: dict, out: Path, figures: bool = True) -> str:
+    """The text ``tltcheck run`` prints: how the realizations ended, in words."""
+    n = summary["realizations"]
+    lines = [f"{summary['scenario']}: {n} realization{'s' if n != 1 else ''} from {summary['x0']} "
+             f"(start cell {summary['start_cell']}, {'in' if summary['start_in_root'] else 'NOT in'} the root set)"]
+    lines.append("  stopped: " + ", ".join(f"{k} {v}" for k, v in sorted(summary["stops"].items())))
+    if summary["all_reached"] is None:
+        lines.append("  target: no stop condition (each run ends at its step budget)")
+    else:
+        lines.append(f"  target: reached by {summary['reached']} of {n} realizations"
+                     + ("" if summary["all_reached"] else " (NOT all)"))
+    if summary["none_visited"]:
+        lines.append("  avoided: " + ", ".join(f"{r} {'yes' if ok else 'NO'}" for r, ok in summary["none_visited"].items()))
+    if "verification" in summary:
+        v = summary["verification"]
+        lines.append(f"  verified on the abstraction: {'certified' if v['certified'] else 'NOT certified'} "
+                     f"({v['formula']}, {v['seconds']} s)")
+    lines.append(f"  written {out}/ (summary.json, runs.jsonl{', figures' if figures else ''})")
+    return "\n".join(lines)
 
 
 def _figures(spec, ab, records, out) -> None:

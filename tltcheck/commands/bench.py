@@ -7,10 +7,12 @@ import json
 
 def register(sub) -> None:
     p = sub.add_parser("bench", help="run a named benchmark (see --list)")
-    p.add_argument("name", nargs="?", help="benchmark name")
+    p.add_argument("name", nargs="?", help="benchmark name (see --list)")
     p.add_argument("--list", action="store_true", help="list the benchmarks")
     p.add_argument("--quick", action="store_true", help="small sizes, for smoke tests")
-    p.add_argument("--out-dir", default="reports/benchmarks")
+    p.add_argument("--out-dir", default="reports/benchmarks",
+                   help="where the record NAME.json is written (default: reports/benchmarks)")
+    p.add_argument("--json", action="store_true", help="print the figures (or the list) as JSON")
     p.set_defaults(func=run)
 
 
@@ -19,12 +21,19 @@ def run(args) -> int:
     from ..errors import InvalidArgument
 
     if args.list or not args.name:
+        if args.json:
+            print(json.dumps({name: doc for name, (_, doc) in registry().items()}))
+            return 0
         for name, (_, doc) in registry().items():
             print(f"{name:24s} {doc}")
         return 0
     if args.name not in registry():
-        raise InvalidArgument(f"unknown benchmark {args.name!r}")
+        raise InvalidArgument(f"unknown benchmark {args.name!r} (see tltcheck bench --list)")
     record = run_benchmark(args.name, args.out_dir, quick=args.quick)
-    print(json.dumps(record["figures"], indent=1))
+    if args.json:
+        print(json.dumps(record["figures"]))
+        return 0
+    for key, value in record["figures"].items():
+        print(f"{key:32s} {json.dumps(value) if isinstance(value, (dict, list)) else value}")
     print(f"written {args.out_dir}/{args.name}.json")
     return 0

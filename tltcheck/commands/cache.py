@@ -38,7 +38,7 @@ def _entries(d: Path) -> list[Path]:
 
 def cache_info(directory: Path | None = None) -> dict:
     """The cache's location, number of entries and size in bytes."""
-    from ..abstraction.transitions import cache_dir
+    from ..abstraction.store import cache_dir
 
     d = Path(directory) if directory is not None else cache_dir()
     files = _entries(d)

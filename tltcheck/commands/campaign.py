@@ -9,7 +9,8 @@ def register(sub) -> None:
     p = sub.add_parser("campaign", help="run or resume a property-based soundness campaign (TOML config)",
                        description="Run or resume a campaign (results in <output>/<name>/results.jsonl), "
                                    "or re-run one stored failing case with --replay.")
-    p.add_argument("config", nargs="?", help="campaign file, e.g. corpus/campaigns/smoke.toml")
+    p.add_argument("config", nargs="?",
+                   help="campaign file, or a built-in campaign by name: smoke, paper-rules, ... (tltcheck corpus list)")
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on a Dask distributed cluster")
     p.add_argument("--connect-timeout", type=float, default=30.0, metavar="SECONDS",
                    help="how long to wait for the Dask scheduler (default 30)")
@@ -20,7 +21,7 @@ def register(sub) -> None:
     p.add_argument("--fresh", action="store_true", help="discard earlier results of this campaign")
     p.add_argument("--summary", action="store_true", help="print the summary of the results so far, run nothing")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.add_argument("--json", action="store_true", help="print the summary (or the replay's verdict) as JSON")
     p.add_argument("--replay", metavar="FILE", help="re-run a stored failing case (exit 1 if it still fails)")
     p.set_defaults(func=run)
 
@@ -31,7 +32,10 @@ def run(args) -> int:
 
     if args.replay:
         rec = replay_failure(args.replay)
-        print(json.dumps(rec, indent=1))
+        if args.json:
+            print(json.dumps(rec))
+        else:
+            print(format_replay(rec))
         return 1 if rec["result"]["status"] == "violated" else 0
     if not args.config:
         raise InvalidArgument("give a campaign file (or --replay FILE)")
@@ -45,3 +49,21 @@ def run(args) -> int:
         summary = run_campaign(cfg, scheduler=args.scheduler, connect_timeout=args.connect_timeout, progress=not args.no_progress, fresh=args.fresh)
     print(json.dumps(summary, indent=1) if args.json else format_summary(summary))
     return 0
+
+
+def format_replay(rec: dict) -> str:
+    """The text of ``campaign --replay``: the case, what it was recorded as, what it is now."""
+    res = rec["result"]
+    variant = ", ".join(f"{k}={rec[k]}" for k in ("until", "selection") if rec.get(k))
+    now = res["status"]
+    lines = [f"{rec['file']}: {rec['property']}{f' ({variant})' if variant else ''} on {rec['formula']!r}, "
+             f"{rec['states']} states",
+             f"  recorded: {rec['recorded']}; now: {now}" + ("  (still fails)" if now == "violated" else "")]
+    w = res.get("witness")
+    if isinstance(w, dict) and w:
+        lines.append("  witness: " + ", ".join(f"{k} {v}" for k, v in w.items()))
+    d = res.get("detail")
+    if isinstance(d, dict) and d:
+        lines.append("  detail: " + ", ".join(f"{k} {json.dumps(v) if isinstance(v, (dict, list)) else v}"
+                                           for k, v in d.items()))
+    return "\n".join(lines)

@@ -22,8 +22,9 @@ def register(sub) -> None:
     p = sub.add_parser("check", help="check the TLT controller's closed loop exactly, with witnesses")
     p.add_argument("system", help="system file (tltcheck.cts/1 JSON)")
     p.add_argument("--formula", "-f", required=True, help="LTL formula (Spot syntax)")
-    p.add_argument("--until", default="set", help="until variant: set | layered (default: set)")
-    p.add_argument("--selection", default="any", help="input selection: any | time-optimal | first (default: any)")
+    p.add_argument("--until", choices=["set", "layered"], default="set", help="until variant (default: set)")
+    p.add_argument("--selection", choices=["any", "time-optimal", "first", "lexicographic"], default="any",
+                   help="which inputs of the control set the closed loop may use (default: any: all of them)")
     p.add_argument("--json", action="store_true", help="print one JSON record")
     p.add_argument("--witness-dir", metavar="DIR", help="write one witness-<state>.json per violation into DIR")
     p.set_defaults(func=run_check)
@@ -54,10 +55,11 @@ def run_check(args) -> int:
     from ..exact.game import solve_game
     from ..logic import parse
     from ..records import mask_to_list, to_jsonable
-    from ..system import load_system
     from ..tlt.tree import build_tree
 
-    system = load_system(args.system)
+    from . import load_system_arg, states_text
+
+    system = load_system_arg(args.system)  # warns about deadlocks
     f = parse(args.formula, system.ap)
     ctrl = TreeController(system, f, until=args.until, selection=args.selection)
     root = np.asarray(build_tree(system, f).root, dtype=bool)
@@ -85,20 +87,21 @@ def run_check(args) -> int:
         print(json.dumps(to_jsonable(record)))
     else:
         print(f"formula    {f}  (until={args.until}, selection={args.selection})")
-        print(f"root       {_ranges(record['root'])}")
-        print(f"certified  {_ranges(record['certified'])}")
-        print(f"exact      {_ranges(record['exact'])}")
+        shown_set = (lambda xs: states_text(system, xs) or "-") if system.state_names else _ranges
+        print(f"root       {shown_set(record['root'])}")
+        print(f"certified  {shown_set(record['certified'])}")
+        print(f"exact      {shown_set(record['exact'])}")
         print(f"closed loop: {res.stats['configurations']} configurations, "
               f"{res.stats['product_nodes']} product nodes")
         for v in violations:
-            path = " ".join(str(s["state"]) for s in v["prefix"])
+            path = states_text(system, [s["state"] for s in v["prefix"]])
             if v["kind"] == "lasso":
-                cyc = " ".join(str(s["state"]) for s in v["cycle"])
+                cyc = states_text(system, [s["state"] for s in v["cycle"]])
                 shown = f"{path} ({cyc})^w".strip()
             else:
                 shown = f"{path} stuck: {v['reason']}"
             where = f"  -> {v['witness']}" if "witness" in v else ""
-            print(f"violation from {v['initial']}: {v['kind']}: {shown}{where}")
+            print(f"violation from {system.state_name(v['initial'])}: {v['kind']}: {shown}{where}")
         if not violations:
             print("no violation: every root state is certified")
     return 1 if violations else 0

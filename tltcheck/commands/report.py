@@ -10,14 +10,15 @@ def register(sub) -> None:
                        description="For every (system, formula) pair of the corpus, compare the tree's root set and "
                                    "the certified sets of every variant with the exact winning set; results in "
                                    "<output>/compare/<corpus>/results.jsonl (resumable). Then writes the report.")
-    p.add_argument("corpus", help="corpus file, e.g. corpus/compare/small.toml")
+    p.add_argument("corpus", help="corpus file, or a built-in corpus by name: small, whole (tltcheck corpus list)")
     p.add_argument("--output", help="override compare.output (default reports)")
     p.add_argument("--workers", type=int, help="override compare.workers")
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on a Dask distributed cluster")
     p.add_argument("--fresh", action="store_true", help="discard earlier results of this corpus")
     p.add_argument("--max-pairs", type=int, help="stop after this many new pairs")
     p.add_argument("--no-report", action="store_true", help="do not write the report next to the results")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (there is none off a terminal anyway)")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON record")
     p.set_defaults(func=run_compare_cmd)
 
     r = sub.add_parser("report", help="soundness report (HTML, JSON, Markdown) from comparison and campaign results",
@@ -25,13 +26,15 @@ def register(sub) -> None:
                                    "report.json and report.md.")
     r.add_argument("results", nargs="+", help="results.jsonl files or their directories")
     r.add_argument("--out", default="reports/report", help="output directory (default reports/report)")
-    r.add_argument("--title", default="tltcheck soundness report")
+    r.add_argument("--title", default="tltcheck soundness report", help="the report's title")
+    r.add_argument("--json", action="store_true", help="print report.json instead of the Markdown report")
     r.set_defaults(func=run_report_cmd)
 
     j = sub.add_parser("junit", help="JUnit XML of campaign properties, for CI",
                        description="One test case per property and variant; exit 1 if any failed.")
     j.add_argument("results", nargs="+", help="campaign results.jsonl files or their directories")
     j.add_argument("--out", default="reports/junit.xml", help="output file (default reports/junit.xml)")
+    j.add_argument("--json", action="store_true", help="print the counts per property as JSON")
     j.set_defaults(func=run_junit_cmd)
 
 
@@ -48,13 +51,21 @@ def run_compare_cmd(args) -> int:
     corpus = load_corpus(args.corpus)
     summary = run_compare(corpus, output=args.output, workers=args.workers, scheduler=args.scheduler,
                           fresh=args.fresh, progress=not args.no_progress, max_new=args.max_pairs)
-    print(json.dumps(summary))
     if not args.no_report:
         from pathlib import Path
 
         d = Path(summary["results"]).parent
         out = write_report([d], d, title=f"tltcheck comparison: {corpus.name}")
-        print(f"report: {out['html']}")
+        summary["report"] = str(out["html"])
+    if args.json:
+        print(json.dumps(summary))
+        return 0
+    statuses = ", ".join(f"{k} {v}" for k, v in sorted(summary["statuses"].items()))
+    print(f"{summary['corpus']}: {summary['done']} of {summary['pairs']} pairs compared ({statuses}); "
+          f"over-claims: {summary['over_claims']}")
+    print(f"results: {summary['results']}")
+    if "report" in summary:
+        print(f"report: {summary['report']}")
     return 0
 
 
@@ -62,6 +73,9 @@ def run_report_cmd(args) -> int:
     from ..report.html import write_report
 
     out = write_report(args.results, args.out, title=args.title)
+    if args.json:
+        print(open(out["json"], encoding="utf-8").read().strip())
+        return 0
     print(open(out["md"], encoding="utf-8").read(), end="")
     print(f"report: {out['html']}")
     return 0
@@ -71,5 +85,10 @@ def run_junit_cmd(args) -> int:
     from ..report.junit import write_junit
 
     counts = write_junit(args.results, args.out)
-    print(json.dumps(counts))
+    if args.json:
+        print(json.dumps(counts))
+    else:
+        for name, c in counts.items():
+            print(f"{name}: {c.get('tests', '?')} tests, {c['failures']} failures, {c['errors']} errors")
+        print(f"written {args.out}")
     return 1 if any(c["failures"] or c["errors"] for c in counts.values()) else 0

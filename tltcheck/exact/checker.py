@@ -620,7 +620,8 @@ class _Steps:
             x = int(self.loop.state[c])
             got = self._memo[c] = (x, memory_to_json(self.loop.memory[c], self.controller), sorted(self._labels(x)))
         x, mem, lab = got
-        return {"state": x, "input": u, "memory": mem, "label": list(lab)}
+        # names (state_name, input_name) only when the system has them: indices stay the reference
+        return {"state": x, "input": u, "memory": mem, "label": list(lab), **self.system.name_record(x, u)}
 
     def of_edges(self, edges: Iterable[int]) -> list[dict]:
         loop = self.loop

@@ -964,12 +964,16 @@ def run_and_record(job, todo: Sequence[int], done: dict[int, dict], *, total: in
     a progress bar shows how many records ``counts`` flags (failures,
     over-claims). Shared by campaigns and comparisons; returns that count."""
     count = sum(1 for r in done.values() if counts(r))
+    if done:  # a rerun says that it reuses earlier records (--fresh starts over)
+        print(f"{desc}: resuming: {len(done)} of {total} done" if todo else
+              f"{desc}: all {len(done)} of {total} already done (--fresh starts over)", file=sys.stderr)
     bar = None
     if progress and todo:
         from tqdm import tqdm
 
+        # disable=None: no bar off a terminal (tqdm's TTY detection), so logs get no carriage returns
         bar = tqdm(total=total, initial=len(done), unit=unit, desc=desc, dynamic_ncols=True,
-                   file=sys.stderr, smoothing=0.05)
+                   file=sys.stderr, smoothing=0.05, disable=None)
         bar.set_postfix({counter: count})
 
     def on_result(rec: dict) -> None:

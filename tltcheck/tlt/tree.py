@@ -296,6 +296,40 @@ class Tree:
         out.append("}")
         return "\n".join(out) + "\n"
 
+    def __repr__(self) -> str:
+        """A short description (the sets are not printed).
+
+        Examples
+        --------
+        >>> from tltcheck.gridworld import grid_world
+        >>> build_tree(grid_world(3, 1, {"goal": [(2, 0)]}), "F goal")
+        Tree('Fgoal': 3 subtrees, root 3 of 3 states)
+        """
+        return (f"Tree({str(self.formula)!r}: {len(self.subtrees())} subtrees, "
+                f"root {int(self.root.sum())} of {len(self.root)} states)")
+
+    def _repr_svg_(self) -> str | None:
+        """Jupyter's picture of the tree: set nodes (formula, |Y|) above their operators;
+        Graphviz ``dot`` if installed, else a plain top-down drawing."""
+        subs = self.subtrees()
+        if len(subs) > 80:
+            return None
+        from ..drawing import svg
+
+        nodes: list[tuple[str, str]] = []
+        edges: list[tuple[int, int, str]] = []
+        set_at: dict[int, int] = {}
+        for n in subs:
+            set_at[n.id] = len(nodes)
+            nodes.append((canonical_text(n.formula), f"|Y|={int(n.set.sum())}"))
+        for n in subs:
+            if n.kind != "leaf":
+                op = len(nodes)
+                nodes.append((OPERATOR_SYMBOL[n.kind], ""))
+                edges.append((set_at[n.id], op, ""))
+                edges.extend((op, set_at[c.id], "") for c in n.children)
+        return svg(self.to_dot(), nodes, edges, layout="tree")
+
     def to_dict(self) -> dict:
         """JSON-ready record: every distinct subtree with its set."""
         return {
