@@ -242,8 +242,10 @@ def test_failures_are_shrunk_stored_and_replay(tmp_path):
         assert data["format"] == cp.CASE_FORMAT and data["result"]["status"] == "violated"
         assert data["system"]["states"] <= data["original"]["system"]["states"]
         assert "closed_loop_witness" in data
-        r = cli("campaign", "--replay", cfg.directory / fl["file"])
+        r = cli("campaign", "--replay", cfg.directory / fl["file"], "--json")
         assert r.returncode == 1 and json.loads(r.stdout)["result"]["status"] == "violated"
+        r = cli("campaign", "--replay", cfg.directory / fl["file"])  # text by default
+        assert r.returncode == 1 and "now: violated  (still fails)" in r.stdout
         # tltcheck replay takes the same file: exit 0 because the failure reproduces
         r = cli("replay", cfg.directory / fl["file"], "--json")
         assert r.returncode == 0 and json.loads(r.stdout)["result"]["status"] == "violated"

@@ -99,8 +99,8 @@ def test_simulate_checks_every_option_before_running(tmp_path, capsys):
     out = tmp_path / "sim.json"
     base = ["simulate", sc, "--no-cache", "--out", out]
     # the run is stuck at once, so a misspelt rule must be caught before the first step
-    assert "selection must be one of" in _err(capsys, base + ["--selection", "foo"])
-    assert "disturbance must be one of" in _err(capsys, base + ["--disturbance", "foo"])
+    assert "--selection: invalid choice: 'foo'" in _err(capsys, base + ["--selection", "foo"])
+    assert "--disturbance: invalid choice: 'foo'" in _err(capsys, base + ["--disturbance", "foo"])
     assert "--seed at least 0" in _err(capsys, base + ["--seed", "-1"])
     assert "x0 must be finite" in _err(capsys, base + ["--x0", "nan,1"])
     assert not out.exists()

@@ -11,10 +11,10 @@ a bare name such as ``lane_change`` or ``small`` resolves from any directory:
 'lane_change.toml'
 >>> sorted(builtin("corpus"))
 ['small', 'whole']
->>> resolve("scenario", "no_such_thing")
+>>> resolve("corpus", "no_such_thing")
 Traceback (most recent call last):
 ...
-tltcheck.errors.ScenarioError: no_such_thing: no such scenario file, nor a built-in scenario of that name (built in: example1_workspace, lane_change, lane_change_fine, vehicle_maze; see tltcheck corpus list)
+tltcheck.errors.ScenarioError: no_such_thing: no such corpus file, nor a built-in corpus of that name (built in: small, whole; see tltcheck corpus list)
 """
 
 from __future__ import annotations
