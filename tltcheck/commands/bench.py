@@ -12,6 +12,9 @@ def register(sub) -> None:
     p.add_argument("--quick", action="store_true", help="small sizes, for smoke tests")
     p.add_argument("--out-dir", default="reports/benchmarks",
                    help="where the record NAME.json is written (default: reports/benchmarks)")
+    p.add_argument("--scots-bin", help="scots: directory with SCOTS v0.2's vehicle and dcdc binaries "
+                                       "(without it, tltcheck runs alone)")
+    p.add_argument("--rounds", type=int, help="scots: interleaved rounds (default 3)")
     p.add_argument("--json", action="store_true", help="print the figures (or the list) as JSON")
     p.set_defaults(func=run)
 
@@ -29,7 +32,7 @@ def run(args) -> int:
         return 0
     if args.name not in registry():
         raise InvalidArgument(f"unknown benchmark {args.name!r} (see tltcheck bench --list)")
-    record = run_benchmark(args.name, args.out_dir, quick=args.quick)
+    record = run_benchmark(args.name, args.out_dir, quick=args.quick, scots_bin=args.scots_bin, rounds=args.rounds)
     if args.json:
         print(json.dumps(record["figures"]))
         return 0
