@@ -349,6 +349,14 @@ class CheckResult:
     witnesses: list[Witness]
     stats: dict = field(default_factory=dict)
 
+    def __repr__(self) -> str:
+        c = self.controller
+        how = " ".join(f"{k}={c[k]}" for k in ("until", "selection") if k in c)
+        n = len(self.witnesses)
+        return (f"CheckResult({canonical_text(self.formula)!r}, {c.get('kind', 'controller')}{' ' + how if how else ''}: "
+                f"certified {int(self.certified.sum())} of {int(self.checked.sum())} checked, "
+                f"{n} witness{'es' if n != 1 else ''})")
+
     @property
     def certified_states(self) -> list[int]:
         return np.flatnonzero(self.certified).tolist()

@@ -489,6 +489,11 @@ class GameResult:
             "edges": self.game.n_edges,
         }
 
+    def __repr__(self) -> str:
+        s = self.sizes
+        return (f"GameResult({self.formula!r}: W = {int(self.winning.sum())} of {len(self.winning)} states; "
+                f"{s['automaton_states']} automaton states, {s['vertices']} vertices, {s['edges']} edges)")
+
     def strategy(self) -> AutomatonStrategy:
         """A finite-memory controller winning from every state of W."""
         return AutomatonStrategy(self.automaton, self.choice, self.n_inputs)

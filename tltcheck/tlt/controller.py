@@ -160,6 +160,11 @@ class TreeController:
         nxt = self.monitor.progress(memory, self.system.label_of(x))
         return self.apply_rules(nxt, x_next)
 
+    def __repr__(self) -> str:
+        d = self.describe()
+        extra = "".join(f", {k}={d[k]!r}" for k in ("rules", "priority") if d.get(k))
+        return f"TreeController({d['formula']!r}, until={self.until!r}, selection={self.selection!r}{extra})"
+
     def describe(self) -> dict:
         """How to rebuild this controller (stored in witnesses)."""
         out = {"kind": "tlt", "formula": canonical_text(self.formula), "until": self.until, "selection": self.selection,
