@@ -30,6 +30,15 @@ def load_system_arg(path: str) -> "CTS":
     return system
 
 
+#: how many states a text line lists before it says how many more there are (--json lists all)
+MAX_LISTED = 60
+
+
 def states_text(system: "CTS", states: Iterable[int]) -> str:
-    """States as a space-separated line of names (indices when the system has none)."""
-    return " ".join(system.state_names_of(states))
+    """States as a space-separated line of names (indices when the system has none),
+    cut after :data:`MAX_LISTED` with a count of the rest."""
+    states = list(states)
+    shown = " ".join(system.state_names_of(states[:MAX_LISTED]))
+    if len(states) > MAX_LISTED:
+        shown += f" ... and {len(states) - MAX_LISTED} more (--json lists all)"
+    return shown
