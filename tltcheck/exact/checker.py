@@ -146,6 +146,14 @@ class CheckResult:
     witnesses: list[Witness]
     stats: dict = field(default_factory=dict)
 
+    def __repr__(self) -> str:
+        c = self.controller
+        how = " ".join(f"{k}={c[k]}" for k in ("until", "selection") if k in c)
+        n = len(self.witnesses)
+        return (f"CheckResult({canonical_text(self.formula)!r}, {c.get('kind', 'controller')}{' ' + how if how else ''}: "
+                f"certified {int(self.certified.sum())} of {int(self.checked.sum())} checked, "
+                f"{n} witness{'es' if n != 1 else ''})")
+
     @property
     def certified_states(self) -> list[int]:
         return np.flatnonzero(self.certified).tolist()
@@ -426,7 +434,8 @@ class _Steps:
             x = int(self.loop.state[c])
             got = self._memo[c] = (x, memory_to_json(self.loop.memories[int(self.loop.memory_id[c])], self.controller), sorted(self._labels(x)))
         x, mem, lab = got
-        return {"state": x, "input": u, "memory": mem, "label": list(lab)}
+        # names (state_name, input_name) only when the system has them: indices stay the reference
+        return {"state": x, "input": u, "memory": mem, "label": list(lab), **self.system.name_record(x, u)}
 
     def of_edges(self, edges: Iterable[int]) -> list[dict]:
         loop = self.loop
