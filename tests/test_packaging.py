@@ -125,3 +125,22 @@ def test_cache_info_and_clear(tmp_path, monkeypatch, capsys):
     assert main(["cache", "clear"]) == 0
     assert "removed 1 abstractions, 1.5 KB" in capsys.readouterr().out
     assert sorted(p.name for p in (tmp_path / "c").iterdir()) == ["keep.txt"]
+
+
+@pytest.mark.slow
+def test_the_wheel_carries_the_corpus_and_the_metadata(tmp_path):
+    # what `pip install .` installs: build the wheel as pip does (isolated, setuptools from the index)
+    import zipfile
+
+    r = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(tmp_path), str(ROOT)],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    (wheel,) = tmp_path.glob("tltcheck-*.whl")
+    names = set(zipfile.ZipFile(wheel).namelist())
+    corpus = {str(p.relative_to(ROOT / "corpus")) for p in (ROOT / "corpus").rglob("*") if p.is_file()}
+    assert {f"tltcheck/_corpus/{c}" for c in corpus} <= names
+    assert "tltcheck/py.typed" in names and "tltcheck/__main__.py" in names
+    meta = next(n for n in names if n.endswith(".dist-info/METADATA"))
+    text = zipfile.ZipFile(wheel).read(meta).decode()
+    assert "License-Expression: GPL-3.0-or-later" in text and "Requires-Dist: hypothesis" in text
+    assert any(n.endswith(".dist-info/licenses/LICENSE") for n in names)

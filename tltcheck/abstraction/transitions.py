@@ -186,7 +186,7 @@ def _progress(total: int, desc: str, enabled: bool | None):
         return None
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=desc, unit="pair", unit_scale=True, leave=False)
+    return tqdm(total=total, desc=desc, unit="pair", unit_scale=True, leave=False, disable=None)  # no bar off a terminal
 
 
 def build_transitions(model: Model, grid: Grid, inputs: InputSet, disturbance=None,
