@@ -149,7 +149,12 @@ def campaign_results(tmp_path):
     """A small campaign over the paper's rules, run in this process: some cases fail root ⊆ W."""
     from tltcheck.harness.campaign import load_config, run_campaign
 
-    cfg = load_config("corpus/campaigns/quality-overclaim.toml",
+    text = Path("corpus/campaigns/quality-overclaim.toml").read_text()
+    text = text.replace('properties = ["root_subset_winning"]',
+                        'properties = ["root_subset_winning", "certified_subset_root_winning"]')
+    assert "certified_subset_root_winning" in text
+    (tmp_path / "mini.toml").write_text(text)
+    cfg = load_config(tmp_path / "mini.toml",
                       {"name": "mini", "cases": CAMPAIGN_CASES, "workers": 1, "output": str(tmp_path)})
     run_campaign(cfg, progress=False)
     return tmp_path / "mini"
@@ -165,11 +170,21 @@ def test_campaign_report_matrix_failures_and_times(tmp_path):
     assert camp["properties"] == summary["properties"]  # the same counts as the campaign's own summary
     page = Path(out["html"]).read_text()
     assert '<table id="properties">' in page and "time per case" in page
-    if camp["failures"]:  # every shrunk failure: its graph, system JSON and the replay command of its file
-        f = camp["failures"][0]
+    # every shrunk failure: its graph, system JSON and the replay command of its stored case
+    assert camp["failures"] and camp["failed_cases"] == sum(len(f["cases"]) for f in camp["failures"])
+    for f in camp["failures"]:
         assert f["replay"] == f"tltcheck replay {f['file']}" and Path(f["file"]).exists()
         assert main(["replay", f["file"]]) == 0
-        assert f'id="w-{f["id"]}"' in page and "<svg" in page.split(f'id="w-{f["id"]}"')[1][:20000]
+        card = page.split(f'id="w-{f["id"]}"')[1].split("</section>")[0]
+        assert "<svg" in card and "&quot;transitions&quot;" in card and f"tltcheck replay {f['file']}" in card
+    # the findings matrix links each over-claiming cell to the shrunk, replayable case
+    cells = [c for row in rep["findings"].values() for c in row.values()
+             if c["smallest"] and c["smallest"]["verdict"] == "over-claims"]
+    assert cells
+    for c in cells:
+        linked = rep["witnesses"][c["smallest"]["witness"]]
+        assert linked["system_inline"] and linked["replay"].startswith("tltcheck replay ")
+        assert f'href="#w-{linked["id"]}"' in page and f'id="w-{linked["id"]}"' in page
 
 
 def test_bad_results_file_names_file_and_line(tmp_path):

@@ -204,13 +204,19 @@ def build_report(records: Sequence[dict], *, sources: Sequence[str] = (), title:
                         fc["cases"] = [rec["index"]]
                         fc["id"] = f"{rid}-{fc['property']}"
                         failures[key] = fc
+                shrunk = {fl["property"]: fl for fl in rec.get("failures", [])}
                 for var, v, w in _campaign_cells(rec):
                     wid = None
                     if v != "sound":
                         wid = f"{rid}-{v}"
-                        card(wid, var, lambda: {"id": wid, "kind": "campaign", "verdict": v, "formula": rec.get("formula"),
-                                                "system": (rec.get("system") or {}).get("name"), "variants": [],
-                                                "detail": w, "source": rec["_source"], "case": rec["index"]})
+                        fl = shrunk.get("root_subset_winning" if v == "over-claims" else "certified_subset_root_winning")
+                        if fl is not None:  # the matrix links to the shrunk, stored case: drawn and replayable
+                            card(wid, var, lambda: {**_failure_card(rec, fl), "id": wid, "verdict": v, "variants": []})
+                        else:
+                            card(wid, var, lambda: {"id": wid, "kind": "campaign", "verdict": v,
+                                                    "formula": rec.get("formula"), "variants": [], "detail": w,
+                                                    "system": (rec.get("system") or {}).get("name"),
+                                                    "source": rec["_source"], "case": rec["index"]})
                     note(cell(cls, var), v, _size_key(rec, 0), wid)
                 continue
             oc = rec.get("over_claim")
@@ -284,7 +290,7 @@ def build_report(records: Sequence[dict], *, sources: Sequence[str] = (), title:
     for m in maps:
         m.pop("_key", None)
     fail_list = sorted(failures.values(), key=lambda f: f["_key"])[:_MAX_FAILURE_CARDS]
-    for f in fail_list:
+    for f in fail_list + list(cards.values()):
         f.pop("_key", None)
     ratios = [t["tree_s"] / t["game_s"] for t in timing if t["game_s"] > 0 and t["tree_s"] > 0]
     order = {c: i for i, c in enumerate(CLASS_ORDER)}

@@ -43,7 +43,8 @@ def _what(w: Mapping) -> str:
                 + (f" (states {e(', '.join(map(str, det.get('states') or [])))})" if det.get("states") else "")
                 + f". Shrunk from {e(num(orig.get('states')))} states and <code>{e(orig.get('formula'))}</code>"
                 + (f" in {e(num(sh.get('evaluations')))} evaluations" if sh.get("evaluations") else "")
-                + f"; cases {e(', '.join(map(str, w.get('cases', []))))}.</p>")
+                + f"; case{'s' if len(w.get('cases') or []) > 1 else ''} "
+                  f"{e(', '.join(map(str, w.get('cases') or [w.get('case')])))}.</p>")
     if v == "over-claims" and "state" in det:
         ref = det.get("refutation") or {}
         refuted = "yes" if ref.get("refuted") else "no"
