@@ -145,6 +145,22 @@ def test_new_fields_are_escaped_node_and_edge_labels_json_and_replay(tmp_path):
 CAMPAIGN_CASES = 30
 
 
+def test_campaign_cards_are_escaped():
+    from tltcheck.report.campaign import campaign_section
+
+    sys_ = {"format": "tltcheck.cts/1", "name": EVIL, "states": [EVIL, "s"], "inputs": [EVIL], "ap": [EVIL],
+            "labels": {EVIL: [1]}, "transitions": [[0, 0, [1]], [1, 0, [1]]]}
+    card = {"id": EVIL, "kind": "campaign", "verdict": "violated", "property": EVIL, "variants": [EVIL],
+            "formula": EVIL, "system": EVIL, "system_inline": sys_, "detail": {"state": 0, "states": [0]},
+            "original": {"formula": EVIL, "states": 3}, "shrink": {"evaluations": 2}, "cases": [1],
+            "file": EVIL, "replay": f"tltcheck replay {EVIL}"}
+    camp = {"cases": 1, "properties": {EVIL: {EVIL: {EVIL: 1}}}, "failures": [card], "distinct_failures": 1,
+            "failed_cases": 1, "seconds": {"n": 0}, "seconds_values": [], "worker_seconds": 0,
+            "cases_per_worker_second": None}
+    page = campaign_section(camp)
+    assert "<script" not in page.lower() and page.count("&lt;script&gt;alert(1)&lt;/script&gt;") >= 10
+
+
 def campaign_results(tmp_path):
     """A small campaign over the paper's rules, run in this process: some cases fail root ⊆ W."""
     from tltcheck.harness.campaign import load_config, run_campaign
