@@ -101,7 +101,7 @@ def _campaign_cells(rec: dict) -> list[tuple[str, str, dict]]:
         elif over is not None and over["status"] == "violated":
             v, w = "over-claims", over.get("witness", {})
         elif det.get("not_certified_in_root", 0) > 0:
-            v, w = "stuck", {}
+            v, w = "stuck", {"not_certified_in_root": det["not_certified_in_root"]}
         else:
             v, w = "sound", {}
         out.append((_variant(r), v, w))
@@ -215,8 +215,11 @@ def build_report(records: Sequence[dict], *, sources: Sequence[str] = (), title:
                         else:
                             card(wid, var, lambda: {"id": wid, "kind": "campaign", "verdict": v,
                                                     "formula": rec.get("formula"), "variants": [], "detail": w,
-                                                    "system": (rec.get("system") or {}).get("name"),
-                                                    "source": rec["_source"], "case": rec["index"]})
+                                                    "system": (rec.get("system") or {}).get("name")
+                                                    or f"campaign case {rec['index']}",
+                                                    "source": rec["_source"], "case": rec["index"],
+                                                    "sizes": rec.get("system") if isinstance(rec.get("system"), dict)
+                                                    else None})
                     note(cell(cls, var), v, _size_key(rec, 0), wid)
                 continue
             oc = rec.get("over_claim")

@@ -55,8 +55,8 @@ def campaign_section(camp: Mapping) -> str:
             order = [s for s in STATUS_ORDER if s in c] + sorted(s for s in c if s not in STATUS_ORDER)
             h.append("<td>" + " ".join(badge(s, f"{s} {num(c[s])} ({pct(c[s], tot)})") for s in order) + "</td>")
         h.append("</tr>")
-    h.append('</tbody></table><p class="small">Variants are until variant / selection; "-" marks a property '
-             "of the tree's root set, which no variant changes.</p>")
+    h.append('</tbody></table><p class="small">Columns: until variant / selection; "root set" is the column of '
+             "the properties of the tree's root set, which no variant changes.</p>")
     sec = camp.get("seconds", {})
     if sec.get("n"):
         h.append("<h3>Time per case</h3><table><thead><tr><th>cases</th><th>min</th><th>10%</th><th>median</th>"

@@ -57,6 +57,11 @@ def _what(w: Mapping) -> str:
     if v == "violated":
         return (f"<p>Certified states outside the root set: {e(', '.join(map(str, det.get('certified_outside_root') or [])) or 'none')}; "
                 f"outside W: {e(', '.join(map(str, det.get('certified_outside_winning') or [])) or 'none')}.</p>")
+    if v == "stuck" and w["kind"] == "campaign":
+        return (f"<p>The root set is inside W, but {e(num(det.get('not_certified_in_root')))} of its states are not "
+                f"certified (certified ⊊ root). A campaign records the counts of this verdict, not a run "
+                f"(case {e(w.get('case'))} of the campaign; its system is a function of the campaign's seed and "
+                "the case index).</p>")
     if v == "stuck":
         kinds = det.get("kinds") or {}
         return ("<p>The root set is inside W, but from a claimed state the controller "
