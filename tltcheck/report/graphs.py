@@ -6,7 +6,8 @@ The states are placed in layers by breadth-first distance from the run's
 first state (:func:`networkx.bfs_layers`; states the run cannot reach start
 layers of their own, after it), left to right, and ordered inside a layer by
 the barycentre of their predecessors (one sweep), which keeps most edges
-short and uncrossed. This is a networkx layout, not graphviz: the report is
+short and uncrossed. A grid world (every state named ``(c,r)``) is drawn on its
+grid instead. This is a networkx layout, not graphviz: the report is
 written by pure Python on any machine, and small witness systems (at most a
 dozen states) need no more. Edges between neighbouring layers are straight;
 edges inside a layer or backwards are arcs, self-loops small loops above the
@@ -34,16 +35,18 @@ True
 from __future__ import annotations
 
 import math
+import re
 from typing import Iterable, Mapping, Sequence
 
 import networkx as nx
 
 from .fmt import OKABE_ITO, VERDICT_COLOUR, e
 
-__all__ = ["layered_layout", "witness_graph", "run_steps", "run_table"]
+__all__ = ["layered_layout", "grid_cells", "witness_graph", "run_steps", "run_table"]
 
 _RUN = OKABE_ITO[4]  # blue: the run
 _DX, _DY, _R = 170, 96, 16
+_GRID = 130  # the cell pitch of a grid world's drawing
 
 
 def layered_layout(n: int, edges: Iterable[tuple[int, int]], start: int | None) -> dict[int, tuple[int, float]]:
@@ -81,6 +84,21 @@ def layered_layout(n: int, edges: Iterable[tuple[int, int]], start: int | None) 
     return {v: pos[v] for v in range(n)}
 
 
+def grid_cells(names) -> list[tuple[int, int]] | None:
+    """``(column, row)`` of every state when all state names are ``"(c,r)"`` (a grid world), else ``None``.
+
+    >>> grid_cells(["(0,0)", "(1,0)"]), grid_cells(["a", "(1,0)"])
+    ([(0, 0), (1, 0)], None)
+    """
+    out = []
+    for nm in names:
+        m = re.fullmatch(r"\((\d+),\s*(\d+)\)", str(nm))
+        if m is None:
+            return None
+        out.append((int(m.group(1)), int(m.group(2))))
+    return out if len(set(out)) == len(out) else None
+
+
 def run_steps(run: Mapping | None) -> list[tuple[int, int | None, int | None, dict]]:
     """``(state, input, next state, step record)`` along a run; the cycle closes on its first state."""
     if not run:
@@ -113,10 +131,13 @@ def witness_graph(system: Mapping, run: Mapping | None = None, highlight: Sequen
                 inputs.setdefault((x, int(y)), []).append(u)
     steps = run_steps(run)
     start = steps[0][0] if steps else (highlight[0] if highlight else 0)
-    lay = layered_layout(n, inputs, start)
-    rows = max(v[1] for v in lay.values()) - min(v[1] for v in lay.values()) + 1
-    n_layers = max(v[0] for v in lay.values()) + 1
-    P = {v: (k * _DX, i * _DY) for v, (k, i) in lay.items()}
+    cells = grid_cells(cts.state_names) if cts.state_names else None
+    if cells is not None:  # a grid world: its states where they are (row 0 at the bottom)
+        lay = {v: (c, -r) for v, (c, r) in enumerate(cells)}
+        P = {v: (k * _GRID, i * _GRID) for v, (k, i) in lay.items()}
+    else:
+        lay = layered_layout(n, inputs, start)
+        P = {v: (k * _DX, i * _DY) for v, (k, i) in lay.items()}
     extent: list[tuple[float, float, float]] = []  # (x, y, half width) of everything drawn: the view box
     on_run: dict[tuple[int, int], list[int]] = {}
     for k, (x, u, y, _) in enumerate(steps):
@@ -137,13 +158,19 @@ def witness_graph(system: Mapping, run: Mapping | None = None, highlight: Sequen
         steps_txt = ("step " if len(on_run.get((x, y), [])) == 1 else "steps ") + ",".join(str(k) for k in on_run.get((x, y), []))
         (x1, y1), (x2, y2) = P[x], P[y]
         if x == y:  # a loop above the node
-            path = (f"M{x1 - 8:.1f} {y1 - _R + 2:.1f} C{x1 - 26:.1f} {y1 - _R - 34:.1f} "
-                    f"{x1 + 26:.1f} {y1 - _R - 34:.1f} {x1 + 8:.1f} {y1 - _R + 2:.1f}")
-            lx, ly = x1, y1 - _R - 36
+            # above the node; on a grid towards the upper right, where no edge runs
+            th = -math.pi / 4 if cells is not None else -math.pi / 2
+            pt = lambda a, r: (x1 + r * math.cos(th + a), y1 + r * math.sin(th + a))  # noqa: E731
+            (ax_, ay_), (bx_, by_) = pt(-0.5, _R - 1), pt(0.5, _R - 1)
+            (c1x, c1y), (c2x, c2y) = pt(-0.75, _R + 42), pt(0.75, _R + 42)
+            path = f"M{ax_:.1f} {ay_:.1f} C{c1x:.1f} {c1y:.1f} {c2x:.1f} {c2y:.1f} {bx_:.1f} {by_:.1f}"
+            lx, ly = pt(0, _R + 44)
+            if cells is not None:
+                lx += 3.5 * len(text) - 4  # the label starts beside the loop, not across it
         else:
             dx, dy = x2 - x1, y2 - y1
             d = math.hypot(dx, dy) or 1
-            forward = lay[y][0] == lay[x][0] + 1
+            forward = cells is not None or lay[y][0] == lay[x][0] + 1
             bend = 0.0 if forward else 0.35 * d * (1 if lay[y][0] <= lay[x][0] else -1)
             if (y, x) in inputs and forward:
                 bend = 0.12 * d  # a pair of opposite edges parts
@@ -156,7 +183,7 @@ def witness_graph(system: Mapping, run: Mapping | None = None, highlight: Sequen
         body.append(f'<path d="{path}" fill="none" stroke="{colour}" stroke-width="{width}" marker-end="url(#{marker})">'
                     f'<title>{x} → {y} under {e(text)}{" (run: " + steps_txt + ")" if taken else ""}</title></path>')
         extent += [(lx, ly - 8, 3.5 * len(text) + 4), (lx, ly + (18 if taken else 6), 3.5 * len(steps_txt) + 4),
-                   (cx if x != y else x1, cy if x != y else y1 - _R - 30, 0)]
+                   (cx, cy, 0) if x != y else (lx, ly, 0)]
         labels.append(f'<text x="{lx:.1f}" y="{ly + 4:.1f}" text-anchor="middle" font-size="11" fill="{colour}" '
                       f'stroke="#fff" stroke-width="4" paint-order="stroke"'
                       f'{" font-weight=" + chr(34) + "bold" + chr(34) if taken else ""}>{e(text)}'
