@@ -24,7 +24,7 @@ def _commands(parser: argparse.ArgumentParser, prefix: str = "tltcheck"):
 
 COMMANDS = dict(_commands(PARSER))
 #: commands that print no result record (they write files, or run a server of results elsewhere)
-NO_JSON = {"tltcheck corpus path"}
+NO_JSON: set[str] = set()
 
 
 @pytest.mark.parametrize("name", sorted(COMMANDS))

@@ -144,3 +144,11 @@ def test_the_wheel_carries_the_corpus_and_the_metadata(tmp_path):
     text = zipfile.ZipFile(wheel).read(meta).decode()
     assert "License-Expression: GPL-3.0-or-later" in text and "Requires-Dist: hypothesis" in text
     assert any(n.endswith(".dist-info/licenses/LICENSE") for n in names)
+
+
+def test_without_the_dask_extra_scheduler_fails_in_one_line_naming_it(tmp_path, monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "distributed", None)  # as if dask[distributed] were not installed
+    code = main(["campaign", "smoke", "--cases", "1", "--output", str(tmp_path), "--no-progress",
+                 "--scheduler", "tcp://127.0.0.1:1"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "pip install 'tltcheck[dask]'" in err, err

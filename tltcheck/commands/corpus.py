@@ -24,6 +24,7 @@ def register(sub) -> None:
     q = s.add_parser("path", help="print the file a built-in name resolves to")
     q.add_argument("kind", choices=sorted(_USES), help="what kind of file")
     q.add_argument("name", help="a built-in name, e.g. lane_change")
+    q.add_argument("--json", action="store_true", help="print a JSON record instead of the bare path")
     q.set_defaults(func=cmd_path)
 
 
@@ -47,5 +48,6 @@ def cmd_list(args) -> int:
 def cmd_path(args) -> int:
     from ..resources import resolve
 
-    print(resolve(args.kind, args.name))
+    path = resolve(args.kind, args.name)
+    print(json.dumps({"kind": args.kind, "name": args.name, "path": str(path)}) if args.json else path)
     return 0

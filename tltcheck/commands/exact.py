@@ -16,10 +16,12 @@ from __future__ import annotations
 
 import json
 
+from . import SYSTEM_HELP
+
 
 def register(sub) -> None:
     p = sub.add_parser("export", help="write the product game (PGSolver) and the automaton (HOA)")
-    p.add_argument("system", help="system file (tltcheck.cts/1 JSON)")
+    p.add_argument("system", help=SYSTEM_HELP)
     p.add_argument("--formula", "-f", required=True, help="LTL formula (Spot syntax)")
     p.add_argument("--game", metavar="FILE.gm", help="write the game in PGSolver format")
     p.add_argument("--automaton", metavar="FILE.hoa", help="write the parity automaton in HOA")
@@ -27,7 +29,7 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the result as one JSON record")
     p.set_defaults(func=run_export)
     q = sub.add_parser("modelcheck", help="model checking without control: universal ⊆ all paths ⊆ existential")
-    q.add_argument("system", help="system file (tltcheck.cts/1 JSON)")
+    q.add_argument("system", help=SYSTEM_HELP)
     q.add_argument("--formula", "-f", required=True, help="LTL formula (Spot syntax)")
     q.add_argument("--json", action="store_true", help="print the result as one JSON record")
     q.set_defaults(func=run_modelcheck)
@@ -44,11 +46,11 @@ def run_export(args) -> int:
     from ..exact.export import arena_hoa_text, automaton_hoa, game_pgsolver
     from ..exact.game import solve_game
     from ..logic import parse
-    from ..system import load_system
+    from . import load_system_arg
 
     if not (args.game or args.automaton or args.arena):
         raise InvalidArgument("nothing to export: give --game, --automaton and/or --arena")
-    system = load_system(args.system)
+    system = load_system_arg(args.system)  # warns about deadlocks
     result = solve_game(system, parse(args.formula, system.ap), solver="spot")  # the export is of the explicit arena
     written = {}
     if args.game:
@@ -73,15 +75,16 @@ def run_export(args) -> int:
 
 
 def run_modelcheck(args) -> int:
+    from . import states_text
     from ..logic import parse
     from ..exact.modelcheck import model_check
-    from ..system import load_system
+    from . import load_system_arg
 
-    system = load_system(args.system)
+    system = load_system_arg(args.system)  # warns about deadlocks
     rec = model_check(system, parse(args.formula, system.ap))
     if args.json:
         print(json.dumps(rec))
     else:
         for name in ("universal", "all_paths", "existential"):
-            print(f"{name:12s} {len(rec[name])}/{rec['states']}: {' '.join(map(str, rec[name]))}")
+            print(f"{name:12s} {len(rec[name])}/{rec['states']}: {states_text(system, rec[name])}")
     return 0

@@ -252,10 +252,11 @@ class Tree:
     def render(self, max_states: int = 12) -> str:
         """An indented text picture: each line is a set node and its operator."""
         lines = []
+        system = self.builder.system
         for d, n in self.walk():
             idx = np.flatnonzero(n.set)
             if len(idx) <= max_states:
-                ys = "{" + ",".join(map(str, idx.tolist())) + "}"
+                ys = "{" + ",".join(system.state_names_of(idx)) + "}"  # names where the system has them
             else:
                 ys = f"|{len(idx)}| states"
             op = {"leaf": "leaf"}.get(n.kind, OPERATOR_SYMBOL[n.kind])
