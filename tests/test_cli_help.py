@@ -44,7 +44,7 @@ def test_every_command_has_json(name):
 
 def test_variant_and_selection_choices_match_the_controller():
     from tltcheck.abstraction.simulation import DISTURBANCE_RULES, SELECTION_RULES
-    from tltcheck.tlt.controller import SELECTIONS, UNTIL_VARIANTS
+    from tltcheck.tlt.controller import MONITOR_RULES, SELECTIONS, UNTIL_VARIANTS
 
     for name, p in COMMANDS.items():
         for a in p._actions:
@@ -55,10 +55,12 @@ def test_variant_and_selection_choices_match_the_controller():
                 assert tuple(a.choices) == (SELECTION_RULES if name == "tltcheck simulate" else SELECTIONS), name
             if "--disturbance" in a.option_strings:
                 assert tuple(a.choices) == DISTURBANCE_RULES, name
+            if "--rule" in a.option_strings:
+                assert tuple(a.choices) == MONITOR_RULES, name
 
 
 def test_fixed_value_options_have_choices():
-    fixed = {"--until", "--selection", "--engine", "--semantics", "--kind", "--disturbance"}
+    fixed = {"--until", "--selection", "--engine", "--semantics", "--kind", "--disturbance", "--rule", "--solver"}
     for name, p in COMMANDS.items():
         for a in p._actions:
             if fixed & set(a.option_strings):

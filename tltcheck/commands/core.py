@@ -39,7 +39,8 @@ def register(sub) -> None:
                         "(default: set)")
     p.add_argument("--selection", choices=["any", "time-optimal", "first", "lexicographic"], default="any",
                    help="which inputs of the control set are used (default: any)")
-    p.add_argument("--rule", action="append", default=[], help="optional monitor rule (commit-fg)")
+    p.add_argument("--rule", action="append", default=[], choices=["commit-fg"],
+                   help="an optional monitor rule (repeatable); commit-fg: commit to G p once in RCI(Y_p) for a conjunct F G p")
     p.add_argument("--json", action="store_true", help="print a JSON record")
     p.set_defaults(func=cmd_control)
 
