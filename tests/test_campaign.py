@@ -1,7 +1,6 @@
 """The campaign runner: configuration errors, determinism, isolation of bad
 cases, resumption after SIGKILL, shrinking and replay, and Dask."""
 
-import faulthandler
 import json
 import os
 import signal
@@ -15,7 +14,7 @@ import pytest
 
 from tltcheck.harness import campaign as cp
 from tltcheck.errors import ScenarioError
-from tltcheck.harness.properties import HOLDS, PROPERTIES, PropertyResult, PropertySpec
+from tltcheck.harness.properties import HOLDS, PROPERTIES
 
 PY = sys.executable
 ROOT = Path(__file__).resolve().parents[1]
@@ -71,6 +70,7 @@ def records(path):
     for line in Path(path).read_text().splitlines():
         rec = json.loads(line)
         rec.pop("seconds", None)
+        rec.pop("fingerprint", None)  # names the campaign: differs between the two runs compared
         assert rec["index"] not in out, f"case {rec['index']} is recorded twice"
         out[rec["index"]] = rec
     return out
@@ -153,34 +153,19 @@ def test_resume_refuses_another_configuration(tmp_path):
 # -------------------------------------------------------------- isolation
 @pytest.fixture
 def misbehaving_properties():
-    """Properties that crash, hang, blow memory or block the timer on chosen cases."""
+    """Properties that crash, hang, blow memory or block the timer on chosen cases (tests/faults/planted.py)."""
+    from tltcheck.harness import runner
 
-    def bad(kind):
-        def check(ctx, until=None, selection=None):
-            i = int(ctx.system.name.rsplit("-", 1)[1])
-            if i == 1 and kind == "crash":
-                faulthandler.disable()  # a planted crash: keep pytest's fault dump out of the log
-                os.kill(os.getpid(), signal.SIGSEGV)
-            if i == 2 and kind == "sleep":
-                time.sleep(30)
-            if i == 3 and kind == "memory":
-                bytearray(8 * 2**30)
-            if i == 4 and kind == "raise":
-                raise RuntimeError("planted bug")
-            if i == 5 and kind == "block":
-                # the timer cannot fire: only the parent's hard deadline ends this
-                signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGALRM})
-                time.sleep(60)
-            return PropertyResult(f"t_{kind}", HOLDS)
-        return check
-
-    names = []
-    for kind in ("crash", "sleep", "memory", "raise", "block"):
-        PROPERTIES[f"t_{kind}"] = PropertySpec(f"t_{kind}", bad(kind), False, kind)
-        names.append(f"t_{kind}")
-    yield names
-    for n in names:
+    plugin = str(ROOT / "tests" / "faults" / "planted.py")
+    planted = runner.load_plugin(plugin)
+    runner.PLUGINS.append(plugin)
+    yield list(planted.NAMES)
+    runner.PLUGINS.remove(plugin)
+    for n in planted.NAMES:
         PROPERTIES.pop(n, None)
+    import sys
+
+    sys.modules.pop("tltcheck_plugin_planted", None)
 
 
 def test_bad_cases_are_recorded_and_the_campaign_goes_on(tmp_path, misbehaving_properties):

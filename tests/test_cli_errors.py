@@ -111,19 +111,25 @@ def _wait_dead(proc: mp.Process, seconds: float) -> bool:
     return not proc.is_alive()
 
 
-def test_campaign_worker_exits_when_its_parent_is_gone():
-    """A worker whose parent was killed (SIGKILL: no cleanup) must not live on."""
-    from tltcheck.harness.campaign import CampaignConfig, _worker_main
+def _orphan_check(conn):
+    from tltcheck.harness.runner import die_with_parent
 
-    cfg = CampaignConfig.from_dict({"campaign": {"name": "t", "cases": 1, "memory_limit": 0}}, "<t>")
+    conn.send("started")
+    # a parent pid that is not this process's parent: what a case process sees once orphaned
+    die_with_parent(os.getpid() + 10 ** 6)
+    time.sleep(60)
+
+
+def test_case_process_exits_when_its_parent_is_gone():
+    """A case process whose parent was killed (SIGKILL: no cleanup) must not live on
+    (tests/faults/ kills a whole run and looks for survivors)."""
     ctx = mp.get_context("fork")
     parent, child = ctx.Pipe()
-    # a parent pid that is not the worker's parent: what the worker sees once orphaned
-    proc = ctx.Process(target=_worker_main, args=(child, cfg.to_dict(), parent, os.getpid() + 10 ** 6), daemon=True)
+    proc = ctx.Process(target=_orphan_check, args=(child,), daemon=True)
     proc.start()
-    child.close()
     try:
-        assert _wait_dead(proc, 10), "the orphaned worker kept running"
+        assert parent.recv() == "started"
+        assert _wait_dead(proc, 10), "the orphaned case process kept running"
     finally:
         if proc.is_alive():
             proc.kill()

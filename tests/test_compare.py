@@ -104,10 +104,11 @@ def test_run_resumes_without_duplicates_and_refuses_another_corpus(tmp_path):
     assert sorted(idx) == list(range(n))
     # the same pairs in one process give the same sets as in the workers
     rec = json.loads(lines[0])
-    again = CompareJob(corpus, tmp_path).evaluate_case(rec["index"])
+    job = CompareJob(corpus, tmp_path)
+    again = job.evaluate_case(rec["index"], job.case_payload(rec["index"]))
     assert again["exact"]["winning"] == rec["exact"]["winning"] and again["tree"]["root"] == rec["tree"]["root"]
     other = dict(CORPUS, compare=dict(CORPUS["compare"], selection=["time-optimal"]))
-    with pytest.raises(ScenarioError, match="another corpus or variants"):
+    with pytest.raises(ScenarioError, match="another configuration or version"):
         run_compare(load_corpus_data(other, str(tmp_path / "tiny.toml")), output=tmp_path, progress=False)
 
 

@@ -27,18 +27,53 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
+#: Commands that bound their own work (every case in its own bounded process) or
+#: measure it (benchmarks); every other command runs under --time-limit and
+#: --memory-limit (docs/limits.md).
+SELF_BOUNDED = ("campaign", "compare", "bench")
+
+
 def build_parser() -> argparse.ArgumentParser:
+    from .limits import DEFAULT_MEMORY_LIMIT, DEFAULT_TIME_LIMIT
+
     parser = _Parser(prog="tltcheck", description="Verification testbed for Temporal Logic Tree control synthesis.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for mod in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):
         importlib.import_module(f"{commands.__name__}.{mod.name}").register(sub)
+    for name, p in sub.choices.items():
+        if name in SELF_BOUNDED:
+            continue
+        g = p.add_argument_group("bounds (docs/limits.md)")
+        g.add_argument("--time-limit", type=float, default=DEFAULT_TIME_LIMIT, metavar="SECONDS",
+                       help=f"stop after this many seconds (default {DEFAULT_TIME_LIMIT:g}; 0: no limit)")
+        g.add_argument("--memory-limit", type=int, default=DEFAULT_MEMORY_LIMIT, metavar="MIB",
+                       help=f"address space the computation may grow by (default {DEFAULT_MEMORY_LIMIT}; 0: no limit)")
+        p.set_defaults(bounded=True)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if getattr(args, "bounded", False):
+        from .limits import ResourceLimitError, mib_flag, run_bounded, seconds_flag
+
+        try:
+            tl = seconds_flag(args.time_limit, "--time-limit")
+            ml = mib_flag(args.memory_limit, "--memory-limit")
+            return run_bounded(lambda: _dispatch(args), time_limit=tl, memory_limit=ml)
+        except (ResourceLimitError, TltcheckError) as exc:
+            print(f"tltcheck {args.command}: error: {exc}", file=sys.stderr)
+            return 2
+        except KeyboardInterrupt:
+            print(f"tltcheck {args.command}: interrupted", file=sys.stderr)
+            return 130
+    return _dispatch(args)
+
+
+def _dispatch(args) -> int:
+    """Run the command, turning every expected failure into one line on stderr and an exit code."""
     try:
         code = args.func(args)
     except TltcheckError as exc:
@@ -57,7 +92,13 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return 2
     except MemoryError as exc:
-        print(f"tltcheck {args.command}: error: out of memory{': ' + str(exc) if str(exc) else ''}", file=sys.stderr)
+        limit = getattr(args, "memory_limit", 0)
+        bound = f" (the limit is {limit} MiB: raise it with --memory-limit; docs/limits.md)" if limit else ""
+        print(f"tltcheck {args.command}: error: out of memory{': ' + str(exc) if str(exc) else ''}{bound}",
+              file=sys.stderr)
+        return 2
+    except RecursionError:
+        print(f"tltcheck {args.command}: error: input nested too deeply to process (docs/limits.md)", file=sys.stderr)
         return 2
     return int(code or 0)
 

@@ -46,6 +46,9 @@ def grid_world(
     """Build a grid world (see the module docstring)."""
     if width < 1 or height < 1:
         raise InvalidArgument("a grid needs at least one row and one column")
+    from .limits import check_size
+
+    check_size("grid cells", int(width) * int(height), "max_cells")  # before the meshgrid allocates them
     cols, rows = np.meshgrid(np.arange(width), np.arange(height))
     cols, rows = cols.ravel(), rows.ravel()
     n = width * height

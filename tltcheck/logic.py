@@ -36,6 +36,7 @@ __all__ = [
     "parse",
     "nnf",
     "atoms",
+    "nesting_depth",
     "to_tree_form",
     "is_state_formula",
     "rename_literals",
@@ -100,12 +101,36 @@ def parse(text: str, ap: Iterable[str] | None = None) -> spot.formula:
             raise FormulaError(_syntax_message(text, str(exc))) from None
     if not f.is_ltl_formula():
         raise FormulaError(f"formula {str(f)!r} uses PSL/SERE operators; only LTL is accepted")
+    depth = nesting_depth(f)
+    from .limits import limit
+
+    if depth > limit("max_depth"):
+        # the tree, the monitor and the checker recurse on the formula: refuse before the stack overflows
+        raise FormulaError(f"the formula is nested {depth} levels deep, over the limit of {limit('max_depth')} "
+                           "(set TLTCHECK_MAX_DEPTH to raise it; docs/limits.md)")
     if ap is not None:
         known = tuple(ap)
         for a in atoms(f):
             if a not in known:
                 raise UnknownPropositionError(a, known)
     return f
+
+
+def nesting_depth(f: spot.formula) -> int:
+    """Operators on the longest path from the root of ``f`` to a leaf, plus one (iteratively: no recursion).
+
+    Examples
+    --------
+    >>> nesting_depth(spot.formula("a")), nesting_depth(spot.formula("X X a | b"))
+    (1, 4)
+    """
+    best = 0
+    stack = [(f, 1)]
+    while stack:
+        g, d = stack.pop()
+        best = max(best, d)
+        stack.extend((c, d + 1) for c in g)
+    return best
 
 
 def atoms(f: spot.formula) -> list[str]:

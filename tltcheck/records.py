@@ -136,6 +136,8 @@ def write_text_atomic(path: str | Path, text: str) -> None:
     except OSError as exc:
         raise _cannot_write(path, exc) from None
     try:
+        # mkstemp makes the file 0600; a result file gets the mode any new file gets (0666 less the umask)
+        os.fchmod(fd, 0o666 & ~_umask())
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(text)
         os.replace(tmp, path)
@@ -143,8 +145,15 @@ def write_text_atomic(path: str | Path, text: str) -> None:
         if os.path.exists(tmp):
             os.unlink(tmp)
         if isinstance(exc, OSError):
+            # name the file asked for, not the temporary one
             raise _cannot_write(path, exc) from None
         raise
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
 
 
 def read_data_file(path: str | Path, error: type[Exception], kind: str | None = None) -> Any:
@@ -176,7 +185,15 @@ def read_data_file(path: str | Path, error: type[Exception], kind: str | None = 
             return json.loads(text)
         except json.JSONDecodeError as exc:
             raise error(f"{path}: not valid JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}") from None
+        except RecursionError:
+            raise error(f"{path}: not valid JSON: nested too deeply (docs/limits.md)") from None
+        except ValueError as exc:  # e.g. an integer of more than 4300 digits
+            raise error(f"{path}: not valid JSON: {exc}") from None
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
+        raise error(f"{path}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise error(f"{path}: not valid TOML: nested too deeply (docs/limits.md)") from None
+    except ValueError as exc:  # e.g. an integer of more than 4300 digits
         raise error(f"{path}: not valid TOML: {exc}") from None

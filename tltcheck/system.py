@@ -110,6 +110,9 @@ class CTS:
         n, m = int(n_states), int(n_inputs)
         if n < 0 or m < 0:
             raise InvalidArgument("the numbers of states and inputs must be non-negative")
+        from .limits import check_size
+
+        check_size("states", n, "max_states")  # before anything of that size is allocated
         src = np.asarray(src, dtype=np.int64).ravel()
         inp = np.asarray(inp, dtype=np.int64).ravel()
         dst = np.asarray(dst, dtype=np.int64).ravel()
@@ -150,6 +153,9 @@ class CTS:
         ``indptr``, successors in range, sorted and unique within each pair.
         """
         n, m = int(n_states), int(n_inputs)
+        from .limits import check_size
+
+        check_size("states", n, "max_states")  # before anything of that size is allocated
         indptr = np.ascontiguousarray(indptr, dtype=np.int64)
         succ = np.ascontiguousarray(succ, dtype=_index_dtype(n))
         if check:
@@ -477,6 +483,12 @@ def _parse_system(data: Any, source: str) -> CTS:
     if n * m > MAX_PAIRS:
         raise SystemFormatError(f"{n} states × {m} inputs = {n * m} pairs is more than tltcheck handles ({MAX_PAIRS})",
                                 source=source, field="states")
+    from .limits import SizeLimitError, check_size
+
+    try:  # before the labels and the CSR are allocated
+        check_size("states", n, "max_states")
+    except SizeLimitError as exc:
+        raise SystemFormatError(str(exc), source=source, field="states") from None
     ap = data.get("ap", [])
     if not isinstance(ap, list):
         raise SystemFormatError("must be a list of proposition names", source=source, field="ap")

@@ -136,7 +136,10 @@ class Grid:
             raise InvalidArgument("cell sizes eta must be positive")
         if np.any(upper < lower):
             raise InvalidArgument("every upper bound must be at least the lower bound")
+        from ...limits import check_size
+
         faces = []
+        cells = 1
         for k in range(d):
             if align == "scots":
                 nl, nu = int(_lround(lower[k] / eta[k])), int(_lround(upper[k] / eta[k]))
@@ -153,6 +156,8 @@ class Grid:
                     base = None  # not aligned to multiples of eta/2: offset by lower
             else:
                 raise InvalidArgument(f"align must be 'tile' or 'scots', not {align!r}")
+            cells *= max(n, 1)
+            check_size("grid cells", cells, "max_cells")  # before the faces (and everything per cell) exist
             i = np.arange(n + 1, dtype=np.float64)
             if base is None:
                 f = lower[k] + i * eta[k]

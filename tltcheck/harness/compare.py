@@ -32,11 +32,13 @@ automaton the game used — so that no play satisfies ``φ``
 (:func:`refute_winning`); and (3) the TLT controller's own closed-loop
 witness from ``x`` (a lasso or a stuck path, replayable).
 
-Runs are jobs of the campaign machinery (:func:`tltcheck.harness.campaign.run_local`,
-:func:`~tltcheck.harness.campaign.run_dask`): every pair runs in an isolated worker
-process with a time and memory limit, records are appended to
+Runs are jobs of the runner (:mod:`tltcheck.harness.runner`): every pair
+runs in a process of its own, forked from a clean fork server, with a time
+and memory limit; records are appended to
 ``<output>/compare/<corpus>/results.jsonl`` as pairs finish, and a killed
-run resumes where it stopped.
+run resumes where it stopped. Every pair starts from the same Spot state,
+so its record (automaton sizes, witnesses, refutations) is the same on
+every run.
 
 Examples
 --------
@@ -49,8 +51,6 @@ Examples
 
 from __future__ import annotations
 
-import hashlib
-import json
 import resource
 import sys
 import time
@@ -60,10 +60,11 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 import spot
 
-from .corpus import Corpus, formula_class, load_corpus, load_corpus_data
+from .corpus import Corpus, formula_class, load_corpus
+from .runner import ResultsStore, job_fingerprint, read_results, run_and_record
 from ..errors import ScenarioError
 from ..logic import canonical_text, formula_size, parse
-from ..records import machine_info, make_dir, mask_to_list, write_json_atomic
+from ..records import machine_info, mask_to_list
 from ..system import CTS
 
 __all__ = [
@@ -339,11 +340,12 @@ def compare_pair(system: CTS, formula: str | spot.formula, *, until: Sequence[st
 
 
 # -------------------------------------------------------------------- jobs
-_JOBS: dict[str, "CompareJob"] = {}  # jobs of this process, found again by forked workers
-
-
 class CompareJob:
-    """A comparison run as a job of the campaign machinery (see :func:`tltcheck.harness.campaign.run_local`).
+    """A comparison run as a job of the runner (:mod:`tltcheck.harness.runner`).
+
+    The parent holds the corpus and sends each case process its pair and
+    its built system (:meth:`case_payload`); a case process gets only the
+    light snapshot (:meth:`to_dict`) and never rebuilds the corpus.
 
     Parameters
     ----------
@@ -354,10 +356,11 @@ class CompareJob:
     workers : int, optional
     """
 
-    def __init__(self, corpus: Corpus, output: str | Path | None = None, workers: int | None = None):
+    def __init__(self, corpus: Corpus | None, output: str | Path | None = None, workers: int | None = None,
+                 settings: Mapping | None = None):
         self.corpus = corpus
-        c = corpus.compare
-        self.name = corpus.name
+        c = corpus.compare if corpus is not None else settings
+        self.name = corpus.name if corpus is not None else settings["name"]
         self.until = list(c["until"])
         self.selection = list(c["selection"])
         self.time_limit = float(c["time_limit"])
@@ -367,7 +370,7 @@ class CompareJob:
         self.output = str(output if output is not None else c["output"])
         # no shrinking: a comparison records what it finds on the corpus as written
         self.shrink = {"enabled": False, "max_steps": 0, "time_limit": 1.0}
-        self.source = corpus.source
+        self.source = corpus.source if corpus is not None else settings.get("source", "<snapshot>")
 
     # ------------------------------------------------------------ identity
     @property
@@ -379,51 +382,49 @@ class CompareJob:
         return self.directory / "results.jsonl"
 
     def fingerprint(self) -> str:
-        """Hash of the pairs and the variants (what decides the records)."""
+        """Hash of the pairs and the variants (what decides the records), with the
+        tltcheck and Spot versions (:func:`~tltcheck.harness.runner.job_fingerprint`)."""
         d = {"pairs": [(p.system, p.formula) for p in self.corpus.pairs()],
              "systems": [s.to_dict() for s in self.corpus.systems], "until": self.until, "selection": self.selection}
-        return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
+        return job_fingerprint({"compare": d})
 
     def to_dict(self) -> dict:
-        """The snapshot workers receive (``job`` tells the campaign workers to build a CompareJob)."""
-        fp = self.fingerprint()
-        _JOBS[fp] = self
-        return {"job": "tltcheck.harness.compare:CompareJob", "fingerprint": fp, "corpus": self.corpus.raw,
-                "source": self.corpus.source, "base": str(Path(self.corpus.source).parent),
-                "output": self.output, "workers": self.workers}
+        """The snapshot every case process receives (small: no corpus)."""
+        return {"name": self.name, "until": self.until, "selection": self.selection, "time_limit": self.time_limit,
+                "memory_limit": self.memory_limit, "workers": self.workers, "chunk": self.chunk,
+                "output": self.output, "source": self.source}
 
     @classmethod
     def from_snapshot(cls, d: Mapping) -> "CompareJob":
-        job = _JOBS.get(d.get("fingerprint", ""))
-        if job is not None:  # a forked worker: the parent's job, with its systems already built
-            return job
-        corpus = load_corpus_data(d["corpus"], d["source"], d["base"])
-        return cls(corpus, d["output"], d["workers"])
+        return cls(None, d["output"], d["workers"], settings=d)
 
     # --------------------------------------------------------------- cases
-    def describe_case(self, index: int) -> dict:
-        p = self.corpus.pairs()[index]
-        return {"system": p.system, "formula": p.formula, "spec": p.spec, "source": p.source,
-                "class": formula_class(p.formula)}
-
-    def evaluate_case(self, index: int, arm_shrink: Callable[[], float] | None = None) -> dict:
-        """The record of pair ``index`` (what ``results.jsonl`` holds)."""
+    def case_payload(self, index: int) -> dict:
+        """What the case process needs: the pair and its built system (run in the parent, no Spot call)."""
         p = self.corpus.pairs()[index]
         spec = self.corpus.spec(p.system)
         system = self.corpus.system(p.system)
+        return {"pair": {"system": p.system, "formula": p.formula, "spec": p.spec, "source": p.source,
+                         "pattern": p.pattern},
+                "kind": spec.kind, "layout": spec.layout(system), "cts": system}
+
+    def describe_case(self, index: int, payload: Mapping) -> dict:
+        p = payload["pair"]
+        return {"system": p["system"], "formula": p["formula"], "spec": p["spec"], "source": p["source"]}
+
+    def evaluate_case(self, index: int, payload: Mapping, arm_shrink: Callable[[], float] | None = None) -> dict:
+        """The record of pair ``index`` (what ``results.jsonl`` holds)."""
+        p = payload["pair"]
+        system = payload["cts"]
         measured = _reset_peak()
-        rec = compare_pair(system, p.formula, until=self.until, selection=self.selection)
-        out = {"index": int(index), "status": "ok", "system": p.system, "system_kind": spec.kind,
-               "spec": p.spec, "source": p.source, "pattern": p.pattern, **rec,
-               "layout": spec.layout(system),
-               "peak_mib": _peak_mib(), "peak_scope": "pair" if measured else "process"}
-        return out
+        rec = compare_pair(system, p["formula"], until=self.until, selection=self.selection)
+        return {"index": int(index), "status": "ok", "system": p["system"], "system_kind": payload["kind"],
+                "spec": p["spec"], "source": p["source"], "pattern": p["pattern"], **rec,
+                "layout": payload["layout"], "peak_mib": _peak_mib(), "peak_scope": "pair" if measured else "process"}
 
 
 def read_compare_results(path: str | Path) -> dict[int, dict]:
     """The finished pairs of a comparison results file, by index (torn last line ignored)."""
-    from .campaign import read_results
-
     return read_results(path)
 
 
@@ -450,11 +451,11 @@ def run_compare(corpus: Corpus | str | Path, *, output: str | Path | None = None
     Raises
     ------
     ScenarioError
-        when the directory holds results of another corpus or other
-        variants (resuming would mix them).
+        when the directory holds results of another corpus, other variants
+        or another tltcheck or Spot version (resuming would mix them).
+    OutputError
+        when another run is writing the same directory.
     """
-    from .campaign import read_results, run_and_record
-
     if not isinstance(corpus, Corpus):
         corpus = load_corpus(corpus)
     job = CompareJob(corpus, output, workers)
@@ -462,29 +463,22 @@ def run_compare(corpus: Corpus | str | Path, *, output: str | Path | None = None
     if not pairs:
         raise ScenarioError(f"{corpus.source}: the corpus has no (system, formula) pairs "
                             "(no formulas, or every pattern needs more propositions than its system has)")
-    d = make_dir(job.directory)
-    meta_path = d / "compare.json"
-    if fresh and job.results_path.exists():
-        job.results_path.unlink()
-    elif meta_path.exists() and job.results_path.exists():
-        old = json.loads(meta_path.read_text())
-        if old.get("fingerprint") != job.fingerprint():
-            raise ScenarioError(f"{corpus.source}: {job.results_path} holds results of another corpus or variants "
-                                f"(fingerprint {old.get('fingerprint')}, now {job.fingerprint()}); "
-                                "use --fresh to start over")
     exp = corpus.expand()
-    write_json_atomic(meta_path, {
-        "format": RESULT_FORMAT, "fingerprint": job.fingerprint(), "corpus": corpus.to_dict(),
-        "pairs": len(pairs), "skipped_patterns": exp.skipped, "duplicate_formulas": exp.duplicates,
-        "until": job.until, "selection": job.selection, "machine": machine_info(),
-        "command": " ".join(["tltcheck", "compare"] + sys.argv[2:]) if sys.argv and sys.argv[0].endswith("tltcheck") else None,
-    })
-    done = read_results(job.results_path, repair=True)
-    todo = [i for i in range(len(pairs)) if i not in done]
-    if max_new is not None:
-        todo = todo[:max_new]
-    over = run_and_record(job, todo, done, total=len(pairs), desc=corpus.name, unit="pair", counter="over_claims",
-                          counts=lambda r: r.get("over_claim"), progress=progress, scheduler=scheduler)
+    store = ResultsStore(job.directory, "compare.json", job.fingerprint(), corpus.source,
+                         owned=("report.html", "report.json", "report.md"))
+    with store:
+        done = store.open({
+            "format": RESULT_FORMAT, "corpus": corpus.to_dict(),
+            "pairs": len(pairs), "skipped_patterns": exp.skipped, "duplicate_formulas": exp.duplicates,
+            "until": job.until, "selection": job.selection, "machine": machine_info(),
+            "command": " ".join(["tltcheck", "compare"] + sys.argv[2:]) if sys.argv and sys.argv[0].endswith("tltcheck") else None,
+        }, fresh=fresh)
+        todo = [i for i in range(len(pairs)) if i not in done]
+        if max_new is not None:
+            todo = todo[:max_new]
+        over = run_and_record(job, store, todo, done, total=len(pairs), desc=corpus.name, unit="pair",
+                              counter="over_claims", counts=lambda r: r.get("over_claim"), progress=progress,
+                              scheduler=scheduler)
     statuses: dict[str, int] = {}
     for r in done.values():
         statuses[r["status"]] = statuses.get(r["status"], 0) + 1

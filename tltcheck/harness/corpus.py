@@ -83,6 +83,7 @@ tltcheck.errors.ScenarioError: c.toml: field 'systems[0].width': must be a posit
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -136,7 +137,8 @@ FORMULA_CLASSES = {
 }
 
 _SYSTEM_KINDS = ("grid", "random", "scenario", "file")
-_NAME = re.compile(r"^[A-Za-z0-9_.\-]+$")
+# one path component under the output directory: never "." or ".."
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\-]*$")
 _ATOM = re.compile(r"^p(\d+)$")
 
 
@@ -170,11 +172,19 @@ def pattern_family(family: str, limit: int = 0) -> list[tuple[str, spot.formula]
     if not const.startswith("LTL_") or not hasattr(sgen, const):
         raise InvalidArgument(f"unknown pattern family {family!r}; known: {', '.join(FAMILIES)} "
                               "or a spot.gen LTL_* name")
+    from ..limits import check_size
+    from ..limits import limit as size_limit
+
     pid = getattr(sgen, const)
     label = sgen.ltl_pattern_name(pid)
+    most = size_limit("max_family")
+    check_size(f"formulas of family {family!r}", limit, "max_family")
     out = []
     i = 1
     while not limit or i <= limit:
+        if i > most:  # some families (LTL_AND_F, ...) never end
+            raise InvalidArgument(f"pattern family {family!r} has more than {most} formulas: give per_family "
+                                  "(at most TLTCHECK_MAX_FAMILY; docs/limits.md)")
         try:
             f = sgen.ltl_pattern(pid, i)
         except (RuntimeError, ValueError, IndexError):
@@ -392,6 +402,9 @@ class Corpus:
         from ..abstraction.transitions import polarize
         from ..logic import parse
 
+        from ..limits import limit as size_limit
+
+        _max_pairs = size_limit("max_pairs")
         pairs: list[Pair] = []
         skipped: dict[str, int] = {}
         dups: dict[str, int] = {}
@@ -405,7 +418,10 @@ class Corpus:
                 cands.append((f"extra:{j + 1}", _parse_at(text, self.source, f"formulas.extra[{j}]"), text))
             per = self.per_family if spec.per_family is None else spec.per_family
             for fam in (self.families if spec.families is None else spec.families):
-                cands.extend((src, f, str(f)) for src, f in pattern_family(fam, per))
+                try:
+                    cands.extend((src, f, str(f)) for src, f in pattern_family(fam, per))
+                except InvalidArgument as exc:
+                    raise _err(self.source, f"systems[{si}]", str(exc)) from None
             seen: set[str] = set()
             for src, f, pattern in cands:
                 g = f if pattern is None else map_atoms(f, names)
@@ -429,6 +445,13 @@ class Corpus:
                     continue
                 seen.add(key)
                 pairs.append(Pair(len(pairs), spec.id, key, spec_text, src, pattern))
+                if len(pairs) > _max_pairs:
+                    from ..limits import check_size
+
+                    try:
+                        check_size("(system, formula) pairs", len(pairs), "max_pairs")
+                    except InvalidArgument as exc:
+                        raise _err(self.source, None, str(exc)) from None
         self._expansion = Expansion(pairs, skipped, dups)
         return self._expansion
 
@@ -476,8 +499,11 @@ class _V:
         return v
 
     def num(self, v: Any, fld: str) -> float:
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or v <= 0:
-            raise self.fail(fld, f"must be a positive number, got {v!r}")
+        from ..limits import MAX_SECONDS
+
+        # nan passes no comparison and inf no timer: neither is a setting
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v <= MAX_SECONDS:
+            raise self.fail(fld, f"must be a positive number of at most {MAX_SECONDS:.0f}, got {v!r}")
         return float(v)
 
     def bool_(self, v: Any, fld: str) -> bool:
@@ -498,7 +524,7 @@ class _V:
     def name(self, v: Any, fld: str) -> str:
         v = self.str_(v, fld)
         if not _NAME.match(v):
-            raise self.fail(fld, f"must be a name of letters, digits, - _ . (got {v!r})")
+            raise self.fail(fld, f"must be a name of letters, digits, - _ . starting with a letter or digit (got {v!r})")
         return v
 
 
@@ -539,6 +565,12 @@ def _system_entries(v: _V, i: int, e: Any, base: Path) -> list[SystemSpec]:
             if k not in e:
                 raise v.fail(f"{fld}.{k}", "missing required field")
             params[k] = v.int_(e[k], f"{fld}.{k}", 1)
+        from ..limits import SizeLimitError, check_size
+
+        try:  # before any cell is made
+            check_size("grid cells", params["width"] * params["height"], "max_cells")
+        except SizeLimitError as exc:
+            raise v.fail(fld, str(exc)) from None
         for k in ("slip", "drift"):
             if k in e:
                 params[k] = v.bool_(e[k], f"{fld}.{k}")
@@ -574,7 +606,18 @@ def _system_entries(v: _V, i: int, e: Any, base: Path) -> list[SystemSpec]:
             v.int_(s, f"{fld}.seeds[{j}]" if "seeds" in e else f"{fld}.seed", 0)
         knobs = v.table(e.get("knobs", {}), f"{fld}.knobs", _random_knobs())
         knobs = {k: list(x) if isinstance(x, list) else x for k, x in knobs.items()}
+        from ..limits import limit as size_limit
         from .strategies import RandomSource, draw_system
+
+        for k, x in knobs.items():  # bounded before the validation draw
+            most = size_limit("max_knob")
+            if isinstance(x, float) and not math.isfinite(x):
+                raise v.fail(f"{fld}.knobs.{k}", f"must be a finite number, got {x!r}")
+            if isinstance(x, int) and not isinstance(x, bool) and abs(x) > most:
+                raise v.fail(f"{fld}.knobs.{k}", f"{x} is over the limit of {most} for a generator knob "
+                                                 "(set TLTCHECK_MAX_KNOB to raise it; docs/limits.md)")
+            if isinstance(x, list) and len(x) > most:
+                raise v.fail(f"{fld}.knobs.{k}", f"{len(x)} entries, over the limit of {most} (docs/limits.md)")
 
         try:  # draw once, so a bad knob value is reported here, naming the field
             draw_system(RandomSource.for_case(0, 0, 0), **knobs)

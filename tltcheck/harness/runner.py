@@ -1,0 +1,681 @@
+"""Running jobs of cases in isolated, bounded processes, and keeping their records (docs/limits.md).
+
+Campaigns (:mod:`tltcheck.harness.campaign`) and comparisons
+(:mod:`tltcheck.harness.compare`) are *jobs*: a list of cases, numbered
+``0..n-1``, each turned into one JSON record. This module runs them and
+stores what they find.
+
+Isolation and reproducibility
+-----------------------------
+Every case runs in a process of its own, forked from a clean *fork server*
+(:mod:`multiprocessing`'s ``forkserver``): a fresh interpreter that has
+imported tltcheck and Spot and created no formula of any job. Spot's
+translation depends on the formulas a process has made before (operands
+are ordered by creation), so a case run after other cases in one process
+could get a different automaton; forked from the same clean server, every
+case starts from the same Spot state, and its record is a function of the
+case alone: the same on every run, whatever ran before it and in whatever
+order (the server also runs with a fixed ``PYTHONHASHSEED``).
+
+Bounds
+------
+In its process a case has an address-space limit (``setrlimit``), a timer
+that raises :class:`CaseTimeout` between Python steps, and a hard deadline
+after which the parent kills it (a call into Spot cannot be interrupted
+from inside). A case that raises, times out, runs out of memory or dies is
+recorded as ``error``, ``timeout``, ``memory`` or ``crash``; the parent
+does no work of its own on the case (it never calls Spot), so one heavy case
+cannot hang the run. Each case process asks the kernel to kill it when its
+parent (the fork server) dies, and the fork server exits when the run's
+process dies, so killing a run with SIGKILL leaves no process behind.
+
+The results store
+-----------------
+:class:`ResultsStore` owns an output directory: an exclusive lock
+(``filelock``) refuses a second run into the same directory at once, every
+record carries the *fingerprint* of its job (the job's own configuration,
+the tltcheck version and the Spot version), and a resumed run refuses a
+file holding records of another fingerprint. Records are appended one line
+at a time, flushed and fsynced; on resume only a torn *last* line (a kill in
+mid-write) is cut off. A corrupt line anywhere else is an error naming the
+file and the line, and nothing is deleted.
+
+The job protocol
+----------------
+A job has the attributes ``name``, ``time_limit`` (seconds), ``memory_limit``
+(MiB, 0 for none), ``workers``, ``chunk`` (cases per Dask task) and
+``hard_limit`` (seconds after which the parent kills a case), and the methods
+
+* ``to_dict()`` and the class method ``from_snapshot(d)``: the job as plain
+  data, sent to every case process;
+* ``case_payload(index)``: run in the parent, cheap and free of Spot: what
+  the case process needs beyond the snapshot (picklable);
+* ``describe_case(index, payload)``: run in the case process before the
+  work: the fields that identify the case (kept if the case is lost);
+* ``evaluate_case(index, payload, arm_shrink)``: the record.
+
+Examples
+--------
+>>> read_results("no/such/results.jsonl")
+{}
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+import json
+import os
+import resource
+import signal
+import sys
+import threading
+import time
+import traceback
+from pathlib import Path
+from typing import Any, Callable, Iterable, Mapping, Sequence
+
+from ..errors import InvalidArgument, OutputError, ScenarioError, TltcheckError
+from ..records import append_jsonl, make_dir, read_data_file, write_json_atomic
+
+__all__ = [
+    "CaseTimeout",
+    "run_local",
+    "run_dask",
+    "read_results",
+    "ResultsStore",
+    "job_fingerprint",
+    "run_and_record",
+    "strip_measurements",
+    "canonical_results",
+    "die_with_parent",
+    "limit_memory",
+]
+
+#: Modules the fork server imports before it forks any case (so that every
+#: case starts from the same, already-imported state).
+PRELOAD = ("numpy", "scipy.sparse", "spot", "tltcheck.harness.campaign", "tltcheck.harness.compare",
+           "tltcheck.harness.properties", "tltcheck.exact.checker", "tltcheck.exact.game", "tltcheck.tlt.tree",
+           "tltcheck.tlt.controller")
+
+
+#: Modules every case process imports before it builds its job, e.g. to
+#: register extra properties (the fault-injection tests plant misbehaving
+#: ones this way). Case processes are forked from the fork server, not from
+#: the run's process, so what the run's process registered at run time is
+#: not seen there otherwise.
+PLUGINS: list[str] = []
+
+
+class CaseTimeout(BaseException):
+    """Raised by the per-case timer (a BaseException so that no ``except Exception`` swallows it)."""
+
+
+def _on_alarm(signum, frame):
+    raise CaseTimeout()
+
+
+def limit_memory(mib: int) -> None:
+    """Limit this process's address space to what it holds now plus ``mib`` MiB (0: no limit).
+
+    The limit is on growth beyond what the process maps after its imports
+    (Spot, numpy and scipy map a few hundred MiB of address space).
+    """
+    if mib <= 0:
+        return
+    with open("/proc/self/statm") as fh:
+        base = int(fh.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
+    limit = base + mib * 2**20
+    resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+
+
+def die_with_parent(parent_pid: int | None = None) -> None:
+    """Ask the kernel to SIGKILL this process when its parent dies (Linux ``PR_SET_PDEATHSIG``).
+
+    A process busy inside Spot cannot notice that its parent is gone; the
+    kernel can. If the parent died before the request, exit now.
+    """
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # 1 = PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # pragma: no cover - not Linux
+        pass
+    if parent_pid is not None and os.getppid() != parent_pid:
+        os._exit(0)
+
+
+# ------------------------------------------------------------ the fork server
+_server_lock = threading.Lock()
+
+
+def _context():
+    """The ``forkserver`` context, started with the preloaded modules and a fixed hash seed."""
+    import multiprocessing as mp
+    from multiprocessing import forkserver
+
+    ctx = mp.get_context("forkserver")
+    with _server_lock:
+        ctx.set_forkserver_preload(list(PRELOAD))
+        old = os.environ.get("PYTHONHASHSEED")
+        os.environ["PYTHONHASHSEED"] = "0"  # string hashing (set order) the same on every run
+        try:
+            forkserver.ensure_running()
+        finally:
+            if old is None:
+                os.environ.pop("PYTHONHASHSEED", None)
+            else:
+                os.environ["PYTHONHASHSEED"] = old
+    return ctx
+
+
+# ---------------------------------------------------------------- the case
+def load_plugin(name: str) -> Any:
+    """Import a plugin: a module name, or the path of a ``.py`` file (imported once, under its stem)."""
+    if not name.endswith(".py"):
+        return importlib.import_module(name)
+    import importlib.util
+
+    mod_name = f"tltcheck_plugin_{Path(name).stem}"
+    if mod_name in sys.modules:
+        return sys.modules[mod_name]
+    spec = importlib.util.spec_from_file_location(mod_name, name)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[mod_name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def job_from_snapshot(snapshot: Mapping) -> Any:
+    """Rebuild a job from ``{"job": "module:Class", "data": job.to_dict(), "plugins": [...]}``."""
+    for plugin in snapshot.get("plugins", ()):
+        load_plugin(plugin)
+    job = str(snapshot.get("job", ""))
+    module, _, cls = job.partition(":")
+    if not module.startswith("tltcheck.") or not cls:
+        raise InvalidArgument(f"job {job!r} is not a tltcheck class")
+    return getattr(importlib.import_module(module), cls).from_snapshot(snapshot["data"])
+
+
+def snapshot_of(job: Any) -> dict:
+    """What a case process receives: the job's class and its :meth:`to_dict`."""
+    return {"job": f"{type(job).__module__}:{type(job).__qualname__}", "data": job.to_dict(), "plugins": list(PLUGINS)}
+
+
+def run_guarded(job: Any, index: int, payload: Any, on_start: Callable[[dict], None] | None = None) -> dict:
+    """Describe and evaluate case ``index`` under the job's timer; the record (never raises for the case)."""
+    t0 = time.perf_counter()
+    signal.signal(signal.SIGALRM, _on_alarm)
+    shrink = getattr(job, "shrink", {}) or {}
+
+    def arm_shrink() -> float:
+        # shrinking gets its own budget; the timer stays a little beyond the
+        # shrinker's own deadline so that storing the shrunk case can finish
+        budget = float(shrink.get("time_limit", 0.0))
+        signal.setitimer(signal.ITIMER_REAL, budget + max(5.0, job.time_limit))
+        return time.monotonic() + budget
+
+    desc: dict = {}
+    try:
+        signal.setitimer(signal.ITIMER_REAL, job.time_limit)
+        desc = job.describe_case(index, payload)
+        if on_start is not None:
+            on_start(desc)
+        rec = job.evaluate_case(index, payload, arm_shrink)
+        extra: dict = {}
+    except CaseTimeout:
+        rec, extra = {"index": int(index), "status": "timeout", **desc}, {"limit_s": job.time_limit}
+    except MemoryError:
+        rec, extra = {"index": int(index), "status": "memory", **desc}, {"limit_mib": job.memory_limit}
+    except Exception as exc:
+        rec, extra = {"index": int(index), "status": "error", **desc}, {
+            "error": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc(limit=6)[-2000:]}
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+    rec.update(extra)
+    rec["seconds"] = round(time.perf_counter() - t0, 4)
+    return rec
+
+
+def _case_main(conn, snapshot: dict, index: int, payload: Any, server_pid: int) -> None:
+    """A case process: build the job, send ``("start", description)``, then ``("done", record)``."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when to stop
+    die_with_parent(server_pid)
+    job = job_from_snapshot(snapshot)
+    limit_memory(job.memory_limit)
+    rec = run_guarded(job, index, payload, lambda d: conn.send(("start", d)))
+    try:
+        conn.send(("done", rec))
+    except OSError:  # the parent is gone
+        pass
+
+
+def hard_limit(job: Any) -> float:
+    """Seconds after which the parent kills a case (its own timer cannot interrupt Spot)."""
+    fixed = getattr(job, "hard_limit", None)
+    if isinstance(fixed, (int, float)):
+        return float(fixed)
+    shrink = getattr(job, "shrink", {}) or {}
+    extra = float(shrink.get("time_limit", 0.0)) + max(5.0, job.time_limit) if shrink.get("enabled") else 0.0
+    return job.time_limit + extra + max(5.0, 0.5 * job.time_limit)
+
+
+class _Daemonless:
+    """Let a daemonic process (a Dask worker under its nanny) start case processes.
+
+    The restriction exists because a daemon's children could outlive it; the
+    runner always kills its cases before returning, so it is lifted while
+    any runner of this process is running (Dask runs several chunks at once
+    in threads: a count, not a saved value, decides when it comes back).
+    """
+
+    _lock = threading.Lock()
+    _depth = 0
+    _was = None
+
+    def __enter__(self):
+        import multiprocessing.process as mpp
+
+        with _Daemonless._lock:
+            cfg = mpp.current_process()._config
+            if _Daemonless._depth == 0:
+                _Daemonless._was = cfg.get("daemon")
+                cfg["daemon"] = False
+            _Daemonless._depth += 1
+
+    def __exit__(self, *exc):
+        import multiprocessing.process as mpp
+
+        with _Daemonless._lock:
+            _Daemonless._depth -= 1
+            if _Daemonless._depth == 0:
+                mpp.current_process()._config["daemon"] = _Daemonless._was
+
+
+class _Running:
+    """One case in its own process, seen from the parent."""
+
+    def __init__(self, ctx, server_pid: int, snapshot: dict, job: Any, index: int, limit: float):
+        self.index = int(index)
+        payload = job.case_payload(self.index)
+        parent, child = ctx.Pipe(duplex=False)
+        self.conn = parent
+        self.proc = ctx.Process(target=_case_main, args=(child, snapshot, self.index, payload, server_pid),
+                                daemon=True)
+        self.proc.start()
+        child.close()
+        self.deadline = time.monotonic() + limit
+        self.desc: dict = {}
+        self.job = job
+
+    def _drain(self) -> dict | None:
+        try:
+            while self.conn.poll():
+                kind, body = self.conn.recv()
+                if kind == "start":
+                    self.desc = body
+                elif kind == "done":
+                    return body
+        except (EOFError, OSError):
+            pass
+        return None
+
+    def poll(self) -> dict | None:
+        """The case's record once it is final (done, dead or past its deadline), else None."""
+        rec = self._drain()
+        if rec is not None:
+            self.proc.join(timeout=5)
+            self.kill()
+            return rec
+        if not self.proc.is_alive():
+            rec = self._drain()  # a record sent just before exit
+            if rec is not None:
+                self.kill()
+                return rec
+            code = self.proc.exitcode
+            sig = -code if code is not None and code < 0 else None
+            self.kill()
+            return {"index": self.index, "status": "crash", **self.desc, "exitcode": code,
+                    "signal": signal.Signals(sig).name if sig else None}
+        if time.monotonic() > self.deadline:
+            self.kill()
+            return {"index": self.index, "status": "timeout", **self.desc, "limit_s": self.job.time_limit,
+                    "killed": True}
+        return None
+
+    def kill(self) -> None:
+        if self.proc.is_alive():
+            self.proc.kill()
+        self.proc.join()
+        self.conn.close()
+
+
+def _server_pid() -> int:
+    from multiprocessing import forkserver
+
+    return int(forkserver._forkserver._forkserver_pid)
+
+
+def run_local(job: Any, indices: Iterable[int], on_result: Callable[[dict], None], workers: int | None = None) -> None:
+    """Run the cases ``indices`` of ``job``, each in a fresh process forked from the clean
+    fork server, at most ``workers`` at once, calling ``on_result`` as each finishes."""
+    from multiprocessing.connection import wait
+
+    ctx = _context()
+    server = _server_pid()
+    snapshot = snapshot_of(job)
+    pending = iter(int(i) for i in indices)
+    n_workers = max(1, int(workers or job.workers))
+    limit = hard_limit(job)
+    running: list[_Running] = []
+    exhausted = False
+    with _Daemonless():
+        try:
+            while True:
+                while not exhausted and len(running) < n_workers:
+                    i = next(pending, None)
+                    if i is None:
+                        exhausted = True
+                        break
+                    running.append(_Running(ctx, server, snapshot, job, i, limit))
+                if not running:
+                    break
+                timeout = max(0.0, min(min(r.deadline for r in running) - time.monotonic(), 0.5))
+                wait([r.conn for r in running] + [r.proc.sentinel for r in running], timeout=timeout)
+                for r in list(running):
+                    rec = r.poll()
+                    if rec is not None:
+                        running.remove(r)
+                        on_result(rec)
+        finally:
+            for r in running:
+                r.kill()
+
+
+def _dask_chunk(snapshot: dict, items: list[tuple[int, Any]]) -> list[dict]:
+    """A Dask task: one chunk of cases, run in the same isolated processes as a local run."""
+    job = job_from_snapshot(snapshot)
+    payloads = dict(items)
+    job.case_payload = payloads.__getitem__  # the payloads came with the task
+    out: list[dict] = []
+    run_local(job, [i for i, _ in items], out.append, workers=1)
+    return out
+
+
+def run_dask(job: Any, indices: Sequence[int], on_result: Callable[[dict], None], address: str,
+             connect_timeout: float = 30.0) -> None:
+    """Run ``indices`` on the Dask cluster at ``address``, in chunks of ``job.chunk`` cases."""
+    try:
+        from distributed import Client, as_completed
+    except ImportError:
+        raise TltcheckError("--scheduler needs dask.distributed: pip install 'dask[distributed]'") from None
+    if not connect_timeout > 0:
+        raise InvalidArgument(f"--connect-timeout must be a positive number of seconds, not {connect_timeout!r}")
+    try:
+        client = Client(address, timeout=connect_timeout)
+    except (OSError, TimeoutError, ValueError) as exc:  # ValueError: an address Dask cannot parse
+        raise TltcheckError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
+    try:
+        snapshot = snapshot_of(job)
+        idx = list(indices)
+        chunks = [idx[i:i + job.chunk] for i in range(0, len(idx), job.chunk)]
+        futures = [client.submit(_dask_chunk, snapshot, [(i, job.case_payload(i)) for i in c], pure=False,
+                                 key=f"tltcheck-{job.name}-{c[0]}-{os.getpid()}") for c in chunks]
+        for fut in as_completed(futures):
+            for rec in fut.result():
+                on_result(rec)
+    finally:
+        client.close()
+
+
+# ----------------------------------------------------------------- results
+def read_results(path: str | Path, repair: bool = False) -> dict[int, dict]:
+    """The finished cases of a results file, by index.
+
+    Only a torn *last* line (no newline: the run was killed while writing
+    it) is ignored, and with ``repair`` cut off so that appending continues
+    cleanly. Any other line that is not a record (corrupt JSON, no
+    ``index``) is an error naming the file and the line, and nothing is
+    changed. An index recorded twice (two runs wrote the file at once,
+    before the lock existed) keeps its first record.
+
+    Raises
+    ------
+    ScenarioError
+        for a corrupt line before the last.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> p = pathlib.Path(tempfile.mkdtemp()) / "r.jsonl"
+    >>> _ = p.write_text('{"index": 0, "status": "ok"}\\n{"index": 1, "sta')
+    >>> sorted(read_results(p, repair=True)), p.read_text()
+    ([0], '{"index": 0, "status": "ok"}\\n')
+    >>> _ = p.write_text('{"index": 0}\\ngarbage\\n{"index": 2}\\n')
+    >>> read_results(p, repair=True)
+    Traceback (most recent call last):
+    ...
+    tltcheck.errors.ScenarioError: ...r.jsonl: line 2: not a result record (...); nothing was changed: repair or delete that line, or start over with --fresh
+    """
+    path = Path(path)
+    out: dict[int, dict] = {}
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read()
+    except FileNotFoundError:
+        return out
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read file: {exc.strerror or exc}") from None
+    pos, lineno = 0, 0
+    torn_at = None
+    while pos < len(data):
+        nl = data.find(b"\n", pos)
+        lineno += 1
+        if nl < 0:
+            torn_at = pos  # torn last line: the only damage a kill can do
+            break
+        line = data[pos:nl]
+        try:
+            rec = json.loads(line)
+            idx = rec["index"]
+            if isinstance(idx, bool) or not isinstance(idx, int) or idx < 0:
+                raise ValueError(f"index {idx!r} is not a case number")
+        except (ValueError, KeyError, TypeError, RecursionError) as exc:
+            msg = str(exc)[:80] if not isinstance(exc, KeyError) else "no field 'index'"
+            raise ScenarioError(f"{path}: line {lineno}: not a result record ({msg}); nothing was changed: "
+                                "repair or delete that line, or start over with --fresh") from None
+        out.setdefault(idx, rec)
+        pos = nl + 1
+    if repair and torn_at is not None:
+        with open(path, "r+b") as fh:
+            fh.truncate(torn_at)
+            fh.flush()
+            os.fsync(fh.fileno())
+    return out
+
+
+#: Fields of a record that measure the run (time, machine, memory), not the case.
+MEASURED_FIELDS = frozenset({"seconds", "timings", "check_timings", "peak_mib", "peak_scope", "machine"})
+
+
+def strip_measurements(rec: Any) -> Any:
+    """``rec`` without the fields of :data:`MEASURED_FIELDS`, at any depth: what must be
+    the same on every run of a job.
+
+    Examples
+    --------
+    >>> strip_measurements({"index": 0, "seconds": 1.5, "exact": {"n": 2, "timings": {"solve": 0.1}}})
+    {'index': 0, 'exact': {'n': 2}}
+    """
+    if isinstance(rec, dict):
+        return {k: strip_measurements(v) for k, v in rec.items() if k not in MEASURED_FIELDS}
+    if isinstance(rec, list):
+        return [strip_measurements(v) for v in rec]
+    return rec
+
+
+def canonical_results(path: str | Path) -> bytes:
+    """The records of a results file, stripped of measurements, one per line in index order."""
+    recs = read_results(path)
+    return b"".join(json.dumps(strip_measurements(recs[i]), sort_keys=True).encode() + b"\n" for i in sorted(recs))
+
+
+def job_fingerprint(content: Any) -> str:
+    """Hash of what decides a job's records: its configuration, the tltcheck version and the Spot version.
+
+    Examples
+    --------
+    >>> job_fingerprint({"a": 1}) == job_fingerprint({"a": 1}) != job_fingerprint({"a": 2})
+    True
+    """
+    import spot
+
+    from .. import __version__
+
+    d = {"content": content, "tltcheck": __version__, "spot": spot.version()}
+    return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+class ResultsStore:
+    """An output directory owned by one run: lock, metadata, fingerprinted records.
+
+    Parameters
+    ----------
+    directory : Path
+    meta_name : str
+        The metadata file (``campaign.json``, ``compare.json``).
+    fingerprint : str
+        :func:`job_fingerprint` of the job.
+    source : str
+        The configuration file, for messages.
+    owned : sequence of str
+        Glob patterns (relative to ``directory``) that ``fresh`` removes.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> with ResultsStore(d, "m.json", "f1", "<doc>") as st:
+    ...     st.open({"format": "x"})
+    ...     st.append({"index": 0, "status": "ok"})
+    ...     ResultsStore(d, "m.json", "f1", "<doc>").__enter__()
+    Traceback (most recent call last):
+    ...
+    tltcheck.errors.OutputError: ...: another tltcheck run is writing this directory (lock ....lock is held); wait for it to finish, or use another output directory
+    >>> with ResultsStore(d, "m.json", "f2", "<doc>") as st:
+    ...     st.open({"format": "x"})
+    Traceback (most recent call last):
+    ...
+    tltcheck.errors.ScenarioError: <doc>: ...results.jsonl holds 1 record(s) of another configuration or version (fingerprint f1, now f2); use --fresh to start over, or another output directory
+    """
+
+    RESULTS = "results.jsonl"
+    LOCK = ".lock"
+
+    def __init__(self, directory: str | Path, meta_name: str, fingerprint: str, source: str,
+                 owned: Sequence[str] = ()):
+        self.directory = Path(directory)
+        self.meta_path = self.directory / meta_name
+        self.results_path = self.directory / self.RESULTS
+        self.fingerprint = fingerprint
+        self.source = source
+        self.owned = tuple(owned)
+        self._lock = None
+
+    # ------------------------------------------------------------ locking
+    def __enter__(self) -> "ResultsStore":
+        from filelock import FileLock, Timeout
+
+        make_dir(self.directory)
+        lock_path = self.directory / self.LOCK
+        lock = FileLock(str(lock_path), mode=0o644)
+        try:
+            lock.acquire(timeout=0)
+        except Timeout:
+            raise OutputError(f"{self.directory}: another tltcheck run is writing this directory (lock {lock_path} "
+                              "is held); wait for it to finish, or use another output directory") from None
+        except OSError as exc:
+            raise OutputError(f"{lock_path}: cannot write file: {exc.strerror or exc}") from None
+        self._lock = lock
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._lock is not None:
+            self._lock.release()
+            self._lock = None
+
+    # ------------------------------------------------------------ records
+    def open(self, meta: Mapping, fresh: bool = False) -> dict[int, dict]:
+        """Check (or, with ``fresh``, clear) the directory, write ``meta``; the finished records."""
+        if self._lock is None:
+            raise RuntimeError("ResultsStore.open outside its `with` block")
+        if fresh:
+            for p in [self.results_path, self.meta_path]:
+                p.unlink(missing_ok=True)
+            for pattern in self.owned:
+                for p in self.directory.glob(pattern):
+                    if p.is_file() and p.resolve().parent.is_relative_to(self.directory.resolve()):
+                        p.unlink()
+        elif self.meta_path.exists():
+            # a damaged metadata file is reported, never silently replaced
+            old = read_data_file(self.meta_path, ScenarioError, kind="json")
+            if not isinstance(old, dict):
+                raise ScenarioError(f"{self.meta_path}: not a metadata record; use --fresh to start over")
+        done = read_results(self.results_path, repair=True)
+        foreign = [r for r in done.values() if r.get("fingerprint") != self.fingerprint]
+        if foreign:
+            other = foreign[0].get("fingerprint")
+            raise ScenarioError(f"{self.source}: {self.results_path} holds {len(foreign)} record(s) of another "
+                                f"configuration or version (fingerprint {other}, now {self.fingerprint}); "
+                                "use --fresh to start over, or another output directory")
+        write_json_atomic(self.meta_path, {**meta, "fingerprint": self.fingerprint})
+        return done
+
+    def append(self, rec: dict) -> dict:
+        """Append ``rec`` (stamped with the fingerprint) as one synced line; returns the stored record."""
+        if self._lock is None:
+            raise RuntimeError("ResultsStore.append outside its `with` block")
+        rec = {**rec, "fingerprint": self.fingerprint}
+        append_jsonl(self.results_path, rec)
+        return rec
+
+
+# ------------------------------------------------------------------ running
+def run_and_record(job: Any, store: ResultsStore, todo: Iterable[int], done: dict[int, dict], *, total: int,
+                   desc: str, unit: str, counter: str, counts: Callable[[dict], Any], progress: bool,
+                   scheduler: str | None = None, connect_timeout: float = 30.0) -> int:
+    """Run the cases ``todo`` of ``job`` (local processes, or Dask at ``scheduler``)
+    and append every record to ``store`` the moment it arrives, so that a
+    killed run keeps everything finished. ``done`` is updated in place; a
+    progress bar shows how many records ``counts`` flags (failures,
+    over-claims). Shared by campaigns and comparisons; returns that count."""
+    count = sum(1 for r in done.values() if counts(r))
+    todo = list(todo) if scheduler else todo
+    bar = None
+    if progress and len(done) < total:
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, initial=len(done), unit=unit, desc=desc, dynamic_ncols=True,
+                   file=sys.stderr, smoothing=0.05)
+        bar.set_postfix({counter: count})
+
+    def on_result(rec: dict) -> None:
+        nonlocal count
+        rec = store.append(rec)
+        done[int(rec["index"])] = rec
+        count += bool(counts(rec))
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix({counter: count})
+
+    try:
+        if scheduler:
+            if todo:
+                run_dask(job, todo, on_result, scheduler, connect_timeout)
+        else:
+            run_local(job, todo, on_result)
+    finally:
+        if bar is not None:
+            bar.close()
+    return count

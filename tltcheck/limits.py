@@ -1,0 +1,249 @@
+"""Bounds on work and size: one policy for the command line and for campaigns (docs/limits.md).
+
+Three kinds of bound:
+
+* **Sizes**, checked *before* anything is allocated (:func:`check_size`):
+  states of a system, cells of a grid, pairs of a corpus. A size over its
+  limit is refused with a one-line :class:`SizeLimitError` naming the size,
+  the limit and how to raise it (an environment variable).
+* **Time and memory** of every computation that can blow up (Spot's
+  translation, the game, the fixpoints): on the command line the command runs
+  in a forked child with an address-space limit, watched by the parent
+  (:func:`run_bounded`); in campaigns and comparisons every case runs in its
+  own bounded process (:mod:`tltcheck.harness.runner`).
+* **Interrupts**: the watching parent waits in short steps, so Ctrl-C ends
+  the command (and kills the child) within a second, even while the child is
+  deep inside Spot.
+
+Examples
+--------
+>>> check_size("states", 10, "max_states")
+>>> check_size("states", 10**12, "max_states")
+Traceback (most recent call last):
+...
+tltcheck.limits.SizeLimitError: 1000000000000 states is over the limit of 10000000 (set TLTCHECK_MAX_STATES to raise it; docs/limits.md)
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import sys
+import time
+from typing import Callable
+
+from .errors import InvalidArgument, TltcheckError
+
+__all__ = ["SizeLimitError", "ResourceLimitError", "LIMITS", "limit", "check_size", "check_depth", "run_bounded",
+           "DEFAULT_TIME_LIMIT", "DEFAULT_MEMORY_LIMIT", "MAX_SECONDS"]
+
+#: Default bounds of one command-line computation (``--time-limit``, ``--memory-limit``; 0: none).
+DEFAULT_TIME_LIMIT = 900.0
+DEFAULT_MEMORY_LIMIT = 8192
+#: The longest time limit anything accepts (a week): ``inf`` and ``nan`` are refused.
+MAX_SECONDS = 7 * 86400.0
+
+#: Size limits: name -> (default, environment variable that overrides it).
+LIMITS: dict[str, tuple[int, str]] = {
+    "max_states": (10**7, "TLTCHECK_MAX_STATES"),
+    "max_cells": (10**7, "TLTCHECK_MAX_CELLS"),
+    "max_pairs": (10**6, "TLTCHECK_MAX_PAIRS"),
+    "max_knob": (10**4, "TLTCHECK_MAX_KNOB"),
+    "max_family": (1000, "TLTCHECK_MAX_FAMILY"),
+    "max_depth": (200, "TLTCHECK_MAX_DEPTH"),
+}
+
+
+class SizeLimitError(InvalidArgument):
+    """A size over its limit, refused before anything was allocated."""
+
+
+class ResourceLimitError(TltcheckError):
+    """A computation went past its time or memory bound and was stopped."""
+
+
+def limit(name: str) -> int:
+    """The limit ``name`` of :data:`LIMITS`, from its environment variable if set.
+
+    Raises
+    ------
+    InvalidArgument
+        if the variable is not a positive integer.
+    """
+    default, env = LIMITS[name]
+    raw = os.environ.get(env)
+    if raw is None or raw == "":
+        return default
+    try:
+        v = int(raw)
+    except ValueError:
+        v = 0
+    if v < 1:
+        raise InvalidArgument(f"{env}={raw!r}: must be a positive integer")
+    return v
+
+
+def check_size(what: str, n: int, name: str, where: str = "") -> None:
+    """Refuse ``n`` ``what`` if over the limit ``name`` (before allocating them)."""
+    lim = limit(name)
+    if n > lim:
+        env = LIMITS[name][1]
+        raise SizeLimitError(f"{where + ': ' if where else ''}{n} {what} is over the limit of {lim} "
+                             f"(set {env} to raise it; docs/limits.md)")
+
+
+def check_depth(depth: int, where: str = "formula") -> None:
+    """Refuse a formula nested deeper than ``max_depth`` (recursive algorithms would overflow the stack)."""
+    check_size("levels of nesting", depth, "max_depth", where)
+
+
+def seconds_flag(value: float, flag: str) -> float:
+    """Validate a time-limit flag: a finite number of seconds in ``[0, MAX_SECONDS]`` (0: no limit)."""
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and 0 <= value <= MAX_SECONDS):
+        raise InvalidArgument(f"{flag} must be a number of seconds between 0 and {MAX_SECONDS:.0f}, not {value!r}")
+    return float(value)
+
+
+def mib_flag(value: int, flag: str) -> int:
+    if not (isinstance(value, int) and 0 <= value <= 2**30):
+        raise InvalidArgument(f"{flag} must be a non-negative number of MiB, not {value!r}")
+    return value
+
+
+def _limit_memory(mib: int) -> None:
+    import resource
+
+    with open("/proc/self/statm") as fh:
+        base = int(fh.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
+    lim = base + mib * 2**20
+    resource.setrlimit(resource.RLIMIT_AS, (lim, lim))
+
+
+def run_bounded(call: Callable[[], int], *, time_limit: float, memory_limit: int, label: str = "tltcheck") -> int:
+    """Run ``call`` (returning an exit code) in a forked child under a time and memory bound.
+
+    The child has an address-space limit of ``memory_limit`` MiB beyond what
+    it holds at the fork, ignores SIGINT, and is killed by the kernel if this
+    process dies. This process waits in steps of 50 ms: past ``time_limit``
+    seconds, or on Ctrl-C, it kills the child. With both limits 0 ``call``
+    runs here, unbounded.
+
+    Returns
+    -------
+    int
+        The child's exit code.
+
+    Raises
+    ------
+    ResourceLimitError
+        when the time limit passed, or the child died of a signal (the
+        memory limit, usually: Spot aborts when an allocation fails).
+    KeyboardInterrupt
+        on Ctrl-C, after the child is gone.
+
+    Examples
+    --------
+    >>> run_bounded(lambda: 3, time_limit=10, memory_limit=0)
+    3
+    >>> run_bounded(lambda: time.sleep(5), time_limit=0.2, memory_limit=0)
+    Traceback (most recent call last):
+    ...
+    tltcheck.limits.ResourceLimitError: stopped after the time limit of 0.2 s (raise it with --time-limit; docs/limits.md)
+    """
+    if not time_limit and not memory_limit:
+        return call()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    # output that does not go to a real file (a test's capture) is kept by the
+    # child in a temporary file and written here once it is done
+    import tempfile
+
+    relay = not (_real_fd(sys.stdout, 1) and _real_fd(sys.stderr, 2))
+    spool = tempfile.TemporaryFile("w+", encoding="utf-8") if relay else None
+    parent = os.getpid()
+    pid = os.fork()
+    if pid == 0:  # the child
+        code = 70
+        if spool is not None:
+            import io
+
+            out, err = io.StringIO(), io.StringIO()
+            sys.stdout, sys.stderr = out, err
+        try:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when to stop
+            try:
+                import ctypes
+
+                ctypes.CDLL(None).prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
+            except (OSError, AttributeError):  # pragma: no cover - not Linux
+                pass
+            if os.getppid() != parent:
+                os._exit(1)
+            if memory_limit:
+                _limit_memory(memory_limit)
+            code = int(call() or 0)
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else 1
+        except BaseException:  # pragma: no cover - call() reports its own errors
+            import traceback
+
+            traceback.print_exc()
+            code = 70
+        finally:
+            try:
+                sys.stdout.flush()
+                sys.stderr.flush()
+                if spool is not None:
+                    import json
+
+                    spool.write(json.dumps([out.getvalue(), err.getvalue()]))
+                    spool.flush()
+            finally:
+                os._exit(code)
+    deadline = time.monotonic() + time_limit if time_limit else math.inf
+    try:
+        while True:
+            done, status = os.waitpid(pid, os.WNOHANG)
+            if done:
+                break
+            if time.monotonic() > deadline:
+                _kill(pid)
+                raise ResourceLimitError(f"stopped after the time limit of {time_limit:g} s "
+                                         "(raise it with --time-limit; docs/limits.md)")
+            time.sleep(0.05)
+    except BaseException:
+        _kill(pid)
+        raise
+    finally:
+        if spool is not None:
+            import json
+
+            spool.seek(0)
+            text = spool.read()
+            spool.close()
+            if text:
+                out_text, err_text = json.loads(text)
+                sys.stdout.write(out_text)
+                sys.stderr.write(err_text)
+    if os.WIFSIGNALED(status):
+        sig = signal.Signals(os.WTERMSIG(status)).name
+        mem = f" (the memory limit is {memory_limit} MiB: raise it with --memory-limit; docs/limits.md)" \
+            if memory_limit else ""
+        raise ResourceLimitError(f"the computation died of {sig}{mem}")
+    return os.WEXITSTATUS(status)
+
+
+def _real_fd(stream, fd: int) -> bool:
+    try:
+        return stream.fileno() == fd
+    except (AttributeError, OSError, ValueError):
+        return False
+
+
+def _kill(pid: int) -> None:
+    try:
+        os.kill(pid, signal.SIGKILL)
+        os.waitpid(pid, 0)
+    except (ProcessLookupError, ChildProcessError):
+        pass
