@@ -34,9 +34,14 @@ SELF_BOUNDED = ("campaign", "compare", "bench")
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
     from .limits import DEFAULT_MEMORY_LIMIT, DEFAULT_TIME_LIMIT
 
-    parser = _Parser(prog="tltcheck", description="Verification testbed for Temporal Logic Tree control synthesis.")
+    parser = _Parser(prog="tltcheck", description="Verification testbed for Temporal Logic Tree control synthesis.",
+                     epilog="Built-in systems, scenarios, corpora and campaigns: tltcheck corpus list. "
+                            "Semantics: docs/semantics.md in the source distribution.")
+    parser.add_argument("--version", action="version", version=f"tltcheck {__version__}",
+                        help="print the version and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for mod in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):

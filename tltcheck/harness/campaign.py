@@ -334,7 +334,7 @@ class CampaignConfig:
 
 
 def load_config(path: str | Path, overrides: Mapping[str, Any] | None = None) -> CampaignConfig:
-    """Read and validate a campaign TOML file.
+    """Read and validate a campaign TOML file, or a built-in campaign by name.
 
     Parameters
     ----------
@@ -349,7 +349,9 @@ def load_config(path: str | Path, overrides: Mapping[str, Any] | None = None) ->
         if the file cannot be read, is not TOML, or any field is wrong; the
         message names the file and the field.
     """
-    path = Path(path)
+    from ..resources import resolve
+
+    path = resolve("campaign", path)  # a path, or a built-in campaign by name (smoke, ...)
     data = read_data_file(path, ScenarioError, kind="toml")
     if overrides:
         data.setdefault("campaign", {})

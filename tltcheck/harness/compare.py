@@ -60,7 +60,8 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 import spot
 
-from .corpus import Corpus, formula_class, load_corpus
+from .corpus import Corpus, load_corpus
+from .patterns import formula_class
 from .runner import ResultsStore, job_fingerprint, read_results, run_and_record
 from ..errors import ScenarioError
 from ..logic import canonical_text, formula_size, parse

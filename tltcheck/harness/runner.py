@@ -409,7 +409,7 @@ def run_dask(job: Any, indices: Sequence[int], on_result: Callable[[dict], None]
     try:
         from distributed import Client, as_completed
     except ImportError:
-        raise TltcheckError("--scheduler needs dask.distributed: pip install 'dask[distributed]'") from None
+        raise TltcheckError("--scheduler needs the 'dask' extra: pip install 'tltcheck[dask]'") from None
     if not connect_timeout > 0:
         raise InvalidArgument(f"--connect-timeout must be a positive number of seconds, not {connect_timeout!r}")
     try:
