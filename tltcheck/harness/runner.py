@@ -351,6 +351,16 @@ class _Running:
         self.conn.close()
 
 
+def _restart_server():
+    from multiprocessing import forkserver
+
+    try:
+        forkserver._forkserver._stop()
+    except Exception:  # pragma: no cover - already gone
+        pass
+    return _context(), _server_pid()
+
+
 def _server_pid() -> int:
     from multiprocessing import forkserver
 
@@ -378,7 +388,18 @@ def run_local(job: Any, indices: Iterable[int], on_result: Callable[[dict], None
                     if i is None:
                         exhausted = True
                         break
-                    running.append(_Running(ctx, server, snapshot, job, i, limit))
+                    for attempt in range(4):
+                        try:
+                            running.append(_Running(ctx, server, snapshot, job, i, limit))
+                            break
+                        except (EOFError, ConnectionError, BrokenPipeError) as exc:
+                            # the fork server is gone (killed from outside, or a fork failed):
+                            # start a fresh one, as clean as the first
+                            if attempt == 3:
+                                raise TltcheckError(f"cannot start a case process: the fork server failed "
+                                                    f"({type(exc).__name__}: {exc})") from None
+                            time.sleep(0.2 * (attempt + 1))
+                            ctx, server = _restart_server()
                 if not running:
                     break
                 timeout = max(0.0, min(min(r.deadline for r in running) - time.monotonic(), 0.5))
