@@ -61,9 +61,21 @@ def _peak_mib() -> float:
 
 
 def run_abstract(args) -> int:
+    from pathlib import Path
+
+    from ..errors import InvalidArgument, OutputError
+
+    if args.out and Path(args.out).suffix not in (".npz", ""):
+        # the abstraction is an .npz with a .json sidecar: another name would be silently changed
+        raise InvalidArgument(f"--out must name a .npz file (its .json sidecar is written beside it), "
+                              f"not {args.out!r}")
     sc, ab, cached, secs = _load(args.scenario, args.no_cache)
     if args.out:
-        ab.save(args.out)
+        try:
+            ab.save(args.out)
+        except OSError as exc:  # name the file asked for, not the temporary one
+            where = Path(args.out).with_suffix(".npz")
+            raise OutputError(f"{where}: cannot write file: {exc.strerror or exc}") from None
     rec = {"scenario": sc.name, **ab.summary(), "cached": cached, "seconds": round(secs, 3),
            "peak_rss_mib": round(_peak_mib(), 1)}
     if args.json:

@@ -17,6 +17,8 @@ def register(sub) -> None:
     p.add_argument("--cases", type=int, help="override campaign.cases")
     p.add_argument("--seed", type=int, help="override campaign.seed")
     p.add_argument("--output", help="override campaign.output (default reports)")
+    p.add_argument("--time-limit", type=float, metavar="SECONDS", help="override campaign.time_limit (per case)")
+    p.add_argument("--memory-limit", type=int, metavar="MIB", help="override campaign.memory_limit (per case)")
     p.add_argument("--fresh", action="store_true", help="discard earlier results of this campaign")
     p.add_argument("--summary", action="store_true", help="print the summary of the results so far, run nothing")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -37,7 +39,8 @@ def run(args) -> int:
         raise InvalidArgument("give a campaign file (or --replay FILE)")
     if not args.connect_timeout > 0:
         raise InvalidArgument(f"--connect-timeout must be a positive number of seconds, not {args.connect_timeout}")
-    overrides = {"workers": args.workers, "cases": args.cases, "seed": args.seed, "output": args.output}
+    overrides = {"workers": args.workers, "cases": args.cases, "seed": args.seed, "output": args.output,
+                 "time_limit": args.time_limit, "memory_limit": args.memory_limit}
     cfg = load_config(args.config, overrides)
     if args.summary:
         summary = summarize(cfg, read_results(cfg.results_path))

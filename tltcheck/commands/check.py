@@ -46,6 +46,27 @@ def _ranges(states: list[int]) -> str:
     return ",".join(out) or "-"
 
 
+def _refuse_foreign_witnesses(directory: str, res) -> None:
+    """A reused --witness-dir must not mix witnesses of different runs: refuse one that holds
+    a witness of another formula, controller or system (same ones are overwritten)."""
+    from pathlib import Path
+
+    from ..errors import OutputError
+    from ..logic import canonical_text
+
+    mine = (canonical_text(res.formula), res.controller, res.system.to_dict())
+    for p in sorted(Path(directory).glob("witness-*.json")):
+        try:
+            data = json.loads(p.read_text(encoding="utf-8"))
+            theirs = (data.get("formula"), data.get("controller"), data.get("system"))
+        except (OSError, ValueError, RecursionError, AttributeError):
+            theirs = None
+        if theirs != mine:
+            what = f"formula {theirs[0]!r}" if theirs and theirs[0] != mine[0] else "another controller or system"
+            raise OutputError(f"{p}: --witness-dir already holds a witness of {what}; "
+                              "use an empty directory (witnesses of different runs would mix)")
+
+
 def run_check(args) -> int:
     import numpy as np
 
@@ -65,6 +86,8 @@ def run_check(args) -> int:
     # every state is checked (so certified ⊆ root is itself tested); witnesses only for the root
     res = check_closed_loop(system, f, ctrl, witness_starts=root)
     violating = np.flatnonzero(root & ~res.certified).tolist()
+    if args.witness_dir:
+        _refuse_foreign_witnesses(args.witness_dir, res)
     paths = res.write_witnesses(args.witness_dir, violating) if args.witness_dir else {}
     violations = []
     for x in violating:
@@ -128,6 +151,8 @@ def run_replay(args) -> int:
         verdict = "replays and violates the formula" if rep.ok else "does NOT show a violation"
         print(f"{args.witness}: {rep.kind} witness from state {rep.initial} {verdict}"
               f" (controller {'checked' if rep.controller_checked else 'not rebuilt: system and formula only'})")
+        for c in rep.checked:
+            print(f"  checked: {c}")
         for p in rep.problems:
-            print(f"  {p}", file=sys.stdout)
+            print(f"  problem: {p}", file=sys.stdout)
     return 0 if rep.ok else 1

@@ -16,6 +16,8 @@ def register(sub) -> None:
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on a Dask distributed cluster")
     p.add_argument("--fresh", action="store_true", help="discard earlier results of this corpus")
     p.add_argument("--max-pairs", type=int, help="stop after this many new pairs")
+    p.add_argument("--time-limit", type=float, metavar="SECONDS", help="override compare.time_limit (per pair)")
+    p.add_argument("--memory-limit", type=int, metavar="MIB", help="override compare.memory_limit (per pair)")
     p.add_argument("--no-report", action="store_true", help="do not write the report next to the results")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run_compare_cmd)
@@ -46,6 +48,14 @@ def run_compare_cmd(args) -> int:
     if args.max_pairs is not None and args.max_pairs < 1:
         raise InvalidArgument(f"--max-pairs must be at least 1, not {args.max_pairs}")
     corpus = load_corpus(args.corpus)
+    from ..limits import mib_flag, seconds_flag
+
+    if args.time_limit is not None:
+        if seconds_flag(args.time_limit, "--time-limit") == 0:
+            raise InvalidArgument("--time-limit must be positive for compare (every pair is bounded)")
+        corpus.compare["time_limit"] = float(args.time_limit)
+    if args.memory_limit is not None:
+        corpus.compare["memory_limit"] = mib_flag(args.memory_limit, "--memory-limit")
     summary = run_compare(corpus, output=args.output, workers=args.workers, scheduler=args.scheduler,
                           fresh=args.fresh, progress=not args.no_progress, max_new=args.max_pairs)
     print(json.dumps(summary))

@@ -697,6 +697,7 @@ class ReplayResult:
         without the controller
     controller_checked : bool, the controller was rebuilt and consulted
     problems : list of str, what failed, step by step
+    checked : list of str, what was checked, each from which field of the witness
     """
 
     ok: bool
@@ -706,6 +707,7 @@ class ReplayResult:
     kind: str
     initial: int
     problems: list[str]
+    checked: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict:
         return to_jsonable(self.__dict__)
@@ -842,12 +844,37 @@ def replay_witness(
     data, source = _load_witness(witness)
     system, f, prefix, cycle = _validate(data, source)
     kind, x0 = data["kind"], data["initial"]
+    problems: list[str] = []
+    desc = data["controller"]
+    checked = [f"system: {system.n_states} states, {system.n_inputs} inputs, {system.n_transitions} transitions "
+               "(field 'system')",
+               f"formula: {canonical_text(f)} (field 'formula')"]
+    # everything confirmed is derived from the witness's own fields: a controller
+    # description made for another formula does not vouch for this one
+    if "formula" in desc:
+        try:
+            cf = parse(desc["formula"], system.ap) if isinstance(desc["formula"], str) else None
+        except FormulaError as exc:
+            raise WitnessError(f"{source}: field 'controller.formula': {exc}") from None
+        if cf is None:
+            raise WitnessError(f"{source}: field 'controller.formula' must be a string")
+        if canonical_text(cf) != canonical_text(f):
+            problems.append(f"the controller was built for {canonical_text(cf)!r} (field 'controller.formula'), "
+                            f"not for the witness's formula {canonical_text(f)!r} (field 'formula')")
     if controller is None:
         try:
-            controller = controller_factory(data["controller"], system, f)
+            controller = controller_factory(desc, system, f)
         except WitnessError as exc:
             raise WitnessError(f"{source}: {exc}") from None
-    problems: list[str] = []
+        if controller is not None:
+            opts = ", ".join(f"{k}={desc[k]}" for k in ("until", "selection", "rules") if k in desc)
+            checked.append(f"controller: {desc.get('kind')} ({opts or 'default options'}) rebuilt from field "
+                           f"'controller' for the witness's formula")
+        else:
+            checked.append("controller: not rebuilt (field 'controller' is of kind 'none'): steps checked against "
+                           "the system only")
+    else:
+        checked.append("controller: the one given by the caller")
     path = prefix + cycle
     m_in = system.n_inputs
     if path[0]["state"] != x0:
@@ -891,14 +918,21 @@ def replay_witness(
             if not (mem == back and _json_equal(memory_to_json(mem, controller), memory_to_json(back, controller))):
                 problems.append(f"the cycle does not close: memory {memory_to_json(mem, controller)!r} after the "
                                 f"last step, {memory_to_json(back, controller)!r} at cycle[0]")
+    checked.append(f"{len(path)} steps from state {x0}: each x' in Post(x, u) of the system"
+                   + (", each input offered by the controller with the recorded memory" if controller is not None
+                      else ""))
+    if kind == "lasso" and controller is not None:
+        checked.append("the cycle closes in state and controller memory")
     replays = not problems
     violates: bool | None
     if kind == "lasso":
+        checked.append(f"Spot accepts the lasso's word (labels from field 'system') for !({canonical_text(f)})")
         violates = lasso_word_violates(f, [system.label_of(s["state"]) for s in prefix],
                                        [system.label_of(s["state"]) for s in cycle], system.ap)
         if not violates:
             problems.append(f"Spot does not accept the lasso's word for !({f}): the word satisfies the formula")
     else:
+        checked.append("the last configuration is stuck (a deadlock, a blocked input or an empty offer)")
         x, u = path[-1]["state"], path[-1]["input"]
         blocked = u is not None and not (0 <= u < m_in and system.pair_nonempty[x * m_in + u])
         if u is not None and not blocked:
@@ -914,4 +948,5 @@ def replay_witness(
             violates = None
             problems.append("the controller could not be rebuilt, so an empty offer cannot be confirmed")
     return ReplayResult(ok=bool(replays and violates), replays=replays, violates=violates,
-                        controller_checked=controller is not None, kind=kind, initial=x0, problems=problems)
+                        controller_checked=controller is not None, kind=kind, initial=x0, problems=problems,
+                        checked=checked)

@@ -413,8 +413,12 @@ class CompareJob:
         p = payload["pair"]
         return {"system": p["system"], "formula": p["formula"], "spec": p["spec"], "source": p["source"]}
 
-    def evaluate_case(self, index: int, payload: Mapping, arm_shrink: Callable[[], float] | None = None) -> dict:
-        """The record of pair ``index`` (what ``results.jsonl`` holds)."""
+    def evaluate_case(self, index: int, payload: Mapping | None = None,
+                      arm_shrink: Callable[[], float] | None = None) -> dict:
+        """The record of pair ``index`` (what ``results.jsonl`` holds); without ``payload``
+        (in the process that holds the corpus) it is :meth:`case_payload`."""
+        if payload is None:
+            payload = self.case_payload(index)
         p = payload["pair"]
         system = payload["cts"]
         measured = _reset_peak()

@@ -52,14 +52,15 @@ def controller_from_description(description: Mapping, system: CTS, formula: spot
             if not ok:
                 raise WitnessError(f"field 'controller.{k}' must be {'a list of strings' if listy else 'a string'}, got {v!r}")
         try:
-            return TreeController(system, description.get("formula", str(formula)), **opts)
+            # the witness's own formula: a description made for another one is reported by the replay
+            return TreeController(system, formula, **opts)
         except (InvalidArgument, FormulaError, TypeError) as exc:
             raise WitnessError(f"field 'controller': cannot rebuild the tree controller: {exc}") from None
     if kind in GAME_KINDS:
         from ..exact.game import solve_game
 
         opts = dict(description.get("options", {})) if isinstance(description.get("options"), Mapping) else {}
-        return solve_game(system, description.get("formula", str(formula)), **opts).strategy()
+        return solve_game(system, formula, **opts).strategy()
     raise WitnessError(f"unknown controller kind {kind!r} in the witness (known: none, {', '.join(TREE_KINDS + GAME_KINDS)})")
 
 

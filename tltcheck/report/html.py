@@ -87,12 +87,17 @@ def load_results(paths: Iterable[str | Path]) -> list[dict]:
         naming the file, when it is missing or a line is not a result record.
     """
     out: list[dict] = []
+    seen_files: set[Path] = set()
     for p in paths:
         path = Path(p)
         if path.is_dir():
             path = path / "results.jsonl"
         if not path.exists():
             raise ScenarioError(f"{path}: no such results file")
+        if path.resolve() in seen_files:  # the same file named twice is read once
+            continue
+        seen_files.add(path.resolve())
+        seen_index: set[int] = set()
         try:
             lines = path.read_bytes().split(b"\n")
         except OSError as exc:
@@ -106,10 +111,13 @@ def load_results(paths: Iterable[str | Path]) -> list[dict]:
                 continue
             try:
                 rec = json.loads(line)
-            except ValueError:
+            except (ValueError, RecursionError):
                 raise ScenarioError(f"{path}: line {n}: not valid JSON") from None
             if not isinstance(rec, dict) or "index" not in rec or "status" not in rec:
                 raise ScenarioError(f"{path}: line {n}: field 'index'/'status': not a result record")
+            if rec["index"] in seen_index:  # written twice (two runs at once, before the lock): counted once
+                continue
+            seen_index.add(rec["index"])
             rec["_source"] = str(path)
             rec["_line"] = n
             rec["_kind"] = "compare" if "runs" in rec or "system_kind" in rec else "campaign"
@@ -556,9 +564,19 @@ def render_html(rep: Mapping) -> str:
     return "".join(h)
 
 
+def _md(text: Any) -> str:
+    r"""Text as literal Markdown: one line, every ASCII punctuation mark that Markdown reads escaped.
+
+    >>> print(_md("<b>*x*</b>\n# y"))
+    \<b\>\*x\*\</b\> \# y
+    """
+    s = " ".join(str(text).splitlines())
+    return "".join("\\" + c if c in "\\`*_[]<>#|~&" else c for c in s)
+
+
 def render_markdown(rep: Mapping) -> str:
     """A short summary of a report record, for CI logs."""
-    lines = [f"# {rep.get('title', 'report')}", ""]
+    lines = [f"# {_md(rep.get('title', 'report'))}", ""]
     lines.append(f"- pairs compared: {rep.get('pairs_compared', 0)}, statuses {rep['statuses'].get('compare', {})}; "
                  f"campaign cases: {rep['statuses'].get('campaign', {})}")
     lines.append(f"- pairs whose root set over-claims (root ⊄ W): {rep.get('pairs_over_claiming', 0)}")
