@@ -61,7 +61,6 @@ def _peak_mib() -> float:
 
 
 def run_abstract(args) -> int:
-<<<<<<< HEAD
     from pathlib import Path
 
     from ..errors import InvalidArgument, OutputError
@@ -70,10 +69,7 @@ def run_abstract(args) -> int:
         # the abstraction is an .npz with a .json sidecar: another name would be silently changed
         raise InvalidArgument(f"--out must name a .npz file (its .json sidecar is written beside it), "
                               f"not {args.out!r}")
-    sc, ab, cached, secs = _load(args.scenario, args.no_cache)
-=======
     sc, ab, cached, secs, _ = _load(args.scenario, args.no_cache)
->>>>>>> main
     if args.out:
         try:
             ab.save(args.out)

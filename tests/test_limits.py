@@ -1,0 +1,364 @@
+"""Regression tests of issue 16 (nothing lost, nothing mixed, nothing unbounded), one per item.
+
+Each test plants the situation the issue reported and asserts the new
+behaviour; docs/limits.md states the policy. The kill-and-resume soak and
+the planted faults that need a whole run live in tests/faults/ (slow tier).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import stat
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tltcheck.cli import main
+from tltcheck.errors import OutputError, ScenarioError
+from tltcheck.harness import campaign as cp
+from tltcheck.harness.compare import run_compare
+from tltcheck.harness.corpus import load_corpus_data
+from tltcheck.harness.runner import ResultsStore, read_results
+
+ROOT = Path(__file__).resolve().parent.parent
+PY = sys.executable
+SYSTEM = ROOT / "corpus" / "systems" / "example.json"
+
+CAMPAIGN = """
+[campaign]
+name = "{name}"
+seed = 1
+cases = {cases}
+workers = 2
+time_limit = {time_limit}
+output = "{output}"
+
+[system]
+max_states = 3
+max_inputs = 2
+
+[formula]
+generator = "formulas"
+max_size = 5
+
+[check]
+properties = ["root_subset_winning"]
+until = ["set"]
+selection = ["any"]
+"""
+
+CORPUS = {"format": "tltcheck.corpus/1", "name": "tiny",
+          "compare": {"until": ["set"], "selection": ["any"], "workers": 2, "time_limit": 30},
+          "systems": [{"kind": "file", "path": str(SYSTEM), "formulas": ["F a", "G F b", "a U b"]}]}
+
+
+def campaign_file(tmp_path, name="c", cases=6, time_limit="20.0", extra=""):
+    p = tmp_path / f"{name}.toml"
+    p.write_text(CAMPAIGN.format(name=name, cases=cases, time_limit=time_limit, output=tmp_path / "out") + extra)
+    return p
+
+
+def one_line_error(capsys, argv, code=2) -> str:
+    try:
+        rc = main([str(a) for a in argv])
+    except SystemExit as exc:
+        rc = exc.code
+    err = capsys.readouterr().err
+    assert rc == code, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err, err
+    return lines[0]
+
+
+# ------------------------------------------------------------- 1. resume
+def test_1_resume_never_deletes_a_valid_record(tmp_path):
+    cfg = cp.load_config(campaign_file(tmp_path))
+    cp.run_campaign(cfg, progress=False)
+    lines = cfg.results_path.read_bytes().splitlines(keepends=True)
+    lines[2] = b'{"index": 2, "status": "ok", corrupt\n'
+    cfg.results_path.write_bytes(b"".join(lines))
+    before = cfg.results_path.read_bytes()
+    with pytest.raises(ScenarioError, match=r"results\.jsonl: line 3: not a result record.*nothing was changed"):
+        cp.run_campaign(cfg, progress=False)
+    assert cfg.results_path.read_bytes() == before  # nothing deleted
+    # a torn last line (a kill in mid-write) is the one thing repaired
+    good = b"".join(lines[:2] + lines[3:])
+    cfg.results_path.write_bytes(good + b'{"index": 9, "sta')
+    cp.run_campaign(cfg, progress=False)
+    assert sorted(read_results(cfg.results_path)) == list(range(6))
+    assert cfg.results_path.read_bytes().startswith(good)
+
+
+# -------------------------------------------------- 2. concurrent writers
+def test_2_a_second_run_into_a_locked_directory_fails_at_once(tmp_path):
+    cfg = cp.load_config(campaign_file(tmp_path))
+    with ResultsStore(cfg.directory, "campaign.json", cfg.fingerprint(), cfg.source):
+        t0 = time.monotonic()
+        with pytest.raises(OutputError, match="another tltcheck run is writing this directory"):
+            cp.run_campaign(cfg, progress=False)
+        assert time.monotonic() - t0 < 5
+    cp.run_campaign(cfg, progress=False)  # the lock went with its holder
+
+
+def test_2_compare_twice_at_once_is_refused(tmp_path):
+    corpus = load_corpus_data(CORPUS, "<t>")
+    job_dir = tmp_path / "compare" / "tiny"
+    from tltcheck.harness.compare import CompareJob
+
+    job = CompareJob(corpus, tmp_path)
+    with ResultsStore(job_dir, "compare.json", job.fingerprint(), "<t>"):
+        with pytest.raises(OutputError, match="another tltcheck run is writing this directory"):
+            run_compare(corpus, output=tmp_path, progress=False)
+
+
+def test_2_report_counts_a_file_named_twice_once(tmp_path, capsys):
+    corpus = load_corpus_data(CORPUS, "<t>")
+    run_compare(corpus, output=tmp_path, progress=False)
+    d = tmp_path / "compare" / "tiny"
+    # and an index written twice (by two runs before the lock existed) once
+    with open(d / "results.jsonl", "ab") as fh:
+        fh.write((d / "results.jsonl").read_bytes().splitlines(keepends=True)[0])
+    assert main(["report", str(d), str(d), str(d / "results.jsonl"), "--out", str(tmp_path / "r")]) == 0
+    assert json.loads((tmp_path / "r" / "report.json").read_text())["pairs_compared"] == 3
+
+
+# ------------------------------------------------------- 3. fingerprint
+def test_3_records_of_another_configuration_are_refused_without_the_metadata(tmp_path):
+    cfg = cp.load_config(campaign_file(tmp_path))
+    cp.run_campaign(cfg, progress=False, max_new=2)
+    (cfg.directory / "campaign.json").unlink()  # the bypass of the issue
+    other = cp.load_config(campaign_file(tmp_path, extra="\n[shrink]\nenabled = false\n"))
+    assert other.directory == cfg.directory
+    with pytest.raises(ScenarioError, match="holds 2 record\\(s\\) of another configuration or version"):
+        cp.run_campaign(other, progress=False)
+    # a corpus whose variants changed, after compare.json was deleted
+    corpus = load_corpus_data(dict(CORPUS, compare=dict(CORPUS["compare"], until=["set", "layered"])), "<t>")
+    run_compare(corpus, output=tmp_path, progress=False, max_new=1)
+    (tmp_path / "compare" / "tiny" / "compare.json").unlink()
+    with pytest.raises(ScenarioError, match="another configuration or version"):
+        run_compare(load_corpus_data(CORPUS, "<t>"), output=tmp_path, progress=False)
+
+
+def test_3_the_fingerprint_covers_the_tltcheck_and_spot_versions(monkeypatch):
+    import spot
+
+    import tltcheck
+
+    cfg = cp.CampaignConfig.from_dict({"campaign": {"name": "t"}}, "<t>")
+    fp = cfg.fingerprint()
+    monkeypatch.setattr(tltcheck, "__version__", "9.9.9")
+    assert cfg.fingerprint() != fp
+    monkeypatch.undo()
+    monkeypatch.setattr(spot, "version", lambda: "0.0.1")
+    assert cfg.fingerprint() != fp
+
+
+# ----------------------------------------------------------- 4. replay
+def test_4_replay_derives_the_formula_from_the_witness_itself(tmp_path, capsys):
+    d = tmp_path / "w"
+    assert main(["check", str(SYSTEM), "-f", "G F a", "--witness-dir", str(d)]) == 1
+    capsys.readouterr()
+    w = json.loads((d / "witness-1.json").read_text())
+    assert w["controller"]["formula"] == "GFa"
+    w["formula"] = "G a"  # edited, controller.formula left alone
+    edited = tmp_path / "edited.json"
+    edited.write_text(json.dumps(w))
+    assert main(["replay", str(edited)]) == 1
+    out = capsys.readouterr().out
+    assert "does NOT show a violation" in out
+    assert "the controller was built for 'GFa' (field 'controller.formula'), not for the witness's formula 'Ga'" in out
+    assert main(["replay", str(d / "witness-1.json")]) == 0
+    out = capsys.readouterr().out
+    for what in ("checked: system: 5 states", "checked: formula: GFa (field 'formula')",
+                 "rebuilt from field 'controller' for the witness's formula", "Post(x, u)",
+                 "Spot accepts the lasso's word"):
+        assert what in out, out
+
+
+# ---------------------------------------------------- 5. names, 6. NaN
+@pytest.mark.parametrize("name", ["..", ".", ".hidden"])
+def test_5_a_name_cannot_leave_the_output_directory(tmp_path, capsys, name):
+    p = tmp_path / "c.toml"
+    p.write_text(CAMPAIGN.format(name=name, cases=1, time_limit=1.0, output=tmp_path / "out"))
+    (tmp_path / "results.jsonl").write_text("precious\n")
+    line = one_line_error(capsys, ["campaign", p, "--fresh", "--no-progress"])
+    assert "field 'campaign.name'" in line
+    assert (tmp_path / "results.jsonl").read_text() == "precious\n"
+    with pytest.raises(ScenarioError, match="field 'name'"):
+        load_corpus_data(dict(CORPUS, name=name), "<t>")
+
+
+@pytest.mark.parametrize("value", ["nan", "inf", "-inf"])
+def test_6_15_nan_and_inf_are_not_settings(tmp_path, capsys, value):
+    assert "campaign.time_limit" in one_line_error(capsys, ["campaign", campaign_file(tmp_path, time_limit=value)])
+    p = tmp_path / "w.toml"
+    p.write_text(CAMPAIGN.format(name="w", cases=1, time_limit=1.0, output=tmp_path).replace(
+        'generator = "formulas"', f'generator = "formulas"\nweight = {value}'))
+    assert "formula.weight" in one_line_error(capsys, ["campaign", p])
+    with pytest.raises(ScenarioError, match="compare.time_limit"):
+        load_corpus_data(dict(CORPUS, compare={"time_limit": float(value)}), "<t>")
+
+
+# ------------------------------------------- 7, 9. bounded Spot on the CLI
+def _heavy_system(tmp_path) -> tuple[Path, str]:
+    ap = [f"a{i}" for i in range(12)] + [f"b{i}" for i in range(12)]
+    sys_ = {"format": "tltcheck.cts/1", "states": 2, "inputs": 1, "ap": ap, "labels": {a: [0] for a in ap},
+            "transitions": [[0, 0, [1]], [1, 0, [0]]]}
+    p = tmp_path / "many.json"
+    p.write_text(json.dumps(sys_))
+    return p, " & ".join(f"(GF a{i} | FG b{i})" for i in range(12))  # Spot does not finish this
+
+
+@pytest.mark.parametrize("command", [["solve", "--engine", "automaton"], ["check"], ["modelcheck"]])
+def test_9_spot_on_the_cli_runs_under_a_time_limit(tmp_path, command):
+    system, f = _heavy_system(tmp_path)
+    t0 = time.monotonic()
+    r = subprocess.run([PY, "-m", "tltcheck.cli", command[0], str(system), "-f", f, *command[1:],
+                        "--time-limit", "1.5"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and time.monotonic() - t0 < 15
+    assert r.stderr.strip() == (f"tltcheck {command[0]}: error: stopped after the time limit of 1.5 s "
+                                "(raise it with --time-limit; docs/limits.md)")
+
+
+def test_9_sigint_is_honoured_within_a_second_inside_spot(tmp_path):
+    system, f = _heavy_system(tmp_path)
+    p = subprocess.Popen([PY, "-m", "tltcheck.cli", "check", str(system), "-f", f], stderr=subprocess.PIPE,
+                         text=True)
+    time.sleep(2.5)  # imports done, deep in Spot's translation
+    t0 = time.monotonic()
+    p.send_signal(signal.SIGINT)
+    rc = p.wait(timeout=30)
+    assert rc == 130 and time.monotonic() - t0 < 1.0
+    assert p.stderr.read().strip() == "tltcheck check: interrupted"
+
+
+def test_9_the_memory_limit_is_a_one_line_error(capsys):
+    line = one_line_error(capsys, ["check", SYSTEM, "-f", "G F a", "--memory-limit", "1"])
+    assert "--memory-limit" in line or "out of memory" in line
+
+
+def test_9_bad_limit_flags(capsys):
+    assert "--time-limit must be" in one_line_error(capsys, ["solve", SYSTEM, "-f", "F a", "--time-limit", "nan"])
+    assert "--time-limit must be" in one_line_error(capsys, ["solve", SYSTEM, "-f", "F a", "--time-limit", "inf"])
+    assert "--memory-limit must be" in one_line_error(capsys, ["solve", SYSTEM, "-f", "F a", "--memory-limit", "-3"])
+
+
+# ------------------------------------------ 10, 11. unbounded work, sizes
+def test_10_knobs_and_cases_are_bounded_before_any_draw(tmp_path, capsys):
+    t0 = time.monotonic()
+    p = tmp_path / "k.toml"
+    p.write_text(CAMPAIGN.format(name="k", cases=1, time_limit=1.0, output=tmp_path).replace(
+        "max_states = 3", "max_states = 1000000000"))
+    assert "over the limit of 10000 for a generator knob" in one_line_error(capsys, ["campaign", p])
+    assert "campaign.cases" in one_line_error(capsys, ["campaign", campaign_file(tmp_path, cases=10**12)])
+    rnd = {"kind": "random", "seed": 1, "knobs": {"max_states": 10**9}}
+    with pytest.raises(ScenarioError, match="knobs.max_states.*over the limit"):
+        load_corpus_data(dict(CORPUS, systems=[rnd]), "<t>")
+    fam = load_corpus_data(dict(CORPUS, formulas={"families": ["LTL_AND_F"]}), "<t>")
+    with pytest.raises(ScenarioError, match="'LTL_AND_F' has more than 1000 formulas: give per_family"):
+        fam.pairs()
+    assert time.monotonic() - t0 < 20
+
+
+def test_11_sizes_are_refused_before_allocation(tmp_path, capsys):
+    from tltcheck.abstraction.grid import Grid
+    from tltcheck.errors import InvalidArgument
+    from tltcheck.gridworld import grid_world
+    from tltcheck.system import CTS
+
+    big = {"kind": "grid", "name": "g", "width": 100000, "height": 10000, "regions": {"p": [[0, 0]]}}
+    with pytest.raises(ScenarioError, match="1000000000 grid cells is over the limit of 10000000"):
+        load_corpus_data(dict(CORPUS, systems=[big]), "<t>")
+    with pytest.raises(InvalidArgument, match="grid cells is over the limit"):
+        grid_world(100000, 10000, {"p": [(0, 0)]})
+    with pytest.raises(InvalidArgument, match="grid cells is over the limit"):
+        Grid.from_bounds([0, 0], [1e5, 1e5], 1.0)
+    with pytest.raises(InvalidArgument, match="1000000000 states is over the limit"):
+        CTS.from_edges(10**9, 1, [], [], [])
+    p = tmp_path / "huge.json"
+    p.write_text(json.dumps({"format": "tltcheck.cts/1", "states": 10**9, "inputs": 1, "ap": [], "transitions": []}))
+    line = one_line_error(capsys, ["solve", p, "-f", "true"])
+    assert "1000000000 states is over the limit of 10000000 (set TLTCHECK_MAX_STATES" in line
+
+
+# ------------------------------------------------ 12-14. deep or huge input
+def test_12_deeply_nested_formulas(capsys):
+    line = one_line_error(capsys, ["solve", SYSTEM, "-f", "X " * 400 + "a"])
+    assert "nested 401 levels deep, over the limit of 200" in line
+    assert main(["solve", str(SYSTEM), "-f", "X " * 190 + "a"]) == 0  # under the limit: works
+    capsys.readouterr()
+
+
+def test_13_14_deep_json_toml_and_huge_integers(tmp_path, capsys):
+    deep = tmp_path / "deep.json"
+    deep.write_text("[" * 100000 + "]" * 100000)
+    assert "not valid JSON: nested too deeply" in one_line_error(capsys, ["solve", deep, "-f", "a"])
+    huge = tmp_path / "huge.json"
+    huge.write_text('{"format": "tltcheck.cts/1", "states": ' + "9" * 5000 + "}")
+    assert "not valid JSON: Exceeds the limit (4300 digits)" in one_line_error(capsys, ["solve", huge, "-f", "a"])
+    toml = tmp_path / "deep.toml"
+    toml.write_text("x = " + "[" * 100000 + "]" * 100000 + "\n")
+    assert "not valid TOML: nested too deeply" in one_line_error(capsys, ["campaign", toml])
+    wit = tmp_path / "w.json"
+    wit.write_text("[" * 100000 + "]" * 100000)
+    assert "nested too deeply" in one_line_error(capsys, ["replay", wit])
+
+
+# ---------------------------------------------------- 16. corrupt metadata
+def test_16_a_corrupt_metadata_file_on_resume(tmp_path, capsys):
+    cfgp = campaign_file(tmp_path, cases=2)
+    assert main(["campaign", str(cfgp), "--no-progress"]) == 0
+    capsys.readouterr()
+    meta = tmp_path / "out" / "c" / "campaign.json"
+    meta.write_text('{"format": "tltcheck.campaign/1", "fing')
+    line = one_line_error(capsys, ["campaign", cfgp, "--no-progress"])
+    assert f"{meta}: not valid JSON" in line
+    corpus = load_corpus_data(CORPUS, "<t>")
+    run_compare(corpus, output=tmp_path, progress=False, max_new=1)
+    (tmp_path / "compare" / "tiny" / "compare.json").write_text("[1, 2")
+    with pytest.raises(ScenarioError, match="compare.json: not valid JSON"):
+        run_compare(corpus, output=tmp_path, progress=False)
+
+
+# ------------------------------------------------------------ 17-19, 21
+def test_17_atomic_files_get_the_ordinary_mode(tmp_path):
+    from tltcheck.records import write_json_atomic
+
+    old = os.umask(0o022)
+    try:
+        write_json_atomic(tmp_path / "a.json", {"x": 1})
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE((tmp_path / "a.json").stat().st_mode) == 0o644
+
+
+def test_18_the_title_is_escaped_in_the_markdown(tmp_path, capsys):
+    corpus = load_corpus_data(CORPUS, "<t>")
+    run_compare(corpus, output=tmp_path, progress=False)
+    title = "<script>x</script> *bold* [a](b)\n# heading"
+    assert main(["report", str(tmp_path / "compare" / "tiny"), "--out", str(tmp_path / "r"), "--title", title]) == 0
+    first = (tmp_path / "r" / "report.md").read_text().splitlines()[0]
+    assert first == r"# \<script\>x\</script\> \*bold\* \[a\](b) \# heading"
+
+
+def test_19_abstract_out_names_what_it_writes(tmp_path, capsys):
+    line = one_line_error(capsys, ["abstract", "example1_workspace", "--out", tmp_path / "abs.txt"])
+    assert "--out must name a .npz file" in line and not list(tmp_path.iterdir())
+    line = one_line_error(capsys, ["abstract", "example1_workspace", "--out", "/proc/abs.npz"])
+    assert line.startswith("tltcheck abstract: error: /proc/abs.npz: cannot write file") and ".tmp" not in line
+
+
+def test_21_a_reused_witness_dir_does_not_mix_formulas(tmp_path, capsys):
+    d = tmp_path / "w"
+    assert main(["check", str(SYSTEM), "-f", "G F a", "--witness-dir", str(d)]) == 1
+    assert main(["check", str(SYSTEM), "-f", "G F a", "--witness-dir", str(d)]) == 1  # the same run again
+    capsys.readouterr()
+    before = sorted(p.name for p in d.iterdir())
+    line = one_line_error(capsys, ["check", SYSTEM, "-f", "F G a", "--witness-dir", d])
+    assert "--witness-dir already holds a witness of formula 'GFa'" in line
+    assert sorted(p.name for p in d.iterdir()) == before
