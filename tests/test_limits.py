@@ -171,7 +171,8 @@ def test_4_replay_derives_the_formula_from_the_witness_itself(tmp_path, capsys):
     assert main(["replay", str(edited)]) == 1
     out = capsys.readouterr().out
     assert "does NOT show a violation" in out
-    assert "the controller was built for 'GFa' (field 'controller.formula'), not for the witness's formula 'Ga'" in out
+    assert ("the controller rebuilt for the witness's formula (field 'formula') has formula 'Ga', "
+            "but field 'controller.formula' says 'GFa'") in out
     assert main(["replay", str(d / "witness-1.json")]) == 0
     out = capsys.readouterr().out
     for what in ("checked: system: 5 states", "checked: formula: GFa (field 'formula')",
@@ -237,9 +238,12 @@ def test_9_sigint_is_honoured_within_a_second_inside_spot(tmp_path):
     assert p.stderr.read().strip() == "tltcheck check: interrupted"
 
 
-def test_9_the_memory_limit_is_a_one_line_error(capsys):
-    line = one_line_error(capsys, ["check", SYSTEM, "-f", "G F a", "--memory-limit", "1"])
-    assert "--memory-limit" in line or "out of memory" in line
+def test_9_the_memory_limit_is_a_one_line_error(tmp_path):
+    system, f = _heavy_system(tmp_path)
+    r = subprocess.run([PY, "-m", "tltcheck.cli", "check", str(system), "-f", f, "--memory-limit", "1"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert "(the limit is 1 MiB: raise it with --memory-limit; docs/limits.md)" in r.stderr
 
 
 def test_9_bad_limit_flags(capsys):

@@ -36,7 +36,7 @@ from typing import Callable
 from .errors import InvalidArgument, TltcheckError
 
 __all__ = ["SizeLimitError", "ResourceLimitError", "LIMITS", "limit", "check_size", "check_depth", "run_bounded",
-           "DEFAULT_TIME_LIMIT", "DEFAULT_MEMORY_LIMIT", "MAX_SECONDS"]
+           "limit_memory", "die_with_parent", "DEFAULT_TIME_LIMIT", "DEFAULT_MEMORY_LIMIT", "MAX_SECONDS"]
 
 #: Default bounds of one command-line computation (``--time-limit``, ``--memory-limit``; 0: none).
 DEFAULT_TIME_LIMIT = 900.0
@@ -111,13 +111,36 @@ def mib_flag(value: int, flag: str) -> int:
     return value
 
 
-def _limit_memory(mib: int) -> None:
+def limit_memory(mib: int) -> None:
+    """Limit this process's address space to what it holds now plus ``mib`` MiB (0: no limit).
+
+    The limit is on growth beyond what the process maps after its imports
+    (Spot, numpy and scipy map a few hundred MiB of address space).
+    """
+    if mib <= 0:
+        return
     import resource
 
     with open("/proc/self/statm") as fh:
         base = int(fh.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
     lim = base + mib * 2**20
     resource.setrlimit(resource.RLIMIT_AS, (lim, lim))
+
+
+def die_with_parent(parent_pid: int | None = None) -> None:
+    """Ask the kernel to SIGKILL this process when its parent dies (Linux ``PR_SET_PDEATHSIG``).
+
+    A process busy inside Spot cannot notice that its parent is gone; the
+    kernel can. If the parent died before the request, exit now.
+    """
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL, 0, 0, 0)  # 1 = PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # pragma: no cover - not Linux
+        pass
+    if parent_pid is not None and os.getppid() != parent_pid:
+        os._exit(0)
 
 
 def run_bounded(call: Callable[[], int], *, time_limit: float, memory_limit: int, label: str = "tltcheck") -> int:
@@ -172,16 +195,8 @@ def run_bounded(call: Callable[[], int], *, time_limit: float, memory_limit: int
             sys.stdout, sys.stderr = out, err
         try:
             signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when to stop
-            try:
-                import ctypes
-
-                ctypes.CDLL(None).prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
-            except (OSError, AttributeError):  # pragma: no cover - not Linux
-                pass
-            if os.getppid() != parent:
-                os._exit(1)
-            if memory_limit:
-                _limit_memory(memory_limit)
+            die_with_parent(parent)
+            limit_memory(memory_limit)
             code = int(call() or 0)
         except SystemExit as exc:
             code = exc.code if isinstance(exc.code, int) else 1
@@ -228,7 +243,7 @@ def run_bounded(call: Callable[[], int], *, time_limit: float, memory_limit: int
                 sys.stderr.write(err_text)
     if os.WIFSIGNALED(status):
         sig = signal.Signals(os.WTERMSIG(status)).name
-        mem = f" (the memory limit is {memory_limit} MiB: raise it with --memory-limit; docs/limits.md)" \
+        mem = f" (the limit is {memory_limit} MiB: raise it with --memory-limit; docs/limits.md)" \
             if memory_limit else ""
         raise ResourceLimitError(f"the computation died of {sig}{mem}")
     return os.WEXITSTATUS(status)

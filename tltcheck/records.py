@@ -21,7 +21,7 @@ import numpy as np
 
 from .errors import OutputError
 
-__all__ = ["to_jsonable", "read_data_file", "write_json_atomic", "write_text_atomic", "append_jsonl", "machine_info",
+__all__ = ["MEASURED_FIELDS", "strip_measurements", "to_jsonable", "read_data_file", "write_json_atomic", "write_text_atomic", "append_jsonl", "machine_info",
            "mask_to_list", "make_dir", "OutputError"]
 
 
@@ -95,6 +95,26 @@ def append_jsonl(path: str | Path, record: Any) -> None:
             os.fsync(fh.fileno())
     except OSError as exc:
         raise _cannot_write(path, exc) from None
+
+
+#: Fields of a record that measure the run (time, machine, memory), not the case.
+MEASURED_FIELDS = frozenset({"seconds", "timings", "check_timings", "peak_mib", "peak_scope", "machine"})
+
+
+def strip_measurements(rec: Any) -> Any:
+    """``rec`` without the fields of :data:`MEASURED_FIELDS`, at any depth: what must be
+    the same on every run of a job.
+
+    Examples
+    --------
+    >>> strip_measurements({"index": 0, "seconds": 1.5, "exact": {"n": 2, "timings": {"solve": 0.1}}})
+    {'index': 0, 'exact': {'n': 2}}
+    """
+    if isinstance(rec, dict):
+        return {k: strip_measurements(v) for k, v in rec.items() if k not in MEASURED_FIELDS}
+    if isinstance(rec, list):
+        return [strip_measurements(v) for v in rec]
+    return rec
 
 
 def machine_info() -> dict:

@@ -565,4 +565,8 @@ def load_system(path: str | Path) -> CTS:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
         raise SystemFormatError(f"not valid JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}", source=str(path)) from None
+    except RecursionError:
+        raise SystemFormatError("not valid JSON: nested too deeply (docs/limits.md)", source=str(path)) from None
+    except ValueError as exc:  # an integer of more than 4300 digits
+        raise SystemFormatError(f"not valid JSON: {exc}", source=str(path)) from None
     return _parse_system(data, str(path))

@@ -849,18 +849,6 @@ def replay_witness(
     checked = [f"system: {system.n_states} states, {system.n_inputs} inputs, {system.n_transitions} transitions "
                "(field 'system')",
                f"formula: {canonical_text(f)} (field 'formula')"]
-    # everything confirmed is derived from the witness's own fields: a controller
-    # description made for another formula does not vouch for this one
-    if "formula" in desc:
-        try:
-            cf = parse(desc["formula"], system.ap) if isinstance(desc["formula"], str) else None
-        except FormulaError as exc:
-            raise WitnessError(f"{source}: field 'controller.formula': {exc}") from None
-        if cf is None:
-            raise WitnessError(f"{source}: field 'controller.formula' must be a string")
-        if canonical_text(cf) != canonical_text(f):
-            problems.append(f"the controller was built for {canonical_text(cf)!r} (field 'controller.formula'), "
-                            f"not for the witness's formula {canonical_text(f)!r} (field 'formula')")
     if controller is None:
         try:
             controller = controller_factory(desc, system, f)
@@ -870,6 +858,13 @@ def replay_witness(
             opts = ", ".join(f"{k}={desc[k]}" for k in ("until", "selection", "rules") if k in desc)
             checked.append(f"controller: {desc.get('kind')} ({opts or 'default options'}) rebuilt from field "
                            f"'controller' for the witness's formula")
+            # everything confirmed is derived from the witness's own fields: the controller is
+            # rebuilt for field 'formula', and must be the controller the witness describes
+            again = describe_controller(controller).get("formula")
+            if "formula" in desc and again is not None and again != desc["formula"]:
+                problems.append(f"the controller rebuilt for the witness's formula (field 'formula') has formula "
+                                f"{again!r}, but field 'controller.formula' says {desc['formula']!r}: the "
+                                "witness does not describe one run of one controller")
         else:
             checked.append("controller: not rebuilt (field 'controller' is of kind 'none'): steps checked against "
                            "the system only")

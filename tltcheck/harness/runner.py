@@ -1,58 +1,35 @@
 """Running jobs of cases in isolated, bounded processes, and keeping their records (docs/limits.md).
 
 Campaigns (:mod:`tltcheck.harness.campaign`) and comparisons
-(:mod:`tltcheck.harness.compare`) are *jobs*: a list of cases, numbered
-``0..n-1``, each turned into one JSON record. This module runs them and
-stores what they find.
+(:mod:`tltcheck.harness.compare`) are *jobs*: cases ``0..n-1``, each turned
+into one JSON record.
 
-Isolation and reproducibility
------------------------------
-Every case runs in a process of its own, forked from a clean *fork server*
-(:mod:`multiprocessing`'s ``forkserver``): a fresh interpreter that has
-imported tltcheck and Spot and created no formula of any job. Spot's
-translation depends on the formulas a process has made before (operands
-are ordered by creation), so a case run after other cases in one process
-could get a different automaton; forked from the same clean server, every
-case starts from the same Spot state, and its record is a function of the
-case alone: the same on every run, whatever ran before it and in whatever
-order (the server also runs with a fixed ``PYTHONHASHSEED``).
+*Isolation and reproducibility.* Every case runs in a process of its own,
+forked from a clean fork server (:mod:`multiprocessing`'s ``forkserver``: a
+fresh interpreter that imported tltcheck and Spot, with a fixed
+``PYTHONHASHSEED``, and made no formula of any job). Spot's translation
+depends on the formulas a process made before, so every case starting from
+the same state is what makes its record a function of the case alone.
 
-Bounds
-------
-In its process a case has an address-space limit (``setrlimit``), a timer
-that raises :class:`CaseTimeout` between Python steps, and a hard deadline
-after which the parent kills it (a call into Spot cannot be interrupted
-from inside). A case that raises, times out, runs out of memory or dies is
-recorded as ``error``, ``timeout``, ``memory`` or ``crash``; the parent
-does no work of its own on the case (it never calls Spot), so one heavy case
-cannot hang the run. Each case process asks the kernel to kill it when its
-parent (the fork server) dies, and the fork server exits when the run's
-process dies, so killing a run with SIGKILL leaves no process behind.
+*Bounds.* A case has an address-space limit, a timer that raises
+:class:`CaseTimeout` between Python steps, and a hard deadline after which
+the parent kills it (a call into Spot cannot be interrupted from inside).
+It is recorded as ``error``, ``timeout``, ``memory`` or ``crash``; the parent
+never works on a case itself. Case processes die with the fork server
+(``PR_SET_PDEATHSIG``), which exits with the run's process.
 
-The results store
------------------
-:class:`ResultsStore` owns an output directory: an exclusive lock
-(``filelock``) refuses a second run into the same directory at once, every
-record carries the *fingerprint* of its job (the job's own configuration,
-the tltcheck version and the Spot version), and a resumed run refuses a
-file holding records of another fingerprint. Records are appended one line
-at a time, flushed and fsynced; on resume only a torn *last* line (a kill in
-mid-write) is cut off. A corrupt line anywhere else is an error naming the
-file and the line, and nothing is deleted.
+*The store.* :class:`ResultsStore` locks the output directory, stamps every
+record with the job's fingerprint (configuration, tltcheck and Spot
+versions), refuses records of another fingerprint, and on resume repairs
+only a torn last line.
 
-The job protocol
-----------------
-A job has the attributes ``name``, ``time_limit`` (seconds), ``memory_limit``
-(MiB, 0 for none), ``workers``, ``chunk`` (cases per Dask task) and
-``hard_limit`` (seconds after which the parent kills a case), and the methods
-
-* ``to_dict()`` and the class method ``from_snapshot(d)``: the job as plain
-  data, sent to every case process;
-* ``case_payload(index)``: run in the parent, cheap and free of Spot: what
-  the case process needs beyond the snapshot (picklable);
-* ``describe_case(index, payload)``: run in the case process before the
-  work: the fields that identify the case (kept if the case is lost);
-* ``evaluate_case(index, payload, arm_shrink)``: the record.
+*The job protocol.* Attributes ``name``, ``time_limit``, ``memory_limit``,
+``workers``, ``chunk`` (cases per Dask task), optionally ``hard_limit`` or
+``shrink``; methods ``to_dict()`` / class method ``from_snapshot(d)`` (the
+job as plain data, sent to every case process), ``case_payload(index)``
+(in the parent: cheap, no Spot, picklable), ``describe_case(index,
+payload)`` (in the case process, before the work: the fields kept if the
+case is lost) and ``evaluate_case(index, payload, arm_shrink)`` (the record).
 
 Examples
 --------
@@ -66,7 +43,6 @@ import hashlib
 import importlib
 import json
 import os
-import resource
 import signal
 import sys
 import threading
@@ -76,10 +52,12 @@ from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
 from ..errors import InvalidArgument, OutputError, ScenarioError, TltcheckError
-from ..records import append_jsonl, make_dir, read_data_file, write_json_atomic
+from ..limits import die_with_parent, limit_memory
+from ..records import MEASURED_FIELDS, append_jsonl, make_dir, read_data_file, strip_measurements, write_json_atomic
 
 __all__ = [
     "CaseTimeout",
+    "MEASURED_FIELDS",
     "run_local",
     "run_dask",
     "read_results",
@@ -113,37 +91,6 @@ class CaseTimeout(BaseException):
 
 def _on_alarm(signum, frame):
     raise CaseTimeout()
-
-
-def limit_memory(mib: int) -> None:
-    """Limit this process's address space to what it holds now plus ``mib`` MiB (0: no limit).
-
-    The limit is on growth beyond what the process maps after its imports
-    (Spot, numpy and scipy map a few hundred MiB of address space).
-    """
-    if mib <= 0:
-        return
-    with open("/proc/self/statm") as fh:
-        base = int(fh.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
-    limit = base + mib * 2**20
-    resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
-
-
-def die_with_parent(parent_pid: int | None = None) -> None:
-    """Ask the kernel to SIGKILL this process when its parent dies (Linux ``PR_SET_PDEATHSIG``).
-
-    A process busy inside Spot cannot notice that its parent is gone; the
-    kernel can. If the parent died before the request, exit now.
-    """
-    try:
-        import ctypes
-
-        libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # 1 = PR_SET_PDEATHSIG
-    except (OSError, AttributeError):  # pragma: no cover - not Linux
-        pass
-    if parent_pid is not None and os.getppid() != parent_pid:
-        os._exit(0)
 
 
 # ------------------------------------------------------------ the fork server
@@ -514,26 +461,6 @@ def read_results(path: str | Path, repair: bool = False) -> dict[int, dict]:
             fh.flush()
             os.fsync(fh.fileno())
     return out
-
-
-#: Fields of a record that measure the run (time, machine, memory), not the case.
-MEASURED_FIELDS = frozenset({"seconds", "timings", "check_timings", "peak_mib", "peak_scope", "machine"})
-
-
-def strip_measurements(rec: Any) -> Any:
-    """``rec`` without the fields of :data:`MEASURED_FIELDS`, at any depth: what must be
-    the same on every run of a job.
-
-    Examples
-    --------
-    >>> strip_measurements({"index": 0, "seconds": 1.5, "exact": {"n": 2, "timings": {"solve": 0.1}}})
-    {'index': 0, 'exact': {'n': 2}}
-    """
-    if isinstance(rec, dict):
-        return {k: strip_measurements(v) for k, v in rec.items() if k not in MEASURED_FIELDS}
-    if isinstance(rec, list):
-        return [strip_measurements(v) for v in rec]
-    return rec
 
 
 def canonical_results(path: str | Path) -> bytes:
