@@ -600,12 +600,16 @@ def run_and_record(job: Any, store: ResultsStore, todo: Iterable[int], done: dic
     over-claims). Shared by campaigns and comparisons; returns that count."""
     count = sum(1 for r in done.values() if counts(r))
     todo = list(todo) if scheduler else todo
+    if done:  # a rerun says that it reuses earlier records (--fresh starts over)
+        print(f"{desc}: resuming: {len(done)} of {total} done" if len(done) < total else
+              f"{desc}: all {len(done)} of {total} already done (--fresh starts over)", file=sys.stderr)
     bar = None
     if progress and len(done) < total:
         from tqdm import tqdm
 
+        # disable=None: no bar off a terminal (tqdm's TTY detection), so logs get no carriage returns
         bar = tqdm(total=total, initial=len(done), unit=unit, desc=desc, dynamic_ncols=True,
-                   file=sys.stderr, smoothing=0.05)
+                   file=sys.stderr, smoothing=0.05, disable=None)
         bar.set_postfix({counter: count})
 
     def on_result(rec: dict) -> None:
