@@ -264,7 +264,7 @@ def test_10_knobs_and_cases_are_bounded_before_any_draw(tmp_path, capsys):
     with pytest.raises(ScenarioError, match="knobs.max_states.*over the limit"):
         load_corpus_data(dict(CORPUS, systems=[rnd]), "<t>")
     fam = load_corpus_data(dict(CORPUS, formulas={"families": ["LTL_AND_F"]}), "<t>")
-    with pytest.raises(ScenarioError, match="'LTL_AND_F' has more than 1000 formulas: give per_family"):
+    with pytest.raises(ScenarioError, match="'LTL_AND_F' has no last formula: give per_family"):
         fam.pairs()
     assert time.monotonic() - t0 < 20
 

@@ -200,10 +200,12 @@ def run_bounded(call: Callable[[], int], *, time_limit: float, memory_limit: int
             code = int(call() or 0)
         except SystemExit as exc:
             code = exc.code if isinstance(exc.code, int) else 1
-        except BaseException:  # pragma: no cover - call() reports its own errors
-            import traceback
-
-            traceback.print_exc()
+        except MemoryError:
+            print(f"tltcheck: error: out of memory (the limit is {memory_limit} MiB: raise it with --memory-limit; "
+                  "docs/limits.md)", file=sys.stderr)
+            code = 2
+        except BaseException as exc:  # call() reports its own errors; this is what escaped it
+            print(f"tltcheck: error: {type(exc).__name__}: {exc}", file=sys.stderr)
             code = 70
         finally:
             try:

@@ -78,10 +78,13 @@ def pattern_family(family: str, limit: int = 0) -> list[tuple[str, spot.formula]
     label = sgen.ltl_pattern_name(pid)
     most = size_limit("max_family")
     check_size(f"formulas of family {family!r}", limit, "max_family")
+    if not limit and sgen.ltl_pattern_max(pid) == 0:  # LTL_AND_F, ...: a family without end
+        raise InvalidArgument(f"pattern family {family!r} has no last formula: give per_family "
+                              f"(at most {most}: TLTCHECK_MAX_FAMILY; docs/limits.md)")
     out = []
     i = 1
     while not limit or i <= limit:
-        if i > most:  # some families (LTL_AND_F, ...) never end
+        if i > most:
             raise InvalidArgument(f"pattern family {family!r} has more than {most} formulas: give per_family "
                                   "(at most TLTCHECK_MAX_FAMILY; docs/limits.md)")
         try:
