@@ -110,6 +110,9 @@ class CTS:
         n, m = int(n_states), int(n_inputs)
         if n < 0 or m < 0:
             raise InvalidArgument("the numbers of states and inputs must be non-negative")
+        from .limits import check_size
+
+        check_size("states", n, "max_states")  # before anything of that size is allocated
         src = np.asarray(src, dtype=np.int64).ravel()
         inp = np.asarray(inp, dtype=np.int64).ravel()
         dst = np.asarray(dst, dtype=np.int64).ravel()
@@ -150,6 +153,9 @@ class CTS:
         ``indptr``, successors in range, sorted and unique within each pair.
         """
         n, m = int(n_states), int(n_inputs)
+        from .limits import check_size
+
+        check_size("states", n, "max_states")  # before anything of that size is allocated
         indptr = np.ascontiguousarray(indptr, dtype=np.int64)
         succ = np.ascontiguousarray(succ, dtype=_index_dtype(n))
         if check:
@@ -639,6 +645,12 @@ def _parse_system(data: Any, source: str) -> CTS:
     if n * m > MAX_PAIRS:
         raise SystemFormatError(f"{n} states × {m} inputs = {n * m} pairs is more than tltcheck handles ({MAX_PAIRS})",
                                 source=source, field="states")
+    from .limits import SizeLimitError, check_size
+
+    try:  # before the labels and the CSR are allocated
+        check_size("states", n, "max_states")
+    except SizeLimitError as exc:
+        raise SystemFormatError(str(exc), source=source, field="states") from None
     snames = {s: i for i, s in enumerate(state_names)} if state_names is not None else None
     inames = {s: i for i, s in enumerate(input_names)} if input_names is not None else None
     ap = data.get("ap", [])
@@ -721,4 +733,8 @@ def load_system(path: str | Path) -> CTS:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
         raise SystemFormatError(f"not valid JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}", source=str(path)) from None
+    except RecursionError:
+        raise SystemFormatError("not valid JSON: nested too deeply (docs/limits.md)", source=str(path)) from None
+    except ValueError as exc:  # an integer of more than 4300 digits
+        raise SystemFormatError(f"not valid JSON: {exc}", source=str(path)) from None
     return _parse_system(data, str(path))
