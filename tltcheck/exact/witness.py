@@ -17,7 +17,7 @@ True
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping
@@ -197,6 +197,7 @@ class ReplayResult:
         without the controller
     controller_checked : bool, the controller was rebuilt and consulted
     problems : list of str, what failed, step by step
+    checked : list of str, what was checked, each from which field of the witness
     """
 
     ok: bool
@@ -206,6 +207,7 @@ class ReplayResult:
     kind: str
     initial: int
     problems: list[str]
+    checked: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict:
         return to_jsonable(self.__dict__)
@@ -342,12 +344,32 @@ def replay_witness(
     data, source = _load_witness(witness)
     system, f, prefix, cycle = _validate(data, source)
     kind, x0 = data["kind"], data["initial"]
+    problems: list[str] = []
+    desc = data["controller"]
+    checked = [f"system: {system.n_states} states, {system.n_inputs} inputs, {system.n_transitions} transitions "
+               "(field 'system')",
+               f"formula: {canonical_text(f)} (field 'formula')"]
     if controller is None:
         try:
-            controller = controller_factory(data["controller"], system, f)
+            controller = controller_factory(desc, system, f)
         except WitnessError as exc:
             raise WitnessError(f"{source}: {exc}") from None
-    problems: list[str] = []
+        if controller is not None:
+            opts = ", ".join(f"{k}={desc[k]}" for k in ("until", "selection", "rules") if k in desc)
+            checked.append(f"controller: {desc.get('kind')} ({opts or 'default options'}) rebuilt from field "
+                           f"'controller' for the witness's formula")
+            # everything confirmed is derived from the witness's own fields: the controller is
+            # rebuilt for field 'formula', and must be the controller the witness describes
+            again = describe_controller(controller).get("formula")
+            if "formula" in desc and again is not None and again != desc["formula"]:
+                problems.append(f"the controller rebuilt for the witness's formula (field 'formula') has formula "
+                                f"{again!r}, but field 'controller.formula' says {desc['formula']!r}: the "
+                                "witness does not describe one run of one controller")
+        else:
+            checked.append("controller: not rebuilt (field 'controller' is of kind 'none'): steps checked against "
+                           "the system only")
+    else:
+        checked.append("controller: the one given by the caller")
     path = prefix + cycle
     m_in = system.n_inputs
     if path[0]["state"] != x0:
@@ -391,14 +413,21 @@ def replay_witness(
             if not (mem == back and _json_equal(memory_to_json(mem, controller), memory_to_json(back, controller))):
                 problems.append(f"the cycle does not close: memory {memory_to_json(mem, controller)!r} after the "
                                 f"last step, {memory_to_json(back, controller)!r} at cycle[0]")
+    checked.append(f"{len(path)} steps from state {x0}: each x' in Post(x, u) of the system"
+                   + (", each input offered by the controller with the recorded memory" if controller is not None
+                      else ""))
+    if kind == "lasso" and controller is not None:
+        checked.append("the cycle closes in state and controller memory")
     replays = not problems
     violates: bool | None
     if kind == "lasso":
+        checked.append(f"Spot accepts the lasso's word (labels from field 'system') for !({canonical_text(f)})")
         violates = lasso_word_violates(f, [system.label_of(s["state"]) for s in prefix],
                                        [system.label_of(s["state"]) for s in cycle], system.ap)
         if not violates:
             problems.append(f"Spot does not accept the lasso's word for !({f}): the word satisfies the formula")
     else:
+        checked.append("the last configuration is stuck (a deadlock, a blocked input or an empty offer)")
         x, u = path[-1]["state"], path[-1]["input"]
         blocked = u is not None and not (0 <= u < m_in and system.pair_nonempty[x * m_in + u])
         if u is not None and not blocked:
@@ -414,4 +443,5 @@ def replay_witness(
             violates = None
             problems.append("the controller could not be rebuilt, so an empty offer cannot be confirmed")
     return ReplayResult(ok=bool(replays and violates), replays=replays, violates=violates,
-                        controller_checked=controller is not None, kind=kind, initial=x0, problems=problems)
+                        controller_checked=controller is not None, kind=kind, initial=x0, problems=problems,
+                        checked=checked)

@@ -25,9 +25,19 @@ def _md(s: object) -> str:
     return str(s).replace("|", "\\|")
 
 
+def _md_text(text: object) -> str:
+    r"""Text as literal Markdown: one line, every mark that Markdown reads escaped.
+
+    >>> print(_md_text("<b>*x*</b>\n# y"))
+    \<b\>\*x\*\</b\> \# y
+    """
+    s = " ".join(str(text).splitlines())
+    return "".join("\\" + c if c in "\\`*_[]<>#|~&" else c for c in s)
+
+
 def render_markdown(rep: Mapping) -> str:
     """A short summary of a report record."""
-    lines = [f"# {rep.get('title', 'report')}", ""]
+    lines = [f"# {_md_text(rep.get('title', 'report'))}", ""]
     st = rep.get("statuses", {})
     n = rep.get("pairs_compared", 0)
     if n:
