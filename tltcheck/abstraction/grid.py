@@ -97,7 +97,10 @@ class Grid:
             raise InvalidArgument("cell sizes eta must be positive")
         if np.any(upper < lower):
             raise InvalidArgument("every upper bound must be at least the lower bound")
+        from ..limits import check_size
+
         faces = []
+        cells = 1
         for k in range(d):
             if align == "scots":
                 nl, n = scots_points(float(lower[k]), float(upper[k]), float(eta[k]))
@@ -117,6 +120,8 @@ class Grid:
                     base = None  # not aligned to multiples of eta/2: offset by lower
             else:
                 raise InvalidArgument(f"align must be 'tile' or 'scots', not {align!r}")
+            cells *= max(n, 1)
+            check_size("grid cells", cells, "max_cells")  # before the faces (and everything per cell) exist
             i = np.arange(n + 1, dtype=np.float64)
             if base is None:
                 f = lower[k] + i * eta[k]

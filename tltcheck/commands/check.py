@@ -20,12 +20,13 @@ import sys
 
 def register(sub) -> None:
     p = sub.add_parser("check", help="check the TLT controller's closed loop exactly, with witnesses")
-    p.add_argument("system", help="system file (tltcheck.cts/1 JSON), or a scenario: a name under corpus/scenarios/ "
-                                  "or a scenario file (the formula is then read by polarity)")
+    p.add_argument("system", help="system file (tltcheck.cts/1 JSON) or built-in system name, or a scenario: a "
+                                  "scenario file or built-in scenario name (the formula is then read by polarity)")
     p.add_argument("--formula", "-f", help="LTL formula (Spot syntax); for a scenario, default: its specification")
     p.add_argument("--solver", choices=["ours", "spot"], default="ours", help="solver of the exact winning set")
-    p.add_argument("--until", default="set", help="until variant: set | layered (default: set)")
-    p.add_argument("--selection", default="any", help="input selection: any | time-optimal | first (default: any)")
+    p.add_argument("--until", choices=["set", "layered"], default="set", help="until variant (default: set)")
+    p.add_argument("--selection", choices=["any", "time-optimal", "first", "lexicographic"], default="any",
+                   help="which inputs of the control set the closed loop may use (default: any: all of them)")
     p.add_argument("--json", action="store_true", help="print one JSON record")
     p.add_argument("--witness-dir", metavar="DIR", help="write one witness-<state>.json per violation into DIR")
     p.set_defaults(func=run_check)
@@ -48,6 +49,27 @@ def _ranges(states: list[int]) -> str:
     return ",".join(out) or "-"
 
 
+def _refuse_foreign_witnesses(directory: str, res) -> None:
+    """A reused --witness-dir must not mix witnesses of different runs: refuse one that holds
+    a witness of another formula, controller or system (same ones are overwritten)."""
+    from pathlib import Path
+
+    from ..errors import OutputError
+    from ..logic import canonical_text
+
+    mine = (canonical_text(res.formula), res.controller, res.system.to_dict())
+    for p in sorted(Path(directory).glob("witness-*.json")):
+        try:
+            data = json.loads(p.read_text(encoding="utf-8"))
+            theirs = (data.get("formula"), data.get("controller"), data.get("system"))
+        except (OSError, ValueError, RecursionError, AttributeError):
+            theirs = None
+        if theirs != mine:
+            what = f"formula {theirs[0]!r}" if theirs and theirs[0] != mine[0] else "another controller or system"
+            raise OutputError(f"{p}: --witness-dir already holds a witness of {what}; "
+                              "use an empty directory (witnesses of different runs would mix)")
+
+
 def run_check(args) -> int:
     import numpy as np
 
@@ -58,13 +80,17 @@ def run_check(args) -> int:
     from ..tlt.tree import build_tree
     from .core import load_target
 
-    system, f, where = load_target(args.system, args.formula)
+    from . import states_text
+
+    system, f, where = load_target(args.system, args.formula)  # a system file warns about its deadlocks
     ctrl = TreeController(system, f, until=args.until, selection=args.selection)
     root = np.asarray(build_tree(system, f).root, dtype=bool)
     exact = np.asarray(solve_game(system, f, solver=args.solver).winning, dtype=bool)
     # every state is checked (so certified ⊆ root is itself tested); witnesses only for the root
     res = check_closed_loop(system, f, ctrl, witness_starts=root)
     violating = np.flatnonzero(root & ~res.certified).tolist()
+    if args.witness_dir:
+        _refuse_foreign_witnesses(args.witness_dir, res)
     paths = res.write_witnesses(args.witness_dir, violating) if args.witness_dir else {}
     violations = []
     for x in violating:
@@ -86,20 +112,21 @@ def run_check(args) -> int:
         print(json.dumps(to_jsonable(record)))
     else:
         print(f"formula    {f}  (until={args.until}, selection={args.selection})")
-        print(f"root       {_ranges(record['root'])}")
-        print(f"certified  {_ranges(record['certified'])}")
-        print(f"exact      {_ranges(record['exact'])}")
+        shown_set = (lambda xs: states_text(system, xs) or "-") if system.state_names else _ranges
+        print(f"root       {shown_set(record['root'])}")
+        print(f"certified  {shown_set(record['certified'])}")
+        print(f"exact      {shown_set(record['exact'])}")
         print(f"closed loop: {res.stats['configurations']} configurations, "
               f"{res.stats['product_nodes']} product nodes")
         for v in violations:
-            path = " ".join(str(s["state"]) for s in v["prefix"])
+            path = states_text(system, [s["state"] for s in v["prefix"]])
             if v["kind"] == "lasso":
-                cyc = " ".join(str(s["state"]) for s in v["cycle"])
+                cyc = states_text(system, [s["state"] for s in v["cycle"]])
                 shown = f"{path} ({cyc})^w".strip()
             else:
                 shown = f"{path} stuck: {v['reason']}"
             where = f"  -> {v['witness']}" if "witness" in v else ""
-            print(f"violation from {v['initial']}: {v['kind']}: {shown}{where}")
+            print(f"violation from {system.state_name(v['initial'])}: {v['kind']}: {shown}{where}")
         if not violations:
             print("no violation: every root state is certified")
     return 1 if violations else 0
@@ -129,6 +156,8 @@ def run_replay(args) -> int:
         verdict = "replays and violates the formula" if rep.ok else "does NOT show a violation"
         print(f"{args.witness}: {rep.kind} witness from state {rep.initial} {verdict}"
               f" (controller {'checked' if rep.controller_checked else 'not rebuilt: system and formula only'})")
+        for c in rep.checked:
+            print(f"  checked: {c}")
         for p in rep.problems:
-            print(f"  {p}", file=sys.stdout)
+            print(f"  problem: {p}", file=sys.stdout)
     return 0 if rep.ok else 1
