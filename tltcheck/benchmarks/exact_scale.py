@@ -34,7 +34,7 @@ CASES = [
 QUICK_CASES = [("lane_change", "G !a3 & F a2", ("set", "any")), ("lane_change", "a1 U a2", ("layered", "time-optimal"))]
 STAGES = ("tree", "ours", "spot", "check", "check_per_configuration")
 #: Seconds a *before* stage (per-configuration check) may take.
-BEFORE_LIMIT_S = 600
+BEFORE_LIMIT_S = 300
 
 
 def _peak_mib() -> float:

@@ -240,14 +240,18 @@ MAX_WITNESSES = 200
 SPOT_CROSS_CHECK_BYTES = 50_000_000
 
 
-def _spot_game(system: CTS, text: str) -> tuple[Any, str]:
+#: Largest Spot arena solved to refute an over-claim (rare: worth a bigger arena).
+SPOT_REFUTATION_BYTES = 2_000_000_000
+
+
+def _spot_game(system: CTS, text: str, limit: int = SPOT_CROSS_CHECK_BYTES) -> tuple[Any, str]:
     """The game solved by Spot (arena kept, for refutations), or None and why not."""
     from ..exact.arena import arena_bytes_estimate
     from ..exact.automaton import translate
     from ..exact.game import solve_game
 
     need = arena_bytes_estimate(system, translate(system, spot.formula(text)))
-    if need > SPOT_CROSS_CHECK_BYTES:
+    if need > limit:
         return None, f"Spot's explicit arena would need about {need / 1e9:.1f} GB"
     return solve_game(system, spot.formula(text), solver="spot", keep_arena=True), ""
 
@@ -353,6 +357,12 @@ def compare_pair(system: CTS, formula: str | spot.formula, *, until: Sequence[st
     rec["over_claim"] = None
     if bad.any():
         x = int(np.flatnonzero(bad)[0])
+        if spot_game is None:
+            # an over-claim is refuted on Spot's arena even where the cross-check skipped it
+            spot_game, spot_note = _spot_game(system, text, SPOT_REFUTATION_BYTES)
+            if spot_game is not None:
+                rec["exact"]["spot_agrees"] = bool(np.array_equal(spot_game.winning, game.winning))
+                rec["exact"].pop("spot_skipped", None)
         oc: dict[str, Any] = {"states": mask_to_list(bad), "n": int(bad.sum()), "state": x,
                               "refutation": (refute_winning(system, text, x, spot_game) if spot_game is not None else
                                              {"game_says_losing": True, "refuted": False,
