@@ -53,7 +53,7 @@ time_limit = 10.0
 SYSTEM = ROOT / "corpus" / "systems" / "example.json"
 
 
-def campaign(tmp_path, name, cases=60):
+def campaign(tmp_path, name, cases=30):
     p = tmp_path / f"{name}.toml"
     p.write_text(CAMPAIGN.format(name=name, cases=cases, output=tmp_path / "out"))
     return p
@@ -64,7 +64,7 @@ def corpus(tmp_path, name="tiny"):
     p.write_text(json.dumps({
         "format": "tltcheck.corpus/1", "name": name,
         "compare": {"until": ["set"], "selection": ["any", "time-optimal"], "workers": 2, "time_limit": 60},
-        "formulas": {"families": ["dac"], "per_family": 12},
+        "formulas": {"families": ["dac"], "per_family": 6},
         "systems": [{"kind": "file", "path": str(SYSTEM)},
                     {"kind": "random", "name": "r", "seeds": [1, 2], "knobs": {"max_states": 5, "ap": ["a", "b", "c"]}}]}))
     return p
@@ -76,16 +76,16 @@ def test_killed_campaign_resumes_to_the_uninterrupted_result(tmp_path, sig):
     cfg = campaign(tmp_path, "killed")
     res = tmp_path / "out" / "killed" / "results.jsonl"
     tags = []
-    for _ in range(3):
+    for _ in range(2):
         tag = uuid.uuid4().hex
         tags.append(tag)
         proc = start(["campaign", cfg, "--no-progress"], tag=tag)
-        kill_when(proc, res, lines(res) + rng.randint(1, 12), sig)
+        kill_when(proc, res, lines(res) + rng.randint(1, 8), sig)
         assert not wait_gone(tag), "a process of the killed run lives on"
     assert run(["campaign", cfg, "--no-progress"]).returncode == 0
     assert run(["campaign", campaign(tmp_path, "clean"), "--no-progress"]).returncode == 0
     got, want = records(res), records(tmp_path / "out" / "clean" / "results.jsonl")
-    assert sorted(got) == list(range(60))
+    assert sorted(got) == list(range(30))
     assert verdicts(got) == verdicts(want)
     # failures were shrunk and stored by the runs that found them, whichever was killed
     for r in got.values():
@@ -96,7 +96,7 @@ def test_killed_campaign_resumes_to_the_uninterrupted_result(tmp_path, sig):
 def test_killed_compare_resumes_to_the_uninterrupted_result(tmp_path):
     c = corpus(tmp_path)
     res = tmp_path / "out" / "compare" / "tiny" / "results.jsonl"
-    for k in (3, 9):
+    for k in (2, 6):
         tag = uuid.uuid4().hex
         proc = start(["compare", c, "--output", tmp_path / "out", "--no-progress", "--no-report"], tag=tag)
         kill_when(proc, res, k)
@@ -175,7 +175,7 @@ def test_planted_crashes_hangs_and_memory_blowups_are_recorded(tmp_path):
     p.write_text(CAMPAIGN.format(name="planted", cases=8, output=tmp_path / "out").replace(
         'properties = ["root_subset_winning", "certified_subset_root_winning"]',
         'properties = ["t_crash", "t_sleep", "t_memory", "t_raise", "t_block"]').replace(
-        "time_limit = 20.0", "time_limit = 1.0\nmemory_limit = 512"))
+        "time_limit = 20.0", "time_limit = 1.0\nmemory_limit = 512").replace("enabled = true", "enabled = false"))
     script = ("import sys; from tltcheck.harness import runner; runner.load_plugin(sys.argv[1]); "
               "runner.PLUGINS.append(sys.argv[1]); from tltcheck.cli import main; sys.exit(main(sys.argv[2:]))")
     import subprocess

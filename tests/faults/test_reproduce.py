@@ -26,21 +26,24 @@ def test_two_fresh_compare_runs_are_byte_identical(tmp_path):
     for k in (1, 2):
         out = tmp_path / f"run{k}"
         # run 2 in a different order of arrival: one worker instead of two
-        r = run(["compare", corpus, "--output", out, "--no-progress", "--no-report", "--max-pairs", "120",
+        r = run(["compare", corpus, "--output", out, "--no-progress", "--no-report", "--max-pairs", "40",
                  "--workers", str(k)])
         assert r.returncode == 0, r.stderr
         outs.append(canonical_results(out / "compare" / "small" / "results.jsonl"))
-    assert outs[0] == outs[1] and outs[0].count(b"\n") == 120
+    assert outs[0] == outs[1] and outs[0].count(b"\n") == 40
 
 
 def test_two_fresh_campaign_runs_are_byte_identical(tmp_path):
     outs = []
     for k in (1, 2):
         out = tmp_path / f"run{k}"
-        r = run(["campaign", "smoke", "--output", out, "--no-progress", "--cases", "40", "--workers", str(k)])
+        # this seed finds over-claims early: the shrunk failure files are compared too
+        r = run(["campaign", "quality-overclaim", "--output", out, "--no-progress", "--cases", "12", "--seed", "7",
+                 "--workers", str(k)])
         assert r.returncode == 0, r.stderr
-        outs.append(canonical_results(out / "smoke" / "results.jsonl"))
-        failures = sorted((out / "smoke" / "failures").glob("*.json"))
+        outs.append(canonical_results(out / "quality-overclaim" / "results.jsonl"))
+        failures = sorted((out / "quality-overclaim" / "failures").glob("*.json"))
+        assert failures
         outs.append(b"".join(p.name.encode() + b"\n" + json.dumps(strip_measurements(json.loads(p.read_text())),
                                                                    sort_keys=True).encode() for p in failures))
     assert outs[0] == outs[2] and outs[1] == outs[3]

@@ -29,7 +29,8 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from ..harness.campaign import format_summary, load_config, read_results, replay_failure, run_campaign, summarize
+    from ..harness.campaign import format_summary, load_config, read_results, run_campaign, summarize
+    from ..harness.replay import replay_failure
     from ..errors import InvalidArgument
 
     if args.replay:

@@ -133,7 +133,8 @@ def run_check(args) -> int:
 
 
 def run_replay(args) -> int:
-    from ..harness.campaign import CASE_FORMAT, replay_failure
+    from ..harness.campaign import CASE_FORMAT
+    from ..harness.replay import replay_failure
     from ..harness.replay import replay_witness
     from ..errors import WitnessError
     from ..records import read_data_file

@@ -64,7 +64,7 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 import spot
 
 from ..errors import InvalidArgument, ScenarioError
-from ..logic import formula_size, parse
+from ..logic import formula_size
 from .properties import PROPERTIES, VIOLATED, CaseContext, PropertyResult, run_property
 from ..records import read_data_file, to_jsonable, write_json_atomic
 from .runner import CaseTimeout, ResultsStore, job_fingerprint, read_results, run_and_record
@@ -82,7 +82,6 @@ __all__ = [
     "run_campaign",
     "read_results",
     "summarize",
-    "replay_failure",
     "CASE_FORMAT",
     "UNTIL_VARIANTS",
     "SELECTIONS",
@@ -582,27 +581,10 @@ def run_campaign(cfg: CampaignConfig, *, scheduler: str | None = None, connect_t
     return summary
 
 
-# ------------------------------------------------------------------ replay
-def replay_failure(path: str | Path) -> dict:
-    """Re-run the property of a stored failing case; returns the new verdict record.
+def __getattr__(name: str):
+    # replay_failure lives with the other replays (harness/replay.py), which imports this module
+    if name == "replay_failure":
+        from .replay import replay_failure
 
-    Raises
-    ------
-    ScenarioError
-        if the file is not a readable ``tltcheck.campaign-case/1`` record.
-    """
-    path = Path(path)
-    data = read_data_file(path, ScenarioError, kind="json")
-    if not isinstance(data, dict) or data.get("format") != CASE_FORMAT:
-        raise ScenarioError(f"{path}: field 'format': expected {CASE_FORMAT!r}")
-    for k in ("property", "formula", "system"):
-        if k not in data:
-            raise ScenarioError(f"{path}: field {k!r}: missing required field")
-    if data["property"] not in PROPERTIES:
-        raise ScenarioError(f"{path}: field 'property': unknown property {data['property']!r}")
-    system = CTS.from_dict(data["system"], f"{path} (system)")
-    formula = parse(data["formula"], system.ap)
-    res = run_property(data["property"], CaseContext(system, formula), data.get("until"), data.get("selection"))
-    return {"file": str(path), "property": data["property"], "until": data.get("until"),
-            "selection": data.get("selection"), "formula": data["formula"], "states": system.n_states,
-            "recorded": data.get("result", {}).get("status"), "result": res.to_dict()}
+        return replay_failure
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -21,7 +21,7 @@ from ..exact.checker import replay_witness as _replay
 from ..protocol import Controller
 from ..system import CTS
 
-__all__ = ["controller_from_description", "replay_witness"]
+__all__ = ["controller_from_description", "replay_witness", "replay_failure"]
 
 
 def controller_from_description(description: Mapping, system: CTS, formula: spot.formula) -> Controller | None:
@@ -69,3 +69,35 @@ def replay_witness(witness: str | Path | Mapping, *, controller: Controller | No
     from the witness's description (:func:`controller_from_description`)
     unless one is given."""
     return _replay(witness, controller_from_description, controller=controller)
+
+
+def replay_failure(path: str | Path) -> dict:
+    """Re-run the property of a campaign's stored failing case (``tltcheck.campaign-case/1``)
+    on the case's own system and formula; returns the new verdict record.
+
+    Raises
+    ------
+    ScenarioError
+        if the file is not a readable ``tltcheck.campaign-case/1`` record.
+    """
+    from ..errors import ScenarioError
+    from ..logic import parse
+    from ..records import read_data_file
+    from .campaign import CASE_FORMAT
+    from .properties import PROPERTIES, CaseContext, run_property
+
+    path = Path(path)
+    data = read_data_file(path, ScenarioError, kind="json")
+    if not isinstance(data, dict) or data.get("format") != CASE_FORMAT:
+        raise ScenarioError(f"{path}: field 'format': expected {CASE_FORMAT!r}")
+    for k in ("property", "formula", "system"):
+        if k not in data:
+            raise ScenarioError(f"{path}: field {k!r}: missing required field")
+    if data["property"] not in PROPERTIES:
+        raise ScenarioError(f"{path}: field 'property': unknown property {data['property']!r}")
+    system = CTS.from_dict(data["system"], f"{path} (system)")
+    formula = parse(data["formula"], system.ap)
+    res = run_property(data["property"], CaseContext(system, formula), data.get("until"), data.get("selection"))
+    return {"file": str(path), "property": data["property"], "until": data.get("until"),
+            "selection": data.get("selection"), "formula": data["formula"], "states": system.n_states,
+            "recorded": data.get("result", {}).get("status"), "result": res.to_dict()}

@@ -48,6 +48,7 @@ import sys
 import threading
 import time
 import traceback
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
@@ -208,36 +209,29 @@ def hard_limit(job: Any) -> float:
     return job.time_limit + extra + max(5.0, 0.5 * job.time_limit)
 
 
-class _Daemonless:
-    """Let a daemonic process (a Dask worker under its nanny) start case processes.
+_daemon = {"lock": threading.Lock(), "depth": 0, "was": None}
 
-    The restriction exists because a daemon's children could outlive it; the
-    runner always kills its cases before returning, so it is lifted while
-    any runner of this process is running (Dask runs several chunks at once
-    in threads: a count, not a saved value, decides when it comes back).
-    """
 
-    _lock = threading.Lock()
-    _depth = 0
-    _was = None
+@contextmanager
+def _daemonless():
+    """Let a daemonic process (a Dask worker under its nanny) start case processes while a
+    runner runs: the runner kills its cases before returning. Dask runs chunks in threads,
+    so a count, not a saved value, decides when the flag comes back."""
+    import multiprocessing.process as mpp
 
-    def __enter__(self):
-        import multiprocessing.process as mpp
-
-        with _Daemonless._lock:
-            cfg = mpp.current_process()._config
-            if _Daemonless._depth == 0:
-                _Daemonless._was = cfg.get("daemon")
-                cfg["daemon"] = False
-            _Daemonless._depth += 1
-
-    def __exit__(self, *exc):
-        import multiprocessing.process as mpp
-
-        with _Daemonless._lock:
-            _Daemonless._depth -= 1
-            if _Daemonless._depth == 0:
-                mpp.current_process()._config["daemon"] = _Daemonless._was
+    cfg = mpp.current_process()._config
+    with _daemon["lock"]:
+        if _daemon["depth"] == 0:
+            _daemon["was"] = cfg.get("daemon")
+            cfg["daemon"] = False
+        _daemon["depth"] += 1
+    try:
+        yield
+    finally:
+        with _daemon["lock"]:
+            _daemon["depth"] -= 1
+            if _daemon["depth"] == 0:
+                cfg["daemon"] = _daemon["was"]
 
 
 class _Running:
@@ -327,7 +321,7 @@ def run_local(job: Any, indices: Iterable[int], on_result: Callable[[dict], None
     limit = hard_limit(job)
     running: list[_Running] = []
     exhausted = False
-    with _Daemonless():
+    with _daemonless():
         try:
             while True:
                 while not exhausted and len(running) < n_workers:
@@ -399,19 +393,11 @@ def run_dask(job: Any, indices: Sequence[int], on_result: Callable[[dict], None]
 
 # ----------------------------------------------------------------- results
 def read_results(path: str | Path, repair: bool = False) -> dict[int, dict]:
-    """The finished cases of a results file, by index.
+    """The finished cases of a results file, by index (an index written twice keeps its first record).
 
-    Only a torn *last* line (no newline: the run was killed while writing
-    it) is ignored, and with ``repair`` cut off so that appending continues
-    cleanly. Any other line that is not a record (corrupt JSON, no
-    ``index``) is an error naming the file and the line, and nothing is
-    changed. An index recorded twice (two runs wrote the file at once,
-    before the lock existed) keeps its first record.
-
-    Raises
-    ------
-    ScenarioError
-        for a corrupt line before the last.
+    Only a torn *last* line (no newline: a kill in mid-write) is ignored, and
+    with ``repair`` cut off. Any other line that is not a record is a
+    :class:`ScenarioError` naming the file and the line, and nothing is changed.
 
     Examples
     --------
@@ -488,17 +474,10 @@ def job_fingerprint(content: Any) -> str:
 class ResultsStore:
     """An output directory owned by one run: lock, metadata, fingerprinted records.
 
-    Parameters
-    ----------
-    directory : Path
-    meta_name : str
-        The metadata file (``campaign.json``, ``compare.json``).
-    fingerprint : str
-        :func:`job_fingerprint` of the job.
-    source : str
-        The configuration file, for messages.
-    owned : sequence of str
-        Glob patterns (relative to ``directory``) that ``fresh`` removes.
+    ``meta_name`` is the metadata file (``campaign.json``, ``compare.json``),
+    ``fingerprint`` the job's :func:`job_fingerprint`, ``source`` the
+    configuration file (for messages), ``owned`` the glob patterns
+    (relative to ``directory``) that ``fresh`` removes besides the results.
 
     Examples
     --------
