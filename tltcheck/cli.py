@@ -67,8 +67,9 @@ def main(argv: list[str] | None = None) -> int:
         try:
             tl = seconds_flag(args.time_limit, "--time-limit")
             ml = mib_flag(args.memory_limit, "--memory-limit")
-            if ml:
-                import spot  # noqa: F401  (the memory limit is on growth beyond the libraries, as in campaigns)
+            if ml:  # the memory limit is on growth beyond the libraries, as in campaigns
+                import scipy.sparse.csgraph  # noqa: F401
+                import spot  # noqa: F401
             return run_bounded(lambda: _dispatch(args), time_limit=tl, memory_limit=ml)
         except (ResourceLimitError, TltcheckError) as exc:
             print(f"tltcheck {args.command}: error: {exc}", file=sys.stderr)

@@ -200,12 +200,15 @@ def run_bounded(call: Callable[[], int], *, time_limit: float, memory_limit: int
             code = int(call() or 0)
         except SystemExit as exc:
             code = exc.code if isinstance(exc.code, int) else 1
-        except MemoryError:
-            print(f"tltcheck: error: out of memory (the limit is {memory_limit} MiB: raise it with --memory-limit; "
-                  "docs/limits.md)", file=sys.stderr)
+        except (MemoryError, ImportError, OSError) as exc:
+            # under an address-space limit a module that cannot be mapped is out of memory too
+            what = " ".join(str(exc).split())[:200]
+            bound = f" (the limit is {memory_limit} MiB: raise it with --memory-limit; docs/limits.md)" \
+                if memory_limit else ""
+            print(f"tltcheck: error: out of memory: {type(exc).__name__}: {what}{bound}", file=sys.stderr)
             code = 2
         except BaseException as exc:  # call() reports its own errors; this is what escaped it
-            print(f"tltcheck: error: {type(exc).__name__}: {exc}", file=sys.stderr)
+            print(f"tltcheck: error: {type(exc).__name__}: {' '.join(str(exc).split())[:200]}", file=sys.stderr)
             code = 70
         finally:
             try:
