@@ -133,6 +133,16 @@ def test_repr_is_short_and_svg_falls_back_without_graphviz(monkeypatch):
     monkeypatch.setattr(D.shutil, "which", lambda exe: None)
     svg = s._repr_svg_()
     assert svg.startswith("<svg") and "hall" in svg and "go" in svg and "without Graphviz" in svg
+    import xml.etree.ElementTree as ET
+
+    from tltcheck.tlt.tree import build_tree
+
+    tree_svg = build_tree(s, "(home U out) & F G out")._repr_svg_()
+    for text in (svg, tree_svg):  # well-formed SVG: one element per node and per edge
+        root = ET.fromstring(text)
+        assert root.tag.endswith("svg")
+    assert tree_svg.count("<ellipse") == 11 and "home U out" in tree_svg  # 7 distinct set nodes + 4 operators
+    assert len(repr(build_tree(s, "home U out"))) < 80
     dot = s.to_dot()
     assert '"hall\\n{home}"' in dot and 'label="go"' in dot
 
