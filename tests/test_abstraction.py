@@ -181,6 +181,11 @@ def test_representative_table_matches_direct_images():
     pairs = np.arange(grid.n_cells * len(inputs))
     (a1, b1), (a2, b2) = fast.images(pairs), slow.images(pairs)
     assert np.allclose(a1, a2, atol=1e-12) and np.allclose(b1, b2, atol=1e-12)
+    # per cell of a chunk's span (contiguous pairs, cut mid-cell) or per pair (scattered): the same numbers
+    rng = np.random.default_rng(5)
+    for part in (pairs[7:1000], rng.choice(pairs, 50, replace=False), pairs[:1], pairs[:0]):
+        a3, b3 = fast.images(part)
+        assert np.array_equal(a3, a1[part]) and np.array_equal(b3, b1[part])
 
 
 def test_nonfinite_image_is_an_error():

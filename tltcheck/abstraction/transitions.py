@@ -147,20 +147,32 @@ class _Imager:
 
     def images(self, pairs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         m = len(self.inputs)
-        cells, u = pairs // m, pairs % m
-        idx = self.grid.multi_index(cells)
+        cells = pairs // m
+        u = pairs - cells * m
         if self.table is None:
             self.n_model_rows += len(pairs)
-            _, _, a, b = self._direct(idx, u)
+            _, _, a, b = self._direct(self.grid.multi_index(cells), u)
             return a, b
-        cls = np.ravel_multi_index(tuple(idx[:, self.var].T), self.var_shape) if len(self.var) else np.zeros(len(pairs), np.int64)
-        row = cls * m + u
+        # what depends on the cell only (class, faces) is computed once per cell of
+        # the chunk's span and gathered per pair: the same numbers, m times fewer ops
+        c0 = int(cells.min()) if len(cells) else 0
+        span = int(cells.max()) - c0 + 1 if len(cells) else 0
+        if span <= len(pairs):
+            idx = self.grid.multi_index(np.arange(c0, c0 + span, dtype=np.int64))
+            at = cells - c0
+        else:  # scattered pairs: per pair
+            idx = self.grid.multi_index(cells)
+            at = np.arange(len(pairs))
+        cls = np.ravel_multi_index(tuple(idx[:, self.var].T), self.var_shape) if len(self.var) else np.zeros(len(idx), np.int64)
+        row = cls[at] * m + u
         a = self.table[0][row]
         b = self.table[1][row]
-        if len(self.inv):
-            lo, hi = self._faces(idx)
-            a[:, self.inv] += lo[:, self.inv]
-            b[:, self.inv] += hi[:, self.inv]
+        g = self.grid
+        for k in self.inv:
+            f = g.faces[k]
+            ik = idx[:, k]
+            a[:, k] += f[ik][at]
+            b[:, k] += f[ik + 1][at]
         return a, b
 
 
