@@ -527,15 +527,15 @@ class BoostConverter(GrowthBoundModel):
         return np.column_stack([x0, x1])
 
     def _affine(self, mats: np.ndarray, x: np.ndarray, c: np.ndarray | None, mode: np.ndarray) -> np.ndarray:
-        # y = mats[mode] @ x (+ c[mode]) row by row, written out: a 2x2 product is
-        # cheaper as four multiply-adds over columns than as a (BLAS) matmul
-        m = mats[mode]
+        # y = mats[mode] @ x (+ c[mode]) row by row, written out: each coefficient is
+        # taken from its 2-entry table (one per mode), contiguous, then multiply-adds
         x0, x1 = x[:, 0], x[:, 1]
         out = np.empty_like(x)
-        out[:, 0] = m[:, 0, 0] * x0 + m[:, 0, 1] * x1
-        out[:, 1] = m[:, 1, 0] * x0 + m[:, 1, 1] * x1
+        out[:, 0] = mats[:, 0, 0].take(mode) * x0 + mats[:, 0, 1].take(mode) * x1
+        out[:, 1] = mats[:, 1, 0].take(mode) * x0 + mats[:, 1, 1].take(mode) * x1
         if c is not None:
-            out += c[mode]
+            out[:, 0] += c[:, 0].take(mode)
+            out[:, 1] += c[:, 1].take(mode)
         return out
 
     def nominal(self, x, u):
