@@ -145,11 +145,32 @@ def test_new_fields_are_escaped_node_and_edge_labels_json_and_replay(tmp_path):
 CAMPAIGN_CASES = 30
 
 
+def test_campaign_cards_are_escaped():
+    from tltcheck.report.campaign import campaign_section
+
+    sys_ = {"format": "tltcheck.cts/1", "name": EVIL, "states": [EVIL, "s"], "inputs": [EVIL], "ap": [EVIL],
+            "labels": {EVIL: [1]}, "transitions": [[0, 0, [1]], [1, 0, [1]]]}
+    card = {"id": EVIL, "kind": "campaign", "verdict": "violated", "property": EVIL, "variants": [EVIL],
+            "formula": EVIL, "system": EVIL, "system_inline": sys_, "detail": {"state": 0, "states": [0]},
+            "original": {"formula": EVIL, "states": 3}, "shrink": {"evaluations": 2}, "cases": [1],
+            "file": EVIL, "replay": f"tltcheck replay {EVIL}"}
+    camp = {"cases": 1, "properties": {EVIL: {EVIL: {EVIL: 1}}}, "failures": [card], "distinct_failures": 1,
+            "failed_cases": 1, "seconds": {"n": 0}, "seconds_values": [], "worker_seconds": 0,
+            "cases_per_worker_second": None}
+    page = campaign_section(camp)
+    assert "<script" not in page.lower() and page.count("&lt;script&gt;alert(1)&lt;/script&gt;") >= 10
+
+
 def campaign_results(tmp_path):
     """A small campaign over the paper's rules, run in this process: some cases fail root ⊆ W."""
     from tltcheck.harness.campaign import load_config, run_campaign
 
-    cfg = load_config("corpus/campaigns/quality-overclaim.toml",
+    text = Path("corpus/campaigns/quality-overclaim.toml").read_text()
+    text = text.replace('properties = ["root_subset_winning"]',
+                        'properties = ["root_subset_winning", "certified_subset_root_winning"]')
+    assert "certified_subset_root_winning" in text
+    (tmp_path / "mini.toml").write_text(text)
+    cfg = load_config(tmp_path / "mini.toml",
                       {"name": "mini", "cases": CAMPAIGN_CASES, "workers": 1, "output": str(tmp_path)})
     run_campaign(cfg, progress=False)
     return tmp_path / "mini"
@@ -165,11 +186,21 @@ def test_campaign_report_matrix_failures_and_times(tmp_path):
     assert camp["properties"] == summary["properties"]  # the same counts as the campaign's own summary
     page = Path(out["html"]).read_text()
     assert '<table id="properties">' in page and "time per case" in page
-    if camp["failures"]:  # every shrunk failure: its graph, system JSON and the replay command of its file
-        f = camp["failures"][0]
+    # every shrunk failure: its graph, system JSON and the replay command of its stored case
+    assert camp["failures"] and camp["failed_cases"] == sum(len(f["cases"]) for f in camp["failures"])
+    for f in camp["failures"]:
         assert f["replay"] == f"tltcheck replay {f['file']}" and Path(f["file"]).exists()
         assert main(["replay", f["file"]]) == 0
-        assert f'id="w-{f["id"]}"' in page and "<svg" in page.split(f'id="w-{f["id"]}"')[1][:20000]
+        card = page.split(f'id="w-{f["id"]}"')[1].split("</section>")[0]
+        assert "<svg" in card and "&quot;transitions&quot;" in card and f"tltcheck replay {f['file']}" in card
+    # the findings matrix links each over-claiming cell to the shrunk, replayable case
+    cells = [c for row in rep["findings"].values() for c in row.values()
+             if c["smallest"] and c["smallest"]["verdict"] == "over-claims"]
+    assert cells
+    for c in cells:
+        linked = rep["witnesses"][c["smallest"]["witness"]]
+        assert linked["system_inline"] and linked["replay"].startswith("tltcheck replay ")
+        assert f'href="#w-{linked["id"]}"' in page and f'id="w-{linked["id"]}"' in page
 
 
 def test_bad_results_file_names_file_and_line(tmp_path):
