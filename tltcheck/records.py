@@ -21,7 +21,7 @@ import numpy as np
 
 from .errors import OutputError
 
-__all__ = ["to_jsonable", "read_data_file", "write_json_atomic", "write_text_atomic", "append_jsonl", "machine_info",
+__all__ = ["MEASURED_FIELDS", "strip_measurements", "to_jsonable", "read_data_file", "write_json_atomic", "write_text_atomic", "append_jsonl", "machine_info",
            "mask_to_list", "make_dir", "OutputError"]
 
 
@@ -97,6 +97,26 @@ def append_jsonl(path: str | Path, record: Any) -> None:
         raise _cannot_write(path, exc) from None
 
 
+#: Fields of a record that measure the run (time, machine, memory), not the case.
+MEASURED_FIELDS = frozenset({"seconds", "timings", "check_timings", "peak_mib", "peak_scope", "machine"})
+
+
+def strip_measurements(rec: Any) -> Any:
+    """``rec`` without the fields of :data:`MEASURED_FIELDS`, at any depth: what must be
+    the same on every run of a job.
+
+    Examples
+    --------
+    >>> strip_measurements({"index": 0, "seconds": 1.5, "exact": {"n": 2, "timings": {"solve": 0.1}}})
+    {'index': 0, 'exact': {'n': 2}}
+    """
+    if isinstance(rec, dict):
+        return {k: strip_measurements(v) for k, v in rec.items() if k not in MEASURED_FIELDS}
+    if isinstance(rec, list):
+        return [strip_measurements(v) for v in rec]
+    return rec
+
+
 def machine_info() -> dict:
     """What a benchmark record says about the machine it ran on."""
     import numpy
@@ -136,6 +156,8 @@ def write_text_atomic(path: str | Path, text: str) -> None:
     except OSError as exc:
         raise _cannot_write(path, exc) from None
     try:
+        # mkstemp makes the file 0600; a result file gets the mode any new file gets (0666 less the umask)
+        os.fchmod(fd, 0o666 & ~_umask())
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(text)
         os.replace(tmp, path)
@@ -143,8 +165,15 @@ def write_text_atomic(path: str | Path, text: str) -> None:
         if os.path.exists(tmp):
             os.unlink(tmp)
         if isinstance(exc, OSError):
+            # name the file asked for, not the temporary one
             raise _cannot_write(path, exc) from None
         raise
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
 
 
 def read_data_file(path: str | Path, error: type[Exception], kind: str | None = None) -> Any:
@@ -176,7 +205,15 @@ def read_data_file(path: str | Path, error: type[Exception], kind: str | None = 
             return json.loads(text)
         except json.JSONDecodeError as exc:
             raise error(f"{path}: not valid JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}") from None
+        except RecursionError:
+            raise error(f"{path}: not valid JSON: nested too deeply (docs/limits.md)") from None
+        except ValueError as exc:  # e.g. an integer of more than 4300 digits
+            raise error(f"{path}: not valid JSON: {exc}") from None
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
+        raise error(f"{path}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise error(f"{path}: not valid TOML: nested too deeply (docs/limits.md)") from None
+    except ValueError as exc:  # e.g. an integer of more than 4300 digits
         raise error(f"{path}: not valid TOML: {exc}") from None
