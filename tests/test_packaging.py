@@ -152,3 +152,18 @@ def test_without_the_dask_extra_scheduler_fails_in_one_line_naming_it(tmp_path, 
                  "--scheduler", "tcp://127.0.0.1:1"])
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and "pip install 'tltcheck[dask]'" in err, err
+
+
+def test_comparison_fingerprint_follows_file_content_not_location(tmp_path):
+    # the built-in corpus resolves to wherever the package lives; a resume must not depend on that
+    from tltcheck.harness.compare import CompareJob
+    from tltcheck.harness.corpus import load_corpus
+
+    fp = CompareJob(load_corpus("small")).fingerprint()
+    copy = tmp_path / "compare"
+    shutil.copytree(corpus_root() / "compare", copy)
+    shutil.copytree(corpus_root() / "systems", tmp_path / "systems")
+    assert CompareJob(load_corpus(copy / "small.toml")).fingerprint() == fp
+    sysfile = tmp_path / "systems" / "example.json"
+    sysfile.write_text(sysfile.read_text().replace('"b": [4]', '"b": [3]'))  # another system, same path
+    assert CompareJob(load_corpus(copy / "small.toml")).fingerprint() != fp

@@ -51,6 +51,7 @@ Examples
 
 from __future__ import annotations
 
+import hashlib
 import resource
 import sys
 import time
@@ -341,6 +342,20 @@ def compare_pair(system: CTS, formula: str | spot.formula, *, until: Sequence[st
 
 
 # -------------------------------------------------------------------- jobs
+def _content_spec(spec) -> dict:
+    """A system entry as the fingerprint sees it: a file by its content's hash, not by its path,
+    which depends on where the corpus lives (a checkout, or an installed package's data)."""
+    d = spec.to_dict()
+    path = d.get("params", {}).get("path")
+    if path is not None:
+        try:
+            digest = hashlib.sha256(Path(path).read_bytes()).hexdigest()
+        except OSError:
+            digest = f"unreadable:{path}"
+        d = {**d, "params": {**d["params"], "path": digest}}
+    return d
+
+
 class CompareJob:
     """A comparison run as a job of the runner (:mod:`tltcheck.harness.runner`).
 
@@ -386,7 +401,7 @@ class CompareJob:
         """Hash of the pairs and the variants (what decides the records), with the
         tltcheck and Spot versions (:func:`~tltcheck.harness.runner.job_fingerprint`)."""
         d = {"pairs": [(p.system, p.formula) for p in self.corpus.pairs()],
-             "systems": [s.to_dict() for s in self.corpus.systems], "until": self.until, "selection": self.selection}
+             "systems": [_content_spec(s) for s in self.corpus.systems], "until": self.until, "selection": self.selection}
         return job_fingerprint({"compare": d})
 
     def to_dict(self) -> dict:
