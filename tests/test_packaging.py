@@ -167,3 +167,30 @@ def test_comparison_fingerprint_follows_file_content_not_location(tmp_path):
     sysfile = tmp_path / "systems" / "example.json"
     sysfile.write_text(sysfile.read_text().replace('"b": [4]', '"b": [3]'))  # another system, same path
     assert CompareJob(load_corpus(copy / "small.toml")).fingerprint() != fp
+
+
+def test_off_a_terminal_no_progress_bar_and_a_rerun_says_it_resumes(tmp_path):
+    # stderr is a pipe here: tqdm's TTY detection must keep the bar (and its carriage returns) out
+    corpus = tmp_path / "tiny.toml"
+    corpus.write_text('format = "tltcheck.corpus/1"\nname = "tiny"\n[compare]\nuntil = ["set"]\n'
+                      'selection = ["any"]\nworkers = 1\n[[systems]]\nkind = "file"\n'
+                      f'path = "{resolve("system", "rooms")}"\nformulas = ["home U out", "F out", "G home"]\n')
+    cmd = [sys.executable, "-m", "tltcheck", "compare", str(corpus), "--output", str(tmp_path / "out"), "--no-report"]
+    first = subprocess.run(cmd + ["--max-pairs", "2"], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert first.returncode == 0, first.stderr
+    assert "\r" not in first.stderr and "resuming" not in first.stderr
+    assert "tiny: 2 of 3 pairs compared" in first.stdout
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert again.returncode == 0 and "tiny: resuming: 2 of 3 done" in again.stderr and "\r" not in again.stderr
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert "tiny: all 3 of 3 already done (--fresh starts over)" in done.stderr
+
+
+def test_public_names_resolve_and_import_stays_lazy():
+    for name in tltcheck.__all__:
+        assert getattr(tltcheck, name) is not None, name
+    # import tltcheck (and --version) load neither Spot nor the method nor the oracle
+    r = subprocess.run([sys.executable, "-c", "import sys, tltcheck; "
+                        "print(sorted(m for m in ('spot', 'tltcheck.tlt', 'tltcheck.exact', 'hypothesis') if m in sys.modules))"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0 and r.stdout.strip() == "[]", r.stdout + r.stderr
