@@ -75,7 +75,7 @@ __all__ = [
 #: case starts from the same, already-imported state).
 PRELOAD = ("numpy", "scipy.sparse", "spot", "tltcheck.harness.campaign", "tltcheck.harness.compare",
            "tltcheck.harness.properties", "tltcheck.exact.checker", "tltcheck.exact.game", "tltcheck.tlt.tree",
-           "tltcheck.tlt.controller")
+           "tltcheck.tlt.controller", "tltcheck.harness.warmup")
 
 
 #: Modules every case process imports before it builds its job, e.g. to
@@ -266,7 +266,8 @@ class _Running:
         """The case's record once it is final (done, dead or past its deadline), else None."""
         rec = self._drain()
         if rec is not None:
-            self.proc.join(timeout=5)
+            # everything the case writes (failure files) is written before its record is sent:
+            # no need to wait for the process to wind down
             self.kill()
             return rec
         if not self.proc.is_alive():
