@@ -366,3 +366,18 @@ def test_21_a_reused_witness_dir_does_not_mix_formulas(tmp_path, capsys):
     line = one_line_error(capsys, ["check", SYSTEM, "-f", "F G a", "--witness-dir", d])
     assert "--witness-dir already holds a witness of formula 'GFa'" in line
     assert sorted(p.name for p in d.iterdir()) == before
+
+
+def test_memory_limit_under_a_lower_hard_limit_from_the_shell():
+    """``ulimit -v`` in the shell sets a hard limit the process cannot raise:
+    limit_memory must keep it instead of failing with 'not allowed to raise
+    maximum limit'."""
+    import subprocess
+    import sys
+
+    code = ("import resource; from tltcheck.limits import limit_memory; "
+            "resource.setrlimit(resource.RLIMIT_AS, (6 * 2**30, 6 * 2**30)); "
+            "limit_memory(10**6); print(resource.getrlimit(resource.RLIMIT_AS))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == f"({6 * 2**30}, {6 * 2**30})"

@@ -124,7 +124,12 @@ def limit_memory(mib: int) -> None:
     with open("/proc/self/statm") as fh:
         base = int(fh.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
     lim = base + mib * 2**20
-    resource.setrlimit(resource.RLIMIT_AS, (lim, lim))
+    # only the soft limit: a hard limit set by the shell (ulimit -v) cannot be
+    # raised, and a lower one already binds
+    _, hard = resource.getrlimit(resource.RLIMIT_AS)
+    if hard != resource.RLIM_INFINITY:
+        lim = min(lim, hard)
+    resource.setrlimit(resource.RLIMIT_AS, (lim, hard))
 
 
 def die_with_parent(parent_pid: int | None = None) -> None:
