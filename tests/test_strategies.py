@@ -185,3 +185,14 @@ def test_bad_formula_knobs_raise_at_once():
     assert f.kind() == spot.op_ap
     with pytest.raises(InvalidArgument, match="cycle"):
         tst.lasso_words(("a",), max_cycle=0)
+
+
+def test_randltl_priorities_survive_repeated_draws():
+    """Regression: Spot's randltl tokenises its priorities string in place; the
+    same string handed to every case of a campaign was corrupted after the
+    first draw and the second failed with "failed to parse LTL priorities"."""
+    from tltcheck.harness.strategies import RandomSource, draw_randltl
+
+    p = "".join(["U=3,", "G=1,", "xor=0"])  # a fresh (not interned) string, like one read from TOML
+    got = [draw_randltl(RandomSource.for_case(1, i), priorities=p) for i in range(3)]
+    assert p == "U=3,G=1,xor=0" and len(got) == 3

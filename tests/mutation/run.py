@@ -155,7 +155,7 @@ def _env(scratch: Path) -> dict:
     return env
 
 
-_FAILED = re.compile(r"^(FAILED|ERROR) (\S+)")
+_FAILED = re.compile(r"^(FAILED|ERROR) (.+?)(?: - |$)")
 
 
 def run_tier(scratch: Path, timeout: float, pytest_args: list[str]) -> tuple[str, float, str, list[str]]:
