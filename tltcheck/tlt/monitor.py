@@ -17,13 +17,14 @@ on their syntax. Spot's LTL simplifier is offered as the named option
 Examples
 --------
 >>> import spot
+>>> from tltcheck.logic import canonical_text   # str() orders & by creation: process-dependent
 >>> mon = Monitor()
 >>> psi = spot.formula("(a U b) & G c")
->>> str(mon.progress(psi, {"a", "c"}))
+>>> canonical_text(mon.progress(psi, {"a", "c"}))
 '(a U b) & Gc'
->>> str(mon.progress(psi, {"b", "c"}))
+>>> canonical_text(mon.progress(psi, {"b", "c"}))
 'Gc'
->>> str(mon.progress(psi, {"b"}))
+>>> canonical_text(mon.progress(psi, {"b"}))
 '0'
 """
 
