@@ -9,18 +9,25 @@ import time
 
 #: ``--semantics`` values of ``solve-scenario``.
 SEMANTICS = ("tltcheck", "scots")
+#: ``simulate``'s choices (tltcheck.abstraction.simulation's SELECTION_RULES, DISTURBANCE_RULES and the
+#: controller's UNTIL_VARIANTS; tests/test_cli_help.py checks they agree)
+SIM_SELECTIONS = ("random", "first", "last")
+SIM_DISTURBANCES = ("uniform", "vertices", "zero")
+UNTIL = ("set", "layered")
+SCENARIO_HELP = "scenario file, or a built-in scenario by name (tltcheck corpus list --kind scenario)"
+NO_CACHE_HELP = "rebuild the abstraction instead of loading it from the cache (tltcheck cache info), and do not store it"
 
 
 def register(sub) -> None:
     p = sub.add_parser("abstract", help="build (or load from the cache) a scenario's abstraction and print its size")
-    p.add_argument("scenario", help="scenario file, or a name under corpus/scenarios/")
-    p.add_argument("--no-cache", action="store_true", help="rebuild, and do not store the result")
+    p.add_argument("scenario", help=SCENARIO_HELP)
+    p.add_argument("--no-cache", action="store_true", help=NO_CACHE_HELP)
     p.add_argument("--out", help="also save the abstraction to this .npz path (plus its .json sidecar)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=run_abstract)
 
     p = sub.add_parser("solve-scenario", help="winning set of a scenario's specification on its abstraction")
-    p.add_argument("scenario")
+    p.add_argument("scenario", help=SCENARIO_HELP)
     p.add_argument("--engine", choices=("tlt", "automaton"), default="tlt",
                    help="tlt: the tree's root set; automaton: the exact parity-game winning set")
     p.add_argument("--formula", help="another formula over the scenario's regions (default: its specification)")
@@ -28,22 +35,25 @@ def register(sub) -> None:
                    help="tltcheck (default): docs/semantics.md, leaves cut to Live, so a run must be able to "
                         "continue forever; scots: as SCOTS v0.2 solves its games, no Live cut (reaching the "
                         "target ends the obligation; safety is the largest controlled invariant subset); tlt engine only")
-    p.add_argument("--no-cache", action="store_true")
+    p.add_argument("--no-cache", action="store_true", help=NO_CACHE_HELP)
     p.add_argument("--json", action="store_true", help="print a JSON record with the winning cells")
     p.set_defaults(func=run_solve)
 
     p = sub.add_parser("simulate", help="run the TLT controller of a formula on the true dynamics")
-    p.add_argument("scenario")
+    p.add_argument("scenario", help=SCENARIO_HELP)
     p.add_argument("--formula", help="formula over the scenario's regions (default: its specification)")
-    p.add_argument("--realizations", type=int, default=1)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--steps", type=int, default=200)
+    p.add_argument("--realizations", type=int, default=1, help="number of disturbance realizations (default 1)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the first realization; realization i uses seed+i (default 0)")
+    p.add_argument("--steps", type=int, default=200, help="step budget of each realization (default 200)")
     p.add_argument("--x0", help="start point, comma-separated (default: the scenario's first initial point)")
-    p.add_argument("--selection", default="random", help="input selection rule: random, first, last")
-    p.add_argument("--disturbance", default="uniform", help="uniform, vertices or zero")
-    p.add_argument("--until", default="set", help="TLT until variant (set or layered)")
+    p.add_argument("--selection", choices=SIM_SELECTIONS, default="random",
+                   help="which input of the control set the simulation applies (default: random)")
+    p.add_argument("--disturbance", choices=SIM_DISTURBANCES, default="uniform",
+                   help="how the disturbance is drawn from its box: uniform, its vertices, or zero (default: uniform)")
+    p.add_argument("--until", choices=UNTIL, default="set", help="TLT until variant (default: set)")
     p.add_argument("--out", help="write the runs to this JSON file (default: reports/simulations/SCENARIO.json)")
-    p.add_argument("--no-cache", action="store_true")
+    p.add_argument("--no-cache", action="store_true", help=NO_CACHE_HELP)
+    p.add_argument("--json", action="store_true", help="print the summary as a JSON record")
     p.set_defaults(func=run_simulate)
 
 
@@ -51,9 +61,9 @@ def _load(name: str, no_cache: bool):
     from ..abstraction.scenario import load_scenario, resolve_scenario
 
     sc = load_scenario(resolve_scenario(name))
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     ab, cached = sc.abstraction(use_cache=not no_cache)
-    return sc, ab, cached, time.perf_counter() - t0
+    return sc, ab, cached, time.perf_counter() - t0, time.process_time() - c0
 
 
 def _peak_mib() -> float:
@@ -61,7 +71,7 @@ def _peak_mib() -> float:
 
 
 def run_abstract(args) -> int:
-    sc, ab, cached, secs = _load(args.scenario, args.no_cache)
+    sc, ab, cached, secs, _ = _load(args.scenario, args.no_cache)
     if args.out:
         ab.save(args.out)
     rec = {"scenario": sc.name, **ab.summary(), "cached": cached, "seconds": round(secs, 3),
@@ -117,7 +127,7 @@ def run_solve(args) -> int:
     from ..errors import ScenarioError
     from ..records import to_jsonable
 
-    sc, ab, cached, t_abs = _load(args.scenario, args.no_cache)
+    sc, ab, cached, t_abs, c_abs = _load(args.scenario, args.no_cache)
     text = args.formula or sc.formula
     if not text:
         raise ScenarioError(f"{sc.source}: field 'specification.formula': none given (use --formula)")
@@ -126,9 +136,9 @@ def run_solve(args) -> int:
         from ..errors import InvalidArgument
 
         raise InvalidArgument(f"--semantics {args.semantics} is only defined for --engine tlt")
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     win = np.asarray(solve(ab.system, f, args.engine, args.semantics), dtype=bool)
-    t_solve = time.perf_counter() - t0
+    t_solve, c_solve = time.perf_counter() - t0, time.process_time() - c0
     cells = np.flatnonzero(win[: ab.n_cells])
     init = ab.quantize(sc.initial).tolist() if sc.initial else []
     target = target_mask(ab.system, f)
@@ -142,6 +152,7 @@ def run_solve(args) -> int:
         "initial_cells": init,
         "initial_winning": [bool(win[c]) for c in init],
         "abstraction_seconds": round(t_abs, 3), "cached": cached, "solve_seconds": round(t_solve, 3),
+        "abstraction_cpu_seconds": round(c_abs, 3), "solve_cpu_seconds": round(c_solve, 3),
         "peak_rss_mib": round(_peak_mib(), 1), "key": ab.key,
     }
     if args.json:
@@ -167,7 +178,7 @@ def run_simulate(args) -> int:
 
     if args.realizations < 1 or args.steps < 1 or args.seed < 0:
         raise InvalidArgument("--realizations and --steps must be at least 1, --seed at least 0")
-    sc, ab, cached, _ = _load(args.scenario, args.no_cache)
+    sc, ab, cached, _, _ = _load(args.scenario, args.no_cache)
     text = args.formula or sc.formula
     if not text:
         raise ScenarioError(f"{sc.source}: field 'specification.formula': none given (use --formula)")
@@ -188,12 +199,16 @@ def run_simulate(args) -> int:
     for r in runs:
         stops[r.stop] = stops.get(r.stop, 0) + 1
     out = Path(args.out) if args.out else Path("reports") / "simulations" / f"{sc.name}.json"
-    write_json_atomic(out, {
+    head = {
         "scenario": sc.name, "formula": text, "polarized": str(f), "x0": x0, "seed": args.seed,
         "selection": args.selection, "disturbance": args.disturbance, "until": args.until,
         "in_root": bool(ctrl.root[ab.quantize([x0])[0]]), "stops": stops,
         "abstraction_violations": sum(len(r.abstraction_violations) for r in runs),
-        "runs": [r.to_dict() for r in runs],
-    }, indent=None)
-    print(f"{sc.name}: {len(runs)} runs of {text!r} from {x0}: {stops}; written {out}")
+    }
+    write_json_atomic(out, {**head, "runs": [r.to_dict() for r in runs]}, indent=None)
+    if args.json:
+        print(json.dumps({**head, "written": str(out)}))
+    else:
+        print(f"{sc.name}: {len(runs)} runs of {text!r} from {x0}: "
+              f"{', '.join(f'{k} {v}' for k, v in sorted(stops.items()))}; written {out}")
     return 0
