@@ -25,7 +25,7 @@ from tltcheck.tlt.controller import TreeController
 from tltcheck.tlt.tree import TreeBuilder
 
 UNTILS = ("set", "layered")
-SELECTIONS = ("any", "time-optimal", "first")
+SELECTIONS = ("any", "time-optimal", "first", "lexicographic")
 
 small_cases = tst.cases(tst.systems(max_states=5, max_inputs=3, max_successors=2, deadlock_rate=0.15),
                         lambda ap: tst.formulas(ap, max_size=8))
@@ -152,7 +152,11 @@ class BestCaseCosts(TreeController):
 
 
 class LayeredWithoutProgress(TreeController):
-    """Claims ``layered`` but lets the until stay in R (the set variant's T)."""
+    """Claims ``layered`` but lets the until stay in R (the set variant's T).
+    Per configuration only: the checker then builds the closed loop through
+    :meth:`control`, which this class overrides."""
+
+    offered_mask = None  # no bulk interface
 
     def _cset(self, n, x):
         if n.kind == "until" and n.set[x] and not n.children[1].set[x]:

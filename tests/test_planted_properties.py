@@ -106,7 +106,21 @@ def relabel_matches_fresh_builder(monkeypatch):
         "relabelling": lambda how: how.endswith("counts kept")}
 
 
-PLANTED = {f.__name__: f for f in (
+class BulkLeafOffersEveryAdmissible(TreeController):
+    """Right per configuration; its bulk path offers every admissible input at a leaf."""
+
+    def _cset_all(self, n):
+        if n.kind == "leaf":
+            return self.system.admissible & n.set[:, None]
+        return super()._cset_all(n)
+
+
+def bulk_matches_per_configuration(monkeypatch):
+    ctx = planted(LEAF_INTO_DEADLOCK, "set", "any", BulkLeafOffersEveryAdmissible)
+    return run_property("bulk_matches_per_configuration", ctx, "set", "any"), {}
+
+
+PLANTED = {f.__name__: f for f in (bulk_matches_per_configuration, 
     root_subset_winning, certified_subset_root_winning, root_equals_winning_exact, progression_matches_rebuild,
     witnesses_replay, universal_mc_existential, control_sets_match_reference, time_optimal_cost_matches_reference,
     certified_equals_root_on_exact_fragment, relabel_matches_fresh_builder)}

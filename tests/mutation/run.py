@@ -158,10 +158,25 @@ def _env(scratch: Path) -> dict:
 _FAILED = re.compile(r"^(FAILED|ERROR) (.+?)(?: - |$)")
 
 
+#: Test files run first (then the rest of the tier, each file once): the
+#: property tests against naive references and the planted cases kill most
+#: mutants within seconds, so a killed mutant does not wait for the whole tier.
+FIRST = ("tests/test_exactness.py", "tests/test_planted_properties.py", "tests/test_acceptance.py",
+         "tests/test_operators.py", "tests/test_tree.py", "tests/test_controller.py", "tests/test_monitor.py",
+         "tests/test_logic.py", "tests/test_game.py", "tests/test_checker.py", "tests/test_properties.py",
+         "tests/test_abstraction.py")
+
+
+def _paths(scratch: Path, pytest_args: list[str]) -> list[str]:
+    if any(not a.startswith("-") for a in pytest_args):
+        return []  # the caller chose what to run
+    return [p for p in FIRST if (scratch / p).is_file()] + ["tests", "tltcheck"]
+
+
 def run_tier(scratch: Path, timeout: float, pytest_args: list[str]) -> tuple[str, float, str, list[str]]:
     """Run the fast tier in ``scratch``: (status, seconds, first failing test, last lines)."""
     cmd = [sys.executable, "-m", "pytest", "-m", "not slow", "-x", "-q", "--ignore=tests/mutation",
-           "-p", "no:cacheprovider", *pytest_args]
+           "-p", "no:cacheprovider", *pytest_args, *_paths(scratch, pytest_args)]
     t0 = time.perf_counter()
     try:
         proc = subprocess.run(cmd, cwd=scratch, env=_env(scratch), capture_output=True, text=True, timeout=timeout)

@@ -27,7 +27,7 @@ name                               controller  checks
                                                and the selected inputs equal a naive
                                                docs/semantics.md §5
 ``certified_equals_root_on_exact`` yes         ``certified = root = W`` on exact
-``_fragment``                                  combinations, layered variant
+``_fragment``                                  combinations (layered, or time-optimal)
 ``relabel_matches_fresh_builder``  no          after relabelling (counts kept, or not),
                                                every node's set and control set equal a
                                                fresh builder's
@@ -250,7 +250,8 @@ def _exact_shape(g: spot.formula) -> bool:
 
 def exact_combination(formula: str | spot.formula) -> bool:
     """Whether ``certified = root = W`` is a theorem for ``formula`` under the
-    ``layered`` variant (docs/testing.md, "the exact fragment").
+    ``layered`` variant, or the ``set`` variant with the ``time-optimal``
+    selection (docs/testing.md, "Where certified = root = W is a theorem").
 
     True when the tree form is a ``&``/``|`` combination of state formulas
     and of *one* temporal subformula (possibly repeated) of the shapes
@@ -536,6 +537,8 @@ def control_sets_match_reference(ctx: CaseContext, until: str = "set", selection
     c = ctx.controller(until, selection)
     ref = _reference(ctx)
     configs, truncated = _closed_loop_configurations(ctx, c)
+    bulk = callable(getattr(c, "offered_mask", None))  # the checker's closed loop reads this path
+    priority = tuple(getattr(c, "priority", ()) or ())
     tasks = set()
     for x, task in configs:
         tasks.add(task)
@@ -544,12 +547,13 @@ def control_sets_match_reference(ctx: CaseContext, until: str = "set", selection
         cset = _mask_list(c.control_set(x, task))
         want_cset = sorted(ref.control_set(task, x, until))
         offered = c.control(x, task).tolist()
-        want_offered = sorted(ref.selected(task, x, until, selection))
-        if in_root != want_root or cset != want_cset or offered != want_offered:
+        want_offered = sorted(ref.selected(task, x, until, selection, priority))
+        offered_bulk = _mask_list(c.offered_mask(task)[x]) if bulk else offered
+        if in_root != want_root or cset != want_cset or offered != want_offered or offered_bulk != want_offered:
             return PropertyResult(name, VIOLATED, until, selection, witness={
                 "state": x, "task": str(task), "in_root": in_root, "reference_in_root": want_root,
                 "control_set": cset, "reference_control_set": want_cset,
-                "offered": offered, "reference_offered": want_offered})
+                "offered": offered, "offered_bulk": offered_bulk, "reference_offered": want_offered})
     return PropertyResult(name, HOLDS, until, selection, detail={
         "configurations": len(configs), "tasks": len(tasks), "truncated": truncated})
 
@@ -654,7 +658,8 @@ def relabel_matches_fresh_builder(ctx: CaseContext, until=None, selection=None) 
                         want.reach is not None and not np.array_equal(have.reach.layer, want.reach.layer)):
                     problem = {"relabelled_layers": None if have.reach is None else have.reach.layer.tolist(),
                                "fresh_layers": None if want.reach is None else want.reach.layer.tolist()}
-                else:
+                elif want is fresh_nodes[0]:
+                    # the top's control set recurses through every subtree that holds x
                     for u, (c_got, c_fresh) in ctls.items():
                         for x in range(s.n_states):
                             a, b = c_got.control_set(x, want.formula), c_fresh.control_set(x, want.formula)

@@ -39,7 +39,7 @@ from typing import Iterable
 
 import spot
 
-from ..logic import to_tree_form
+from ..logic import canonical_text, to_tree_form
 from ..system import CTS
 
 __all__ = ["NaiveTree", "INF", "holds"]
@@ -224,8 +224,22 @@ class NaiveTree:
             out.append(max((lay.get(y, INF) for y in succ), default=INF) if succ else INF)
         return out
 
-    def selected(self, f: spot.formula | str, x: int, until: str, selection: str) -> set[int]:
-        """The inputs a selection keeps from ``C_f(x)``."""
+    def conjuncts(self, f: spot.formula | str, priority: Iterable[str] = ()) -> list[spot.formula]:
+        """The top-level conjuncts of ``f`` in ``lexicographic`` order: those
+        named in ``priority`` (canonical text) first, in its order, then the
+        others by canonical text; a formula that is no temporal conjunction is
+        its own single conjunct."""
+        f = self._f(f)
+        if f.is_boolean() or f.kind() != spot.op_And:
+            return [f]
+        rank: dict[str, int] = {}
+        for text in priority:
+            rank.setdefault(text, len(rank))
+        return sorted(f, key=lambda g: (rank.get(canonical_text(g), len(rank)), canonical_text(g)))
+
+    def selected(self, f: spot.formula | str, x: int, until: str, selection: str,
+                 priority: Iterable[str] = ()) -> set[int]:
+        """The inputs a selection keeps from ``C_f(x)`` (``priority``: for ``lexicographic``)."""
         cs = self.control_set(f, x, until)
         if selection == "any" or not cs:
             return cs
@@ -235,4 +249,11 @@ class NaiveTree:
             c = self.costs(f, x, until)
             best = min(c[u] for u in cs)
             return {u for u in cs if c[u] == best}
+        if selection == "lexicographic":
+            keep = set(cs)
+            for g in self.conjuncts(f, priority):
+                c = self.costs(g, x, until)
+                best = min(c[u] for u in keep)
+                keep = {u for u in keep if c[u] == best}
+            return keep
         raise ValueError(f"unknown selection {selection!r}")
