@@ -1,9 +1,9 @@
 """``tltcheck bench exactness-cost``: what the exactness properties add per case.
 
 The cases of the ``exactness`` campaign (the default profile), each
-evaluated twice in the same process — with the property set of the
-campaigns before the exactness properties, and with every registered
-property — each time on a fresh :class:`~tltcheck.harness.properties.CaseContext`
+evaluated twice in the same process — with every registered property
+but the four exactness properties, and with every registered property —
+each time on a fresh :class:`~tltcheck.harness.properties.CaseContext`
 (so nothing is shared between the two), alternating which goes first so
 that the machine's load drifts equally over both. Reported: seconds per case
 for each set, their ratio, and the statuses the full set gave.
@@ -16,9 +16,9 @@ from collections import Counter
 
 from . import benchmark
 
-#: The default property set before the exactness properties were added.
-OLD_PROPERTIES = ("root_subset_winning", "certified_subset_root_winning", "root_equals_winning_exact",
-                  "progression_matches_rebuild", "witnesses_replay", "universal_mc_existential")
+#: The exactness properties whose cost is measured.
+EXACTNESS_PROPERTIES = ("control_sets_match_reference", "time_optimal_cost_matches_reference",
+                        "certified_equals_root_on_exact_fragment", "relabel_matches_fresh_builder")
 
 
 def _evaluate(case, runs) -> tuple[float, list[dict]]:
@@ -32,14 +32,14 @@ def _evaluate(case, runs) -> tuple[float, list[dict]]:
 
 @benchmark("exactness-cost")
 def exactness_cost(quick: bool = False) -> dict:
-    """Seconds per case: the old default property set against all properties (same cases, same run)."""
+    """Seconds per case: the default property set without and with the exactness properties (same cases, same run)."""
     from ..harness.campaign import _runs, generate_case, load_config
     from ..harness.properties import PROPERTIES
     from ..resources import resolve
 
     cfg = load_config(resolve("campaign", "exactness"))
     n = 60 if quick else 400
-    old_runs = [r for r in _runs(cfg) if r[0] in OLD_PROPERTIES]
+    old_runs = [r for r in _runs(cfg) if r[0] not in EXACTNESS_PROPERTIES]
     all_runs = _runs(cfg)
     t_old = t_all = 0.0
     statuses: Counter = Counter()
@@ -54,7 +54,7 @@ def exactness_cost(quick: bool = False) -> dict:
         t_old += a
         t_all += b
         statuses.update(f"{r['property']}:{r['status']}" for r in recs)
-    return {"cases": n, "campaign": cfg.name, "old_properties": list(OLD_PROPERTIES),
+    return {"cases": n, "campaign": cfg.name, "old_properties": sorted({r[0] for r in old_runs}),
             "all_properties": list(PROPERTIES), "old_s_per_case": round(t_old / n, 4),
             "all_s_per_case": round(t_all / n, 4), "ratio": round(t_all / t_old, 3) if t_old else None,
             "statuses": dict(sorted(statuses.items()))}
