@@ -71,11 +71,22 @@ def pattern_family(family: str, limit: int = 0) -> list[tuple[str, spot.formula]
     if not const.startswith("LTL_") or not hasattr(sgen, const):
         raise InvalidArgument(f"unknown pattern family {family!r}; known: {', '.join(FAMILIES)} "
                               "or a spot.gen LTL_* name")
+    from ..limits import check_size
+    from ..limits import limit as size_limit
+
     pid = getattr(sgen, const)
     label = sgen.ltl_pattern_name(pid)
+    most = size_limit("max_family")
+    check_size(f"formulas of family {family!r}", limit, "max_family")
+    if not limit and sgen.ltl_pattern_max(pid) == 0:  # LTL_AND_F, ...: a family without end
+        raise InvalidArgument(f"pattern family {family!r} has no last formula: give per_family "
+                              f"(at most {most}: TLTCHECK_MAX_FAMILY; docs/limits.md)")
     out = []
     i = 1
     while not limit or i <= limit:
+        if i > most:
+            raise InvalidArgument(f"pattern family {family!r} has more than {most} formulas: give per_family "
+                                  "(at most TLTCHECK_MAX_FAMILY; docs/limits.md)")
         try:
             f = sgen.ltl_pattern(pid, i)
         except (RuntimeError, ValueError, IndexError):

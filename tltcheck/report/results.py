@@ -32,12 +32,17 @@ def load_results(paths: Iterable[str | Path]) -> list[dict]:
         naming the file, when it is missing or a line is not a result record.
     """
     out: list[dict] = []
+    seen_files: set[Path] = set()
     for p in paths:
         path = Path(p)
         if path.is_dir():
             path = path / "results.jsonl"
         if not path.exists():
             raise ScenarioError(f"{path}: no such results file")
+        if path.resolve() in seen_files:  # the same file named twice is read once
+            continue
+        seen_files.add(path.resolve())
+        seen_index: set = set()
         try:
             lines = path.read_bytes().split(b"\n")
         except OSError as exc:
@@ -51,10 +56,14 @@ def load_results(paths: Iterable[str | Path]) -> list[dict]:
                 continue
             try:
                 rec = json.loads(line)
-            except ValueError:
+            except (ValueError, RecursionError):
                 raise ScenarioError(f"{path}: line {n}: not valid JSON") from None
             if not isinstance(rec, dict) or "index" not in rec or "status" not in rec:
                 raise ScenarioError(f"{path}: line {n}: field 'index'/'status': not a result record")
+            key = json.dumps(rec["index"])
+            if key in seen_index:  # written twice (two runs at once, before the lock): counted once
+                continue
+            seen_index.add(key)
             rec["_source"] = str(path)
             rec["_line"] = n
             rec["_kind"] = "compare" if "runs" in rec or "system_kind" in rec else "campaign"
