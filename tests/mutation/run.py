@@ -168,9 +168,15 @@ FIRST = ("tests/test_exactness.py", "tests/test_planted_properties.py", "tests/t
 
 
 def _paths(scratch: Path, pytest_args: list[str]) -> list[str]:
+    """Every test file of the tier, those of :data:`FIRST` first. Files, not
+    folders: pytest runs a folder argument in its own order, swallowing the
+    files named before it."""
     if any(not a.startswith("-") for a in pytest_args):
         return []  # the caller chose what to run
-    return [p for p in FIRST if (scratch / p).is_file()] + ["tests", "tltcheck"]
+    first = [p for p in FIRST if (scratch / p).is_file()]
+    rest = sorted(str(p.relative_to(scratch)) for p in (scratch / "tests").rglob("test_*.py")
+                  if "mutation" not in p.parts)
+    return first + [p for p in rest if p not in first] + ["tltcheck"]
 
 
 def run_tier(scratch: Path, timeout: float, pytest_args: list[str]) -> tuple[str, float, str, list[str]]:
