@@ -200,7 +200,7 @@ def test_witness_steps_carry_names(tmp_path, capsys):
     w = json.loads((tmp_path / "w" / "witness-0.json").read_text())
     assert w["cycle"][0]["state_name"] == "hall"
     assert main(["replay", str(tmp_path / "w" / "witness-0.json")]) == 0  # names do not disturb the replay
-    out = capsys.readouterr().out
+    assert "lasso witness from state hall (0) replays" in capsys.readouterr().out
     assert main(["check", path, "--formula", "home U out"]) == 1
     out = capsys.readouterr().out
     assert "violation from hall: lasso: (hall)^w" in out and "root       hall kitchen garden" in out

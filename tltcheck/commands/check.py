@@ -154,7 +154,10 @@ def run_replay(args) -> int:
         print(json.dumps(rep.to_dict()))
     else:
         verdict = "replays and violates the formula" if rep.ok else "does NOT show a violation"
-        print(f"{args.witness}: {rep.kind} witness from state {rep.initial} {verdict}"
+        names = data.get("system", {}).get("states") if isinstance(data.get("system"), dict) else None
+        who = (f"{names[rep.initial]} ({rep.initial})" if isinstance(names, list) and isinstance(rep.initial, int)
+               and 0 <= rep.initial < len(names) else rep.initial)
+        print(f"{args.witness}: {rep.kind} witness from state {who} {verdict}"
               f" (controller {'checked' if rep.controller_checked else 'not rebuilt: system and formula only'})")
         for c in rep.checked:
             print(f"  checked: {c}")
