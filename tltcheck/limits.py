@@ -124,7 +124,12 @@ def limit_memory(mib: int) -> None:
     with open("/proc/self/statm") as fh:
         base = int(fh.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
     lim = base + mib * 2**20
-    resource.setrlimit(resource.RLIMIT_AS, (lim, lim))
+    # only the soft limit: a hard limit set by the shell (ulimit -v) cannot be
+    # raised, and a lower one already binds
+    _, hard = resource.getrlimit(resource.RLIMIT_AS)
+    if hard != resource.RLIM_INFINITY:
+        lim = min(lim, hard)
+    resource.setrlimit(resource.RLIMIT_AS, (lim, hard))
 
 
 def die_with_parent(parent_pid: int | None = None) -> None:
@@ -200,12 +205,15 @@ def run_bounded(call: Callable[[], int], *, time_limit: float, memory_limit: int
             code = int(call() or 0)
         except SystemExit as exc:
             code = exc.code if isinstance(exc.code, int) else 1
-        except MemoryError:
-            print(f"tltcheck: error: out of memory (the limit is {memory_limit} MiB: raise it with --memory-limit; "
-                  "docs/limits.md)", file=sys.stderr)
+        except (MemoryError, ImportError, OSError) as exc:
+            # under an address-space limit a module that cannot be mapped is out of memory too
+            what = " ".join(str(exc).split())[:200]
+            bound = f" (the limit is {memory_limit} MiB: raise it with --memory-limit; docs/limits.md)" \
+                if memory_limit else ""
+            print(f"tltcheck: error: out of memory: {type(exc).__name__}: {what}{bound}", file=sys.stderr)
             code = 2
         except BaseException as exc:  # call() reports its own errors; this is what escaped it
-            print(f"tltcheck: error: {type(exc).__name__}: {exc}", file=sys.stderr)
+            print(f"tltcheck: error: {type(exc).__name__}: {' '.join(str(exc).split())[:200]}", file=sys.stderr)
             code = 70
         finally:
             try:
