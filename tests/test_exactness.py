@@ -44,6 +44,9 @@ LEAF_INTO_DEADLOCK = case(2, 2, [0, 0], [0, 1], [0, 1], {"a": [0], "b": []}, "a"
 G_X_B = case(3, 2, [0, 0, 2], [0, 1, 0], [0, 2, 2], {"a": [], "b": [2]}, "G X b")
 # worst-case layers: at 0, input 0 may reach a now or go the long way (cost 2), input 1 costs 1
 WORST_CASE = case(4, 2, [0, 0, 0, 1, 2, 3], [0, 0, 1, 0, 0, 0], [3, 1, 2, 2, 3, 3], {"a": [3], "b": []}, "F a")
+# a temporal left operand: at 0, C_{X a} = {1} and progress towards b needs input 0, so C = ∅
+# (the rules' known over-claim); dropping C_p from C_{p U q} would offer input 0
+UNTIL_TEMPORAL_LEFT = case(3, 2, [0, 0, 1, 2], [0, 1, 0, 0], [1, 2, 1, 2], {"a": [2], "b": [1]}, "(X a) U b")
 # b moves from state 0 to state 1 under a permutation that keeps its count
 SAME_COUNT = case(2, 1, [0, 1], [0, 0], [1, 1], {"a": [1], "b": [0]}, "b U a")
 
@@ -56,6 +59,7 @@ SAME_COUNT = case(2, 1, [0, 1], [0, 0], [1, 1], {"a": [1], "b": [0]}, "b U a")
 @example(c=LEAF_INTO_DEADLOCK)
 @example(c=G_X_B)
 @example(c=WORST_CASE)
+@example(c=UNTIL_TEMPORAL_LEFT)
 def test_control_sets_match_the_naive_rules(c, until, selection):
     r = run_property("control_sets_match_reference", CaseContext(c.system, c.formula), until, selection)
     assert r.status == HOLDS, r.to_dict()
@@ -118,6 +122,13 @@ def test_two_temporal_subformulas_can_break_root_equals_winning():
 
 
 # ================================================== the naive reference itself
+def test_temporal_left_operand_offers_nothing():
+    ref = NaiveTree(UNTIL_TEMPORAL_LEFT.system)
+    assert ref.control_set("X a", 0, "set") == {1} and ref.control_set("(X a) U b", 0, "layered") == set()
+    c = TreeController(UNTIL_TEMPORAL_LEFT.system, "(X a) U b", until="layered")
+    assert c.control_set(0, c.initial_memory(0)).tolist() == [False, False]
+
+
 def test_reference_on_a_hand_computed_case():
     ref = NaiveTree(WORST_CASE.system)
     assert sorted(ref.layers("F a").items()) == [(0, 2), (1, 2), (2, 1), (3, 0)]
