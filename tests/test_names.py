@@ -133,6 +133,16 @@ def test_repr_is_short_and_svg_falls_back_without_graphviz(monkeypatch):
     monkeypatch.setattr(D.shutil, "which", lambda exe: None)
     svg = s._repr_svg_()
     assert svg.startswith("<svg") and "hall" in svg and "go" in svg and "without Graphviz" in svg
+    import xml.etree.ElementTree as ET
+
+    from tltcheck.tlt.tree import build_tree
+
+    tree_svg = build_tree(s, "(home U out) & F G out")._repr_svg_()
+    for text in (svg, tree_svg):  # well-formed SVG: one element per node and per edge
+        root = ET.fromstring(text)
+        assert root.tag.endswith("svg")
+    assert tree_svg.count("<ellipse") == 11 and "home U out" in tree_svg  # 7 distinct set nodes + 4 operators
+    assert len(repr(build_tree(s, "home U out"))) < 80
     dot = s.to_dot()
     assert '"hall\\n{home}"' in dot and 'label="go"' in dot
 
@@ -190,7 +200,7 @@ def test_witness_steps_carry_names(tmp_path, capsys):
     w = json.loads((tmp_path / "w" / "witness-0.json").read_text())
     assert w["cycle"][0]["state_name"] == "hall"
     assert main(["replay", str(tmp_path / "w" / "witness-0.json")]) == 0  # names do not disturb the replay
-    out = capsys.readouterr().out
+    assert "lasso witness from state hall (0) replays" in capsys.readouterr().out
     assert main(["check", path, "--formula", "home U out"]) == 1
     out = capsys.readouterr().out
     assert "violation from hall: lasso: (hall)^w" in out and "root       hall kitchen garden" in out
