@@ -1,5 +1,10 @@
 """Comparison corpora: systems × formula sets as data (``tltcheck.corpus/1``).
 
+(Why one module of about 650 lines: it is one concern, the corpus file — its
+format, the validation that names every field, and the expansion into pairs —
+and the validation reads the format's table field by field; the formula sets
+it names are in :mod:`tltcheck.harness.patterns`.)
+
 A corpus file (TOML, or JSON with the same structure) lists *systems* —
 grid worlds, random systems drawn by seed, explicit system files and the
 seed scenarios (finite abstractions of continuous dynamics) — and *formula

@@ -1,5 +1,9 @@
 """Running jobs of cases in isolated, bounded processes, and keeping their records (docs/limits.md).
 
+(Why one module of about 610 lines: the workers, their limits, Dask and the
+results store are one runner by design — the store's lock and fingerprint
+and the workers' resume protocol must change together.)
+
 Campaigns (:mod:`tltcheck.harness.campaign`) and comparisons
 (:mod:`tltcheck.harness.compare`) are *jobs*: cases ``0..n-1``, each turned
 into one JSON record.
