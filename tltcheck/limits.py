@@ -272,3 +272,21 @@ def _kill(pid: int) -> None:
         os.waitpid(pid, 0)
     except (ProcessLookupError, ChildProcessError):
         pass
+
+
+def peak_mib() -> float:
+    """This process's peak resident memory so far, in MiB (rounded to 0.1).
+
+    Read from ``VmHWM`` in ``/proc/self/status``; where that is missing,
+    ``ru_maxrss``, the peak of the process's whole life (an upper bound).
+    """
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("VmHWM:"):
+                    return round(int(line.split()[1]) / 1024, 1)
+    except OSError:
+        pass
+    import resource
+
+    return round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)

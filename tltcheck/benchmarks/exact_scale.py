@@ -23,6 +23,7 @@ import sys
 import time
 
 from . import benchmark
+from ..limits import peak_mib as _peak_mib
 
 #: (scenario, formula, check variant (until, selection))
 CASES = [
@@ -36,18 +37,6 @@ STAGES = ("tree", "ours", "spot", "check", "check_per_configuration")
 #: Seconds a *before* stage (per-configuration check) may take.
 BEFORE_LIMIT_S = 300
 
-
-def _peak_mib() -> float:
-    try:
-        with open("/proc/self/status") as fh:
-            for line in fh:
-                if line.startswith("VmHWM:"):
-                    return round(int(line.split()[1]) / 1024, 1)
-    except OSError:
-        pass
-    import resource
-
-    return round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
 
 
 def _stage(stage: str, scenario: str, formula: str, until: str, selection: str) -> dict:

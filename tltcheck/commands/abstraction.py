@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import json
-import resource
 import time
+
+from ..limits import peak_mib as _peak_mib
 
 
 #: ``--semantics`` values of ``solve-scenario``.
@@ -64,10 +65,6 @@ def _load(name: str, no_cache: bool):
     t0, c0 = time.perf_counter(), time.process_time()
     ab, cached = sc.abstraction(use_cache=not no_cache)
     return sc, ab, cached, time.perf_counter() - t0, time.process_time() - c0
-
-
-def _peak_mib() -> float:
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
 def run_abstract(args) -> int:

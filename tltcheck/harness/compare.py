@@ -52,7 +52,6 @@ Examples
 from __future__ import annotations
 
 import hashlib
-import resource
 import sys
 import time
 from pathlib import Path
@@ -68,6 +67,7 @@ from ..errors import ScenarioError
 from ..logic import canonical_text, formula_size, parse
 from ..records import machine_info, mask_to_list
 from ..system import CTS
+from ..limits import peak_mib as _peak_mib
 
 __all__ = [
     "VERDICTS",
@@ -100,17 +100,6 @@ def _reset_peak() -> bool:
     except OSError:
         return False
 
-
-def _peak_mib() -> float:
-    try:
-        with open("/proc/self/status") as fh:
-            for line in fh:
-                if line.startswith("VmHWM:"):
-                    return round(int(line.split()[1]) / 1024, 1)
-    except OSError:
-        pass
-    # ru_maxrss is the peak of the process's whole life: an upper bound
-    return round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
 
 
 # ------------------------------------------------------------- refutation
