@@ -317,11 +317,24 @@ def build_closed_loop_bulk(system: CTS, controller: Any, starts: Iterable[int]) 
         nxt = np.array([mem_id(controller.update(mem, int(xs[e]), int(ue[e]), int(xp[e]))) for e in rep.tolist()],
                        dtype=np.int64)
         nk = nxt[inv]
-        e_k.append(np.full(len(xs), k, dtype=np.int64))
-        e_x.append(xs)
-        e_u.append(ue)
-        e_nk.append(nk)
-        e_xp.append(xp)
+        # one edge per (x, next memory, x') with its smallest input, before storing: parallel
+        # edges (several inputs to one successor) would otherwise be kept until the final merge
+        K, mm = len(memories), max(m_in, 1)
+        if n * n * K * mm < 2**62:
+            packed = np.sort(((xs * K + nk) * n + xp) * mm + ue)
+            head = np.ones(len(packed), dtype=bool)
+            head[1:] = packed[1:] // mm != packed[:-1] // mm
+            packed = packed[head]
+            ue = packed % mm
+            rest = packed // mm
+            xp = rest % n
+            rest //= n
+            nk, xs = rest % K, rest // K
+        e_k.append(np.full(len(xs), k, dtype=np.int32))
+        e_x.append(xs.astype(np.int32))
+        e_u.append(ue.astype(np.int32))
+        e_nk.append(nk.astype(np.int32))
+        e_xp.append(xp.astype(np.int32))
         for j in np.unique(nxt).tolist():
             tgt = xp if len(nxt) == 1 else xp[nk == j]
             fresh = tgt[~reached[j][tgt]]
@@ -343,6 +356,7 @@ def build_closed_loop_bulk(system: CTS, controller: Any, starts: Iterable[int]) 
     state, mem_of = cat(state_parts), cat(mem_parts)
     src = id_of[cat(e_k), cat(e_x)] if e_k else np.zeros(0, np.int64)
     dst = id_of[cat(e_nk), cat(e_xp)] if e_k else np.zeros(0, np.int64)
+    e_k = e_x = e_nk = e_xp = None  # noqa: F841  (free the per-frontier parts before the merge)
     stuck = {int(id_of[k, x]): v for k, x, v in zip(stuck_k, stuck_x, stuck_v)}
     start_config = {x0: int(id_of[k, x0]) for x0, k in start_mem.items()}
-    return _canonical(controller, state, mem_of, memories, src, dst, cat(e_u), stuck, start_config)
+    return _canonical(controller, state, mem_of, memories, src, dst, cat(e_u).astype(np.int64), stuck, start_config)
