@@ -106,11 +106,38 @@ def _merge_edges(src: np.ndarray, dst: np.ndarray, inp: np.ndarray) -> tuple[np.
     if not len(src):
         z = np.zeros(0, np.int64)
         return z, z.copy(), z.copy()
+    C = int(max(src.max(), dst.max())) + 1
+    m = int(inp.max()) + 1
+    if C * C * m < 2**62:
+        # one int64 key (src, dst, inp): a plain sort, no index array
+        key = np.sort((src * C + dst) * m + inp)
+        pair = key // m
+        first = np.ones(len(key), dtype=bool)
+        first[1:] = pair[1:] != pair[:-1]
+        pair = pair[first]
+        return pair // C, pair % C, key[first] % m
     order = np.lexsort((inp, dst, src))
     src, dst, inp = src[order], dst[order], inp[order]
     first = np.ones(len(src), dtype=bool)
     first[1:] = (src[1:] != src[:-1]) | (dst[1:] != dst[:-1])
     return src[first], dst[first], inp[first]
+
+
+def _first_of_each(key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distinct values of a small non-negative ``key`` array, the first position of each,
+    and (second result) each entry's index among the distinct values — by a table
+    over the key range when it is small, by sorting otherwise."""
+    R = int(key.max()) + 1 if len(key) else 0
+    if R <= 4 * len(key) + 1024:
+        first = np.full(R, -1, dtype=np.int64)
+        pos = np.arange(len(key) - 1, -1, -1, dtype=np.int64)
+        first[key[::-1]] = pos  # the last write is the first occurrence
+        vals = np.flatnonzero(first >= 0)
+        index = np.full(R, -1, dtype=np.int64)
+        index[vals] = np.arange(len(vals))
+        return first[vals], index[key]
+    vals, rep, inv = np.unique(key, return_index=True, return_inverse=True)
+    return rep, np.asarray(inv).reshape(-1)
 
 
 def _canonical(controller: Any, state: np.ndarray, mem_of: np.ndarray, memories: list, src: np.ndarray,
@@ -220,12 +247,19 @@ def build_closed_loop_bulk(system: CTS, controller: Any, starts: Iterable[int]) 
         return k
 
     start_mem: dict[int, int] = {}
-    for x0 in starts:
-        x0 = int(x0)
-        k = mem_id(controller.initial_memory(x0))
-        start_mem[x0] = k
-        reached[k][x0] = True
+    starts = np.asarray(list(starts) if not isinstance(starts, np.ndarray) else starts, dtype=np.int64)
+    classes = getattr(controller, "initial_classes", None)
+    cls = np.asarray(classes(), dtype=np.int64).reshape(n) if callable(classes) else None
+    if cls is not None and len(starts):
+        # initial_memory depends only on the class of the start: one call per class
+        rep, inv = _first_of_each(cls[starts])
+        ks = np.array([mem_id(controller.initial_memory(int(starts[i]))) for i in rep.tolist()], dtype=np.int64)[inv]
+    else:
+        ks = np.array([mem_id(controller.initial_memory(int(x0))) for x0 in starts.tolist()], dtype=np.int64)
+    for k in np.unique(ks).tolist():
+        reached[k][starts[ks == k]] = True
         pending.add(k)
+    start_mem = dict(zip(starts.tolist(), ks.tolist()))
     stuck_k: list[int] = []
     stuck_x: list[int] = []
     stuck_v: list[tuple[list[int], int | None]] = []
@@ -247,7 +281,12 @@ def build_closed_loop_bulk(system: CTS, controller: Any, starts: Iterable[int]) 
         off = off[:, :m_in] if width >= m_in else np.pad(off, ((0, 0), (0, m_in - width)))
         bad_in = off & ~adm[F]
         is_stuck = ~(off.any(axis=1) | extra) | extra | bad_in.any(axis=1)
-        for i in np.flatnonzero(is_stuck).tolist():
+        nothing = ~(off.any(axis=1) | extra)
+        empty_rows = F[nothing]
+        stuck_k.extend([k] * len(empty_rows))
+        stuck_x.extend(empty_rows.tolist())
+        stuck_v.extend([([], None)] * len(empty_rows))
+        for i in np.flatnonzero(is_stuck & ~nothing).tolist():
             row = np.flatnonzero(M[F[i]]).tolist()
             blocked = next((u for u in row if u >= m_in or not adm[F[i], u]), None)
             stuck_k.append(k)
@@ -274,26 +313,30 @@ def build_closed_loop_bulk(system: CTS, controller: Any, starts: Iterable[int]) 
             cl = classes_of[k] = (by_state, by_next, int(by_next.max()) + 1 if n else 1)
         by_state, by_next, T = cl
         key = by_state[xs] * T + by_next[xp]
-        ukeys, rep, inv = np.unique(key, return_index=True, return_inverse=True)
+        rep, inv = _first_of_each(key)
         nxt = np.array([mem_id(controller.update(mem, int(xs[e]), int(ue[e]), int(xp[e]))) for e in rep.tolist()],
                        dtype=np.int64)
-        nk = nxt[np.asarray(inv).reshape(-1)]
-        # one edge per (x, x', next memory), with its smallest input
-        K = len(memories)
-        comb = (xs * n + xp) * K + nk
-        order = np.lexsort((ue, comb))
-        comb_s = comb[order]
-        keep = np.ones(len(order), dtype=bool)
-        keep[1:] = comb_s[1:] != comb_s[:-1]
-        sel = order[keep]
-        xs, xp, ue, nk = xs[sel], xp[sel], ue[sel], nk[sel]
-        e_k.append(np.full(len(xs), k, dtype=np.int64))
-        e_x.append(xs)
-        e_u.append(ue)
-        e_nk.append(nk)
-        e_xp.append(xp)
-        for j in np.unique(nk).tolist():
-            tgt = xp[nk == j]
+        nk = nxt[inv]
+        # one edge per (x, next memory, x') with its smallest input, before storing: parallel
+        # edges (several inputs to one successor) would otherwise be kept until the final merge
+        K, mm = len(memories), max(m_in, 1)
+        if n * n * K * mm < 2**62:
+            packed = np.sort(((xs * K + nk) * n + xp) * mm + ue)
+            head = np.ones(len(packed), dtype=bool)
+            head[1:] = packed[1:] // mm != packed[:-1] // mm
+            packed = packed[head]
+            ue = packed % mm
+            rest = packed // mm
+            xp = rest % n
+            rest //= n
+            nk, xs = rest % K, rest // K
+        e_k.append(np.full(len(xs), k, dtype=np.int32))
+        e_x.append(xs.astype(np.int32))
+        e_u.append(ue.astype(np.int32))
+        e_nk.append(nk.astype(np.int32))
+        e_xp.append(xp.astype(np.int32))
+        for j in np.unique(nxt).tolist():
+            tgt = xp if len(nxt) == 1 else xp[nk == j]
             fresh = tgt[~reached[j][tgt]]
             if len(fresh):
                 reached[j][fresh] = True
@@ -313,6 +356,7 @@ def build_closed_loop_bulk(system: CTS, controller: Any, starts: Iterable[int]) 
     state, mem_of = cat(state_parts), cat(mem_parts)
     src = id_of[cat(e_k), cat(e_x)] if e_k else np.zeros(0, np.int64)
     dst = id_of[cat(e_nk), cat(e_xp)] if e_k else np.zeros(0, np.int64)
+    e_k = e_x = e_nk = e_xp = None  # noqa: F841  (free the per-frontier parts before the merge)
     stuck = {int(id_of[k, x]): v for k, x, v in zip(stuck_k, stuck_x, stuck_v)}
     start_config = {x0: int(id_of[k, x0]) for x0, k in start_mem.items()}
-    return _canonical(controller, state, mem_of, memories, src, dst, cat(e_u), stuck, start_config)
+    return _canonical(controller, state, mem_of, memories, src, dst, cat(e_u).astype(np.int64), stuck, start_config)

@@ -234,6 +234,29 @@ def _ratio(a: int, b: int) -> float | None:
     return round(a / b, 6) if b else None
 
 
+#: Witnesses built per run (the report shows one; every violation's kind is counted regardless).
+MAX_WITNESSES = 200
+
+#: Largest Spot arena (estimated bytes) a comparison also solves with Spot, to cross-check our solver.
+SPOT_CROSS_CHECK_BYTES = 50_000_000
+
+
+#: Largest Spot arena solved to refute an over-claim (rare: worth a bigger arena).
+SPOT_REFUTATION_BYTES = 2_000_000_000
+
+
+def _spot_game(system: CTS, text: str, limit: int = SPOT_CROSS_CHECK_BYTES) -> tuple[Any, str]:
+    """The game solved by Spot (arena kept, for refutations), or None and why not."""
+    from ..exact.arena import arena_bytes_estimate
+    from ..exact.automaton import translate
+    from ..exact.game import solve_game
+
+    need = arena_bytes_estimate(system, translate(system, spot.formula(text)))
+    if need > limit:
+        return None, f"Spot's explicit arena would need about {need / 1e9:.1f} GB"
+    return solve_game(system, spot.formula(text), solver="spot", keep_arena=True), ""
+
+
 def _witness_len(w) -> int:
     return len(w.prefix) + len(w.cycle)
 
@@ -268,10 +291,12 @@ def compare_pair(system: CTS, formula: str | spot.formula, *, until: Sequence[st
     f = parse(str(formula), system.ap)
     text = canonical_text(f)
     t0 = time.perf_counter()
-    game = solve_game(system, spot.formula(text), keep_arena=True)  # a copy: translate rebinds its argument
+    game = solve_game(system, spot.formula(text))  # a copy: translate rebinds its argument
     t1 = time.perf_counter()
     tree = build_tree(system, spot.formula(text))
     t2 = time.perf_counter()
+    spot_game, spot_note = _spot_game(system, text)
+    t_spot = time.perf_counter() - t2
     W = np.asarray(game.winning, dtype=bool)
     root = np.asarray(tree.root, dtype=bool)
     nW, nR = int(W.sum()), int(root.sum())
@@ -281,7 +306,11 @@ def compare_pair(system: CTS, formula: str | spot.formula, *, until: Sequence[st
         "sizes": {"states": system.n_states, "inputs": system.n_inputs, "transitions": system.n_transitions,
                   "deadlocks": int(len(system.deadlocks())), "formula_size": formula_size(f)},
         "exact": {"n": nW, "seconds": round(t1 - t0, 6), "timings": {k: round(v, 6) for k, v in game.timings.items()},
-                  "game": game.sizes},
+                  "game": game.sizes, "solver": game.solver, "spot_seconds": round(t_spot, 6),
+                  # our solver's W against Spot's solve_parity_game, wherever Spot's arena fits
+                  "spot_agrees": (None if spot_game is None
+                                  else bool(np.array_equal(spot_game.winning, game.winning))),
+                  **({"spot_skipped": spot_note} if spot_note else {})},
         "tree": {"n": nR, "seconds": round(t2 - t1, 6), "nodes": len(list(tree.subtrees()))},
         "ratios": {"root_over_winning": _ratio(nR, nW)},
     }
@@ -296,7 +325,8 @@ def compare_pair(system: CTS, formula: str | spot.formula, *, until: Sequence[st
         for s in selection:
             t3 = time.perf_counter()
             ctl = TreeController(system, spot.formula(text), until=u, selection=s, builder=builder)
-            res = check_closed_loop(system, spot.formula(text), ctl)
+            # witnesses only where the report reads them: the root states the loop does not certify
+            res = check_closed_loop(system, spot.formula(text), ctl, witness_starts=root, max_witnesses=MAX_WITNESSES)
             t4 = time.perf_counter()
             cert = np.asarray(res.certified, dtype=bool)
             nC = int(cert.sum())
@@ -312,11 +342,10 @@ def compare_pair(system: CTS, formula: str | spot.formula, *, until: Sequence[st
             }
             if keep_sets:
                 run["certified"] = mask_to_list(cert)
-            kinds: dict[str, int] = {}
+            kinds = {k: v for k, v in res.stats["violation_kinds"].items() if v}
             best = None
             for w in res.witnesses:
                 if missing[w.initial]:
-                    kinds[w.kind] = kinds.get(w.kind, 0) + 1
                     if best is None or (_witness_len(w), w.initial) < (_witness_len(best), best.initial):
                         best = w
             run["witness_kinds"] = kinds
@@ -329,8 +358,16 @@ def compare_pair(system: CTS, formula: str | spot.formula, *, until: Sequence[st
     rec["over_claim"] = None
     if bad.any():
         x = int(np.flatnonzero(bad)[0])
+        if spot_game is None:
+            # an over-claim is refuted on Spot's arena even where the cross-check skipped it
+            spot_game, spot_note = _spot_game(system, text, SPOT_REFUTATION_BYTES)
+            if spot_game is not None:
+                rec["exact"]["spot_agrees"] = bool(np.array_equal(spot_game.winning, game.winning))
+                rec["exact"].pop("spot_skipped", None)
         oc: dict[str, Any] = {"states": mask_to_list(bad), "n": int(bad.sum()), "state": x,
-                              "refutation": refute_winning(system, text, x, game)}
+                              "refutation": (refute_winning(system, text, x, spot_game) if spot_game is not None else
+                                             {"game_says_losing": True, "refuted": False,
+                                              "reason": f"no Spot arena to read the environment's strategy from: {spot_note}"})}
         w = first_check.witness_for(x) if first_check is not None else None
         if w is not None:
             oc["closed_loop"] = {"until": runs[0]["until"], "selection": runs[0]["selection"], **w.to_dict()}
@@ -422,7 +459,8 @@ class CompareJob:
         system = self.corpus.system(p.system)
         return {"pair": {"system": p.system, "formula": p.formula, "spec": p.spec, "source": p.source,
                          "pattern": p.pattern},
-                "kind": spec.kind, "layout": spec.layout(system), "cts": system}
+                "kind": spec.kind, "layout": spec.layout(system), "cts": system,
+                "until": spec.until, "selection": spec.selection}
 
     def describe_case(self, index: int, payload: Mapping) -> dict:
         p = payload["pair"]
@@ -437,7 +475,9 @@ class CompareJob:
         p = payload["pair"]
         system = payload["cts"]
         measured = _reset_peak()
-        rec = compare_pair(system, p["formula"], until=self.until, selection=self.selection)
+        # a system may run fewer variants than the corpus (a large abstraction)
+        rec = compare_pair(system, p["formula"], until=payload.get("until") or self.until,
+                           selection=payload.get("selection") or self.selection)
         return {"index": int(index), "status": "ok", "system": p["system"], "system_kind": payload["kind"],
                 "spec": p["spec"], "source": p["source"], "pattern": p["pattern"], **rec,
                 "layout": payload["layout"], "peak_mib": _peak_mib(), "peak_scope": "pair" if measured else "process"}
