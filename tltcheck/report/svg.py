@@ -80,7 +80,9 @@ def histogram(values: Sequence[float], label: str, bins: int = 10, log: bool = F
         body.append(f'<rect x="{L + i * bw + 1:.1f}" y="{T + ph - h:.1f}" width="{bw - 2:.1f}" height="{h:.1f}" '
                     f'fill="{OKABE_ITO[4]}"><title>{num(edges[i])}–{num(edges[i + 1])}: {num(c)}</title></rect>')
     for i in (0, bins // 2, bins):
-        body.append(f'<text x="{L + i * bw:.1f}" y="{T + ph + 14}" text-anchor="middle" font-size="10">'
+        # the last tick's label ends at the plot's edge: centred, a wide one ("1,000") left the SVG
+        x, anchor = (L + pw + 6, "end") if i == bins else (L + i * bw, "middle")
+        body.append(f'<text x="{x:.1f}" y="{T + ph + 14}" text-anchor="{anchor}" font-size="10">'
                     f'{num(edges[i], 2)}</text>')
     body.append(f'<text x="{L + pw / 2:.0f}" y="{H - 6}" text-anchor="middle" font-size="11">{e(xlabel)}</text>')
     body.append(f'<text x="12" y="{T + ph / 2:.0f}" text-anchor="middle" font-size="11" '
