@@ -101,17 +101,22 @@ def append_jsonl(path: str | Path, record: Any) -> None:
 MEASURED_FIELDS = frozenset({"seconds", "timings", "check_timings", "peak_mib", "peak_scope", "machine"})
 
 
+def _measured(key: str) -> bool:
+    # every duration is named ``seconds`` or ``*_seconds`` (e.g. the Spot cross-check's ``spot_seconds``)
+    return key in MEASURED_FIELDS or key.endswith("_seconds")
+
+
 def strip_measurements(rec: Any) -> Any:
-    """``rec`` without the fields of :data:`MEASURED_FIELDS`, at any depth: what must be
-    the same on every run of a job.
+    """``rec`` without the fields of :data:`MEASURED_FIELDS` and the durations
+    (``*_seconds``), at any depth: what must be the same on every run of a job.
 
     Examples
     --------
-    >>> strip_measurements({"index": 0, "seconds": 1.5, "exact": {"n": 2, "timings": {"solve": 0.1}}})
+    >>> strip_measurements({"index": 0, "seconds": 1.5, "exact": {"n": 2, "spot_seconds": 0.2, "timings": {"solve": 0.1}}})
     {'index': 0, 'exact': {'n': 2}}
     """
     if isinstance(rec, dict):
-        return {k: strip_measurements(v) for k, v in rec.items() if k not in MEASURED_FIELDS}
+        return {k: strip_measurements(v) for k, v in rec.items() if not _measured(k)}
     if isinstance(rec, list):
         return [strip_measurements(v) for v in rec]
     return rec
