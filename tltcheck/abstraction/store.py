@@ -1,21 +1,8 @@
 """The :class:`Abstraction`: transitions, labels, persistence and the cache (docs/semantics.md §7).
 
-The pipeline: a :class:`Grid` of cells over a box working space, a finite
-:class:`InputSet`, a disturbance box, and a :class:`~tltcheck.abstraction.dynamics.Model`
-give :func:`build_transitions`, the CSR relation ``Post(cell, u)``:
-
-- every cell some point of ``cell`` reaches under ``u`` and some disturbance
-  is in ``Post(cell, u)`` (the model's :meth:`~tltcheck.abstraction.dynamics.Model.image_box`
-  over-approximates the image; every grid cell whose *closed* box meets it
-  is a successor);
-- if the image box is not inside the working space (the union of the
-  cells), the explicit *outside* state (index ``n_cells``, the last one) is
-  a successor too; it has no successors itself, so leaving the working space
-  loses every specification;
-- the SCOTS measurement error ``z`` (default ``η·1e-10`` per dimension,
-  parameter ``measurement_error``) inflates the cell by ``z`` before the
-  image and the image by ``z`` after it, as SCOTS v0.2 does; it also absorbs
-  floating-point rounding of the image computation.
+The relation itself (the pipeline from grid, inputs, disturbance and model to
+``Post(cell, u)``, the outside state and the measurement error) is described in
+:mod:`tltcheck.abstraction.transitions`.
 
 Labels come from :class:`Region` objects (unions of boxes, unions of
 halfspace polytopes). Each region ``r`` gives two propositions: ``r_in``

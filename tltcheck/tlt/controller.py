@@ -239,14 +239,20 @@ class TreeController:
             got = self.builder.__dict__["_bulk_arrays"] = {}
         return got
 
+    def _memo(self, key: tuple, owner: object, compute) -> np.ndarray:
+        """``compute(owner)``, kept in :meth:`_shared` under ``key``; ``owner``
+        (the array or node whose ``id`` is in the key) is kept with the result,
+        so that a reused ``id`` of a dead object is never mistaken for it."""
+        shared = self._shared()
+        got = shared.get(key)
+        if got is None or got[0] is not owner:
+            got = shared[key] = (owner, compute(owner))
+        return got[1]
+
     def _into_all(self, target: np.ndarray) -> np.ndarray:
         """``inputs_into`` at every state: ``u ∈ U(x)`` and ``Post(x, u) ⊆ target``
         (read-only: shared between controllers)."""
-        shared, key = self._shared(), ("into", id(target))
-        got = shared.get(key)
-        if got is None or got[0] is not target:
-            got = shared[key] = (target, self._into_all_fresh(target))
-        return got[1]
+        return self._memo(("into", id(target)), target, self._into_all_fresh)
 
     def _into_all_fresh(self, target: np.ndarray) -> np.ndarray:
         s = self.system
@@ -260,11 +266,7 @@ class TreeController:
     def _max_layer_all(self, layer: np.ndarray) -> np.ndarray:
         """The largest layer among the successors of every pair (unreachable and
         no successor: ``_INF``; read-only: shared between controllers)."""
-        shared, key = self._shared(), ("layer", id(layer))
-        got = shared.get(key)
-        if got is None or got[0] is not layer:
-            got = shared[key] = (layer, self._max_layer_fresh(layer))
-        return got[1]
+        return self._memo(("layer", id(layer)), layer, self._max_layer_fresh)
 
     def _max_layer_fresh(self, layer: np.ndarray) -> np.ndarray:
         s = self.system
@@ -279,10 +281,9 @@ class TreeController:
 
     def _cset_all(self, n: Node) -> np.ndarray:
         """:meth:`_cset` at every state at once (states × inputs)."""
-        shared, key = self._shared(), ("cset", self.until, id(n))
-        got = shared.get(key)
-        if got is not None and got[0] is n:
-            return got[1]
+        return self._memo(("cset", self.until, id(n)), n, self._cset_all_fresh)
+
+    def _cset_all_fresh(self, n: Node) -> np.ndarray:
         nS, m = self.system.n_states, self.system.n_inputs
         k = n.kind
         if k == "leaf":
@@ -311,15 +312,13 @@ class TreeController:
         else:
             raise AssertionError(f"unknown node kind {k}")
         out &= n.set[:, None]
-        shared[key] = (n, out)  # the node is kept so that its id is not reused
         return out
 
     def _costs_all(self, n: Node) -> np.ndarray:
         """:meth:`input_costs` at every state at once (states × inputs)."""
-        shared, key = self._shared(), ("costs", self.until, id(n))
-        got = shared.get(key)
-        if got is not None and got[0] is n:
-            return got[1]
+        return self._memo(("costs", self.until, id(n)), n, self._costs_all_fresh)
+
+    def _costs_all_fresh(self, n: Node) -> np.ndarray:
         nS, m = self.system.n_states, self.system.n_inputs
         k = n.kind
         if k in ("leaf", "next"):
@@ -336,7 +335,6 @@ class TreeController:
             left, right = n.children
             out = np.where(right.set[:, None], self._costs_all(right), self._max_layer_all(n.reach.layer))
         out = np.where(n.set[:, None], out, 0)
-        shared[key] = (n, out)
         return out
 
     def _selected_all(self, node: Node) -> np.ndarray:
