@@ -132,3 +132,47 @@ def test_adaptive_controller_bulk_equals_per_configuration(data):
     starts = np.arange(s.n_states)
     assert build_closed_loop_bulk(s, bulk, starts).same_as(build_closed_loop(s, plain, starts))
     _same_check(s, f, bulk, plain)
+
+
+@given(systems(max_states=6), st.data())
+@settings(max_examples=examples(80), deadline=None)
+def test_bulk_build_in_small_blocks_is_the_same_closed_loop(s, data):
+    """The bulk build cuts frontiers into blocks of whole states (and the
+    controller reads the transitions in blocks of whole pairs); with blocks of
+    a few transitions, so that frontiers are cut, parallel edges merged in
+    blocks that mix one-input and several-input states, and the runs of
+    configurations permuted, the closed loop is the same."""
+    import tltcheck.exact.closedloop as cl
+    import tltcheck.tlt.controller as tc
+
+    f = _formula(data)
+    until = data.draw(st.sampled_from(["set", "layered"]))
+    selection = data.draw(st.sampled_from(SELECTIONS))
+    rules = data.draw(st.sampled_from([(), ("commit-fg",)]))
+    block, pull = data.draw(st.sampled_from([1, 2, 3, 7])), data.draw(st.sampled_from([1, 2, 5]))
+    note((f, until, selection, rules, block, pull))
+    old = cl.BULK_BLOCK, tc.PULL_BLOCK
+    cl.BULK_BLOCK, tc.PULL_BLOCK = block, pull
+    try:
+        bulk = TreeController(s, f, until=until, selection=selection, rules=rules)
+        starts = np.arange(s.n_states)
+        a = build_closed_loop_bulk(s, bulk, starts)
+    finally:
+        cl.BULK_BLOCK, tc.PULL_BLOCK = old
+    plain = TreeController(s, f, until=until, selection=selection, rules=rules)
+    assert a.same_as(build_closed_loop(s, plain, starts))
+
+
+@given(st.lists(st.tuples(st.integers(0, 3), st.integers(0, 5), st.integers(0, 4)), max_size=30))
+@settings(max_examples=examples(100), deadline=None)
+def test_parallel_edge_merge_packed_and_lexsorted_agree(edges):
+    """Merging parallel edges with one packed key (32 or 64 bits) and, for
+    sizes whose key would not fit 63 bits, with a lexsort: each gives every
+    (source, successor) once, sorted, with its smallest input."""
+    from tltcheck.exact.closedloop import _dedupe_sorted
+
+    ls, xp, ue = (np.array([e[i] for e in edges], dtype=np.int64) for i in range(3))
+    want = sorted({(a, b): min(c for a2, b2, c in edges if (a2, b2) == (a, b)) for a, b, _ in edges}.items())
+    for n in (6, 2**20, 2**31):  # a 32-bit key, a 64-bit key, a lexsort
+        got = _dedupe_sorted(ls, xp, ue, max(n, 4), n, 5)
+        assert [((int(a), int(b)), int(c)) for a, b, c in zip(*got)] == want

@@ -235,8 +235,10 @@ def _next_hop(n: int, src: np.ndarray, dst: np.ndarray, targets: np.ndarray) -> 
     # incoming edges of each node, contiguous: a counting sort in scipy's C code
     # (row = target, column = edge id: no two entries collide, the order within a row is kept)
     E = len(src)
-    inc = csr_matrix((np.ones(E, dtype=np.int8), (dst, np.arange(E))), shape=(n, E))
-    order, rptr = inc.indices.astype(np.int64), inc.indptr.astype(np.int64)
+    idx = np.int32 if max(n, E) < 2**31 else np.int64
+    inc = csr_matrix((np.ones(E, dtype=np.int8), (dst, np.arange(E, dtype=idx))), shape=(n, E))
+    order, rptr = inc.indices, inc.indptr.astype(np.int64)
+    del inc
     frontier = np.unique(np.asarray(targets, dtype=np.int64))
     while len(frontier):
         lo, lens = rptr[frontier], rptr[frontier + 1] - rptr[frontier]
@@ -252,6 +254,53 @@ def _next_hop(n: int, src: np.ndarray, dst: np.ndarray, targets: np.ndarray) -> 
         hop[pred] = edges[first]
         frontier = pred
     return hop
+
+
+def _reachable_nodes(loop: ClosedLoop, Q: int, row_of_config: np.ndarray, n_rows: int, a_src: np.ndarray,
+                     a_dst: np.ndarray, sat: np.ndarray, start_nodes: np.ndarray) -> np.ndarray:
+    """The product nodes ``c * Q + q`` reachable from ``start_nodes``, as a mask.
+
+    Breadth first, frontier by frontier on arrays, without listing the
+    product's edges: a node's successors are the loop successors of its
+    configuration with every automaton state its letter leads to (the
+    distinct ones per automaton state and label row, from ``sat``).
+    """
+    C = loop.n_configs
+    seen = np.zeros(C * Q, dtype=bool)
+    if not len(start_nodes) or not Q:
+        return seen
+    # automaton successors of (q, label row), distinct, as a CSR over q * n_rows + row
+    k_of, r_of = np.nonzero(sat)
+    key = np.unique(((a_src[k_of] * n_rows + r_of) * Q + a_dst[k_of]).astype(np.int64))
+    q_ptr = np.searchsorted(key // Q, np.arange(Q * n_rows + 1, dtype=np.int64))
+    q_dst = key % Q
+    l_ptr = np.searchsorted(loop.src, np.arange(C + 1, dtype=np.int64))
+    frontier = np.unique(start_nodes)
+    seen[frontier] = True
+    while len(frontier):
+        c = frontier // Q
+        pr = (frontier % Q) * n_rows + row_of_config[c]
+        c, q2 = _expand(q_ptr, q_dst, pr, c)
+        if not len(c):
+            break
+        lens = l_ptr[c + 1] - l_ptr[c]
+        total = int(lens.sum())
+        if not total:
+            break
+        pos = np.repeat(l_ptr[c] - (np.cumsum(lens) - lens), lens) + np.arange(total, dtype=np.int64)
+        w = loop.dst[pos].astype(np.int64) * Q + np.repeat(q2, lens)
+        w = np.unique(w[~seen[w]])
+        seen[w] = True
+        frontier = w
+    return seen
+
+
+def _expand(ptr: np.ndarray, values: np.ndarray, rows: np.ndarray, tag: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(tag repeated, values[ptr[r]:ptr[r+1]])`` concatenated over ``rows``."""
+    lens = ptr[rows + 1] - ptr[rows]
+    total = int(lens.sum())
+    pos = np.repeat(ptr[rows] - (np.cumsum(lens) - lens), lens) + np.arange(total, dtype=np.int64)
+    return np.repeat(tag, lens), values[pos]
 
 
 def _follow(hop: np.ndarray, dst: np.ndarray, v: int) -> tuple[list[int], int]:
@@ -329,9 +378,15 @@ def check_closed_loop(
     q0 = aut.get_init_state_number()
     all_marks = _marks(aut.acc().all_sets())
     C = loop.n_configs
+    N = C * Q
+    # product node and edge indices in 32 bits where they fit (the product is the largest thing built)
+    idx_t = np.int32 if N < 2**31 and len(loop.src) < 2**31 else np.int64
+    n_sets = int(aut.num_sets())
+    mark_t = next((t for t in (np.uint8, np.uint16, np.uint32) if n_sets <= 8 * np.dtype(t).itemsize), np.int64)
     # distinct label rows, so each automaton edge condition is evaluated once per row
     rows, row_of_state = np.unique(system.labels, axis=0, return_inverse=True)
-    row_of_state = np.asarray(row_of_state).ravel()
+    row_t = np.int16 if len(rows) < 2**15 else np.int64
+    row_of_state = np.asarray(row_of_state).ravel().astype(row_t)
     letters = [_letter(aut, system, r) for r in rows]
     a_src, a_dst, a_marks, a_sat = [], [], [], []
     for e in aut.edges():
@@ -340,18 +395,32 @@ def check_closed_loop(
         a_marks.append(_marks(e.acc))
         a_sat.append([buddy.bdd_and(l, e.cond) != buddy.bddfalse for l in letters])
     sat = np.asarray(a_sat, dtype=bool).reshape(len(a_src), len(rows))
-    row_of_edge = row_of_state[loop.state[loop.src]] if len(loop.src) else np.zeros(0, np.int64)
-    p_src, p_dst, p_mark, p_cl = [], [], [], []
+    row_of_config = row_of_state[loop.state]
+    row_of_edge = row_of_config[loop.src] if len(loop.src) else np.zeros(0, row_t)
+    # only the product nodes reachable from the start nodes: an SCC of a reachable node
+    # is all reachable, and every path from one stays so, so verdicts and witnesses are
+    # those of the whole product (whose edges these are, in the same order)
+    c0s = np.array([loop.start_config[x0] for x0 in start_states.tolist()], dtype=np.int64)
+    seen = _reachable_nodes(loop, Q, row_of_config, len(rows), np.asarray(a_src), np.asarray(a_dst), sat,
+                            c0s * Q + q0)
+    # product edges, automaton edge by automaton edge, in the order of the loop's edges
+    sels = []
     for k in range(len(a_src)):
-        sel = np.flatnonzero(sat[k, row_of_edge])
-        if len(sel):
-            p_src.append(loop.src[sel] * Q + a_src[k])
-            p_dst.append(loop.dst[sel] * Q + a_dst[k])
-            p_mark.append(np.full(len(sel), a_marks[k], dtype=np.int64))
-            p_cl.append(sel)
-    cat = lambda v: np.concatenate(v) if v else np.zeros(0, np.int64)  # noqa: E731
-    p_src, p_dst, p_mark, p_cl = cat(p_src), cat(p_dst), cat(p_mark), cat(p_cl)
-    N = C * Q
+        keep = sat[k][row_of_edge]
+        keep &= seen[loop.src.astype(np.int64) * Q + a_src[k]]
+        sels.append(np.flatnonzero(keep).astype(idx_t))
+    P = sum(len(v) for v in sels)
+    p_src, p_dst = np.empty(P, dtype=idx_t), np.empty(P, dtype=idx_t)
+    p_mark, p_cl = np.empty(P, dtype=mark_t), np.empty(P, dtype=idx_t)
+    o = 0
+    for k, sel in enumerate(sels):
+        L = len(sel)
+        np.add(loop.src[sel].astype(idx_t) * Q, a_src[k], out=p_src[o:o + L])
+        np.add(loop.dst[sel].astype(idx_t) * Q, a_dst[k], out=p_dst[o:o + L])
+        p_mark[o:o + L] = a_marks[k]
+        p_cl[o:o + L] = sel
+        o += L
+    del row_of_edge, sels
     t2 = time.perf_counter()
 
     # accepting SCCs: an internal edge, and the internal edges carry every mark
@@ -384,7 +453,6 @@ def check_closed_loop(
     witnesses: list[Witness] = []
     cycles: dict[int, tuple[list[dict], dict[int, int]]] = {}
     steps = _Steps(system, loop, controller)
-    c0s = np.array([loop.start_config[x0] for x0 in start_states.tolist()], dtype=np.int64)
     ok = (stuck_hop[c0s] == -2) & (lasso_hop[c0s * Q + q0] == -2) if len(c0s) else np.zeros(0, bool)
     certified[start_states[ok]] = True
     # the kind of every violation the caller wants, counted without building the witnesses
@@ -423,6 +491,7 @@ def check_closed_loop(
         "automaton_states": Q,
         "automaton_acceptance": str(aut.get_acceptance()),
         "product_nodes": N,
+        "product_nodes_reachable": int(np.count_nonzero(seen)),
         "product_edges": int(len(p_src)),
         "time_closed_loop_s": t1 - t0,
         "time_product_s": t2 - t1,

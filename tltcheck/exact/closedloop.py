@@ -215,6 +215,46 @@ def build_closed_loop(system: CTS, controller: Controller, starts: Iterable[int]
     return _canonical(controller, arr(states), arr(mem_of), memories, arr(src), arr(dst), arr(inp), stuck, start_config)
 
 
+#: Transitions expanded at once by the bulk build (whole states): its per-edge
+#: temporaries stay a few tens of MiB whatever the size of a frontier.
+BULK_BLOCK = 1 << 22
+
+
+def _uint_for(bound: int) -> type:
+    """The smallest unsigned dtype holding ``0..bound-1`` (inputs: usually 8 bits)."""
+    for t in (np.uint8, np.uint16, np.uint32):
+        if bound <= np.iinfo(t).max + 1:
+            return t
+    return np.int64
+
+
+def _bits(v: int) -> int:
+    """Bits to hold ``0..v-1`` (at least one)."""
+    return max(int(v - 1).bit_length(), 1)
+
+
+def _dedupe_sorted(ls: np.ndarray, xp: np.ndarray, ue: np.ndarray, n_local: int, n: int,
+                   m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Edges ``(ls, xp, ue)`` sorted by ``(ls, xp)``, one per ``(ls, xp)`` with its smallest input."""
+    bl, bx, bu = _bits(n_local), _bits(n), _bits(m)
+    if bl + bx + bu <= 63:
+        # one key packed with shifts (a plain sort; no index array, no division), in 32
+        # bits when it fits (the bulk build cuts its blocks so that it does: a faster sort)
+        kt = np.uint32 if bl + bx + bu <= 32 else np.int64
+        key = (ls.astype(kt) << kt(bx + bu)) | (xp.astype(kt) << kt(bu)) | ue.astype(kt)
+        key.sort()
+        pair = key >> kt(bu)
+        head = np.ones(len(key), dtype=bool)
+        np.not_equal(pair[1:], pair[:-1], out=head[1:])
+        key = key[head]
+        return key >> kt(bx + bu), (key >> kt(bu)) & kt((1 << bx) - 1), key & kt((1 << bu) - 1)
+    order = np.lexsort((ue, xp, ls))
+    ls, xp, ue = ls[order], xp[order], ue[order]
+    head = np.ones(len(ls), dtype=bool)
+    head[1:] = (ls[1:] != ls[:-1]) | (xp[1:] != xp[:-1])
+    return ls[head], xp[head], ue[head]
+
+
 def build_closed_loop_bulk(system: CTS, controller: Any, starts: Iterable[int]) -> ClosedLoop:
     """The same closed loop, memory by memory with array operations.
 
@@ -224,11 +264,20 @@ def build_closed_loop_bulk(system: CTS, controller: Any, starts: Iterable[int]) 
     successors of the rest come from the system's CSR, and the next memory
     of every edge is looked up by its class pair (``update_classes``),
     calling ``update`` once per class pair. No Python loop runs over
-    configurations or edges, only over memories and their frontiers.
+    configurations or edges, only over memories, their frontiers and blocks
+    of about :data:`BULK_BLOCK` transitions.
+
+    Parallel edges (several offered inputs to one successor) are merged in
+    the block that expands their state, so the result is built directly in
+    the canonical form: no edge is stored twice, and the final order is a
+    permutation of whole per-configuration runs.
     """
     n, m_in = system.n_states, system.n_inputs
     adm = system.admissible
-    post_len = np.diff(system.indptr)
+    indptr, succ = system.indptr, system.succ
+    u_t = _uint_for(max(m_in, 1))
+    # states per block, so that a block's merge key (local state, successor, input) fits 32 bits
+    state_cap = 1 << (32 - _bits(n) - _bits(m_in)) if _bits(n) + _bits(m_in) <= 24 else None
     mem_index: dict[Hashable, int] = {}
     memories: list = []
     reached: list[np.ndarray] = []
@@ -246,7 +295,6 @@ def build_closed_loop_bulk(system: CTS, controller: Any, starts: Iterable[int]) 
             done.append(np.zeros(n, dtype=bool))
         return k
 
-    start_mem: dict[int, int] = {}
     starts = np.asarray(list(starts) if not isinstance(starts, np.ndarray) else starts, dtype=np.int64)
     classes = getattr(controller, "initial_classes", None)
     cls = np.asarray(classes(), dtype=np.int64).reshape(n) if callable(classes) else None
@@ -263,7 +311,8 @@ def build_closed_loop_bulk(system: CTS, controller: Any, starts: Iterable[int]) 
     stuck_k: list[int] = []
     stuck_x: list[int] = []
     stuck_v: list[tuple[list[int], int | None]] = []
-    e_k, e_x, e_u, e_nk, e_xp = [], [], [], [], []
+    # per block: (memory, source states, successors, inputs, next memory: an int or one per edge)
+    parts: list[tuple[int, np.ndarray, np.ndarray, np.ndarray, Any]] = []
     while pending:
         k = min(pending)  # deterministic order (the result does not depend on it)
         pending.discard(k)
@@ -293,18 +342,18 @@ def build_closed_loop_bulk(system: CTS, controller: Any, starts: Iterable[int]) 
             stuck_x.append(int(F[i]))
             stuck_v.append((row, blocked))
         live = F[~is_stuck]
-        rows, us = np.nonzero(off[~is_stuck])
-        if not len(rows):
+        if not len(live):
             continue
-        xs_pair = live[rows]
-        pair = xs_pair * m_in + us
-        lens = post_len[pair]
-        total = int(lens.sum())
-        first = np.cumsum(lens) - lens
-        pos = np.arange(total, dtype=np.int64) + np.repeat(system.indptr[pair] - first, lens)
-        xp = system.succ[pos].astype(np.int64)
-        xs = np.repeat(xs_pair, lens)
-        ue = np.repeat(us, lens).astype(np.int64)
+        offl = off[~is_stuck]
+        n_off = offl.sum(axis=1)  # >= 1: a live state offers something admissible
+        rows, us = np.nonzero(offl)  # row-major: the pairs of each state together, inputs increasing
+        pair = live[rows] * m_in + us
+        lo = indptr[pair]
+        lens = indptr[pair + 1] - lo
+        first_pair = np.zeros(len(live) + 1, dtype=np.int64)
+        np.cumsum(n_off, out=first_pair[1:])
+        deg = np.add.reduceat(lens, first_pair[:-1])  # transitions of each live state
+        cum = np.cumsum(deg)
         cl = classes_of.get(k)
         if cl is None:
             by_state, by_next = controller.update_classes(mem)
@@ -312,51 +361,121 @@ def build_closed_loop_bulk(system: CTS, controller: Any, starts: Iterable[int]) 
             by_next = np.asarray(by_next, dtype=np.int64).reshape(n)
             cl = classes_of[k] = (by_state, by_next, int(by_next.max()) + 1 if n else 1)
         by_state, by_next, T = cl
-        key = by_state[xs] * T + by_next[xp]
-        rep, inv = _first_of_each(key)
-        nxt = np.array([mem_id(controller.update(mem, int(xs[e]), int(ue[e]), int(xp[e]))) for e in rep.tolist()],
-                       dtype=np.int64)
-        nk = nxt[inv]
-        # one edge per (x, next memory, x') with its smallest input, before storing: parallel
-        # edges (several inputs to one successor) would otherwise be kept until the final merge
-        K, mm = len(memories), max(m_in, 1)
-        if n * n * K * mm < 2**62:
-            packed = np.sort(((xs * K + nk) * n + xp) * mm + ue)
-            head = np.ones(len(packed), dtype=bool)
-            head[1:] = packed[1:] // mm != packed[:-1] // mm
-            packed = packed[head]
-            ue = packed % mm
-            rest = packed // mm
-            xp = rest % n
-            rest //= n
-            nk, xs = rest % K, rest // K
-        e_k.append(np.full(len(xs), k, dtype=np.int32))
-        e_x.append(xs.astype(np.int32))
-        e_u.append(ue.astype(np.int32))
-        e_nk.append(nk.astype(np.int32))
-        e_xp.append(xp.astype(np.int32))
-        for j in np.unique(nxt).tolist():
-            tgt = xp if len(nxt) == 1 else xp[nk == j]
-            fresh = tgt[~reached[j][tgt]]
-            if len(fresh):
-                reached[j][fresh] = True
-                pending.add(j)
-    # configurations: (memory, state) for every reached pair, numbered memory by memory
+        a = 0
+        while a < len(live):
+            # whole states, up to about BULK_BLOCK transitions (at least one state)
+            b = int(np.searchsorted(cum, (cum[a - 1] if a else 0) + BULK_BLOCK, side="right"))
+            b = min(max(b, a + 1), len(live))
+            if state_cap is not None:
+                b = min(b, a + state_cap)
+            S = live[a:b]
+            pa, pb = int(first_pair[a]), int(first_pair[b])
+            ln = lens[pa:pb]
+            total = int(cum[b - 1] - (cum[a - 1] if a else 0))
+            pos = np.repeat(lo[pa:pb] - (np.cumsum(ln) - ln), ln) + np.arange(total, dtype=np.int64)
+            xp = succ[pos]
+            del pos
+            ls = np.repeat(np.arange(b - a, dtype=np.int32), deg[a:b])  # local source state of each edge
+            ue = np.repeat(us[pa:pb].astype(u_t), ln)
+            multi = n_off[a:b] > 1
+            if multi.any():
+                # parallel edges only at states that offer several inputs: merge them there
+                em = multi[ls]
+                if em.all():
+                    ls, xp, ue = _dedupe_sorted(ls, xp, ue, b - a, n, m_in)
+                else:
+                    ml, mx, mu = _dedupe_sorted(ls[em], xp[em], ue[em], b - a, n, m_in)
+                    keep = ~em
+                    ls = np.concatenate([ls[keep], ml.astype(np.int32)])
+                    xp = np.concatenate([xp[keep], mx.astype(xp.dtype)])
+                    ue = np.concatenate([ue[keep], mu.astype(u_t)])
+                ls, xp, ue = ls.astype(np.int32), xp.astype(succ.dtype), ue.astype(u_t)
+            if T == 1:
+                # the next memory depends on the state left only: one lookup per state
+                rep, inv = _first_of_each(by_state[S])
+                reps = [(int(S[i]), int(us[pa + int(first_pair[a + i] - first_pair[a])]),
+                         int(succ[lo[pa + int(first_pair[a + i] - first_pair[a])]])) for i in rep.tolist()]
+                nxt = np.array([mem_id(controller.update(mem, x, u, y)) for x, u, y in reps], dtype=np.int64)
+                nk: Any = int(nxt[0]) if len(nxt) == 1 else nxt[inv][ls]
+            else:
+                key = by_state[S[ls]] * T + by_next[xp]
+                rep, inv = _first_of_each(key)
+                nxt = np.array([mem_id(controller.update(mem, int(S[ls[e]]), int(ue[e]), int(xp[e])))
+                                for e in rep.tolist()], dtype=np.int64)
+                nk = int(nxt[0]) if len(nxt) == 1 else nxt[inv]
+            xs = S[ls].astype(np.int32)
+            del ls
+            if isinstance(nk, int):
+                targets = [(nk, xp)]
+            else:
+                nk = nk.astype(np.int32)
+                targets = [(j, xp[nk == j]) for j in np.unique(nk).tolist()]
+            for j, tgt in targets:
+                fresh = tgt[~reached[j][tgt]]
+                if len(fresh):
+                    reached[j][fresh] = True
+                    pending.add(j)
+            parts.append((k, xs, xp.astype(np.int32), ue, nk))
+            a = b
+    return _assemble(controller, n, memories, reached, parts, list(zip(stuck_k, stuck_x, stuck_v)), start_mem)
+
+
+def _assemble(controller: Any, n: int, memories: list, reached: list[np.ndarray], parts: list, stuck: list,
+              start_mem: dict[int, int]) -> ClosedLoop:
+    """The canonical :class:`ClosedLoop` of the bulk build's parts.
+
+    Configurations are numbered in the canonical order directly (memories by
+    rank, then states: no sort of configurations); every configuration's
+    edges are one run, sorted by successor, so the edges need only a
+    permutation of those runs, unless a run's next memories do not follow
+    the successors' order (then one sort)."""
     K = len(memories)
+    rank = _memory_order(memories, controller)
+    by_rank = np.empty(K, dtype=np.int64)
+    by_rank[rank] = np.arange(K)
     counts = np.array([int(r.sum()) for r in reached], dtype=np.int64)
-    offset = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-    id_of = np.full((K, n), -1, dtype=np.int64)
-    state_parts, mem_parts = [], []
+    C = int(counts.sum())
+    id_t = np.int32 if C < 2**31 else np.int64
+    offset = np.zeros(K, dtype=np.int64)
+    offset[by_rank] = np.concatenate([[0], np.cumsum(counts[by_rank])[:-1]]) if K else np.zeros(0, np.int64)
+    id_of = np.zeros((K, n), dtype=id_t)
     for k in range(K):
-        xs_k = np.flatnonzero(reached[k])
-        id_of[k, xs_k] = offset[k] + np.arange(len(xs_k))
-        state_parts.append(xs_k)
-        mem_parts.append(np.full(len(xs_k), k, dtype=np.int64))
-    cat = lambda v: np.concatenate(v) if v else np.zeros(0, np.int64)  # noqa: E731
-    state, mem_of = cat(state_parts), cat(mem_parts)
-    src = id_of[cat(e_k), cat(e_x)] if e_k else np.zeros(0, np.int64)
-    dst = id_of[cat(e_nk), cat(e_xp)] if e_k else np.zeros(0, np.int64)
-    e_k = e_x = e_nk = e_xp = None  # noqa: F841  (free the per-frontier parts before the merge)
-    stuck = {int(id_of[k, x]): v for k, x, v in zip(stuck_k, stuck_x, stuck_v)}
-    start_config = {x0: int(id_of[k, x0]) for x0, k in start_mem.items()}
-    return _canonical(controller, state, mem_of, memories, src, dst, cat(e_u).astype(np.int64), stuck, start_config)
+        np.cumsum(reached[k], out=id_of[k])
+        id_of[k] += offset[k] - 1
+    state = np.concatenate([np.flatnonzero(reached[k]) for k in by_rank.tolist()]) if K else np.zeros(0, np.int64)
+    memory_id = np.repeat(np.arange(K, dtype=np.int64), counts[by_rank])
+    E = sum(len(p[1]) for p in parts)
+    src = np.empty(E, dtype=id_t)
+    dst = np.empty(E, dtype=id_t)
+    inp = np.empty(E, dtype=parts[0][3].dtype if parts else np.uint8)
+    o = 0
+    parts.reverse()
+    while parts:
+        k, xs, xp, ue, nk = parts.pop()  # freed as they are copied
+        L = len(xs)
+        src[o:o + L] = id_of[k][xs]
+        dst[o:o + L] = id_of[nk][xp] if isinstance(nk, int) else id_of[nk, xp]
+        inp[o:o + L] = ue
+        o += L
+    if E:
+        run = np.flatnonzero(src[1:] != src[:-1]) + 1
+        run_start = np.concatenate([[0], run])
+        run_src = src[run_start]
+        if (run_src[1:] < run_src[:-1]).any():
+            # the runs in configuration order: a permutation, no sort of the edges
+            run_len = np.diff(np.concatenate([run_start, [E]]))
+            order = np.argsort(run_src, kind="stable")
+            new_len = run_len[order]
+            new_start = np.concatenate([[0], np.cumsum(new_len)[:-1]])
+            perm = np.repeat(run_start[order] - new_start, new_len) + np.arange(E, dtype=np.int64)
+            src, dst, inp = src[perm], dst[perm], inp[perm]
+            del perm
+        unsorted = (dst[1:] <= dst[:-1]) & (src[1:] == src[:-1])
+        if unsorted.any():
+            order = np.lexsort((dst, src))
+            src, dst, inp = src[order], dst[order], inp[order]
+    stuck_d = {int(id_of[k, x]): v for k, x, v in stuck}
+    return ClosedLoop(
+        state=state.astype(np.int64), memory_id=memory_id, memories=[memories[k] for k in by_rank.tolist()],
+        src=src, dst=dst, inp=inp, stuck=dict(sorted(stuck_d.items())),
+        start_config={x0: int(id_of[k, x0]) for x0, k in start_mem.items()})

@@ -274,7 +274,7 @@ def compare_pair(system: CTS, formula: str | spot.formula, *, until: Sequence[st
     from ..exact.checker import check_closed_loop
     from ..tlt.controller import TreeController
     from ..exact.game import solve_game
-    from ..tlt.tree import TreeBuilder, build_tree
+    from ..tlt.tree import build_tree
 
     t_start = time.perf_counter()
     f = parse(str(formula), system.ap)
@@ -307,7 +307,7 @@ def compare_pair(system: CTS, formula: str | spot.formula, *, until: Sequence[st
         rec["exact"]["winning"] = mask_to_list(W)
         rec["tree"]["root"] = mask_to_list(root)
     bad = root & ~W
-    builder = TreeBuilder(system)
+    builder = tree.builder  # the variants share the tree just built (and its whole-array results)
     runs = []
     first_check = None
     for u in until:

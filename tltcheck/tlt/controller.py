@@ -53,7 +53,7 @@ import spot
 from ..errors import InvalidArgument
 from ..logic import canonical_text, parse, to_tree_form
 from .monitor import Monitor
-from .operators import inputs_into
+from .operators import PULL_BLOCK, good_pairs, inputs_into
 from ..system import CTS
 from .tree import Node, TreeBuilder, state_formula_mask
 
@@ -256,11 +256,18 @@ class TreeController:
 
     def _into_all_fresh(self, target: np.ndarray) -> np.ndarray:
         s = self.system
+        bad = np.flatnonzero(~target)
+        rindptr, rpair = s.reverse
+        lo, hi = rindptr[bad], rindptr[bad + 1]
+        into_bad = int((hi - lo).sum())
+        if into_bad * 8 >= s.n_transitions:
+            # most transitions lead outside: one pass over all of them, block by block
+            return good_pairs(s, target).reshape(s.n_states, s.n_inputs)
+        # few transitions lead outside (e.g. outside Live): only those are read, backwards
         ok = s.pair_nonempty.copy()
-        nz = np.flatnonzero(ok)
-        if len(nz):
-            bad = np.add.reduceat(~target[s.succ], s.indptr[nz], dtype=np.int64)
-            ok[nz[bad > 0]] = False
+        if into_bad:
+            lens = hi - lo
+            ok[rpair[np.repeat(lo - (np.cumsum(lens) - lens), lens) + np.arange(into_bad)]] = False
         return ok.reshape(s.n_states, s.n_inputs)
 
     def _max_layer_all(self, layer: np.ndarray) -> np.ndarray:
@@ -271,12 +278,20 @@ class TreeController:
     def _max_layer_fresh(self, layer: np.ndarray) -> np.ndarray:
         s = self.system
         out = np.full(s.n_pairs, _INF, dtype=np.int64)
-        nz = np.flatnonzero(s.pair_nonempty)
-        if len(nz):
-            # in 32 bits (layers fit), unreachable as the largest int32, then widened per pair
-            lay32 = np.where(layer < 0, np.iinfo(np.int32).max, layer).astype(np.int32)
-            top = np.maximum.reduceat(lay32[s.succ], s.indptr[nz])
-            out[nz] = np.where(top == np.iinfo(np.int32).max, _INF, top.astype(np.int64))  # int64 before _INF
+        # in 32 bits (layers fit), unreachable as the largest int32, then widened per pair
+        lay32 = np.where(layer < 0, np.iinfo(np.int32).max, layer).astype(np.int32)
+        indptr, nonempty = s.indptr, s.pair_nonempty
+        a = 0
+        while a < s.n_pairs:
+            # whole pairs, about PULL_BLOCK transitions at once: no transition-sized temporary
+            b = int(np.searchsorted(indptr, indptr[a] + PULL_BLOCK, side="right")) - 1
+            b = min(max(b, a + 1), s.n_pairs)
+            nz = np.flatnonzero(nonempty[a:b])
+            if len(nz):
+                lo = int(indptr[a])
+                top = np.maximum.reduceat(lay32[s.succ[lo:int(indptr[b])]], indptr[a:b][nz] - lo)
+                out[a + nz] = np.where(top == np.iinfo(np.int32).max, _INF, top.astype(np.int64))  # int64 before _INF
+            a = b
         return out.reshape(s.n_states, s.n_inputs)
 
     def _cset_all(self, n: Node) -> np.ndarray:
