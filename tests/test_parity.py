@@ -170,3 +170,49 @@ def test_solve_and_check_take_a_scenario(tmp_path, monkeypatch, capsys):
     assert "a3_out" in rec["formula"] and "a2_in" in rec["formula"]  # !a3 reads the outer labelling
     assert set(rec["certified"]) <= set(rec["root"]) and set(rec["certified"]) <= set(rec["exact"])
     assert main(["check", "no_such_scenario"]) == 2
+
+
+@given(systems(max_states=6), st.integers(0, 2**31 - 1))
+@settings(max_examples=examples(200), deadline=None)
+def test_component_solver_equals_zielonka_on_the_whole_product(s, seed):
+    """Solving automaton component by automaton component gives Zielonka's
+    winning region on every vertex of the product (both sides), and its
+    strategy wins on the explicit copy (checked without the solver's code)."""
+    from tltcheck.exact.automaton import translate
+    from tltcheck.exact.layered import solve_by_components
+
+    f = spot.formula(str(next(iter(spot.randltl(["p", "q"], 1, seed=seed, tree_size=(3, 20))))))
+    note(str(f))
+    g = ProductArena(s, translate(s, f))
+    Gc = np.ones(g.nc, dtype=bool)
+    Gd = np.repeat(s.pair_nonempty, g.Q)
+    whole, _ = solve_parity(g, Gc, Gd)
+    won, move = solve_by_components(g)
+    assert won.controller.tolist() == whole.controller.tolist()
+    explicit = g.to_explicit()
+    # disturbance vertices no move leads to are not decided (see solve_by_components)
+    moved_to = np.zeros(g.nd, dtype=bool)
+    moved_to[explicit.c_dst] = True
+    assert won.disturbance[moved_to].tolist() == whole.disturbance[moved_to].tolist()
+    assert not won.disturbance[~moved_to].any()
+    assert strategy_is_winning(explicit, won.controller, move)
+
+
+@given(st.integers(1, 7).flatmap(lambda q: st.lists(st.lists(st.integers(0, q - 1), min_size=1, max_size=3),
+                                                    min_size=q, max_size=q)))
+@settings(max_examples=examples(200), deadline=None)
+def test_automaton_components_are_the_sccs_in_reverse_topological_order(rows):
+    import networkx as nx
+
+    from tltcheck.exact.layered import automaton_components
+
+    width = max(len(r) for r in rows)
+    delta = np.array([r + [r[-1]] * (width - len(r)) for r in rows])
+    comps = automaton_components(delta)
+    g = nx.DiGraph()
+    g.add_nodes_from(range(len(rows)))
+    g.add_edges_from((p, int(q)) for p, r in enumerate(rows) for q in r)
+    assert sorted(map(sorted, (c.tolist() for c in comps))) == sorted(map(sorted, nx.strongly_connected_components(g)))
+    where = {int(p): i for i, c in enumerate(comps) for p in c}
+    # every edge goes to the same component or to one listed earlier (bottom first)
+    assert all(where[int(q)] <= where[p] for p, r in enumerate(rows) for q in r)

@@ -50,6 +50,7 @@ from ..logic import canonical_text, parse
 from ..system import CTS
 from .arena import GameArena, arena_bytes_estimate, arena_hoa, build_game, _arena_by_new_edge
 from .automaton import ParityAutomaton, translate
+from .layered import solve_by_components
 from .parity import solve_parity
 from .product import ProductArena, product_bytes_estimate
 
@@ -328,7 +329,8 @@ def _solve_ours(system: CTS, f: spot.formula, pa: ParityAutomaton, reachable_onl
         Gc = np.ones(g.nc, dtype=bool)
         Gd = np.repeat(system.pair_nonempty, Q)
     t2 = time.perf_counter()
-    won, move = solve_parity(g, Gc, Gd)
+    # the whole game: component by component; a reachable subgame: Zielonka on it
+    won, move = solve_parity(g, Gc, Gd) if reachable_only else solve_by_components(g)
     t3 = time.perf_counter()
     # the strategy's memory is the product's own p (before reading L(x)), see AutomatonStrategy
     choice = np.full(n * Q, -1, dtype=np.int64)

@@ -131,6 +131,8 @@ def attractor(arena, Gc: np.ndarray, Gd: np.ndarray, Tc: np.ndarray, Td: np.ndar
     The target must lie inside the subgame.
     """
     Ac, Ad = Tc.copy(), Td.copy()
+    if not Tc.any() and not Td.any():
+        return Ac, Ad  # nothing to attract to (and no counters to set up)
     if player == CTRL:
         cnt_d = arena.d_count_in(Gc)
     else:
@@ -153,9 +155,10 @@ def attractor(arena, Gc: np.ndarray, Gd: np.ndarray, Tc: np.ndarray, Td: np.ndar
             keep = Gc[pc] & ~Ac[pc]
             pc, origin = pc[keep], origin[keep]
             if player == CTRL:
-                got, first = np.unique(pc, return_index=True)
                 if choice is not None:
-                    choice[got] = origin[first]
+                    # reversed: of several moves into the attractor, the first one listed is kept
+                    choice[pc[::-1]] = origin[::-1]
+                got = _distinct(pc, arena.nc)
             else:
                 vals, k = _hits(pc, arena.nc)
                 cnt_c[vals] -= k

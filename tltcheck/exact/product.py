@@ -42,7 +42,7 @@ from ..system import CTS
 from .automaton import ParityAutomaton
 from .parity import CHUNK, chunks_by_weight, expand_positions, expand_ranges
 
-__all__ = ["ProductArena", "product_bytes_estimate"]
+__all__ = ["ProductArena", "LayerArena", "product_bytes_estimate"]
 
 
 def product_bytes_estimate(system: CTS, pa: ParityAutomaton) -> int:
@@ -206,8 +206,9 @@ class ProductArena:
 
     def n_edges(self, Gc: np.ndarray, Gd: np.ndarray) -> int:
         """Edges of the subgame's vertices (counted from the system, never listed)."""
-        nc_edges = int(np.repeat(self.n_adm, self.Q)[Gc].sum())
-        nd_edges = int(np.repeat(self.post_len, self.Q)[Gd].sum())
+        Gc2, Gd2 = Gc.reshape(self.n, self.Q), Gd.reshape(-1, self.Q)
+        nc_edges = sum(int(self.n_adm[Gc2[:, q]].sum()) for q in range(self.Q))
+        nd_edges = sum(int(self.post_len[Gd2[:, q]].sum()) for q in range(self.Q))
         return nc_edges + nd_edges
 
     def input_of(self, d: np.ndarray) -> np.ndarray:
@@ -227,3 +228,93 @@ class ProductArena:
         d_src = (pairs[:, None] * Q + np.arange(Q)[None, :]).reshape(-1)
         d_dst = (s.succ.astype(np.int64)[:, None] * Q + np.arange(Q)[None, :]).reshape(-1)
         return ExplicitArena.from_edges(self.nc, self.nd, c_src, c_dst, d_src, d_dst, self.priority)
+
+
+class LayerArena:
+    """One automaton state ``q`` of a :class:`ProductArena`, as an arena of its own.
+
+    Controller vertex ``x`` is the product's ``(x, q)``, disturbance vertex
+    ``p = x·m + u`` is ``(p, q)``: disturbance moves never change the
+    automaton state, so the layer's disturbance edges are the system's own
+    (``Post``), with no index arithmetic. A controller vertex whose move
+    leaves the layer (``δ(q, L(x)) ≠ q``, an *exit*) has no move here; the
+    caller decides it. Used by :func:`tltcheck.exact.layered.solve_by_components`
+    for automaton components of one state.
+    """
+
+    def __init__(self, product: ProductArena, q: int):
+        s = product.system
+        self.product, self.q = product, int(q)
+        self.system, self.m = s, product.m
+        self.nc, self.nd = product.n, s.n_pairs
+        self.priority = product.priority.reshape(product.n, product.Q)[:, self.q].copy()
+        self.internal = product.after[:, self.q] == self.q
+        self.post_len = product.post_len
+
+    def d_count_in(self, Gc: np.ndarray) -> np.ndarray:
+        """Successors of every pair inside ``Gc``: the out-degree where ``Gc`` is
+        everything, else the out-degree minus the successors outside ``Gc`` pushed
+        along the reverse CSR when that is cheaper than one pass over all transitions."""
+        s = self.system
+        out = self.post_len.astype(np.int32)
+        missing = np.flatnonzero(~Gc)
+        if not len(missing):
+            return out
+        rptr, rpair = s.reverse
+        lens = rptr[missing + 1] - rptr[missing]
+        if int(lens.sum()) * 4 < s.n_transitions:
+            for part in chunks_by_weight(missing, lens):
+                pairs = rpair[expand_positions(rptr[part], rptr[part + 1] - rptr[part])]
+                vals, k = np.unique(pairs, return_counts=True)
+                out[vals] -= k.astype(np.int32)
+            return out
+        nonempty = np.flatnonzero(self.post_len)
+        out[:] = 0
+        if len(nonempty):
+            out[nonempty] = np.add.reduceat(Gc[s.succ], s.indptr[nonempty], dtype=np.int32)
+        return out
+
+    def all_succ_in(self, pairs: np.ndarray, Gc: np.ndarray) -> np.ndarray:
+        """For each pair of ``pairs`` (non-empty ones): are all its successors in ``Gc``?"""
+        s = self.system
+        out = np.empty(len(pairs), dtype=bool)
+        done = 0
+        for part in chunks_by_weight(pairs, self.post_len[pairs]):
+            lens = self.post_len[part]
+            bad = ~Gc[s.succ[expand_positions(s.indptr[part], lens)]]
+            out[done : done + len(part)] = np.add.reduceat(bad, np.cumsum(lens) - lens, dtype=np.int32) == 0
+            done += len(part)
+        return out
+
+    def c_count_in(self, Gd: np.ndarray) -> np.ndarray:
+        """Moves of every controller vertex inside ``Gd`` (none for an exit)."""
+        out = Gd.reshape(self.nc, self.m).sum(axis=1, dtype=np.int32)
+        out[~self.internal] = 0
+        return out
+
+    def d_preds(self, c: np.ndarray) -> Iterator[np.ndarray]:
+        """The pairs with a successor among the states ``c`` (the reverse CSR)."""
+        if not len(c):
+            return
+        rptr, rpair = self.system.reverse
+        for part in chunks_by_weight(c, rptr[c + 1] - rptr[c]):
+            yield rpair[expand_positions(rptr[part], rptr[part + 1] - rptr[part])].astype(np.int64)
+
+    def c_preds(self, d: np.ndarray) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+        """The state of each pair of ``d``, where its move stays in the layer."""
+        if not len(d):
+            return
+        x = d // max(self.m, 1)
+        keep = self.internal[x]
+        yield x[keep], d[keep]
+
+    def c_some_succ_in(self, c: np.ndarray, Gd: np.ndarray) -> np.ndarray:
+        """For each state of ``c``: its pair in ``Gd`` with the smallest input, -1 if none."""
+        m = self.m
+        out = np.full(len(c), -1, dtype=np.int64)
+        if not m:
+            return out
+        block = Gd.reshape(self.nc, m)[c] & self.internal[c][:, None]
+        has = block.any(axis=1)
+        out[has] = c[has] * m + block[has].argmax(axis=1)
+        return out
