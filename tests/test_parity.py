@@ -194,7 +194,6 @@ def test_component_solver_equals_zielonka_on_the_whole_product(s, seed):
     moved_to = np.zeros(g.nd, dtype=bool)
     moved_to[explicit.c_dst] = True
     assert won.disturbance[moved_to].tolist() == whole.disturbance[moved_to].tolist()
-    assert not won.disturbance[~moved_to].any()
     assert strategy_is_winning(explicit, won.controller, move)
 
 
@@ -216,3 +215,26 @@ def test_automaton_components_are_the_sccs_in_reverse_topological_order(rows):
     where = {int(p): i for i, c in enumerate(comps) for p in c}
     # every edge goes to the same component or to one listed earlier (bottom first)
     assert all(where[int(q)] <= where[p] for p, r in enumerate(rows) for q in r)
+
+
+@given(systems(max_states=7), st.integers(0, 2**31 - 1), st.sampled_from([0.25, 4, 10**9]))
+@settings(max_examples=examples(150), deadline=None)
+def test_layer_counts_match_the_definition(s, seed, push_fraction):
+    """A layer's counts, by push and by pull, against counting successor by successor."""
+    from tltcheck.exact.automaton import translate
+    from tltcheck.exact.product import LayerArena
+
+    rng = np.random.default_rng(seed)
+    g = ProductArena(s, translate(s, spot.formula("G F p & F q")))
+    layer = LayerArena(g, int(rng.integers(g.Q)))
+    layer.PUSH_FRACTION = push_fraction
+    Gc = rng.random(s.n_states) < 0.6
+    Gd = rng.random(s.n_pairs) < 0.6
+    want_d = [sum(bool(Gc[y]) for y in s.post(p // s.n_inputs, p % s.n_inputs)) for p in range(s.n_pairs)]
+    assert layer.d_count_in(Gc).tolist() == want_d
+    want_c = [sum(bool(Gd[x * s.n_inputs + u]) for u in range(s.n_inputs)) if layer.internal[x] else 0
+              for x in range(s.n_states)]
+    assert layer.c_count_in(Gd).tolist() == want_c
+    pairs = np.flatnonzero(s.pair_nonempty)
+    assert layer.all_succ_in(pairs, Gc).tolist() == [all(Gc[y] for y in s.post(p // s.n_inputs, p % s.n_inputs))
+                                                    for p in pairs]

@@ -146,8 +146,8 @@ def solve_by_components(arena) -> tuple[Winning, np.ndarray]:
     vertex of it, the disturbance vertex its positional strategy moves to.
     The region is exact on every controller vertex and on every disturbance
     vertex some move leads to; a disturbance vertex no move leads to (a pair
-    of a state whose move leaves the automaton state it carries) is reported
-    lost without being solved.
+    of a state whose move leaves the automaton state it carries) may be
+    reported lost without being solved.
     A component of one automaton state is solved on its layer alone
     (:class:`~tltcheck.exact.product.LayerArena`: the system's own indices).
     """

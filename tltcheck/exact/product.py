@@ -242,6 +242,10 @@ class LayerArena:
     for automaton components of one state.
     """
 
+    #: Push the missing states' incoming transitions when they are fewer than
+    #: this fraction of all transitions; otherwise one pass over all of them.
+    PUSH_FRACTION = 4
+
     def __init__(self, product: ProductArena, q: int):
         s = product.system
         self.product, self.q = product, int(q)
@@ -262,7 +266,7 @@ class LayerArena:
             return out
         rptr, rpair = s.reverse
         lens = rptr[missing + 1] - rptr[missing]
-        if int(lens.sum()) * 4 < s.n_transitions:
+        if int(lens.sum()) * self.PUSH_FRACTION < s.n_transitions:
             for part in chunks_by_weight(missing, lens):
                 pairs = rpair[expand_positions(rptr[part], rptr[part + 1] - rptr[part])]
                 vals, k = np.unique(pairs, return_counts=True)
