@@ -381,3 +381,20 @@ def test_parity_automaton_is_coloured_and_equivalent(text):
     aut = _parity_automaton(f)
     assert all(len(list(e.acc.sets())) == 1 for e in aut.edges())
     assert spot.are_equivalent(aut, spot.translate(spot.formula(text)))
+
+
+@given(st.integers(1, 70), st.integers(1, 8), st.integers(0, 2**31 - 1))
+def test_letters_are_the_distinct_label_rows_in_order(n, k, seed):
+    """The automaton's letters are the distinct rows of the projected labels,
+    in lexicographic order, and every state's letter is its own row."""
+    from tltcheck.exact.automaton import translate
+
+    rng = np.random.default_rng(seed)
+    ap = [f"a{i}" for i in range(k)]
+    labels = rng.random((n, k)) < rng.random()
+    s = CTS.from_edges(n, 1, np.arange(n), np.zeros(n, int), np.arange(n), labels, ap)
+    pa = translate(s, spot.formula(" & ".join(f"G F {a}" for a in ap)))
+    cols = [ap.index(a) for a in pa.ap]
+    rows = sorted({tuple(r) for r in labels[:, cols].tolist()})
+    assert pa.letters.tolist() == [list(r) for r in rows]
+    assert pa.letters[pa.letter_of_state].tolist() == labels[:, cols].tolist()

@@ -118,7 +118,14 @@ def translate(system: CTS, formula: spot.formula) -> ParityAutomaton:
     ap = tuple(a.ap_name() for a in aut.ap())  # bare names: str() quotes names like "a b"
     cols = [system.ap_index(a) for a in ap]
     projected = system.labels[:, cols] if cols else np.zeros((system.n_states, 0), dtype=bool)
-    if system.n_states:
+    if system.n_states and 0 < len(ap) < 63:
+        # one integer per row, the first proposition most significant: the same
+        # (lexicographic) order as unique over rows, at a 1-D sort's cost
+        weights = np.left_shift(np.uint64(1), np.arange(len(ap) - 1, -1, -1, dtype=np.uint64))
+        keys = projected.astype(np.uint64) @ weights
+        ukeys, letter_of_state = np.unique(keys, return_inverse=True)
+        letters = ((ukeys[:, None] & weights[None, :]) != 0)
+    elif system.n_states:
         letters, letter_of_state = np.unique(projected, axis=0, return_inverse=True)
         letter_of_state = letter_of_state.reshape(-1)
     else:
