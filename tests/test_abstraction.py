@@ -291,8 +291,9 @@ def test_save_load_round_trip_and_checksum(tmp_path):
     ab.regions = {"box": Region.boxes([[-1, 1, -1, 1]], dims=[0, 1])}
     path = ab.save(tmp_path / "u.npz")
     meta = json.loads(path.with_suffix(".json").read_text())
-    assert meta["format"] == "tltcheck.abstraction/1" and meta["key"] == ab.key
+    assert meta["format"] == "tltcheck.abstraction/2" and meta["key"] == ab.key
     back = Abstraction.load(path, expect_key=ab.key)
+    assert not back.relation.materialised  # the boxes are stored, not the successor lists
     assert np.array_equal(back.indptr, ab.indptr) and np.array_equal(back.succ, ab.succ)
     assert back.system.ap == ab.system.ap
     assert np.array_equal(back.system.labels, ab.system.labels)
@@ -300,9 +301,9 @@ def test_save_load_round_trip_and_checksum(tmp_path):
         Abstraction.load(path, expect_key="0" * 64)
     # corrupt the arrays: the checksum catches it
     with np.load(path) as z:
-        succ = z["succ"].copy()
-    succ[0] += 1
-    np.savez(path, indptr=back.indptr, succ=succ)
+        arrays = {k: z[k].copy() for k in z.files}
+    arrays["sizes"][0, 0] += 1
+    np.savez(path, **arrays)
     with pytest.raises(ScenarioError, match="checksum"):
         Abstraction.load(path)
 

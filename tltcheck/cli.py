@@ -68,7 +68,9 @@ def main(argv: list[str] | None = None) -> int:
             tl = seconds_flag(args.time_limit, "--time-limit")
             ml = mib_flag(args.memory_limit, "--memory-limit")
             if ml:  # the memory limit is on growth beyond the libraries, as in campaigns
-                import scipy.sparse.csgraph  # noqa: F401
+                wants = getattr(args, "uses_scipy", True)  # a command may say it never imports SciPy
+                if wants(args) if callable(wants) else wants:
+                    import scipy.sparse.csgraph  # noqa: F401
                 import spot  # noqa: F401
             return run_bounded(lambda: _dispatch(args), time_limit=tl, memory_limit=ml)
         except (ResourceLimitError, TltcheckError) as exc:

@@ -6,6 +6,19 @@ arrays over the pairs ``p = x * m + u``: the successors of pair ``p`` are
 boolean matrix (states × propositions). Derived arrays (admissible inputs,
 the reverse CSR used by the fixpoint algorithms) are computed once, lazily.
 
+A CTS may instead be backed by a *relation source* (attribute ``relation``;
+a grid abstraction's :class:`~tltcheck.abstraction.relation.GridRelation`
+is one): then ``indptr`` and ``succ`` are materialised from it only when
+read, and what the fixpoints need (:attr:`CTS.post_len`,
+:attr:`CTS.push_reverse`, the pull step's counts) comes from the source
+without them. A relation source has the attributes ``n_states``,
+``n_inputs``, ``n_transitions``, ``post_len`` (int array over pairs),
+``outside`` (a state without successors, or None), ``materialised`` (the
+forward CSR is built) and the methods ``forward() -> (indptr, succ)``,
+``reverse()``, ``push_reverse()`` and ``push_reverse_of(sources) ->
+(rindptr, rpair)``, ``post(p)`` and ``hits_per_pair(mask)``; the meaning of
+every public attribute of the CTS is the same either way.
+
 The explicit JSON format ``tltcheck.cts/1`` is read by :func:`load_system`
 and written by :meth:`CTS.to_dict`; every mistake in a file is reported with
 the file and the field that holds it.
@@ -65,6 +78,9 @@ class CTS:
     initial : ndarray of int, sorted initial states
     name : str
     state_names, input_names : tuple of str or None
+    relation : relation source or None
+        Where ``indptr`` and ``succ`` come from when they were not given
+        (see the module text); None for an explicit CTS.
     """
 
     n_states: int
@@ -78,6 +94,7 @@ class CTS:
     state_names: tuple[str, ...] | None = None
     input_names: tuple[str, ...] | None = None
     meta: dict = field(default_factory=dict)
+    relation: Any = None
 
     # ------------------------------------------------------------------ build
     @classmethod
@@ -151,6 +168,8 @@ class CTS:
         With ``check`` (the default) the arrays are validated: monotone
         ``indptr``, successors in range, sorted and unique within each pair.
         """
+        if succ is None:
+            raise InvalidArgument("from_csr needs indptr and succ (a relation source goes to from_relation)")
         n, m = int(n_states), int(n_inputs)
         from .limits import check_size
 
@@ -172,7 +191,26 @@ class CTS:
         return cls._assemble(n, m, indptr, succ, labels, ap, initial, name, state_names, input_names)
 
     @classmethod
-    def _assemble(cls, n, m, indptr, succ, labels, ap, initial, name, state_names, input_names) -> "CTS":
+    def from_relation(
+        cls,
+        relation: Any,
+        labels: np.ndarray | Mapping[str, Iterable[int]] | None = None,
+        ap: Sequence[str] | None = None,
+        initial: Iterable[int] | None = None,
+        name: str = "system",
+    ) -> "CTS":
+        """A CTS backed by a relation source (see the module text): ``indptr``
+        and ``succ`` are materialised from it only if a consumer reads them.
+        The source is trusted (it builds sorted, unique successor lists)."""
+        n, m = int(relation.n_states), int(relation.n_inputs)
+        from .limits import check_size
+
+        check_size("states", n, "max_states")
+        return cls._assemble(n, m, None, None, labels, ap, initial, name, None, None, relation)
+
+    @classmethod
+    def _assemble(cls, n, m, indptr, succ, labels, ap, initial, name, state_names, input_names,
+                  relation=None) -> "CTS":
         if labels is None:
             labels = {}
         if isinstance(labels, Mapping):
@@ -212,6 +250,7 @@ class CTS:
             name=str(name),
             state_names=tuple(state_names) if state_names is not None else None,
             input_names=tuple(input_names) if input_names is not None else None,
+            relation=relation,
         )
 
     # -------------------------------------------------------------- queries
@@ -223,12 +262,56 @@ class CTS:
     @property
     def n_transitions(self) -> int:
         """Number of triples ``(x, u, x')`` of the transition relation."""
+        if self._lazy:
+            return int(self.relation.n_transitions)
         return int(len(self.succ))
+
+    @property
+    def _lazy(self) -> bool:
+        """Backed by a relation source whose forward CSR is not built yet."""
+        return self.relation is not None and self.__dict__.get("_succ") is None \
+            and not getattr(self.relation, "materialised", False)
 
     def post(self, x: int, u: int) -> np.ndarray:
         """Successors of state ``x`` under input ``u`` (sorted)."""
         p = int(x) * self.n_inputs + int(u)
+        if self._lazy:
+            return self.relation.post(p)
         return self.succ[self.indptr[p] : self.indptr[p + 1]]
+
+    @property
+    def post_len(self) -> np.ndarray:
+        """``|Post(x, u)|`` of every pair (int32 below 2**31 successors a pair, else int64),
+        without materialising ``succ`` for a relation source; a new array at every call
+        (the caller may modify it).
+
+        Examples
+        --------
+        >>> CTS.from_edges(2, 1, [0, 0], [0, 0], [0, 1]).post_len.tolist()
+        [2, 0]
+        """
+        if self._lazy:
+            return self.relation.post_len
+        d = np.diff(self.indptr)
+        return d.astype(np.int32) if not len(d) or int(d.max()) < 2**31 else d
+
+    def state_successors(self, x: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(inputs, succ)``: the transitions of state ``x``, ``succ[i]`` reached under ``inputs[i]``
+        (in input order, successors sorted); does not materialise ``succ`` for a relation source.
+
+        Examples
+        --------
+        >>> s = CTS.from_edges(1, 2, [0, 0, 0], [0, 1, 1], [0, 0, 0])
+        >>> [a.tolist() for a in s.state_successors(0)]
+        [[0, 1], [0, 0]]
+        """
+        m = self.n_inputs
+        if self._lazy:
+            posts = [self.relation.post(int(x) * m + u) for u in range(m)]
+            lens = [len(p) for p in posts]
+            return np.repeat(np.arange(m), lens), (np.concatenate(posts) if posts else np.zeros(0, np.int64))
+        lo, hi, inputs = self.edges_of_state(int(x))
+        return inputs, self.succ[lo:hi]
 
     @cached_property
     def pair_of_edge(self) -> np.ndarray:
@@ -255,7 +338,7 @@ class CTS:
     @cached_property
     def pair_nonempty(self) -> np.ndarray:
         """Boolean array over pairs: ``Post(x, u) != ∅``."""
-        return np.diff(self.indptr) > 0
+        return self.post_len > 0
 
     @cached_property
     def admissible(self) -> np.ndarray:
@@ -274,6 +357,8 @@ class CTS:
     def reverse(self) -> tuple[np.ndarray, np.ndarray]:
         """Reverse CSR: ``(rindptr, rpair)``; the pairs with successor ``y`` are
         ``rpair[rindptr[y]:rindptr[y+1]]`` (in increasing order)."""
+        if self.relation is not None:
+            return self.relation.reverse()
         from scipy.sparse import csr_matrix
 
         # SciPy's CSR -> CSC conversion is a counting sort in C: linear, where argsort is not
@@ -281,6 +366,46 @@ class CTS:
                          shape=(self.n_pairs, self.n_states))
         csc = mat.tocsc()
         return csc.indptr.astype(np.int64, copy=False), csc.indices
+
+    @cached_property
+    def push_reverse(self) -> tuple[np.ndarray, np.ndarray]:
+        """The reverse CSR the fixpoints push over: :attr:`reverse`, except that
+        a pair with the sink :attr:`push_sink` among its successors may be
+        listed under the sink only.
+
+        Such a pair has ``Post(x, u) ⊆ Y`` only if the sink is in ``Y``; since
+        the sink has no successors, it joins a least fixpoint only at its
+        start and leaves a greatest one in its first round. So a fixpoint may
+        push over this index whenever the sink is not in its initial target
+        set (reachability) or is removed in the first round with its whole
+        list (invariance); :func:`~tltcheck.tlt.operators.reach` falls back to
+        :attr:`reverse` otherwise. Without a relation source it is
+        :attr:`reverse` itself (the sink is None).
+        """
+        if self.relation is not None:
+            return self.relation.push_reverse()
+        return self.reverse
+
+    def push_reverse_of(self, sources: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:attr:`push_reverse`, possibly without the pairs of the states outside
+        ``sources`` (a boolean mask over the states), for a fixpoint in which
+        only the pairs of ``sources`` can count. A relation source may build a
+        smaller index for the call (not kept); otherwise this is :attr:`push_reverse`.
+
+        Examples
+        --------
+        >>> s = CTS.from_edges(2, 1, [0, 1], [0, 0], [1, 1])
+        >>> [a.tolist() for a in s.push_reverse_of(np.array([True, False]))]   # an explicit CTS: push_reverse
+        [[0, 0, 2], [0, 1]]
+        """
+        if self.relation is not None and "push_reverse" not in self.__dict__:
+            return self.relation.push_reverse_of(sources)
+        return self.push_reverse
+
+    @property
+    def push_sink(self) -> int | None:
+        """The state whose predecessors :attr:`push_reverse` may list under it only (or None)."""
+        return None if self.relation is None else self.relation.outside
 
     def ap_index(self, name: str) -> int:
         """Column of proposition ``name`` in :attr:`labels`."""
@@ -359,9 +484,9 @@ class CTS:
         if len(set(ap)) != len(ap):
             raise InvalidArgument("proposition names must be distinct")
         # everything but the labels is already validated: no need to assemble again
-        out = CTS(self.n_states, self.n_inputs, self.indptr, self.succ, labels, ap, self.initial,
-                  self.name, self.state_names, self.input_names, dict(self.meta))
-        for key in ("pair_of_edge", "pair_nonempty", "admissible", "reverse"):
+        out = CTS(self.n_states, self.n_inputs, self.__dict__.get("_indptr"), self.__dict__.get("_succ"), labels, ap,
+                  self.initial, self.name, self.state_names, self.input_names, dict(self.meta), self.relation)
+        for key in ("pair_of_edge", "pair_nonempty", "admissible", "reverse", "push_reverse"):
             if key in self.__dict__:
                 out.__dict__[key] = self.__dict__[key]
         return out
@@ -370,6 +495,8 @@ class CTS:
         """True when ``other`` has exactly these states, inputs and transitions."""
         if (self.n_states, self.n_inputs) != (other.n_states, other.n_inputs):
             return False
+        if self.relation is not None and self.relation is other.relation:
+            return True
         if self.indptr is other.indptr and self.succ is other.succ:
             return True
         return np.array_equal(self.indptr, other.indptr) and np.array_equal(self.succ, other.succ)
@@ -560,6 +687,29 @@ class CTS:
         init = [index[v] for v, d in g.nodes(data=True) if d.get("initial")] or None
         return cls.from_edges(len(nodes), m, src, inp, dst, labels, list(labels), init,
                               g.graph.get("name", "system"), names)
+
+
+def _forward_attr(name: str, index: int) -> property:
+    """``indptr`` / ``succ``: the array given at construction, else the relation
+    source's forward CSR, built on first read (dataclass fields, so the
+    constructor and the frozen instance behave as before)."""
+    slot = "_" + name
+
+    def get(self):
+        v = self.__dict__.get(slot)
+        if v is None and self.__dict__.get("relation") is not None:
+            v = self.__dict__["relation"].forward()[index]
+            self.__dict__[slot] = v
+        return v
+
+    def set(self, value):  # only the dataclass constructor sets it (object.__setattr__)
+        self.__dict__[slot] = value
+
+    return property(get, set, doc=f"The forward CSR's ``{name}`` (see the class text).")
+
+
+CTS.indptr = _forward_attr("indptr", 0)  # type: ignore[assignment]
+CTS.succ = _forward_attr("succ", 1)  # type: ignore[assignment]
 
 
 # ---------------------------------------------------------------- validation

@@ -14,9 +14,14 @@ positive literal reads ``r_in`` and a negated one ``!r_out``: a cell then
 satisfies a literal only if every point of it does.
 
 An :class:`Abstraction` bundles all of it with the labelled
-:class:`~tltcheck.system.CTS`; it is saved as ``.npz`` plus a JSON sidecar
-whose ``key`` is a content hash of every parameter of the transitions, and
-:func:`cached_transitions` reuses a saved build with the same key.
+:class:`~tltcheck.system.CTS`. The relation is kept as index boxes
+(:class:`~tltcheck.abstraction.relation.GridRelation`: a few bytes per
+(cell, input) pair); the CTS reads it through its relation source, so the
+forward successor lists (``indptr``, ``succ``) exist only if a consumer
+asks for them. An abstraction is saved as ``.npz`` (the boxes and flags)
+plus a JSON sidecar whose ``key`` is a content hash of every parameter of
+the transitions, and :func:`cached_transitions` reuses a saved build with
+the same key.
 
 Examples
 --------
@@ -50,13 +55,14 @@ import numpy as np
 from .dynamics import Model, get_model
 from .grid import Grid, InputSet
 from .regions import Region, polarize, region_from_spec, region_props
-from .transitions import _as_box, _measurement_error, build_transitions
+from .relation import GridRelation
+from .transitions import _as_box, _measurement_error, build_boxes
 from ..errors import ScenarioError
 from ..system import CTS
 
 __all__ = ["Abstraction", "cache_dir", "cached_transitions", "transition_params", "params_key", "FORMAT_TAG"]
 
-FORMAT_TAG = "tltcheck.abstraction/1"
+FORMAT_TAG = "tltcheck.abstraction/2"  # /2: index boxes instead of the forward CSR
 
 
 def _canonical(obj: Any) -> str:
@@ -112,8 +118,7 @@ class Abstraction:
     inputs: InputSet
     disturbance: tuple[np.ndarray, np.ndarray] | None
     measurement_error: Any
-    indptr: np.ndarray
-    succ: np.ndarray
+    relation: GridRelation
     regions: dict[str, Region] = field(default_factory=dict)
     label_tolerance: float = 1e-10
     name: str = "abstraction"
@@ -124,12 +129,11 @@ class Abstraction:
               measurement_error: Any = "scots", regions: Mapping[str, Region] | None = None,
               label_tolerance: float = 1e-10, name: str = "abstraction", progress: bool | None = None,
               **kw) -> "Abstraction":
-        """Compute the transitions (:func:`build_transitions`) and wrap them."""
+        """Compute the transitions (:func:`~tltcheck.abstraction.transitions.build_boxes`) and wrap them."""
         t0 = time.perf_counter()
-        indptr, succ, info = build_transitions(model, grid, inputs, disturbance, measurement_error,
-                                               progress=progress, **kw)
+        rel, info = build_boxes(model, grid, inputs, disturbance, measurement_error, progress=progress, **kw)
         info["build_seconds"] = time.perf_counter() - t0
-        return cls(model, grid, inputs, disturbance, measurement_error, indptr, succ, dict(regions or {}),
+        return cls(model, grid, inputs, disturbance, measurement_error, rel, dict(regions or {}),
                    float(label_tolerance), name, info)
 
     # ------------------------------------------------------------ queries
@@ -144,11 +148,20 @@ class Abstraction:
 
     @property
     def n_transitions(self) -> int:
-        return int(len(self.succ))
+        return self.relation.n_transitions
+
+    @property
+    def indptr(self) -> np.ndarray:
+        """The forward CSR's row pointer (materialised on first use, see :attr:`succ`)."""
+        return self.relation.forward()[0]
+
+    @property
+    def succ(self) -> np.ndarray:
+        """The forward successor lists (materialised on first use: 4 bytes a transition)."""
+        return self.relation.forward()[1]
 
     def post(self, cell: int, u: int) -> np.ndarray:
-        p = int(cell) * len(self.inputs) + int(u)
-        return self.succ[self.indptr[p]:self.indptr[p + 1]]
+        return self.relation.post(int(cell) * len(self.inputs) + int(u))
 
     def params(self) -> dict:
         return transition_params(self.model, self.grid, self.inputs, self.disturbance, self.measurement_error)
@@ -175,15 +188,14 @@ class Abstraction:
     def system(self) -> CTS:
         """The labelled CTS (states: cells then the outside state)."""
         mat, names = self.labels()
-        cts = CTS.from_csr(self.n_cells + 1, len(self.inputs), self.indptr, self.succ, mat, names,
-                           initial=np.arange(self.n_cells), name=self.name, check=False)
+        cts = CTS.from_relation(self.relation, mat, names, initial=np.arange(self.n_cells), name=self.name)
         cts.meta.update({"abstraction": self.key, "outside": self.outside})
         return cts
 
     def with_regions(self, regions: Mapping[str, Region]) -> "Abstraction":
         """The same transitions with other regions (for instance after sensing)."""
         return Abstraction(self.model, self.grid, self.inputs, self.disturbance, self.measurement_error,
-                           self.indptr, self.succ, dict(regions), self.label_tolerance, self.name, dict(self.info))
+                           self.relation, dict(regions), self.label_tolerance, self.name, dict(self.info))
 
     def quantize(self, points: np.ndarray) -> np.ndarray:
         """Cell of each point; the outside state for points outside the grid."""
@@ -193,7 +205,9 @@ class Abstraction:
 
     def summary(self) -> dict:
         """Sizes and parameters as a JSON-ready record."""
-        deg = np.diff(self.indptr[: self.n_cells * len(self.inputs) + 1])
+        rel = self.relation
+        deg = rel.post_len
+        leaving = int(np.count_nonzero(rel.leaves))
         return {
             "name": self.name,
             "model": self.model.spec(),
@@ -202,8 +216,8 @@ class Abstraction:
             "grid_shape": list(self.grid.shape),
             "inputs": len(self.inputs),
             "transitions": self.n_transitions,
-            "transitions_inside": int(self.n_transitions - int(np.count_nonzero(self.succ == self.outside))),
-            "pairs_leaving": int(self.info.get("pairs_leaving", -1)),
+            "transitions_inside": int(self.n_transitions - leaving),
+            "pairs_leaving": leaving,
             "max_successors": int(deg.max()) if len(deg) else 0,
             "regions": sorted(self.regions),
             "key": self.key,
@@ -212,7 +226,7 @@ class Abstraction:
 
     # ------------------------------------------------------------ save/load
     def save(self, path: str | Path) -> Path:
-        """Write ``path`` (``.npz``: the CSR arrays) and ``path`` with suffix
+        """Write ``path`` (``.npz``: the boxes and flags) and ``path`` with suffix
         ``.json`` (format tag, parameters, key, checksum, regions, sizes).
         Both are written through a temporary file and a rename."""
         from ..records import write_json_atomic
@@ -220,14 +234,15 @@ class Abstraction:
         path = Path(path).with_suffix(".npz")
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
-        np.savez(tmp, indptr=self.indptr, succ=self.succ)
+        rel = self.relation
+        np.savez(tmp, first=rel.first, sizes=rel.sizes, leaves=rel.leaves)
         os.replace(tmp, path)
         meta = {
             "format": FORMAT_TAG,
             "tltcheck": _version(),
             "key": self.key,
             "params": self.params(),
-            "checksum": _checksum(self.indptr, self.succ),
+            "checksum": _checksum(rel.first, rel.sizes, rel.leaves),
             "name": self.name,
             "regions": {r: reg.spec() for r, reg in sorted(self.regions.items())},
             "label_tolerance": self.label_tolerance,
@@ -263,29 +278,33 @@ class Abstraction:
             raise ScenarioError(f"{mpath}: abstraction key {meta['key'][:12]} differs from the expected {expect_key[:12]}")
         try:
             with np.load(path) as z:
-                indptr, succ = z["indptr"], z["succ"]
+                first, sizes, leaves = z["first"], z["sizes"], z["leaves"]
         except (OSError, KeyError, ValueError) as exc:
             raise ScenarioError(f"{path}: cannot read abstraction arrays: {exc}") from None
-        if verify and _checksum(indptr, succ) != meta.get("checksum"):
+        if verify and _checksum(first, sizes, leaves) != meta.get("checksum"):
             raise ScenarioError(f"{path}: the arrays do not match the checksum in {mpath.name}")
         model = get_model(params["model"]["name"], **params["model"]["params"])
         grid = Grid.from_spec(params["grid"])
         inputs = InputSet(np.asarray(params["inputs"], dtype=np.float64))
+        n_pairs = grid.n_cells * len(inputs)
+        if first.shape != (n_pairs, grid.dim) or sizes.shape != first.shape or leaves.shape != (n_pairs,):
+            raise ScenarioError(f"{path}: the arrays do not have the shape of {n_pairs} pairs of {grid.dim} dimensions")
+        rel = GridRelation(grid.shape, len(inputs), first, sizes, leaves)
         dist = params["disturbance"]
         dist = None if not np.any(dist) else (np.asarray(dist[0]), np.asarray(dist[1]))
         regions = {r: region_from_spec(s) for r, s in meta.get("regions", {}).items()}
-        ab = cls(model, grid, inputs, dist, np.asarray(params["measurement_error"]), indptr, succ, regions,
+        ab = cls(model, grid, inputs, dist, np.asarray(params["measurement_error"]), rel, regions,
                  float(meta.get("label_tolerance", 1e-10)), meta.get("name", "abstraction"), dict(meta.get("info", {})))
         if ab.key != meta["key"]:  # the rebuilt objects must describe the same transitions
             raise ScenarioError(f"{mpath}: parameters do not round-trip (key mismatch)")
         return ab
 
 
-def _checksum(indptr: np.ndarray, succ: np.ndarray) -> str:
+def _checksum(*arrays: np.ndarray) -> str:
     h = hashlib.sha256()
-    h.update(str(indptr.dtype).encode() + str(succ.dtype).encode())
-    h.update(np.ascontiguousarray(indptr).view(np.uint8))
-    h.update(np.ascontiguousarray(succ).view(np.uint8))
+    h.update("".join(f"{a.dtype}{a.shape}" for a in arrays).encode())
+    for a in arrays:
+        h.update(np.ascontiguousarray(a).view(np.uint8))
     return h.hexdigest()
 
 

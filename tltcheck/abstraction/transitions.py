@@ -44,6 +44,7 @@ import numpy as np
 from .dynamics import Model
 from .grid import Grid, InputSet, scots_points
 from .regions import Region, polarize, region_props
+from .relation import CHUNK_TRANSITIONS, GridRelation, box_dtype
 from ..errors import InvalidArgument
 
 __all__ = [
@@ -52,6 +53,8 @@ __all__ = [
     "Region",
     "Abstraction",
     "build_transitions",
+    "build_boxes",
+    "GridRelation",
     "polarize",
     "region_props",
     "cache_dir",
@@ -59,10 +62,6 @@ __all__ = [
     "scots_points",
     "FORMAT_TAG",
 ]
-
-#: Default bound on the transitions materialised at once while filling the
-#: CSR (temporaries are a few int64 arrays of this length).
-CHUNK_TRANSITIONS = 1 << 21
 
 _STORE_NAMES = {"Abstraction", "cache_dir", "cached_transitions", "FORMAT_TAG", "transition_params", "params_key"}
 
@@ -201,41 +200,29 @@ def _progress(total: int, desc: str, enabled: bool | None):
     return tqdm(total=total, desc=desc, unit="pair", unit_scale=True, leave=False, disable=None)  # no bar off a terminal
 
 
-def build_transitions(model: Model, grid: Grid, inputs: InputSet, disturbance=None,
-                      measurement_error: Any = "scots", chunk_pairs: int = 1 << 18,
-                      chunk_transitions: int = CHUNK_TRANSITIONS, progress: bool | None = None,
-                      ) -> tuple[np.ndarray, np.ndarray, dict]:
-    """The CSR relation of the abstraction.
+def build_boxes(model: Model, grid: Grid, inputs: InputSet, disturbance=None,
+                measurement_error: Any = "scots", chunk_pairs: int = 1 << 18,
+                progress: bool | None = None) -> tuple[GridRelation, dict]:
+    """The relation of the abstraction as index boxes (the fill pass).
 
-    Two passes over the (cell, input) pairs in chunks: the first evaluates
-    the model and counts the successors of every pair (the cells of the
-    image's index box, plus the outside state if the image leaves the
-    working space), keeping each index box; the second fills them in, sorted (C-order enumeration of an index box is increasing, and
-    the outside state, ``grid.n_cells``, comes last). Memory beyond the
-    result is the kept index boxes (``4·dim + 1`` bytes per pair on grids
-    under 32768 cells a side) plus what the chunk sizes bound.
+    One pass over the (cell, input) pairs in chunks evaluates the model and
+    keeps each pair's index box (first index and size per dimension,
+    :func:`~tltcheck.abstraction.relation.box_dtype`: 1 byte each on grids
+    under 256 cells a side) and whether its image may leave the working
+    space. Everything the solvers read (successor counts, the predecessor
+    lists, the forward CSR when asked for) is derived from them by
+    :class:`~tltcheck.abstraction.relation.GridRelation`.
 
     Parameters
     ----------
-    model : Model
-    grid : Grid
-    inputs : InputSet
-    disturbance : (lower, upper), optional
-        The disturbance box (default: no disturbance).
-    measurement_error : float, sequence or "scots"
-        SCOTS's ``z``: the cell is inflated by ``z`` before the image and the
-        image by ``z`` after it. ``"scots"`` is ``η/1e10`` per dimension.
-    chunk_pairs, chunk_transitions : int
-        Pairs per chunk of the counting pass; transitions per chunk of the
-        filling pass.
-    progress : bool, optional
-        Show a progress bar (default: for a million pairs or more).
+    model, grid, inputs, disturbance, measurement_error, progress
+        As :func:`build_transitions`.
+    chunk_pairs : int
+        Pairs given to the model at once.
 
     Returns
     -------
-    indptr : ndarray of int64, shape (n_pairs + 1,)
-        Over the states ``0..n_cells`` (the outside state has no successors).
-    succ : ndarray of int32 (int64 for huge grids)
+    relation : GridRelation
     info : dict
         ``pairs_leaving``, ``model_evaluations`` (rows given to the model).
     """
@@ -252,71 +239,60 @@ def build_transitions(model: Model, grid: Grid, inputs: InputSet, disturbance=No
     n, m = grid.n_cells, len(inputs)
     n_pairs = n * m
     imager = _Imager(model, grid, inputs, w_lo, w_hi, z)
-    outside = n
-    total_pairs = (n + 1) * m
-    counts = np.zeros(total_pairs, dtype=np.int64)  # the outside state's pairs stay empty
-    leaving = 0
-    bar = _progress(2 * n_pairs, "abstraction", progress)
-    # the index boxes of the first pass are kept (small ints: a few bytes per pair)
-    # so that the second pass does not evaluate the model again
-    idtype = np.int16 if max(grid.shape) < 2**15 else np.int32
+    bar = _progress(n_pairs, "abstraction", progress)
+    idtype = box_dtype(grid.shape)
     box_first = np.empty((n_pairs, d), dtype=idtype)
     box_sizes = np.empty((n_pairs, d), dtype=idtype)
     box_leaves = np.empty(n_pairs, dtype=bool)
     for s in range(0, n_pairs, chunk_pairs):
         pairs = np.arange(s, min(n_pairs, s + chunk_pairs), dtype=np.int64)
-        first, sizes, inside, leaves = _ranges(imager, pairs)
+        first, sizes, _, leaves = _ranges(imager, pairs)
         box_first[s:s + len(pairs)] = first
         box_sizes[s:s + len(pairs)] = sizes
         box_leaves[s:s + len(pairs)] = leaves
-        counts[s:s + len(pairs)] = inside + leaves
-        leaving += int(leaves.sum())
         if bar is not None:
             bar.update(len(pairs))
-    indptr = np.zeros(total_pairs + 1, dtype=np.int64)
-    np.cumsum(counts, out=indptr[1:])
-    del counts
-    T = int(indptr[-1])
-    sdtype = np.int32 if n + 1 < 2**31 - 1 else np.int64
-    succ = np.empty(T, dtype=sdtype)
-    strides = grid.strides
-    s = 0
-    while s < n_pairs:
-        # as many pairs as fit in chunk_transitions (at least one)
-        e = int(np.searchsorted(indptr, indptr[s] + chunk_transitions, side="right")) - 1
-        e = min(max(e, s + 1), s + chunk_pairs, n_pairs)
-        pairs = np.arange(s, e, dtype=np.int64)
-        first = box_first[s:e].astype(np.int64)
-        sizes = box_sizes[s:e].astype(np.int64)
-        leaves = box_leaves[s:e]
-        inside = np.prod(sizes, axis=1)
-        base = indptr[s:e] - indptr[s]
-        tot_in = int(inside.sum())
-        out_pos = (base + inside)[leaves]
-        chunk = succ[indptr[s]:indptr[e]]  # a view: written in place
-        if tot_in:
-            # Pairs whose index boxes have the same shape share the offsets of
-            # their successors from the box's first cell (C order, increasing):
-            # one broadcast add and one scatter per shape, a few passes in all.
-            base_cell = (first * np.asarray(strides)).sum(axis=1).astype(sdtype)
-            key = np.ravel_multi_index(tuple(sizes.T), tuple(int(v) + 1 for v in sizes.max(axis=0)))
-            order = np.argsort(key, kind="stable")
-            ks = key[order]
-            starts = np.flatnonzero(np.r_[True, ks[1:] != ks[:-1]])
-            for g0, g1 in zip(starts, np.r_[starts[1:], len(ks)]):
-                sel = order[g0:g1]
-                shape = sizes[sel[0]]
-                if not shape.all():
-                    continue  # an empty box: no inside successor
-                offs = np.zeros(1, dtype=sdtype)
-                for k in range(d):  # C order: the last dimension fastest
-                    offs = (offs[:, None] + (np.arange(shape[k], dtype=sdtype) * sdtype(strides[k]))[None, :]).ravel()
-                pos = base[sel, None] + np.arange(len(offs), dtype=np.int64)[None, :]
-                chunk[pos] = base_cell[sel, None] + offs[None, :]
-        chunk[out_pos] = outside
-        if bar is not None:
-            bar.update(len(pairs))
-        s = e
     if bar is not None:
         bar.close()
-    return indptr, succ, {"pairs_leaving": leaving, "model_evaluations": int(imager.n_model_rows)}
+    rel = GridRelation(grid.shape, m, box_first, box_sizes, box_leaves)
+    return rel, {"pairs_leaving": int(np.count_nonzero(box_leaves)), "model_evaluations": int(imager.n_model_rows)}
+
+
+def build_transitions(model: Model, grid: Grid, inputs: InputSet, disturbance=None,
+                      measurement_error: Any = "scots", chunk_pairs: int = 1 << 18,
+                      chunk_transitions: int = CHUNK_TRANSITIONS, progress: bool | None = None,
+                      ) -> tuple[np.ndarray, np.ndarray, dict]:
+    """The forward CSR relation of the abstraction: :func:`build_boxes`,
+    then :meth:`GridRelation.forward <tltcheck.abstraction.relation.GridRelation.forward>`.
+
+    Every grid cell whose closed box meets the pair's image box is a
+    successor, in increasing order (C-order enumeration of an index box), and
+    the outside state, ``grid.n_cells``, comes last when the image may leave.
+
+    Parameters
+    ----------
+    model : Model
+    grid : Grid
+    inputs : InputSet
+    disturbance : (lower, upper), optional
+        The disturbance box (default: no disturbance).
+    measurement_error : float, sequence or "scots"
+        SCOTS's ``z``: the cell is inflated by ``z`` before the image and the
+        image by ``z`` after it. ``"scots"`` is ``η/1e10`` per dimension.
+    chunk_pairs, chunk_transitions : int
+        Pairs per chunk of the model pass; transitions per chunk of the
+        filling pass.
+    progress : bool, optional
+        Show a progress bar (default: for a million pairs or more).
+
+    Returns
+    -------
+    indptr : ndarray of int64, shape (n_pairs + 1,)
+        Over the states ``0..n_cells`` (the outside state has no successors).
+    succ : ndarray of int32 (int64 for huge grids)
+    info : dict
+        ``pairs_leaving``, ``model_evaluations`` (rows given to the model).
+    """
+    rel, info = build_boxes(model, grid, inputs, disturbance, measurement_error, chunk_pairs, progress)
+    indptr, succ = rel.forward(chunk_transitions=chunk_transitions, chunk_pairs=chunk_pairs)
+    return indptr, succ, info

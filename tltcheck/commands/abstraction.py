@@ -25,7 +25,9 @@ def register(sub) -> None:
     p.add_argument("--no-cache", action="store_true", help=NO_CACHE_HELP)
     p.add_argument("--out", help="also save the abstraction to this .npz path (plus its .json sidecar)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
-    p.set_defaults(func=run_abstract)
+    # the grid abstraction and the tree engine never import SciPy: the CLI does not load it
+    # before the memory bound (0.3 s and 30 MiB of a run), the exact engine does
+    p.set_defaults(func=run_abstract, uses_scipy=False)
 
     p = sub.add_parser("solve-scenario", help="winning set of a scenario's specification on its abstraction")
     p.add_argument("scenario", help=SCENARIO_HELP)
@@ -38,7 +40,7 @@ def register(sub) -> None:
                         "target ends the obligation; safety is the largest controlled invariant subset); tlt engine only")
     p.add_argument("--no-cache", action="store_true", help=NO_CACHE_HELP)
     p.add_argument("--json", action="store_true", help="print a JSON record with the winning cells")
-    p.set_defaults(func=run_solve)
+    p.set_defaults(func=run_solve, uses_scipy=lambda a: a.engine != "tlt")
 
     p = sub.add_parser("simulate", help="run the TLT controller of a formula on the true dynamics")
     p.add_argument("scenario", help=SCENARIO_HELP)
@@ -55,7 +57,7 @@ def register(sub) -> None:
     p.add_argument("--out", help="write the runs to this JSON file (default: reports/simulations/SCENARIO.json)")
     p.add_argument("--no-cache", action="store_true", help=NO_CACHE_HELP)
     p.add_argument("--json", action="store_true", help="print the summary as a JSON record")
-    p.set_defaults(func=run_simulate)
+    p.set_defaults(func=run_simulate, uses_scipy=False)
 
 
 def _load(name: str, no_cache: bool):

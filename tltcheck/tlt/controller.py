@@ -53,7 +53,7 @@ import spot
 from ..errors import InvalidArgument
 from ..logic import canonical_text, parse, to_tree_form
 from .monitor import Monitor
-from .operators import inputs_into
+from .operators import good_pairs, inputs_into
 from ..system import CTS
 from .tree import Node, TreeBuilder, state_formula_mask
 
@@ -256,12 +256,8 @@ class TreeController:
 
     def _into_all_fresh(self, target: np.ndarray) -> np.ndarray:
         s = self.system
-        ok = s.pair_nonempty.copy()
-        nz = np.flatnonzero(ok)
-        if len(nz):
-            bad = np.add.reduceat(~target[s.succ], s.indptr[nz], dtype=np.int64)
-            ok[nz[bad > 0]] = False
-        return ok.reshape(s.n_states, s.n_inputs)
+        # operators.good_pairs: Post ⊆ target for every pair (from the boxes on a grid abstraction)
+        return good_pairs(s, target).reshape(s.n_states, s.n_inputs)
 
     def _max_layer_all(self, layer: np.ndarray) -> np.ndarray:
         """The largest layer among the successors of every pair (unreachable and

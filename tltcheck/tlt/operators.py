@@ -29,6 +29,7 @@ Examples
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -60,10 +61,10 @@ def pre(system: CTS, target: np.ndarray) -> np.ndarray:
 def inputs_into(system: CTS, x: int, target: np.ndarray) -> np.ndarray:
     """Boolean mask over inputs: ``u ∈ U(x)`` and ``Post(x, u) ⊆ target``."""
     m = system.n_inputs
-    lo, hi, inputs = system.edges_of_state(x)
+    inputs, succ = system.state_successors(x)
     ok = system.pair_nonempty[x * m : x * m + m].copy()
-    if hi > lo:
-        bad = ~target[system.succ[lo:hi]]
+    if len(succ):
+        bad = ~target[succ]
         if bad.any():
             ok[inputs[bad]] = False
     return ok
@@ -115,7 +116,10 @@ def _hits_per_pair(system: CTS, frontier_mask: np.ndarray) -> np.ndarray:
     """For every pair, how many of its successors lie in ``frontier_mask``:
     one sequential pass over all transitions (the *pull* step), block by block
     of about :data:`PULL_BLOCK` transitions (whole pairs), so that no
-    transition-sized temporary is made."""
+    transition-sized temporary is made. A system backed by a relation source
+    (a grid abstraction) counts from it, without its forward CSR."""
+    if system.relation is not None:
+        return system.relation.hits_per_pair(frontier_mask)
     indptr, succ = system.indptr, system.succ
     n_pairs = system.n_pairs
     out = np.empty(n_pairs, dtype=np.int32 if system.n_transitions < 2**31 else np.int64)
@@ -156,15 +160,60 @@ class _Frontiers:
 
     PULL_FRACTION = 8
 
-    def __init__(self, system: CTS):
+    #: Reverse entries gathered at once by a push step: its temporaries (a few
+    #: 8-byte arrays of this length) stay bounded whatever the frontier.
+    PUSH_BLOCK = 1 << 20
+
+    def __init__(self, system: CTS, sources: np.ndarray, full: bool = False):
         self.system = system
-        self.rindptr, self.rpair = system.reverse
-        self.pair_scratch = np.empty(system.n_pairs, dtype=np.int64 if system.n_transitions >= 2**31 else np.int32)
-        self.state_scratch = np.empty(system.n_states, dtype=np.int64 if system.n_transitions >= 2**31 else np.int32)
+        self.sources, self.full = sources, full
+
+    @cached_property
+    def _index(self) -> tuple[np.ndarray, np.ndarray]:
+        # built on first use (a fixpoint that is done at once needs none). The push
+        # index may list the pairs into the sink under the sink only (enough unless
+        # the sink can join a least fixpoint: full), and may leave out the pairs of
+        # states that can never count (outside sources)
+        s = self.system
+        return s.reverse if self.full else s.push_reverse_of(self.sources)
+
+    @property
+    def rindptr(self) -> np.ndarray:
+        return self._index[0]
+
+    @property
+    def rpair(self) -> np.ndarray:
+        return self._index[1]
+
+    @cached_property
+    def pair_scratch(self) -> np.ndarray:
+        s = self.system
+        return np.empty(s.n_pairs, dtype=np.int64 if s.n_transitions >= 2**31 else np.int32)
+
+    @cached_property
+    def state_scratch(self) -> np.ndarray:
+        s = self.system
+        return np.empty(s.n_states, dtype=np.int64 if s.n_transitions >= 2**31 else np.int32)
 
     def pull(self, frontier: np.ndarray) -> bool:
         indeg = int((self.rindptr[frontier + 1] - self.rindptr[frontier]).sum())
         return indeg * self.PULL_FRACTION >= self.system.n_transitions
+
+    def blocks(self, frontier: np.ndarray):
+        """The frontier in consecutive pieces of at most :attr:`PUSH_BLOCK`
+        reverse entries each (at least one state a piece)."""
+        deg = self.rindptr[frontier + 1] - self.rindptr[frontier]
+        total = int(deg.sum())
+        if total <= self.PUSH_BLOCK:
+            yield frontier
+            return
+        ends = np.cumsum(deg)
+        a = 0
+        while a < len(frontier):
+            b = int(np.searchsorted(ends, (ends[a - 1] if a else 0) + self.PUSH_BLOCK, side="right"))
+            b = max(b, a + 1)
+            yield frontier[a:b]
+            a = b
 
 
 def reach(system: CTS, omega1: np.ndarray, omega2: np.ndarray) -> ReachResult:
@@ -178,8 +227,9 @@ def reach(system: CTS, omega1: np.ndarray, omega2: np.ndarray) -> ReachResult:
     omega1 = _as_mask(system, omega1)
     omega2 = _as_mask(system, omega2)
     n, m = system.n_states, system.n_inputs
-    fr = _Frontiers(system)
-    remaining = np.diff(system.indptr).astype(np.int32)
+    sink = system.push_sink
+    fr = _Frontiers(system, omega1 & ~omega2, full=sink is not None and bool(omega2[sink]))
+    remaining = system.post_len.astype(np.int32)
     inset = omega2.copy()
     layer = np.full(n, -1, dtype=np.int32)
     frontier = np.flatnonzero(omega2)
@@ -197,11 +247,15 @@ def reach(system: CTS, omega1: np.ndarray, omega2: np.ndarray) -> ReachResult:
             remaining -= hits
             cand = np.flatnonzero(newly.reshape(n, m).any(axis=1) & ~blocked)
         else:
-            pairs = _gather(fr.rindptr, fr.rpair, frontier)
-            pairs = pairs[~blocked[pairs // m]]
-            hit, cnt = _counts(pairs, fr.pair_scratch)
-            remaining[hit] -= cnt
-            cand = _unique(hit[remaining[hit] == 0] // m, fr.state_scratch)
+            found = []
+            for part in fr.blocks(frontier):
+                pairs = _gather(fr.rindptr, fr.rpair, part)
+                pairs = pairs[~blocked[pairs // m]]
+                hit, cnt = _counts(pairs, fr.pair_scratch)
+                remaining[hit] -= cnt
+                # a pair reaches 0 in exactly one piece: its last successor is in that piece
+                found.append(hit[remaining[hit] == 0] // m)
+            cand = _unique(np.concatenate(found), fr.state_scratch)
         blocked[cand] = True
         inset[cand] = True
         layer[cand] = k
@@ -233,7 +287,7 @@ def rci(system: CTS, omega: np.ndarray) -> np.ndarray:
     successors all lie in the current set."""
     omega = _as_mask(system, omega)
     n, m = system.n_states, system.n_inputs
-    fr = _Frontiers(system)
+    fr = _Frontiers(system, omega)
     # Ω = every state (Live): every admissible pair stays in Ω, no pass over the transitions needed
     good = system.pair_nonempty.copy() if omega.all() else good_pairs(system, omega)
     n_good = good.reshape(n, m).sum(axis=1).astype(np.int32)
@@ -249,14 +303,16 @@ def rci(system: CTS, omega: np.ndarray) -> np.ndarray:
             n_good -= lost.reshape(n, m).sum(axis=1).astype(np.int32)
             frontier = np.flatnonzero(inset & (n_good == 0) & lost.reshape(n, m).any(axis=1))
         else:
-            pairs = _gather(fr.rindptr, fr.rpair, frontier)
-            pairs = _unique(pairs[good[pairs]], fr.pair_scratch)
-            good[pairs] = False
-            states = pairs // m
-            st, cnt = _counts(states, fr.state_scratch)
-            n_good[st] -= cnt
-            states = states[(n_good[states] == 0) & inset[states]]
-            frontier = _unique(states, fr.state_scratch)
+            found = []
+            for part in fr.blocks(frontier):
+                pairs = _gather(fr.rindptr, fr.rpair, part)
+                pairs = _unique(pairs[good[pairs]], fr.pair_scratch)
+                good[pairs] = False  # before the next piece: a pair is counted once
+                states = pairs // m
+                st, cnt = _counts(states, fr.state_scratch)
+                n_good[st] -= cnt
+                found.append(states[(n_good[states] == 0) & inset[states]])
+            frontier = _unique(np.concatenate(found), fr.state_scratch)
     return inset
 
 

@@ -408,7 +408,9 @@ def rci_below_invariant(system: CTS, inv: np.ndarray, good_inv: np.ndarray, omeg
     frontier = np.flatnonzero(inv & ~omega)
     if len(frontier) == 0:
         return inset
-    rindptr, rpair = system.reverse
+    # Z holds no sink (it has no admissible input), so no pair into it is good:
+    # the push index, which may list those pairs under the sink only, suffices
+    rindptr, rpair = system.push_reverse
     good = good_inv.copy()
     pair_scratch = np.empty(system.n_pairs, dtype=np.int64)
     state_scratch = np.empty(n, dtype=np.int64)

@@ -1,0 +1,453 @@
+"""The relation of a grid abstraction stored as index boxes (docs/semantics.md §7).
+
+``Post(cell, u)`` of a grid abstraction is always the set of cells of one
+index box (its first index and size per dimension), plus the explicit
+outside state when the image may leave the working space. A
+:class:`GridRelation` keeps exactly that, a few bytes per (cell, input)
+pair, and derives from it what the solvers read:
+
+- :attr:`GridRelation.post_len`: the number of successors of every pair
+  (box volume, plus one if the pair may leave);
+- :meth:`GridRelation.push_reverse`: the predecessor CSR the fixpoints push
+  over, written directly from the boxes (an in-degree count by a
+  ``dim``-dimensional difference array, then the entries placed chunk by
+  chunk in increasing pair order, so each cell's list is increasing). Pairs
+  that may leave are listed only under the outside state: they can never
+  satisfy ``Post ⊆ Y`` unless the outside state is in ``Y``
+  (:attr:`tltcheck.system.CTS.push_reverse` says when that suffices);
+- :meth:`GridRelation.reverse`: the full predecessor CSR (every pair under
+  every successor), by the same kernel, only when a consumer asks for it;
+- :meth:`GridRelation.hits_per_pair`: for a state set, how many successors
+  of each pair lie in it, by inclusion–exclusion on the set's summed-area
+  table (``2**dim`` lookups a pair, no transition is enumerated);
+- :meth:`GridRelation.forward`: the forward CSR ``(indptr, succ)`` of
+  :class:`~tltcheck.system.CTS`, materialised only when a consumer reads
+  ``CTS.succ`` or ``CTS.indptr`` (it is byte for byte what the fill pass
+  wrote before boxes were kept).
+
+The states are the cells ``0..n_cells-1`` (C order, the last dimension
+fastest) and the outside state ``n_cells``, which has no successors; pairs
+are ``x * n_inputs + u``. Every array of this module is bounded by the pairs
+or the states, except the results themselves (``succ``, the reverse lists);
+temporaries are chunked.
+
+Examples
+--------
+>>> rel = GridRelation((4,), 1, first=np.array([[0], [0], [1], [3]]), sizes=np.array([[2], [3], [3], [1]]),
+...                    leaves=np.array([False, False, False, True]))
+>>> rel.post(1).tolist(), rel.post(3).tolist(), rel.post_len.tolist()   # the outside state is 4
+([0, 1, 2], [3, 4], [2, 3, 3, 2, 0])
+>>> rindptr, rpair = rel.push_reverse()
+>>> [rpair[rindptr[y]:rindptr[y + 1]].tolist() for y in range(5)]   # pair 3 may leave: only under 4
+[[0, 1], [0, 1, 2], [1, 2], [2], [3]]
+>>> rindptr, rpair = rel.reverse()
+>>> rpair[rindptr[3]:rindptr[4]].tolist()
+[2, 3]
+>>> rel.hits_per_pair(np.array([False, True, True, False, True])).tolist()
+[1, 2, 2, 1, 0]
+"""
+
+from __future__ import annotations
+
+from functools import cached_property
+from typing import Sequence
+
+import numpy as np
+
+__all__ = ["GridRelation", "box_dtype", "CHUNK_TRANSITIONS"]
+
+#: Default bound on the transitions materialised at once by the kernels (their
+#: temporaries are a few arrays of this length).
+CHUNK_TRANSITIONS = 1 << 21
+
+#: Pairs read at once by the kernels that go over every pair.
+CHUNK_PAIRS = 1 << 18
+
+
+def box_dtype(shape: Sequence[int]) -> type:
+    """The smallest unsigned type holding every first index and size (``0..shape[k]``).
+
+    >>> box_dtype((51, 51, 35)), box_dtype((800, 799))
+    (<class 'numpy.uint8'>, <class 'numpy.uint16'>)
+    """
+    top = max(shape) if len(shape) else 0
+    return np.uint8 if top < 2**8 else np.uint16 if top < 2**16 else np.uint32
+
+
+def _strides(shape: Sequence[int]) -> np.ndarray:
+    s = np.ones(len(shape), dtype=np.int64)
+    for k in range(len(shape) - 2, -1, -1):
+        s[k] = s[k + 1] * shape[k + 1]
+    return s
+
+
+def _shape_groups(sizes: np.ndarray):
+    """Groups of rows of ``sizes`` (int64, non-empty boxes) with the same shape:
+    yields ``(rows, shape)``; a few groups per chunk on a regular grid."""
+    if not len(sizes):
+        return
+    key = sizes[:, 0].astype(np.int64)
+    for k in range(1, sizes.shape[1]):
+        key *= int(sizes[:, k].max()) + 1
+        key += sizes[:, k]
+    order = np.argsort(key)
+    ks = key[order]
+    starts = np.flatnonzero(np.r_[True, ks[1:] != ks[:-1]])
+    for g0, g1 in zip(starts, np.r_[starts[1:], len(ks)]):
+        sel = order[g0:g1]
+        yield sel, sizes[sel[0]]
+
+
+def _offsets(shape: np.ndarray, strides: np.ndarray, dtype) -> np.ndarray:
+    """Flat offsets of the cells of a box of ``shape`` from its first cell, in C order (increasing)."""
+    offs = np.zeros(1, dtype=dtype)
+    for k in range(len(shape)):  # C order: the last dimension fastest
+        offs = (offs[:, None] + (np.arange(shape[k], dtype=dtype) * dtype(strides[k]))[None, :]).ravel()
+    return offs
+
+
+def _prod_cols(a: np.ndarray) -> np.ndarray:
+    """Row products of a 2-d array, column by column (numpy's reductions along a
+    short last axis are slow)."""
+    out = a[:, 0].copy()
+    for k in range(1, a.shape[1]):
+        out *= a[:, k]
+    return out
+
+
+def _dot_cols(a: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """``a @ w`` for an int array ``a`` (rows) and weights ``w``, column by column."""
+    out = a[:, 0] * w[0]
+    for k in range(1, a.shape[1]):
+        out += a[:, k] * w[k]
+    return out
+
+
+def _corner_indices(f: np.ndarray, sz: np.ndarray, ext: tuple[int, ...], upper_sign: bool):
+    """For boxes ``[f, f + sz)`` (rows of small ints), the flat index in the
+    table of shape ``ext`` (the grid's shape + 1) of each of the ``2**dim`` corners, with the corner's
+    sign: yields ``(indices, negative)``. ``upper_sign``: negative when the
+    corner takes an odd number of upper faces (a difference array); else when
+    it takes an odd number of lower faces (a summed-area query)."""
+    d = f.shape[1]
+    ext_strides = _strides(ext)
+    dt = np.int32 if int(np.prod(ext)) < 2**31 else np.int64  # f + sz <= shape: every index is below prod(ext)
+    lo, hi = [], []
+    for k in range(d):  # column by column: numpy's reductions along a short last axis are slow
+        fk = f[:, k].astype(dt)
+        lo.append(fk * dt(ext_strides[k]))
+        fk += sz[:, k]
+        fk *= dt(ext_strides[k])
+        hi.append(fk)
+    # depth-first over the dimensions: 2 + 4 + ... + 2^d additions in all
+    stack = [(None, 0, 0)]
+    while stack:
+        acc, k, uppers = stack.pop()
+        if k == d:
+            odd = (uppers if upper_sign else d - uppers) % 2 == 1
+            yield acc, odd
+            continue
+        stack.append((hi[k] if acc is None else acc + hi[k], k + 1, uppers + 1))
+        stack.append((lo[k] if acc is None else acc + lo[k], k + 1, uppers))
+
+
+class GridRelation:
+    """``Post`` of a grid abstraction as one index box per (cell, input) pair.
+
+    Parameters
+    ----------
+    shape : sequence of int
+        Cells per dimension; states are the cells (C order) and the outside state.
+    n_inputs : int
+    first, sizes : ndarray, shape (n_cells * n_inputs, dim)
+        First index and size per dimension of each pair's index box (sizes
+        may be 0: no inside successor); stored as :func:`box_dtype`.
+    leaves : ndarray of bool, shape (n_cells * n_inputs,)
+        The pair may leave the working space: the outside state is a successor.
+
+    Attributes
+    ----------
+    shape, n_inputs, n_cells, n_states, n_pairs, outside
+        ``n_pairs`` counts the outside state's pairs too (they are empty), as
+        :class:`~tltcheck.system.CTS` does.
+    """
+
+    def __init__(self, shape: Sequence[int], n_inputs: int, first: np.ndarray, sizes: np.ndarray,
+                 leaves: np.ndarray):
+        self.shape = tuple(int(v) for v in shape)
+        self.dim = len(self.shape)
+        self.n_inputs = int(n_inputs)
+        self.n_cells = int(np.prod(self.shape)) if self.shape else 1
+        self.n_states = self.n_cells + 1
+        self.n_pairs = self.n_states * self.n_inputs
+        self.outside = self.n_cells
+        self.strides = _strides(self.shape)
+        dt = box_dtype(self.shape)
+        cell_pairs = self.n_cells * self.n_inputs
+        self.first = np.ascontiguousarray(first, dtype=dt).reshape(cell_pairs, self.dim)
+        self.sizes = np.ascontiguousarray(sizes, dtype=dt).reshape(cell_pairs, self.dim)
+        self.leaves = np.ascontiguousarray(leaves, dtype=bool).reshape(cell_pairs)
+        self._reverse: dict[bool, tuple[np.ndarray, np.ndarray]] = {}
+        self._forward: tuple[np.ndarray, np.ndarray] | None = None
+
+    # ------------------------------------------------------------ sizes
+    @property
+    def post_len(self) -> np.ndarray:
+        """``|Post(p)|`` for every pair (the outside state's pairs: 0), int32; a new
+        array at every call (computed from the sizes: not worth 4 bytes a pair)."""
+        out = np.zeros(self.n_pairs, dtype=np.int32)
+        P = self.n_cells * self.n_inputs
+        for a in range(0, P, CHUNK_PAIRS):
+            b = min(P, a + CHUNK_PAIRS)
+            out[a:b] = np.prod(self.sizes[a:b], axis=1, dtype=np.int32) + self.leaves[a:b]
+        return out
+
+    @cached_property
+    def n_transitions(self) -> int:
+        P = self.n_cells * self.n_inputs
+        return sum(int(np.prod(self.sizes[a:a + CHUNK_PAIRS], axis=1, dtype=np.int64).sum())
+                   for a in range(0, P, CHUNK_PAIRS)) + int(np.count_nonzero(self.leaves))
+
+    @property
+    def materialised(self) -> bool:
+        """Whether the forward CSR has been built."""
+        return self._forward is not None
+
+    @property
+    def succ_dtype(self) -> type:
+        return np.int32 if self.n_states < 2**31 - 1 else np.int64
+
+    @property
+    def pair_dtype(self) -> type:
+        return np.int32 if self.n_pairs < 2**31 - 1 else np.int64
+
+    def nbytes(self) -> int:
+        """Bytes held: the boxes, the flags, and whatever derived array was built."""
+        total = self.first.nbytes + self.sizes.nbytes + self.leaves.nbytes
+        for r in self._reverse.values():
+            total += r[0].nbytes + r[1].nbytes
+        if self._forward is not None:
+            total += self._forward[0].nbytes + self._forward[1].nbytes
+        return total
+
+    # ------------------------------------------------------------ one pair
+    def post(self, p: int) -> np.ndarray:
+        """The successors of pair ``p``, sorted (the outside state last)."""
+        p = int(p)
+        dt = self.succ_dtype
+        if p >= self.n_cells * self.n_inputs:
+            return np.zeros(0, dtype=dt)
+        f = self.first[p].astype(np.int64)
+        sz = self.sizes[p].astype(np.int64)
+        cells = (f * self.strides).sum() + _offsets(sz, self.strides, np.int64) if sz.all() else np.zeros(0, np.int64)
+        if self.leaves[p]:
+            cells = np.append(cells, self.outside)
+        return cells.astype(dt)
+
+    # ------------------------------------------------------------ forward CSR
+    def forward(self, chunk_transitions: int = CHUNK_TRANSITIONS, chunk_pairs: int = CHUNK_PAIRS
+                ) -> tuple[np.ndarray, np.ndarray]:
+        """The forward CSR ``(indptr, succ)`` over all pairs (built once, kept).
+
+        Each pair's successors are its box's cells in C order (increasing)
+        then the outside state if it may leave: sorted, without repetition.
+        Pairs whose boxes have the same shape share the offsets of their
+        cells from the box's first cell, so each shape of a chunk costs one
+        broadcast add and one scatter.
+        """
+        if self._forward is not None:
+            return self._forward
+        indptr = np.zeros(self.n_pairs + 1, dtype=np.int64)
+        np.cumsum(self.post_len, out=indptr[1:])
+        sdtype = self.succ_dtype
+        succ = np.empty(int(indptr[-1]), dtype=sdtype)
+        strides = self.strides
+        n_cell_pairs = self.n_cells * self.n_inputs
+        s = 0
+        while s < n_cell_pairs:
+            # as many pairs as fit in chunk_transitions (at least one)
+            e = int(np.searchsorted(indptr, indptr[s] + chunk_transitions, side="right")) - 1
+            e = min(max(e, s + 1), s + chunk_pairs, n_cell_pairs)
+            first = self.first[s:e].astype(np.int64)
+            sizes = self.sizes[s:e].astype(np.int64)
+            leaves = self.leaves[s:e]
+            inside = np.prod(sizes, axis=1)
+            base = indptr[s:e] - indptr[s]
+            chunk = succ[indptr[s]:indptr[e]]  # a view: written in place
+            nz = np.flatnonzero(inside)
+            if len(nz):
+                base_cell = (first[nz] * strides).sum(axis=1).astype(sdtype)
+                for sel, shape in _shape_groups(sizes[nz]):
+                    offs = _offsets(shape, strides, sdtype)
+                    pos = base[nz[sel], None] + np.arange(len(offs), dtype=np.int64)[None, :]
+                    chunk[pos] = base_cell[sel, None] + offs[None, :]
+            chunk[(base + inside)[leaves]] = self.outside
+            s = e
+        self._forward = (indptr, succ)
+        return self._forward
+
+    # ------------------------------------------------------------ reverse CSR
+    def push_reverse(self) -> tuple[np.ndarray, np.ndarray]:
+        """Predecessor CSR ``(rindptr, rpair)`` in which the pairs that may
+        leave are listed under the outside state only (see the module text);
+        built once, kept."""
+        return self._reverse_csr(False)
+
+    #: :meth:`push_reverse_of` builds an index of its own (not kept) only when its
+    #: sources hold at most this fraction of the states; otherwise it is :meth:`push_reverse`.
+    RESTRICT_FRACTION = 0.9
+
+    def push_reverse_of(self, sources: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`push_reverse` without the pairs of the states outside
+        ``sources`` (a boolean mask over the states), for a fixpoint in which
+        only those pairs can count (e.g. reachability through ``Ω1``: a state
+        outside ``Ω1`` never joins). Built for the call and not kept, unless
+        :meth:`push_reverse` is already built or ``sources`` holds more than
+        :attr:`RESTRICT_FRACTION` of the states: then that is returned (a
+        superset of the lists, which the fixpoints filter anyway)."""
+        sources = np.asarray(sources, dtype=bool)
+        if False in self._reverse or np.count_nonzero(sources) > self.RESTRICT_FRACTION * self.n_states:
+            return self.push_reverse()
+        return self._reverse_csr(False, sources=sources)
+
+    def reverse(self) -> tuple[np.ndarray, np.ndarray]:
+        """The full predecessor CSR: pair ``p`` is listed under every ``y ∈ Post(p)``."""
+        if False in self._reverse and not self.leaves.any():
+            return self._reverse[False]  # nothing leaves: the two are the same
+        return self._reverse_csr(True)
+
+    def _reverse_csr(self, with_leaving: bool, chunk_transitions: int = 1 << 19, sources: np.ndarray | None = None
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        got = self._reverse.get(with_leaving) if sources is None else None
+        if got is not None:
+            return got
+        # the pairs whose state is not a source are left out (kept: every pair of a cell)
+        keep_pair = None if sources is None else np.repeat(sources[:self.n_cells], self.n_inputs)
+        n, d = self.n_cells, self.dim
+        P = n * self.n_inputs
+        ext = tuple(v + 1 for v in self.shape)
+        # in-degree of every cell: +-1 at the 2^d corners of each box in a
+        # (shape+1)-sized difference array, then a prefix sum along every axis;
+        # an excluded pair gets size 0, so that its corners cancel
+        diff = np.zeros(int(np.prod(ext)), dtype=np.int64)
+        for a in range(0, P, CHUNK_PAIRS):
+            b = min(P, a + CHUNK_PAIRS)
+            f = self.first[a:b]
+            sz = self.sizes[a:b].copy()
+            if not with_leaving:
+                sz[self.leaves[a:b]] = 0
+            if keep_pair is not None:
+                sz[~keep_pair[a:b]] = 0
+            for idx, neg in _corner_indices(f, sz, ext, upper_sign=True):
+                w = np.bincount(idx, minlength=len(diff))
+                if neg:
+                    diff -= w
+                else:
+                    diff += w
+        indeg = diff.reshape(ext)
+        for k in range(d):
+            np.cumsum(indeg, axis=k, out=indeg)
+        leaving = np.flatnonzero(self.leaves if keep_pair is None else self.leaves & keep_pair).astype(self.pair_dtype)
+        del keep_pair
+        rindptr = np.zeros(self.n_states + 1, dtype=np.int64)
+        np.cumsum(indeg[tuple(slice(0, v) for v in self.shape)].ravel(), out=rindptr[1:n + 1])
+        del diff, indeg
+        rindptr[n + 1] = rindptr[n] + len(leaving)
+        rpair = np.empty(int(rindptr[-1]), dtype=self.pair_dtype)
+        rpair[rindptr[n]:] = leaving  # the outside state's predecessors: the pairs that may leave
+        fill = rindptr[:n].copy()  # next free position of each cell's list
+        # One sort per chunk of pairs puts its entries in (cell, pair) order; chunks
+        # come in increasing pair order, so every list is increasing. A 32-bit key
+        # (cell above, the pair's offset in its chunk below) sorts fastest.
+        cell_bits = max(1, int(n - 1).bit_length())
+        wide = cell_bits > 18  # then a 32-bit key leaves chunks of under 16384 pairs: Python's overhead wins
+        kdtype = np.uint64 if wide else np.uint32
+        off_bits = 32 if wide else 32 - cell_bits
+        shift = kdtype(off_bits)
+        low = kdtype((1 << off_bits) - 1)
+        span = 1 << min(off_bits, 30)
+        strides = self.strides
+        a = 0
+        while a < P:
+            b = min(P, a + span, a + CHUNK_PAIRS)
+            rows, f, sz = self._chunk_boxes(a, b, with_leaving, sources)
+            vol = _prod_cols(sz)
+            # no more than chunk_transitions entries (at least one pair)
+            cs = np.cumsum(vol)
+            if len(cs) and int(cs[-1]) > chunk_transitions:
+                cut = max(int(np.searchsorted(cs, chunk_transitions, side="right")), 1)
+                if cut < len(rows):
+                    b = a + int(rows[cut])
+                    rows, f, sz, cs = rows[:cut], f[:cut], sz[:cut], cs[:cut]
+            total = int(cs[-1]) if len(cs) else 0
+            if total:
+                key = np.empty(total, dtype=kdtype)
+                base_cell = _dot_cols(f, strides).astype(kdtype) << shift
+                base_cell |= rows.astype(kdtype)
+                at = 0
+                for sel, shape in _shape_groups(sz):
+                    offs = _offsets(shape, strides, kdtype) << shift
+                    k = len(sel) * len(offs)
+                    np.add(base_cell[sel, None], offs[None, :], out=key[at:at + k].reshape(len(sel), len(offs)))
+                    at += k
+                key.sort()
+                cell = key >> shift
+                pair = (key & low).astype(self.pair_dtype)
+                pair += self.pair_dtype(a)
+                del key
+                brk = cell[1:] != cell[:-1]
+                starts = np.flatnonzero(brk)
+                starts += 1
+                starts = np.r_[0, starts]
+                run = np.diff(np.r_[starts, len(cell)])
+                ucell = cell[starts].astype(np.int64)
+                pos = np.repeat(fill[ucell] - starts, run)
+                pos += np.arange(len(cell), dtype=np.int64)
+                rpair[pos] = pair
+                fill[ucell] += run
+            a = b
+        if sources is None:
+            self._reverse[with_leaving] = (rindptr, rpair)
+        return rindptr, rpair
+
+    def _chunk_boxes(self, a: int, b: int, with_leaving: bool, sources: np.ndarray | None = None):
+        """Rows (offsets from ``a``), first indices and sizes (int64, one
+        column a dimension) of the non-empty boxes of pairs ``a..b-1``
+        (without the pairs that may leave unless ``with_leaving``, and
+        without the pairs of states outside ``sources`` if given)."""
+        sz = self.sizes[a:b]
+        keep = sz.all(axis=1) if self.dim != 1 else sz[:, 0] > 0
+        if not with_leaving:
+            keep &= ~self.leaves[a:b]
+        if sources is not None:
+            m = self.n_inputs
+            keep &= sources[np.arange(a, b) // m]
+        rows = np.flatnonzero(keep)
+        return rows, self.first[a:b][rows].astype(np.int64), sz[rows].astype(np.int64)
+
+    # ------------------------------------------------------------ pull
+    def hits_per_pair(self, mask: np.ndarray) -> np.ndarray:
+        """For every pair, how many of its successors lie in ``mask`` (a
+        boolean mask over the states): the box's count by inclusion–exclusion
+        on the summed-area table of the mask, plus the outside state."""
+        mask = np.asarray(mask, dtype=bool)
+        n, d = self.n_cells, self.dim
+        ext = tuple(v + 1 for v in self.shape)
+        table = np.zeros(ext, dtype=np.int32)
+        table[tuple(slice(1, None) for _ in range(d))] = mask[:n].reshape(self.shape)
+        for k in range(d):
+            np.cumsum(table, axis=k, out=table)
+        table = table.ravel()
+        out = np.zeros(self.n_pairs, dtype=np.int32)
+        P = n * self.n_inputs
+        for a in range(0, P, CHUNK_PAIRS):
+            b = min(P, a + CHUNK_PAIRS)
+            acc = out[a:b]
+            for idx, neg in _corner_indices(self.first[a:b], self.sizes[a:b], ext, upper_sign=False):
+                if neg:
+                    acc -= table[idx]
+                else:
+                    acc += table[idx]
+            if mask[self.outside]:
+                acc += self.leaves[a:b]
+        return out
