@@ -330,20 +330,22 @@ class GridRelation:
         # (shape+1)-sized difference array, then a prefix sum along every axis;
         # an excluded pair gets size 0, so that its corners cancel
         diff = np.zeros(int(np.prod(ext)), dtype=np.int64)
-        for a in range(0, P, CHUNK_PAIRS):
-            b = min(P, a + CHUNK_PAIRS)
+        block = 4 * CHUNK_PAIRS  # temporaries of a few int32 a pair, freed before the lists exist
+        for a in range(0, P, block):
+            b = min(P, a + block)
             f = self.first[a:b]
             sz = self.sizes[a:b].copy()
-            if not with_leaving:
-                sz[self.leaves[a:b]] = 0
+            drop = None if with_leaving else self.leaves[a:b]
             if keep_pair is not None:
-                sz[~keep_pair[a:b]] = 0
+                drop = ~keep_pair[a:b] if drop is None else drop | ~keep_pair[a:b]
+            if drop is not None:
+                sz[:, 0] *= ~drop  # an empty box: its corners cancel
+            corners = {False: [], True: []}
             for idx, neg in _corner_indices(f, sz, ext, upper_sign=True):
-                w = np.bincount(idx, minlength=len(diff))
-                if neg:
-                    diff -= w
-                else:
-                    diff += w
+                corners[neg].append(idx)
+            diff += np.bincount(np.concatenate(corners[False]), minlength=len(diff))
+            diff -= np.bincount(np.concatenate(corners[True]), minlength=len(diff))
+            del corners
         indeg = diff.reshape(ext)
         for k in range(d):
             np.cumsum(indeg, axis=k, out=indeg)
@@ -416,12 +418,15 @@ class GridRelation:
         (without the pairs that may leave unless ``with_leaving``, and
         without the pairs of states outside ``sources`` if given)."""
         sz = self.sizes[a:b]
-        keep = sz.all(axis=1) if self.dim != 1 else sz[:, 0] > 0
+        keep = sz[:, 0] > 0
+        for k in range(1, self.dim):
+            keep &= sz[:, k] > 0
         if not with_leaving:
             keep &= ~self.leaves[a:b]
         if sources is not None:
             m = self.n_inputs
-            keep &= sources[np.arange(a, b) // m]
+            x0, x1 = a // m, (b - 1) // m + 1
+            keep &= np.repeat(sources[x0:x1], m)[a - x0 * m:b - x0 * m]
         rows = np.flatnonzero(keep)
         return rows, self.first[a:b][rows].astype(np.int64), sz[rows].astype(np.int64)
 
