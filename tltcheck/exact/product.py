@@ -85,7 +85,7 @@ class ProductArena:
         np.cumsum(np.bincount(key, minlength=Q * nl), out=self.inv_ptr[1:])
         self.nl = nl
         self.n_adm = system.admissible.sum(axis=1).astype(np.int64) if n else np.zeros(0, np.int64)
-        self.post_len = np.diff(system.indptr).astype(np.int64)
+        self.post_len = system.post_len.astype(np.int64)  # no forward CSR needed for the counts
 
     # ----------------------------------------------------------- counts
     def d_count_in(self, Gc: np.ndarray) -> np.ndarray:
@@ -93,7 +93,7 @@ class ProductArena:
         s, Q = self.system, self.Q
         P = s.n_pairs
         out = np.zeros((P, Q), dtype=np.int32)
-        if not len(s.succ) or not P:
+        if not s.n_transitions or not P:
             return out.reshape(-1)
         nonempty = np.flatnonzero(self.post_len)
         # reduceat over the non-empty pairs only: consecutive starts then bound exactly each pair's run
