@@ -256,19 +256,8 @@ class TreeController:
 
     def _into_all_fresh(self, target: np.ndarray) -> np.ndarray:
         s = self.system
-        bad = np.flatnonzero(~target)
-        rindptr, rpair = s.reverse
-        lo, hi = rindptr[bad], rindptr[bad + 1]
-        into_bad = int((hi - lo).sum())
-        if into_bad * 8 >= s.n_transitions:
-            # most transitions lead outside: one pass over all of them, block by block
-            return good_pairs(s, target).reshape(s.n_states, s.n_inputs)
-        # few transitions lead outside (e.g. outside Live): only those are read, backwards
-        ok = s.pair_nonempty.copy()
-        if into_bad:
-            lens = hi - lo
-            ok[rpair[np.repeat(lo - (np.cumsum(lens) - lens), lens) + np.arange(into_bad)]] = False
-        return ok.reshape(s.n_states, s.n_inputs)
+        # operators.good_pairs: Post ⊆ target for every pair (from the boxes on a grid abstraction)
+        return good_pairs(s, target).reshape(s.n_states, s.n_inputs)
 
     def _max_layer_all(self, layer: np.ndarray) -> np.ndarray:
         """The largest layer among the successors of every pair (unreachable and
