@@ -467,8 +467,12 @@ def _assemble(controller: Any, n: int, memories: list, reached: list[np.ndarray]
             order = np.argsort(run_src, kind="stable")
             new_len = run_len[order]
             new_start = np.concatenate([[0], np.cumsum(new_len)[:-1]])
-            perm = np.repeat(run_start[order] - new_start, new_len) + np.arange(E, dtype=np.int64)
-            src, dst, inp = src[perm], dst[perm], inp[perm]
+            pt = np.int32 if E < 2**31 else np.int64
+            perm = np.repeat((run_start[order] - new_start).astype(pt), new_len)
+            perm += np.arange(E, dtype=pt)
+            src = src[perm]  # one array at a time: the old one is freed before the next copy
+            dst = dst[perm]
+            inp = inp[perm]
             del perm
         unsorted = (dst[1:] <= dst[:-1]) & (src[1:] == src[:-1])
         if unsorted.any():
