@@ -49,6 +49,7 @@ Examples
 
 from __future__ import annotations
 
+import time
 from functools import cached_property
 from typing import Sequence
 
@@ -189,6 +190,9 @@ class GridRelation:
         self.leaves = np.ascontiguousarray(leaves, dtype=bool).reshape(cell_pairs)
         self._reverse: dict[bool, tuple[np.ndarray, np.ndarray]] = {}
         self._forward: tuple[np.ndarray, np.ndarray] | None = None
+        #: CPU seconds spent building predecessor indices so far (SCOTS builds its
+        #: predecessor lists in its abstraction phase; ``solve-scenario`` reports this)
+        self.index_cpu_seconds = 0.0
 
     # ------------------------------------------------------------ sizes
     @property
@@ -199,13 +203,14 @@ class GridRelation:
         P = self.n_cells * self.n_inputs
         for a in range(0, P, CHUNK_PAIRS):
             b = min(P, a + CHUNK_PAIRS)
-            out[a:b] = np.prod(self.sizes[a:b], axis=1, dtype=np.int32) + self.leaves[a:b]
+            out[a:b] = _prod_cols(self.sizes[a:b].astype(np.int32))
+            out[a:b] += self.leaves[a:b]
         return out
 
     @cached_property
     def n_transitions(self) -> int:
         P = self.n_cells * self.n_inputs
-        return sum(int(np.prod(self.sizes[a:a + CHUNK_PAIRS], axis=1, dtype=np.int64).sum())
+        return sum(int(_prod_cols(self.sizes[a:a + CHUNK_PAIRS].astype(np.int64)).sum())
                    for a in range(0, P, CHUNK_PAIRS)) + int(np.count_nonzero(self.leaves))
 
     @property
@@ -316,11 +321,22 @@ class GridRelation:
             return self._reverse[False]  # nothing leaves: the two are the same
         return self._reverse_csr(True)
 
-    def _reverse_csr(self, with_leaving: bool, chunk_transitions: int = 1 << 19, sources: np.ndarray | None = None
+    def _reverse_csr(self, with_leaving: bool, chunk_transitions: int = 1 << 18, sources: np.ndarray | None = None
                      ) -> tuple[np.ndarray, np.ndarray]:
         got = self._reverse.get(with_leaving) if sources is None else None
         if got is not None:
             return got
+        t0 = time.process_time()
+        try:
+            out = self._build_reverse(with_leaving, chunk_transitions, sources)
+        finally:
+            self.index_cpu_seconds += time.process_time() - t0
+        if sources is None:
+            self._reverse[with_leaving] = out
+        return out
+
+    def _build_reverse(self, with_leaving: bool, chunk_transitions: int, sources: np.ndarray | None
+                       ) -> tuple[np.ndarray, np.ndarray]:
         # the pairs whose state is not a source are left out (kept: every pair of a cell)
         keep_pair = None if sources is None else np.repeat(sources[:self.n_cells], self.n_inputs)
         n, d = self.n_cells, self.dim
@@ -330,7 +346,7 @@ class GridRelation:
         # (shape+1)-sized difference array, then a prefix sum along every axis;
         # an excluded pair gets size 0, so that its corners cancel
         diff = np.zeros(int(np.prod(ext)), dtype=np.int64)
-        block = 4 * CHUNK_PAIRS  # temporaries of a few int32 a pair, freed before the lists exist
+        block = CHUNK_PAIRS
         for a in range(0, P, block):
             b = min(P, a + block)
             f = self.first[a:b]
@@ -368,10 +384,14 @@ class GridRelation:
         shift = kdtype(off_bits)
         low = kdtype((1 << off_bits) - 1)
         span = 1 << min(off_bits, 30)
+        # pairs a chunk of about chunk_transitions entries spans, on average (the
+        # chunk is cut at chunk_transitions anyway: this only saves reading boxes twice)
+        entries = int(rindptr[n])
+        span = min(span, CHUNK_PAIRS, max(1024, int(chunk_transitions * P / max(entries, 1))))
         strides = self.strides
         a = 0
         while a < P:
-            b = min(P, a + span, a + CHUNK_PAIRS)
+            b = min(P, a + span)
             rows, f, sz = self._chunk_boxes(a, b, with_leaving, sources)
             vol = _prod_cols(sz)
             # no more than chunk_transitions entries (at least one pair)
@@ -408,8 +428,6 @@ class GridRelation:
                 rpair[pos] = pair
                 fill[ucell] += run
             a = b
-        if sources is None:
-            self._reverse[with_leaving] = (rindptr, rpair)
         return rindptr, rpair
 
     def _chunk_boxes(self, a: int, b: int, with_leaving: bool, sources: np.ndarray | None = None):

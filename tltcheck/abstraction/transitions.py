@@ -175,19 +175,35 @@ class _Imager:
         return a, b
 
 
-def _ranges(imager: _Imager, pairs: np.ndarray):
+def _boxes_into(imager: _Imager, pairs: np.ndarray, first_out: np.ndarray, sizes_out: np.ndarray,
+                leaves_out: np.ndarray) -> None:
+    """The index boxes of ``pairs`` (a range), written into the given rows.
+
+    Per dimension, the cells whose closed box meets ``[a, b]`` are
+    ``first = #{faces f[1:] < a}`` to ``#{faces f[:-1] <= b} - 1`` (what
+    :meth:`Grid.index_range <tltcheck.abstraction.grid.Grid.index_range>`
+    computes; both counts lie in ``0..shape``, so no clipping is needed),
+    and the box leaves when ``a < f[0]`` or ``b > f[-1]``. Column by column,
+    straight into the small-int storage: no pair-by-dimension int64 temporary.
+    """
     a, b = imager.images(pairs)
-    if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
+    if not (np.isfinite(a).all() and np.isfinite(b).all()):
         bad = int(pairs[~(np.isfinite(a).all(axis=1) & np.isfinite(b).all(axis=1))][0])
         m = len(imager.inputs)
         raise InvalidArgument(f"the model's image bound is not finite for cell {bad // m}, input {bad % m}; "
                               "it cannot be over-approximated there")
-    first, last, leaves = imager.grid.index_range(a, b)
-    first = np.maximum(first, 0)
-    last = np.minimum(last, np.asarray(imager.grid.shape) - 1)
-    sizes = np.maximum(last - first + 1, 0)
-    inside = np.prod(sizes, axis=1)
-    return first, sizes, inside, leaves
+    leaves_out[:] = False
+    a, b = a.T.copy(), b.T.copy()  # contiguous columns: what searchsorted and the comparisons read fastest
+    for k, f in enumerate(imager.grid.faces):
+        lo, hi = a[k], b[k]
+        first = np.searchsorted(f[1:], lo, side="left")
+        end = np.searchsorted(f[:-1], hi, side="right")  # one past the last cell met
+        leaves_out |= lo < f[0]
+        leaves_out |= hi > f[-1]
+        first_out[:, k] = first
+        end -= first
+        np.maximum(end, 0, out=end)
+        sizes_out[:, k] = end
 
 
 def _progress(total: int, desc: str, enabled: bool | None):
@@ -245,11 +261,9 @@ def build_boxes(model: Model, grid: Grid, inputs: InputSet, disturbance=None,
     box_sizes = np.empty((n_pairs, d), dtype=idtype)
     box_leaves = np.empty(n_pairs, dtype=bool)
     for s in range(0, n_pairs, chunk_pairs):
-        pairs = np.arange(s, min(n_pairs, s + chunk_pairs), dtype=np.int64)
-        first, sizes, _, leaves = _ranges(imager, pairs)
-        box_first[s:s + len(pairs)] = first
-        box_sizes[s:s + len(pairs)] = sizes
-        box_leaves[s:s + len(pairs)] = leaves
+        e = min(n_pairs, s + chunk_pairs)
+        pairs = np.arange(s, e, dtype=np.int64)
+        _boxes_into(imager, pairs, box_first[s:e], box_sizes[s:e], box_leaves[s:e])
         if bar is not None:
             bar.update(len(pairs))
     if bar is not None:

@@ -5,6 +5,10 @@ The problems are the corpus scenarios ``vehicle_maze`` (reach-avoid) and
 --semantics scots --no-cache`` (abstraction built from scratch, SCOTS's game
 semantics), and SCOTS's ``vehicle`` and ``dcdc`` examples built from its
 sources with ``-O3`` (``--scots-bin DIR`` names the directory holding them).
+SCOTS builds its predecessor lists in its abstraction phase, tltcheck at the
+first fixpoint (``index_cpu_seconds`` of the record): the abstraction CPU of
+tltcheck counts that index build and its synthesis CPU does not, so that the
+two phases compare like with like (the totals do not depend on it).
 Each run is its own process, so CPU (user + system), wall time and peak
 RSS are the kernel's figures for that process (``os.wait4``). The runs are
 interleaved (SCOTS, tltcheck, SCOTS, ... for each problem, ``rounds``
@@ -204,8 +208,13 @@ def scots_bench(quick: bool = False, scots_bin: str | None = None, rounds: int |
         t = rr["tltcheck"]
         rec = t[-1]["record"]
         tl = {k: _median(t, k) for k in ("cpu_seconds", "wall_seconds", "peak_rss_mib")}
-        tl["abstraction_cpu"] = float(statistics.median(x["record"]["abstraction_cpu_seconds"] for x in t))
-        tl["synthesis_cpu"] = float(statistics.median(x["record"]["solve_cpu_seconds"] for x in t))
+        # SCOTS builds its predecessor lists in its abstraction phase; tltcheck at the first
+        # fixpoint (index_cpu_seconds of the solve): counted with the abstraction for both
+        idx = [x["record"].get("index_cpu_seconds", 0.0) for x in t]
+        tl["abstraction_cpu"] = float(statistics.median(x["record"]["abstraction_cpu_seconds"] + i
+                                                        for x, i in zip(t, idx)))
+        tl["synthesis_cpu"] = float(statistics.median(x["record"]["solve_cpu_seconds"] - i for x, i in zip(t, idx)))
+        tl["index_cpu"] = float(statistics.median(idx))
         p = {"cells": rec["cells"], "inputs": rec["inputs"], "winning_cells": rec["winning_cells"],
              "target_cells": rec["target_cells"], "tltcheck": tl}
         if rr["scots"]:
@@ -214,7 +223,7 @@ def scots_bench(quick: bool = False, scots_bin: str | None = None, rounds: int |
             sc["transitions"] = s[-1]["transitions"]
             sc["winning_size"] = s[-1]["winning_size"]
             p["scots"] = sc
-            p["ratios"] = {k: round(tl[k] / sc[k], 3) if sc[k] > 0 else None for k in tl}
+            p["ratios"] = {k: round(tl[k] / sc[k], 3) if sc.get(k, 0) > 0 else None for k in tl if k in sc}
             from ..abstraction.scenario import load_scenario
 
             shape = load_scenario(_CORPUS / f"{PROBLEMS[prob][0]}.toml").grid().shape

@@ -150,6 +150,9 @@ def run_solve(args) -> int:
     t0, c0 = time.perf_counter(), time.process_time()
     win = np.asarray(solve(ab.system, f, args.engine, args.semantics), dtype=bool)
     t_solve, c_solve = time.perf_counter() - t0, time.process_time() - c0
+    # the predecessor index is built at the first fixpoint (it may leave out pairs the
+    # specification makes useless); SCOTS builds its own in the abstraction phase
+    c_index = float(getattr(ab.relation, "index_cpu_seconds", 0.0))
     cells = np.flatnonzero(win[: ab.n_cells])
     init = ab.quantize(sc.initial).tolist() if sc.initial else []
     target = target_mask(ab.system, f)
@@ -164,6 +167,7 @@ def run_solve(args) -> int:
         "initial_winning": [bool(win[c]) for c in init],
         "abstraction_seconds": round(t_abs, 3), "cached": cached, "solve_seconds": round(t_solve, 3),
         "abstraction_cpu_seconds": round(c_abs, 3), "solve_cpu_seconds": round(c_solve, 3),
+        "index_cpu_seconds": round(c_index, 3),
         "peak_rss_mib": round(_peak_mib(), 1), "key": ab.key,
     }
     if args.json:

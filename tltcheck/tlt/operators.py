@@ -162,7 +162,7 @@ class _Frontiers:
 
     #: Reverse entries gathered at once by a push step: its temporaries (a few
     #: 8-byte arrays of this length) stay bounded whatever the frontier.
-    PUSH_BLOCK = 1 << 20
+    PUSH_BLOCK = 1 << 18
 
     def __init__(self, system: CTS, sources: np.ndarray, full: bool = False):
         self.system = system
@@ -184,11 +184,6 @@ class _Frontiers:
     @property
     def rpair(self) -> np.ndarray:
         return self._index[1]
-
-    @cached_property
-    def pair_scratch(self) -> np.ndarray:
-        s = self.system
-        return np.empty(s.n_pairs, dtype=np.int64 if s.n_transitions >= 2**31 else np.int32)
 
     @cached_property
     def state_scratch(self) -> np.ndarray:
@@ -229,10 +224,15 @@ def reach(system: CTS, omega1: np.ndarray, omega2: np.ndarray) -> ReachResult:
     n, m = system.n_states, system.n_inputs
     sink = system.push_sink
     fr = _Frontiers(system, omega1 & ~omega2, full=sink is not None and bool(omega2[sink]))
-    remaining = system.post_len.astype(np.int32)
     inset = omega2.copy()
     layer = np.full(n, -1, dtype=np.int32)
     frontier = np.flatnonzero(omega2)
+    if len(frontier):
+        fr.rindptr  # noqa: B018 - the index first: its build is the peak of memory, without the counters
+    post_len = system.post_len
+    # a counter per pair of its successors not yet in the set (16 bits when they fit)
+    remaining = post_len.astype(np.int16 if not len(post_len) or int(post_len.max()) < 2**15 else np.int32)
+    del post_len
     layer[frontier] = 0
     # states outside Ω1 can never join; with those in the set they are "blocked"
     blocked = inset | ~omega1
@@ -251,8 +251,9 @@ def reach(system: CTS, omega1: np.ndarray, omega2: np.ndarray) -> ReachResult:
             for part in fr.blocks(frontier):
                 pairs = _gather(fr.rindptr, fr.rpair, part)
                 pairs = pairs[~blocked[pairs // m]]
-                hit, cnt = _counts(pairs, fr.pair_scratch)
-                remaining[hit] -= cnt
+                # distinct pairs and multiplicities by a sort (no pair-sized scratch array)
+                hit, cnt = np.unique(pairs, return_counts=True)
+                remaining[hit] -= cnt.astype(remaining.dtype)
                 # a pair reaches 0 in exactly one piece: its last successor is in that piece
                 found.append(hit[remaining[hit] == 0] // m)
             cand = _unique(np.concatenate(found), fr.state_scratch)
@@ -306,7 +307,7 @@ def rci(system: CTS, omega: np.ndarray) -> np.ndarray:
             found = []
             for part in fr.blocks(frontier):
                 pairs = _gather(fr.rindptr, fr.rpair, part)
-                pairs = _unique(pairs[good[pairs]], fr.pair_scratch)
+                pairs = np.unique(pairs[good[pairs]])  # a sort: no pair-sized scratch array
                 good[pairs] = False  # before the next piece: a pair is counted once
                 states = pairs // m
                 st, cnt = _counts(states, fr.state_scratch)
