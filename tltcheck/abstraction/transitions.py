@@ -22,6 +22,13 @@ The model is evaluated in chunks of pairs, so temporaries stay bounded
 whatever the grid; a model that is translation invariant along some
 dimensions is evaluated once per class of cells (see :class:`_Imager`).
 
+Every ``Post(cell, u)`` is the set of cells of one index box (plus the
+outside state): :func:`build_boxes` keeps exactly that, a few bytes a pair,
+as a :class:`~tltcheck.abstraction.relation.GridRelation`, which derives
+what the solvers read (counts, predecessor index, pull counts, the forward
+lists on demand). :func:`build_transitions` returns the forward CSR, byte
+for byte the lists the fill pass wrote when they were the stored form.
+
 This module also re-exports the names that used to live here
 (:class:`Grid`, :class:`Region`, :class:`~tltcheck.abstraction.store.Abstraction`, ...).
 
