@@ -23,7 +23,9 @@ from tltcheck.tlt.controller import SELECTIONS, TreeController
 import brute
 from conftest import examples
 from test_game import systems
+from test_relation import explicit, grid_relations, naive_lists
 from test_tree import FORMULAS
+from tltcheck.system import CTS
 from tltcheck.tlt.adaptive import AdaptiveController
 from tltcheck.tlt.planner import Event, Exploration, Planner
 
@@ -176,3 +178,24 @@ def test_parallel_edge_merge_packed_and_lexsorted_agree(edges):
     for n in (6, 2**20, 2**31):  # a 32-bit key, a 64-bit key, a lexsort
         got = _dedupe_sorted(ls, xp, ue, max(n, 4), n, 5)
         assert [((int(a), int(b)), int(c)) for a, b, c in zip(*got)] == want
+
+
+@given(st.data())
+@settings(max_examples=examples(60), deadline=None)
+def test_bulk_build_on_a_grid_relation_is_that_of_its_lists(data):
+    """On a CTS backed by a grid abstraction's boxes, the bulk build and the
+    controller's masks read the successors from the boxes (no forward list is
+    built); the closed loop is the one of the same system given by lists."""
+    rel = data.draw(grid_relations())
+    labels = np.array(data.draw(st.lists(st.booleans(), min_size=2 * rel.n_states, max_size=2 * rel.n_states)),
+                      dtype=bool).reshape(rel.n_states, 2)
+    boxes = CTS.from_relation(rel, labels, ("p", "q"))
+    lists = explicit(rel, naive_lists(rel)).with_labels(labels, ("p", "q"))
+    f = _formula(data)
+    until = data.draw(st.sampled_from(["set", "layered"]))
+    selection = data.draw(st.sampled_from(SELECTIONS))
+    note((f, until, selection))
+    a = build_closed_loop_bulk(boxes, TreeController(boxes, f, until=until, selection=selection), np.arange(rel.n_states))
+    assert not rel.materialised
+    b = build_closed_loop(lists, TreeController(lists, f, until=until, selection=selection), np.arange(rel.n_states))
+    assert a.same_as(b)

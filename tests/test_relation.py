@@ -157,3 +157,22 @@ def test_reach_into_the_outside_state_uses_the_full_reverse(pull, monkeypatch):
     target = np.array([False, True, True])
     assert operators.reach(s, everything, target).mask.tolist() == [True, True, True]
     assert operators.reach(s, everything, np.array([False, False, True])).mask.tolist() == [False, False, True]
+
+
+@settings(max_examples=examples(150), deadline=None)
+@given(rel=grid_relations(), data=st.data())
+def test_successors_of_given_pairs_are_their_lists(rel, data):
+    """The successors of any pairs (repeated, in any order, the outside
+    state's too), from the boxes and through a CTS on the relation that has
+    not built its forward CSR: each pair's list, concatenated in that order."""
+    lists = naive_lists(rel)
+    pairs = np.array(data.draw(st.lists(st.integers(0, rel.n_pairs - 1), max_size=12)), dtype=np.int64)
+    want_lens = [len(lists[p]) for p in pairs.tolist()]
+    want = [y for p in pairs.tolist() for y in lists[p]]
+    lens, succ = rel.successors(pairs)
+    assert lens.tolist() == want_lens and succ.tolist() == want and succ.dtype == np.int32
+    s = CTS.from_relation(rel, np.zeros((rel.n_states, 0), dtype=bool), ())
+    lens, succ = s.successors_of(pairs)
+    assert not rel.materialised and lens.tolist() == want_lens and succ.tolist() == want
+    lens, succ = explicit(rel, lists).successors_of(pairs)
+    assert lens.tolist() == want_lens and succ.tolist() == want

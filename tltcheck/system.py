@@ -295,6 +295,26 @@ class CTS:
         d = np.diff(self.indptr)
         return d.astype(np.int32) if not len(d) or int(d.max()) < 2**31 else d
 
+    def successors_of(self, pairs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(lens, succ)``: ``|Post(p)|`` of each pair of ``pairs`` and their successors,
+        concatenated in that order (each pair's sorted); does not materialise ``succ``
+        for a relation source that lists the successors of given pairs.
+
+        Examples
+        --------
+        >>> s = CTS.from_edges(2, 2, [0, 0, 1], [0, 1, 0], [1, 0, 0])
+        >>> [a.tolist() for a in s.successors_of(np.array([2, 0, 1]))]
+        [[1, 1, 1], [0, 1, 0]]
+        """
+        if self._lazy and callable(getattr(self.relation, "successors", None)):
+            return self.relation.successors(pairs)
+        pairs = np.asarray(pairs, dtype=np.int64).reshape(-1)
+        lo = self.indptr[pairs]
+        lens = self.indptr[pairs + 1] - lo
+        total = int(lens.sum())
+        pos = np.repeat(lo - (np.cumsum(lens) - lens), lens) + np.arange(total, dtype=np.int64)
+        return lens, self.succ[pos]
+
     def state_successors(self, x: int) -> tuple[np.ndarray, np.ndarray]:
         """``(inputs, succ)``: the transitions of state ``x``, ``succ[i]`` reached under ``inputs[i]``
         (in input order, successors sorted); does not materialise ``succ`` for a relation source.

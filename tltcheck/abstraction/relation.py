@@ -249,6 +249,32 @@ class GridRelation:
             cells = np.append(cells, self.outside)
         return cells.astype(dt)
 
+    def successors(self, pairs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(lens, succ)``: the successors of each pair of ``pairs`` (in that order),
+        concatenated, each pair's sorted as in :meth:`post`; from the boxes, without
+        building the forward CSR (a caller reading a block of pairs at a time keeps
+        no transition-sized list)."""
+        pairs = np.asarray(pairs, dtype=np.int64).reshape(-1)
+        dt = self.succ_dtype
+        cell = np.flatnonzero(pairs < self.n_cells * self.n_inputs)  # the outside state's pairs are empty
+        pc = pairs[cell]
+        sizes = self.sizes[pc].astype(np.int64)
+        leaves = self.leaves[pc]
+        inside = np.prod(sizes, axis=1)
+        lens = np.zeros(len(pairs), dtype=np.int64)
+        lens[cell] = inside + leaves
+        base = (np.cumsum(lens) - lens)[cell]
+        out = np.empty(int(lens.sum()), dtype=dt)
+        nz = np.flatnonzero(inside)
+        if len(nz):
+            base_cell = (self.first[pc[nz]].astype(np.int64) * self.strides).sum(axis=1).astype(dt)
+            for sel, shape in _shape_groups(sizes[nz]):
+                offs = _offsets(shape, self.strides, dt)
+                pos = base[nz[sel], None] + np.arange(len(offs), dtype=np.int64)[None, :]
+                out[pos] = base_cell[sel, None] + offs[None, :]
+        out[(base + inside)[leaves]] = self.outside
+        return lens, out
+
     # ------------------------------------------------------------ forward CSR
     def forward(self, chunk_transitions: int = CHUNK_TRANSITIONS, chunk_pairs: int = CHUNK_PAIRS
                 ) -> tuple[np.ndarray, np.ndarray]:

@@ -405,9 +405,10 @@ def check_closed_loop(
                             c0s * Q + q0)
     # product edges, automaton edge by automaton edge, in the order of the loop's edges
     sels = []
+    by_q = seen.reshape(C, Q)
     for k in range(len(a_src)):
         keep = sat[k][row_of_edge]
-        keep &= seen[loop.src.astype(np.int64) * Q + a_src[k]]
+        keep &= by_q[:, a_src[k]][loop.src]  # the source node is reachable (no index arithmetic per edge)
         sels.append(np.flatnonzero(keep).astype(idx_t))
     P = sum(len(v) for v in sels)
     p_src, p_dst = np.empty(P, dtype=idx_t), np.empty(P, dtype=idx_t)

@@ -274,7 +274,8 @@ def build_closed_loop_bulk(system: CTS, controller: Any, starts: Iterable[int]) 
     """
     n, m_in = system.n_states, system.n_inputs
     adm = system.admissible
-    indptr, succ = system.indptr, system.succ
+    # successors block by block from the system (a grid abstraction's boxes: no forward list)
+    post_len = system.post_len
     u_t = _uint_for(max(m_in, 1))
     # states per block, so that a block's merge key (local state, successor, input) fits 32 bits
     state_cap = 1 << (32 - _bits(n) - _bits(m_in)) if _bits(n) + _bits(m_in) <= 24 else None
@@ -348,8 +349,7 @@ def build_closed_loop_bulk(system: CTS, controller: Any, starts: Iterable[int]) 
         n_off = offl.sum(axis=1)  # >= 1: a live state offers something admissible
         rows, us = np.nonzero(offl)  # row-major: the pairs of each state together, inputs increasing
         pair = live[rows] * m_in + us
-        lo = indptr[pair]
-        lens = indptr[pair + 1] - lo
+        lens = post_len[pair].astype(np.int64)
         first_pair = np.zeros(len(live) + 1, dtype=np.int64)
         np.cumsum(n_off, out=first_pair[1:])
         deg = np.add.reduceat(lens, first_pair[:-1])  # transitions of each live state
@@ -371,12 +371,15 @@ def build_closed_loop_bulk(system: CTS, controller: Any, starts: Iterable[int]) 
             S = live[a:b]
             pa, pb = int(first_pair[a]), int(first_pair[b])
             ln = lens[pa:pb]
-            total = int(cum[b - 1] - (cum[a - 1] if a else 0))
-            pos = np.repeat(lo[pa:pb] - (np.cumsum(ln) - ln), ln) + np.arange(total, dtype=np.int64)
-            xp = succ[pos]
-            del pos
+            xp = system.successors_of(pair[pa:pb])[1]
+            x_t = xp.dtype
             ls = np.repeat(np.arange(b - a, dtype=np.int32), deg[a:b])  # local source state of each edge
             ue = np.repeat(us[pa:pb].astype(u_t), ln)
+            if T == 1:
+                # the next memory depends on the state left only: one lookup per state, its first edge
+                rep, inv = _first_of_each(by_state[S])
+                first_edge = np.cumsum(deg[a:b]) - deg[a:b]
+                reps = [(int(S[i]), int(ue[first_edge[i]]), int(xp[first_edge[i]])) for i in rep.tolist()]
             multi = n_off[a:b] > 1
             if multi.any():
                 # parallel edges only at states that offer several inputs: merge them there
@@ -389,12 +392,8 @@ def build_closed_loop_bulk(system: CTS, controller: Any, starts: Iterable[int]) 
                     ls = np.concatenate([ls[keep], ml.astype(np.int32)])
                     xp = np.concatenate([xp[keep], mx.astype(xp.dtype)])
                     ue = np.concatenate([ue[keep], mu.astype(u_t)])
-                ls, xp, ue = ls.astype(np.int32), xp.astype(succ.dtype), ue.astype(u_t)
+                ls, xp, ue = ls.astype(np.int32), xp.astype(x_t), ue.astype(u_t)
             if T == 1:
-                # the next memory depends on the state left only: one lookup per state
-                rep, inv = _first_of_each(by_state[S])
-                reps = [(int(S[i]), int(us[pa + int(first_pair[a + i] - first_pair[a])]),
-                         int(succ[lo[pa + int(first_pair[a + i] - first_pair[a])]])) for i in rep.tolist()]
                 nxt = np.array([mem_id(controller.update(mem, x, u, y)) for x, u, y in reps], dtype=np.int64)
                 nk: Any = int(nxt[0]) if len(nxt) == 1 else nxt[inv][ls]
             else:

@@ -68,6 +68,7 @@ SELECTIONS = ("any", "time-optimal", "first", "lexicographic")
 MONITOR_RULES = ("commit-fg",)
 
 _INF = 2**40  # "unreachable" layer; sums of many stay far below int64 overflow
+_UNREACHED = np.iinfo(np.int32).max  # the same in the 32-bit table of successor layers
 
 
 @dataclass(frozen=True)
@@ -260,26 +261,29 @@ class TreeController:
         return good_pairs(s, target).reshape(s.n_states, s.n_inputs)
 
     def _max_layer_all(self, layer: np.ndarray) -> np.ndarray:
-        """The largest layer among the successors of every pair (unreachable and
-        no successor: ``_INF``; read-only: shared between controllers)."""
+        """The largest layer among the successors of every pair, in 32 bits
+        (unreachable and no successor: :data:`_UNREACHED`; read-only: shared
+        between controllers)."""
         return self._memo(("layer", id(layer)), layer, self._max_layer_fresh)
 
     def _max_layer_fresh(self, layer: np.ndarray) -> np.ndarray:
         s = self.system
-        out = np.full(s.n_pairs, _INF, dtype=np.int64)
-        # in 32 bits (layers fit), unreachable as the largest int32, then widened per pair
-        lay32 = np.where(layer < 0, np.iinfo(np.int32).max, layer).astype(np.int32)
-        indptr, nonempty = s.indptr, s.pair_nonempty
+        out = np.full(s.n_pairs, _UNREACHED, dtype=np.int32)
+        # layers fit 32 bits; unreachable is the largest int32, as no successor is
+        lay32 = np.where(layer < 0, _UNREACHED, layer).astype(np.int32)
+        post_len = s.post_len
+        cum = np.cumsum(post_len, dtype=np.int64)
         a = 0
         while a < s.n_pairs:
-            # whole pairs, about PULL_BLOCK transitions at once: no transition-sized temporary
-            b = int(np.searchsorted(indptr, indptr[a] + PULL_BLOCK, side="right")) - 1
+            # whole pairs, about PULL_BLOCK transitions at once, their successors from the
+            # system (a grid abstraction's boxes): no transition-sized list or temporary
+            b = int(np.searchsorted(cum, (cum[a - 1] if a else 0) + PULL_BLOCK, side="right"))
             b = min(max(b, a + 1), s.n_pairs)
-            nz = np.flatnonzero(nonempty[a:b])
+            nz = np.flatnonzero(post_len[a:b])
             if len(nz):
-                lo = int(indptr[a])
-                top = np.maximum.reduceat(lay32[s.succ[lo:int(indptr[b])]], indptr[a:b][nz] - lo)
-                out[a + nz] = np.where(top == np.iinfo(np.int32).max, _INF, top.astype(np.int64))  # int64 before _INF
+                lens, succ = s.successors_of(a + nz)
+                top = np.maximum.reduceat(lay32[succ], np.cumsum(lens) - lens)
+                out[a + nz] = top
             a = b
         return out.reshape(s.n_states, s.n_inputs)
 
@@ -326,18 +330,23 @@ class TreeController:
         nS, m = self.system.n_states, self.system.n_inputs
         k = n.kind
         if k in ("leaf", "next"):
-            out = np.zeros((nS, m), dtype=np.int64)
+            # no pending until: zero everywhere, as a read-only view of one number (no n × m array)
+            return np.broadcast_to(np.zeros(1, dtype=np.int64).reshape(1, 1), (nS, m))
         elif k == "always":
             out = self._costs_all(n.children[0])
         elif k == "and":
-            out = np.sum([self._costs_all(c) for c in n.children], axis=0).clip(max=_INF)
+            out = np.zeros((nS, m), dtype=np.int64)
+            for c in n.children:  # summed in place: no children × states × inputs stack
+                out += self._costs_all(c)
+            np.minimum(out, _INF, out=out)
         elif k == "or":
             out = np.full((nS, m), _INF, dtype=np.int64)
             for c in n.children:
                 out = np.minimum(out, np.where(self._cset_all(c), self._costs_all(c), _INF))
         else:  # until
             left, right = n.children
-            out = np.where(right.set[:, None], self._costs_all(right), self._max_layer_all(n.reach.layer))
+            top = self._max_layer_all(n.reach.layer)
+            out = np.where(right.set[:, None], self._costs_all(right), np.where(top == _UNREACHED, _INF, top))
         out = np.where(n.set[:, None], out, 0)
         return out
 
