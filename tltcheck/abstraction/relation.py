@@ -203,8 +203,11 @@ class GridRelation:
         P = self.n_cells * self.n_inputs
         for a in range(0, P, CHUNK_PAIRS):
             b = min(P, a + CHUNK_PAIRS)
-            out[a:b] = _prod_cols(self.sizes[a:b].astype(np.int32))
-            out[a:b] += self.leaves[a:b]
+            o = out[a:b]
+            np.copyto(o, self.sizes[a:b, 0])
+            for k in range(1, self.dim):  # column by column (a reduction along a short axis is slow)
+                o *= self.sizes[a:b, k]
+            o += self.leaves[a:b]
         return out
 
     @cached_property
