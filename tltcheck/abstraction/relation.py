@@ -91,7 +91,8 @@ def _shape_groups(sizes: np.ndarray):
     for k in range(1, sizes.shape[1]):
         key *= int(sizes[:, k].max()) + 1
         key += sizes[:, k]
-    order = np.argsort(key)
+    # few distinct shapes: a 16-bit key sorts by radix (numpy's stable sort for 16 bits)
+    order = np.argsort(key.astype(np.uint16), kind="stable") if int(key.max()) < 2**16 else np.argsort(key)
     ks = key[order]
     starts = np.flatnonzero(np.r_[True, ks[1:] != ks[:-1]])
     for g0, g1 in zip(starts, np.r_[starts[1:], len(ks)]):
@@ -398,7 +399,7 @@ class GridRelation:
             rows, f, sz = self._chunk_boxes(a, b, with_leaving, sources)
             vol = _prod_cols(sz)
             # no more than chunk_transitions entries (at least one pair)
-            cs = np.cumsum(vol)
+            cs = np.cumsum(vol, dtype=np.int64)
             if len(cs) and int(cs[-1]) > chunk_transitions:
                 cut = max(int(np.searchsorted(cs, chunk_transitions, side="right")), 1)
                 if cut < len(rows):
@@ -449,7 +450,12 @@ class GridRelation:
             x0, x1 = a // m, (b - 1) // m + 1
             keep &= np.repeat(sources[x0:x1], m)[a - x0 * m:b - x0 * m]
         rows = np.flatnonzero(keep)
-        return rows, self.first[a:b][rows].astype(np.int64), sz[rows].astype(np.int64)
+        return rows, self.first[a:b][rows].astype(self._idx_dtype), sz[rows].astype(self._idx_dtype)
+
+    @cached_property
+    def _idx_dtype(self) -> type:
+        """Index arithmetic in 32 bits when every flat cell index fits (half the memory traffic)."""
+        return np.int32 if self.n_states < 2**31 - 1 else np.int64
 
     # ------------------------------------------------------------ pull
     def hits_per_pair(self, mask: np.ndarray) -> np.ndarray:
