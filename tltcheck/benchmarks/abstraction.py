@@ -9,8 +9,6 @@ from __future__ import annotations
 import resource
 import time
 
-import numpy as np
-
 from . import benchmark
 
 SCOTS_REFERENCE = {"abstraction_seconds": 2.19, "transitions": 35_800_000, "game_seconds": 0.20, "peak_rss_mib": 260}
@@ -44,11 +42,9 @@ def vehicle_abstraction(quick: bool = False) -> dict:
     cells = ab.n_cells
     m = len(ab.inputs)
     # the count SCOTS reports: no transitions out of obstacle cells, none for pairs that can leave
-    deg = np.diff(ab.indptr[: cells * m + 1]).reshape(cells, m)
-    leaves = np.zeros(cells * m, dtype=bool)
-    nonempty = np.flatnonzero(deg.ravel())
-    leaves[nonempty] = ab.succ[ab.indptr[1: cells * m + 1][nonempty] - 1] == ab.outside
-    leaves = leaves.reshape(cells, m)
+    # (from the relation's counts and flags: reading ab.indptr/ab.succ would materialise the lists)
+    deg = ab.relation.post_len[: cells * m].reshape(cells, m)
+    leaves = ab.relation.leaves.reshape(cells, m)
     obstacle = ~safe[:cells]
     scots_like = int(deg[~obstacle][~leaves[~obstacle]].sum())
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
