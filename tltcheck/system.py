@@ -361,6 +361,35 @@ class CTS:
         return self.post_len > 0
 
     @cached_property
+    def label_rows(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(rows, row_of_state)``: the distinct rows of :attr:`labels` in lexicographic
+        order and the index of each state's row, as ``np.unique(labels, axis=0,
+        return_inverse=True)`` gives them, by one integer key per state when there are
+        at most 62 propositions (``np.unique`` on rows sorts a structured view: slow
+        on large systems); computed once.
+
+        Examples
+        --------
+        >>> s = CTS.from_edges(3, 1, [0, 1, 2], [0, 0, 0], [0, 1, 2], {"a": [0, 2], "b": [0]})
+        >>> rows, inv = s.label_rows
+        >>> rows.astype(int).tolist(), inv.tolist()
+        ([[0, 0], [1, 0], [1, 1]], [2, 0, 1])
+        """
+        labels = self.labels
+        k = labels.shape[1]
+        if not self.n_states or not 0 < k <= 62:
+            rows, inv = np.unique(labels, axis=0, return_inverse=True)
+            return rows, np.asarray(inv).reshape(-1).astype(np.int64)
+        # the first proposition the most significant bit: the keys sort as the rows do
+        key = np.zeros(self.n_states, dtype=np.int64)
+        for j in range(k):
+            key <<= 1
+            key |= labels[:, j]
+        vals, inv = np.unique(key, return_inverse=True)
+        rows = ((vals[:, None] >> np.arange(k - 1, -1, -1, dtype=np.int64)[None, :]) & 1).astype(bool)
+        return rows, np.asarray(inv).reshape(-1).astype(np.int64)
+
+    @cached_property
     def admissible(self) -> np.ndarray:
         """Boolean matrix (states × inputs): ``u ∈ U(x)``."""
         return self.pair_nonempty.reshape(self.n_states, self.n_inputs)

@@ -274,8 +274,9 @@ def _reachable_nodes(loop: ClosedLoop, Q: int, row_of_config: np.ndarray, n_rows
     key = np.unique(((a_src[k_of] * n_rows + r_of) * Q + a_dst[k_of]).astype(np.int64))
     q_ptr = np.searchsorted(key // Q, np.arange(Q * n_rows + 1, dtype=np.int64))
     q_dst = key % Q
-    l_ptr = np.searchsorted(loop.src, np.arange(C + 1, dtype=np.int64))
-    frontier = np.unique(start_nodes)
+    l_ptr = np.zeros(C + 1, dtype=np.int64)
+    np.cumsum(np.bincount(loop.src, minlength=C), out=l_ptr[1:])  # the loop's edges are sorted by source
+    frontier = np.asarray(start_nodes, dtype=np.int64)  # distinct: one configuration per start state
     seen[frontier] = True
     while len(frontier):
         c = frontier // Q
@@ -384,9 +385,9 @@ def check_closed_loop(
     n_sets = int(aut.num_sets())
     mark_t = next((t for t in (np.uint8, np.uint16, np.uint32) if n_sets <= 8 * np.dtype(t).itemsize), np.int64)
     # distinct label rows, so each automaton edge condition is evaluated once per row
-    rows, row_of_state = np.unique(system.labels, axis=0, return_inverse=True)
+    rows, row_of_state = system.label_rows
     row_t = np.int16 if len(rows) < 2**15 else np.int64
-    row_of_state = np.asarray(row_of_state).ravel().astype(row_t)
+    row_of_state = row_of_state.astype(row_t)
     letters = [_letter(aut, system, r) for r in rows]
     a_src, a_dst, a_marks, a_sat = [], [], [], []
     for e in aut.edges():
@@ -400,7 +401,8 @@ def check_closed_loop(
     # only the product nodes reachable from the start nodes: an SCC of a reachable node
     # is all reachable, and every path from one stays so, so verdicts and witnesses are
     # those of the whole product (whose edges these are, in the same order)
-    c0s = np.array([loop.start_config[x0] for x0 in start_states.tolist()], dtype=np.int64)
+    c0s = np.fromiter(map(loop.start_config.__getitem__, start_states.tolist()), dtype=np.int64,
+                      count=len(start_states))
     seen = _reachable_nodes(loop, Q, row_of_config, len(rows), np.asarray(a_src), np.asarray(a_dst), sat,
                             c0s * Q + q0)
     # product edges, automaton edge by automaton edge, in the order of the loop's edges
@@ -434,7 +436,15 @@ def check_closed_loop(
     n_scc = int(scc.max()) + 1 if N else 0
     scc_marks = np.zeros(n_scc, dtype=np.int64)
     has_cycle = np.zeros(n_scc, dtype=bool)
-    np.bitwise_or.at(scc_marks, scc[p_src[internal]], p_mark[internal])
+    if n_sets <= 8:
+        # mark by mark, a boolean scatter each (faster than bitwise_or.at for a few marks)
+        in_src, in_mark = scc[p_src[internal]], p_mark[internal]
+        for i in range(n_sets):
+            hit = np.zeros(n_scc, dtype=bool)
+            hit[in_src[(in_mark & (1 << i)) != 0]] = True
+            scc_marks[hit] |= 1 << i
+    else:
+        np.bitwise_or.at(scc_marks, scc[p_src[internal]], p_mark[internal])
     has_cycle[scc[p_src[internal]]] = True
     accepting_scc = has_cycle & ((scc_marks & all_marks) == all_marks)
     accepting_node = accepting_scc[scc] if N else np.zeros(0, bool)

@@ -481,4 +481,11 @@ def _assemble(controller: Any, n: int, memories: list, reached: list[np.ndarray]
     return ClosedLoop(
         state=state.astype(np.int64), memory_id=memory_id, memories=[memories[k] for k in by_rank.tolist()],
         src=src, dst=dst, inp=inp, stuck=dict(sorted(stuck_d.items())),
-        start_config={x0: int(id_of[k, x0]) for x0, k in start_mem.items()})
+        start_config=_start_configs(id_of, start_mem))
+
+
+def _start_configs(id_of: np.ndarray, start_mem: dict[int, int]) -> dict[int, int]:
+    """Start state -> its configuration, looked up at once."""
+    xs = np.fromiter(start_mem.keys(), dtype=np.int64, count=len(start_mem))
+    ks = np.fromiter(start_mem.values(), dtype=np.int64, count=len(start_mem))
+    return dict(zip(xs.tolist(), id_of[ks, xs].tolist()))

@@ -207,8 +207,7 @@ class TreeController:
         if got is None:
             s = self.system
             if s.n_states and s.labels.shape[1]:
-                _, inv = np.unique(s.labels, axis=0, return_inverse=True)
-                got = np.asarray(inv).reshape(-1).astype(np.int64)
+                got = s.label_rows[1]
             else:
                 got = np.zeros(s.n_states, dtype=np.int64)
             self._bulk["labels"] = got
