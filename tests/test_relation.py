@@ -107,12 +107,13 @@ def test_box_kernels_match_the_lists(rel, data, small_chunks):
 
 @settings(max_examples=examples(150), deadline=None)
 @given(rel=grid_relations(), data=st.data(), pull=st.sampled_from([0, 10**9]), block=st.sampled_from([1, 1 << 20]),
-       restrict=st.sampled_from([0.0, 1.0]))
-def test_fixpoints_on_the_boxes_are_those_on_the_lists(rel, data, pull, block, restrict):
+       restrict=st.sampled_from([0.0, 1.0]), long_rows=st.sampled_from([0, 10**9]))
+def test_fixpoints_on_the_boxes_are_those_on_the_lists(rel, data, pull, block, restrict, long_rows):
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(operators._Frontiers, "PULL_FRACTION", pull)  # 0: always push; 10**9: always pull
         mp.setattr(operators._Frontiers, "PUSH_BLOCK", block)
         mp.setattr(GridRelation, "RESTRICT_FRACTION", restrict)
+        mp.setattr(operators, "_LONG_ROWS", long_rows)  # 0: gather row by row; 10**9: by index arithmetic
         check_fixpoints(rel, data)
 
 
@@ -157,3 +158,15 @@ def test_reach_into_the_outside_state_uses_the_full_reverse(pull, monkeypatch):
     target = np.array([False, True, True])
     assert operators.reach(s, everything, target).mask.tolist() == [True, True, True]
     assert operators.reach(s, everything, np.array([False, False, True])).mask.tolist() == [False, False, True]
+
+
+@settings(max_examples=examples(100), deadline=None)
+@given(lens=st.lists(st.integers(0, 6), min_size=1, max_size=12), data=st.data(), long_rows=st.sampled_from([0, 10**9]))
+def test_gather_is_the_concatenation_of_the_rows(lens, data, long_rows):
+    indptr = np.concatenate(([0], np.cumsum(lens))).astype(np.int64)
+    values = np.arange(int(indptr[-1]), dtype=np.int32) * 7
+    rows = np.array(data.draw(st.lists(st.integers(0, len(lens) - 1), max_size=8)), dtype=np.int64)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(operators, "_LONG_ROWS", long_rows)
+        got = operators._gather(indptr, values, rows)
+    assert got.tolist() == [int(v) for r in rows for v in values[indptr[r]:indptr[r + 1]]]

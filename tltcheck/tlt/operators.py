@@ -102,9 +102,19 @@ def _gather(indptr: np.ndarray, values: np.ndarray, rows: np.ndarray) -> np.ndar
     total = int(lens.sum())
     if total == 0:
         return values[:0]
+    if total >= _LONG_ROWS * len(rows):
+        # long rows (a grid abstraction's predecessor lists: hundreds of pairs a cell):
+        # one slice a row copies them straight, twice as fast as the index arithmetic below
+        ends = (starts + lens).tolist()
+        return np.concatenate([values[a:b] for a, b in zip(starts.tolist(), ends)])
     # position i of the output reads values[starts[row(i)] + offset within row]
     offsets = np.repeat(starts - np.concatenate(([0], np.cumsum(lens)[:-1])), lens)
     return values[offsets + np.arange(total)]
+
+
+#: Mean row length from which :func:`_gather` slices row by row (a Python step a
+#: row costs about what index arithmetic costs for 100 entries).
+_LONG_ROWS = 128
 
 
 #: Transitions read at once by the pull step: its temporaries (a boolean and a
@@ -190,14 +200,19 @@ class _Frontiers:
         s = self.system
         return np.empty(s.n_states, dtype=np.int64 if s.n_transitions >= 2**31 else np.int32)
 
-    def pull(self, frontier: np.ndarray) -> bool:
-        indeg = int((self.rindptr[frontier + 1] - self.rindptr[frontier]).sum())
+    def degrees(self, frontier: np.ndarray) -> np.ndarray:
+        """The length of each frontier state's list in the push index."""
+        return self.rindptr[frontier + 1] - self.rindptr[frontier]
+
+    def pull(self, frontier: np.ndarray, deg: np.ndarray | None = None) -> bool:
+        indeg = int((self.degrees(frontier) if deg is None else deg).sum())
         return indeg * self.PULL_FRACTION >= self.system.n_transitions
 
-    def blocks(self, frontier: np.ndarray):
+    def blocks(self, frontier: np.ndarray, deg: np.ndarray | None = None):
         """The frontier in consecutive pieces of at most :attr:`PUSH_BLOCK`
-        reverse entries each (at least one state a piece)."""
-        deg = self.rindptr[frontier + 1] - self.rindptr[frontier]
+        reverse entries each (at least one state a piece); ``deg``: :meth:`degrees`
+        if already computed."""
+        deg = self.degrees(frontier) if deg is None else deg
         total = int(deg.sum())
         if total <= self.PUSH_BLOCK:
             yield frontier
@@ -239,7 +254,8 @@ def reach(system: CTS, omega1: np.ndarray, omega2: np.ndarray) -> ReachResult:
     k = 0
     while len(frontier):
         k += 1
-        if fr.pull(frontier):
+        deg = fr.degrees(frontier)
+        if fr.pull(frontier, deg):
             fmask = np.zeros(n, dtype=bool)
             fmask[frontier] = True
             hits = _hits_per_pair(system, fmask)
@@ -248,9 +264,10 @@ def reach(system: CTS, omega1: np.ndarray, omega2: np.ndarray) -> ReachResult:
             cand = np.flatnonzero(newly.reshape(n, m).any(axis=1) & ~blocked)
         else:
             found = []
-            for part in fr.blocks(frontier):
+            for part in fr.blocks(frontier, deg):
                 pairs = _gather(fr.rindptr, fr.rpair, part)
-                pairs = pairs[~blocked[pairs // m]]
+                # np.take and np.compress: three times faster than fancy and boolean indexing here
+                pairs = np.compress(~np.take(blocked, pairs // m), pairs)
                 # distinct pairs and multiplicities by a sort (no pair-sized scratch array)
                 hit, cnt = np.unique(pairs, return_counts=True)
                 remaining[hit] -= cnt.astype(remaining.dtype)
