@@ -7,8 +7,9 @@ controller — the bulk build, and, as the *before* figure, the
 per-configuration build the checker used before the bulk interface (with a
 time limit). Every stage runs in a fresh process that loads the abstraction
 from the cache first, so each stage's peak RSS is its own (it includes the
-abstraction, as the tree engine's does); times and peaks are reported as
-ratios to the tree engine measured in the same run.
+abstraction, as the tree engine's does); each stage's time includes the
+predecessor index it builds; times and peaks are reported as ratios to the
+tree engine measured in the same run.
 
 A stage process prints one JSON line; it is ``python -m
 tltcheck.benchmarks.exact_scale STAGE SCENARIO FORMULA UNTIL SELECTION``.
@@ -51,7 +52,9 @@ def _stage(stage: str, scenario: str, formula: str, until: str, selection: str) 
     ab, cached = sc.abstraction(use_cache=True, progress=False)
     s = ab.system
     f = parse(polarize(formula, sc.regions_spec), s.ap)
-    s.reverse  # noqa: B018  (derived arrays every engine uses: built before the clock starts)
+    # nothing derived is built before the clock: each engine builds the index it
+    # reads (the tree a push index restricted to its sources, the oracle the full
+    # reverse CSR), so the times compare whole computations from the loaded boxes
     out = {"stage": stage, "cells": ab.n_cells, "states": s.n_states, "inputs": s.n_inputs,
            "transitions": s.n_transitions, "formula": canonical_text(f), "cached": cached,
            "rss_after_load_mib": _peak_mib()}
