@@ -175,9 +175,10 @@ def run_solve(args) -> int:
         print(json.dumps(to_jsonable(rec)))
     else:
         tc = "" if rec["target_cells"] is None else f", {rec['target_cells']} of them target cells"
+        starts = ", ".join(f"{c} {'wins' if w else 'loses'}" for c, w in zip(init, rec["initial_winning"]))
         print(f"{sc.name}: {rec['winning_cells']} of {ab.n_cells} cells win {text!r} "
               f"({args.engine}, {args.semantics} semantics{tc}); "
-              f"initial {init} winning {rec['initial_winning']}; abstraction {t_abs:.2f} s"
+              f"initial cell{'' if len(init) == 1 else 's'} {starts or 'none'}; abstraction {t_abs:.2f} s"
               f"{' (cached)' if cached else ''}, solve {t_solve:.2f} s, peak {rec['peak_rss_mib']:.0f} MiB")
     return 0
 
