@@ -430,6 +430,7 @@ def check_closed_loop(
     if N:
         graph = csr_matrix((np.ones(len(p_src), dtype=np.int8), (p_src, p_dst)), shape=(N, N))
         _, scc = connected_components(graph, directed=True, connection="strong")
+        del graph
     else:
         scc = np.zeros(0, np.int64)
     internal = scc[p_src] == scc[p_dst] if len(p_src) else np.zeros(0, bool)

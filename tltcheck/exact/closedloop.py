@@ -402,7 +402,11 @@ def build_closed_loop_bulk(system: CTS, controller: Any, starts: Iterable[int]) 
                 nxt = np.array([mem_id(controller.update(mem, int(S[ls[e]]), int(ue[e]), int(xp[e])))
                                 for e in rep.tolist()], dtype=np.int64)
                 nk = int(nxt[0]) if len(nxt) == 1 else nxt[inv]
-            xs = S[ls].astype(np.int32)
+            # the block's edges come in one run per source state: kept as runs, not per edge
+            cut = np.flatnonzero(ls[1:] != ls[:-1]) + 1
+            run_first = np.concatenate([[0], cut]) if len(ls) else np.zeros(0, np.int64)
+            run_x = S[ls[run_first]].astype(np.int32)
+            run_len = np.diff(np.concatenate([run_first, [len(ls)]]))
             del ls
             if isinstance(nk, int):
                 targets = [(nk, xp)]
@@ -414,7 +418,7 @@ def build_closed_loop_bulk(system: CTS, controller: Any, starts: Iterable[int]) 
                 if len(fresh):
                     reached[j][fresh] = True
                     pending.add(j)
-            parts.append((k, xs, xp.astype(np.int32), ue, nk))
+            parts.append((k, run_x, run_len, xp.astype(np.int32), ue, nk))
             a = b
     return _assemble(controller, n, memories, reached, parts, list(zip(stuck_k, stuck_x, stuck_v)), start_mem)
 
@@ -425,9 +429,9 @@ def _assemble(controller: Any, n: int, memories: list, reached: list[np.ndarray]
 
     Configurations are numbered in the canonical order directly (memories by
     rank, then states: no sort of configurations); every configuration's
-    edges are one run, sorted by successor, so the edges need only a
-    permutation of those runs, unless a run's next memories do not follow
-    the successors' order (then one sort)."""
+    edges are one run, sorted by successor, written straight to its place
+    (after the out-degrees of the configurations before it), unless a run's
+    next memories do not follow the successors' order (then one sort)."""
     K = len(memories)
     rank = _memory_order(memories, controller)
     by_rank = np.empty(K, dtype=np.int64)
@@ -443,36 +447,27 @@ def _assemble(controller: Any, n: int, memories: list, reached: list[np.ndarray]
         id_of[k] += offset[k] - 1
     state = np.concatenate([np.flatnonzero(reached[k]) for k in by_rank.tolist()]) if K else np.zeros(0, np.int64)
     memory_id = np.repeat(np.arange(K, dtype=np.int64), counts[by_rank])
-    E = sum(len(p[1]) for p in parts)
-    src = np.empty(E, dtype=id_t)
+    # every configuration's edges are one run (it is expanded once): its canonical place
+    # is the sum of the out-degrees of the configurations before it
+    deg = np.zeros(C, dtype=np.int64)
+    for k, run_x, run_len, _, _, _ in parts:
+        deg[id_of[k][run_x]] = run_len
+    start_of = np.zeros(C + 1, dtype=np.int64)
+    np.cumsum(deg, out=start_of[1:])
+    E = int(start_of[-1])
     dst = np.empty(E, dtype=id_t)
-    inp = np.empty(E, dtype=parts[0][3].dtype if parts else np.uint8)
-    o = 0
+    inp = np.empty(E, dtype=parts[0][4].dtype if parts else np.uint8)
     parts.reverse()
     while parts:
-        k, xs, xp, ue, nk = parts.pop()  # freed as they are copied
-        L = len(xs)
-        src[o:o + L] = id_of[k][xs]
-        dst[o:o + L] = id_of[nk][xp] if isinstance(nk, int) else id_of[nk, xp]
-        inp[o:o + L] = ue
-        o += L
+        k, run_x, run_len, xp, ue, nk = parts.pop()  # freed as they are placed
+        first = np.cumsum(run_len) - run_len
+        pos = np.repeat(start_of[id_of[k][run_x]] - first, run_len) + np.arange(len(xp), dtype=np.int64)
+        dst[pos] = id_of[nk][xp] if isinstance(nk, int) else id_of[nk, xp]
+        inp[pos] = ue
+        del pos
+    src = np.repeat(np.arange(C, dtype=id_t), deg)
+    del deg, start_of
     if E:
-        run = np.flatnonzero(src[1:] != src[:-1]) + 1
-        run_start = np.concatenate([[0], run])
-        run_src = src[run_start]
-        if (run_src[1:] < run_src[:-1]).any():
-            # the runs in configuration order: a permutation, no sort of the edges
-            run_len = np.diff(np.concatenate([run_start, [E]]))
-            order = np.argsort(run_src, kind="stable")
-            new_len = run_len[order]
-            new_start = np.concatenate([[0], np.cumsum(new_len)[:-1]])
-            pt = np.int32 if E < 2**31 else np.int64
-            perm = np.repeat((run_start[order] - new_start).astype(pt), new_len)
-            perm += np.arange(E, dtype=pt)
-            src = src[perm]  # one array at a time: the old one is freed before the next copy
-            dst = dst[perm]
-            inp = inp[perm]
-            del perm
         unsorted = (dst[1:] <= dst[:-1]) & (src[1:] == src[:-1])
         if unsorted.any():
             order = np.lexsort((dst, src))
