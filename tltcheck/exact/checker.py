@@ -256,8 +256,8 @@ def _next_hop(n: int, src: np.ndarray, dst: np.ndarray, targets: np.ndarray) -> 
     return hop
 
 
-def _reachable_nodes(loop: ClosedLoop, Q: int, row_of_config: np.ndarray, n_rows: int, a_src: np.ndarray,
-                     a_dst: np.ndarray, sat: np.ndarray, start_nodes: np.ndarray) -> np.ndarray:
+def _reachable_nodes(loop: ClosedLoop, l_ptr: np.ndarray, Q: int, row_of_config: np.ndarray, n_rows: int,
+                     a_src: np.ndarray, a_dst: np.ndarray, sat: np.ndarray, start_nodes: np.ndarray) -> np.ndarray:
     """The product nodes ``c * Q + q`` reachable from ``start_nodes``, as a mask.
 
     Breadth first, frontier by frontier on arrays, without listing the
@@ -274,8 +274,6 @@ def _reachable_nodes(loop: ClosedLoop, Q: int, row_of_config: np.ndarray, n_rows
     key = np.unique(((a_src[k_of] * n_rows + r_of) * Q + a_dst[k_of]).astype(np.int64))
     q_ptr = np.searchsorted(key // Q, np.arange(Q * n_rows + 1, dtype=np.int64))
     q_dst = key % Q
-    l_ptr = np.zeros(C + 1, dtype=np.int64)
-    np.cumsum(np.bincount(loop.src, minlength=C), out=l_ptr[1:])  # the loop's edges are sorted by source
     frontier = np.asarray(start_nodes, dtype=np.int64)  # distinct: one configuration per start state
     seen[frontier] = True
     while len(frontier):
@@ -302,6 +300,45 @@ def _expand(ptr: np.ndarray, values: np.ndarray, rows: np.ndarray, tag: np.ndarr
     total = int(lens.sum())
     pos = np.repeat(ptr[rows] - (np.cumsum(lens) - lens), lens) + np.arange(total, dtype=np.int64)
     return np.repeat(tag, lens), values[pos]
+
+
+def _loop_pointer(loop: ClosedLoop) -> np.ndarray:
+    """Where each configuration's edges start (the loop's edges are sorted by source)."""
+    # searched in the edges' own dtype: no 64-bit copy of the sources (bincount would make one)
+    return np.searchsorted(loop.src, np.arange(loop.n_configs + 1, dtype=loop.src.dtype)).astype(np.int64)
+
+
+def _next_node(indptr: np.ndarray, dst: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """:func:`_next_hop` on a graph without parallel edges given by its CSR
+    (``indptr``, ``dst``: the closed loop), giving for every node the *next
+    node* of a shortest path to a target instead of the edge (``-1`` at a
+    target, ``-2`` where none is reachable): the same choice, read off the
+    predecessor lists, which cost half the memory of listing incoming edges."""
+    n = len(indptr) - 1
+    hop = np.full(n, -2, dtype=np.int64)
+    hop[targets] = -1
+    if not len(dst) or not len(targets):
+        return hop
+    # predecessors of each node in increasing order: SciPy's CSR -> CSC counting sort
+    fwd = csr_matrix((np.ones(len(dst), dtype=np.int8), dst, indptr), shape=(n, n))
+    csc = fwd.tocsc()
+    del fwd
+    rptr, rsrc = csc.indptr.astype(np.int64), csc.indices
+    del csc
+    frontier = np.unique(np.asarray(targets, dtype=np.int64))
+    while len(frontier):
+        lo, lens = rptr[frontier], rptr[frontier + 1] - rptr[frontier]
+        total = int(lens.sum())
+        if not total:
+            break
+        pos = np.repeat(lo - np.cumsum(lens) + lens, lens) + np.arange(total)
+        pred, via = rsrc[pos], np.repeat(frontier, lens)
+        fresh = hop[pred] == -2
+        pred, via = pred[fresh], via[fresh]
+        pred, first = np.unique(pred, return_index=True)
+        hop[pred] = via[first]
+        frontier = pred
+    return hop
 
 
 def _follow(hop: np.ndarray, dst: np.ndarray, v: int) -> tuple[list[int], int]:
@@ -403,7 +440,8 @@ def check_closed_loop(
     # those of the whole product (whose edges these are, in the same order)
     c0s = np.fromiter(map(loop.start_config.__getitem__, start_states.tolist()), dtype=np.int64,
                       count=len(start_states))
-    seen = _reachable_nodes(loop, Q, row_of_config, len(rows), np.asarray(a_src), np.asarray(a_dst), sat,
+    l_ptr = _loop_pointer(loop)
+    seen = _reachable_nodes(loop, l_ptr, Q, row_of_config, len(rows), np.asarray(a_src), np.asarray(a_dst), sat,
                             c0s * Q + q0)
     # product edges, automaton edge by automaton edge, in the order of the loop's edges
     sels = []
@@ -455,7 +493,7 @@ def check_closed_loop(
     _, first_of_scc = np.unique(scc[acc_nodes], return_index=True)
     lasso_hop = _next_hop(N, p_src, p_dst, acc_nodes[first_of_scc])
     stuck_ids = np.fromiter(loop.stuck.keys(), dtype=np.int64, count=len(loop.stuck))
-    stuck_hop = _next_hop(C, loop.src, loop.dst, stuck_ids)
+    stuck_hop = _next_node(l_ptr, loop.dst, stuck_ids)
     t3 = time.perf_counter()
 
     certified = np.zeros(system.n_states, dtype=bool)
@@ -478,7 +516,7 @@ def check_closed_loop(
         bad_x, bad_c = bad_x[:max_witnesses], bad_c[:max_witnesses]
     for x0, c0 in zip(bad_x.tolist(), bad_c.tolist()):
         if stuck_hop[c0] != -2:
-            witnesses.append(_stuck_witness(steps, loop, stuck_hop, x0, c0))
+            witnesses.append(_stuck_witness(steps, loop, l_ptr, stuck_hop, x0, c0))
         else:
             v0 = c0 * Q + q0
             prefix, v = _follow(lasso_hop, p_dst, v0)
@@ -538,8 +576,14 @@ class _Steps:
         return [self.step(int(loop.src[e]), int(loop.inp[e])) for e in edges]
 
 
-def _stuck_witness(steps: _Steps, loop: ClosedLoop, hop: np.ndarray, x0: int, c0: int) -> Witness:
-    path, last = _follow(hop, loop.dst, c0)
+def _stuck_witness(steps: _Steps, loop: ClosedLoop, l_ptr: np.ndarray, nxt: np.ndarray, x0: int,
+                   c0: int) -> Witness:
+    path, last = [], c0
+    while nxt[last] >= 0:
+        # the edge last -> nxt[last]: one of its source's run, sorted by successor
+        w, lo, hi = int(nxt[last]), int(l_ptr[last]), int(l_ptr[last + 1])
+        path.append(lo + int(np.searchsorted(loop.dst[lo:hi], w)))
+        last = w
     offered, blocked = loop.stuck[last]
     records = steps.of_edges(path) + [steps.step(last, blocked)]
     reason = "no input offered" if blocked is None else f"offered input {blocked} has no successor"
