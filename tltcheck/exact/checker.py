@@ -228,10 +228,8 @@ def _next_hop(n: int, src: np.ndarray, dst: np.ndarray, targets: np.ndarray) -> 
     witness path is then read off in time proportional to its length (one
     search per start would be quadratic on large closed loops).
     """
-    hop = np.full(n, -2, dtype=np.int64)
-    hop[targets] = -1
     if not len(src) or not len(targets):
-        return hop
+        return _backward_bfs(n, np.zeros(n + 1, dtype=np.int64), src[:0], src[:0], targets)
     # incoming edges of each node, contiguous: a counting sort in scipy's C code
     # (row = target, column = edge id: no two entries collide, the order within a row is kept)
     E = len(src)
@@ -239,6 +237,17 @@ def _next_hop(n: int, src: np.ndarray, dst: np.ndarray, targets: np.ndarray) -> 
     inc = csr_matrix((np.ones(E, dtype=np.int8), (dst, np.arange(E, dtype=idx))), shape=(n, E))
     order, rptr = inc.indices, inc.indptr.astype(np.int64)
     del inc
+    return _backward_bfs(n, rptr, src[order], order, targets)
+
+
+def _backward_bfs(n: int, rptr: np.ndarray, pred: np.ndarray, value: np.ndarray | None,
+                  targets: np.ndarray) -> np.ndarray:
+    """The frontier loop of :func:`_next_hop` and :func:`_next_node`: the
+    predecessors of node ``y`` are ``pred[rptr[y]:rptr[y+1]]``; a node first
+    reached through position ``i`` stores ``value[i]`` (with ``value`` None:
+    the node it was reached from). ``-1`` at a target, ``-2`` if unreachable."""
+    hop = np.full(n, -2, dtype=np.int64)
+    hop[targets] = -1
     frontier = np.unique(np.asarray(targets, dtype=np.int64))
     while len(frontier):
         lo, lens = rptr[frontier], rptr[frontier + 1] - rptr[frontier]
@@ -246,13 +255,13 @@ def _next_hop(n: int, src: np.ndarray, dst: np.ndarray, targets: np.ndarray) -> 
         if not total:
             break
         pos = np.repeat(lo - np.cumsum(lens) + lens, lens) + np.arange(total)
-        edges = order[pos]
-        pred = src[edges]
-        fresh = hop[pred] == -2
-        pred, edges = pred[fresh], edges[fresh]
-        pred, first = np.unique(pred, return_index=True)
-        hop[pred] = edges[first]
-        frontier = pred
+        p = pred[pos]
+        via = np.repeat(frontier, lens) if value is None else value[pos]
+        fresh = hop[p] == -2
+        p, via = p[fresh], via[fresh]
+        p, first = np.unique(p, return_index=True)
+        hop[p] = via[first]
+        frontier = p
     return hop
 
 
@@ -315,30 +324,15 @@ def _next_node(indptr: np.ndarray, dst: np.ndarray, targets: np.ndarray) -> np.n
     target, ``-2`` where none is reachable): the same choice, read off the
     predecessor lists, which cost half the memory of listing incoming edges."""
     n = len(indptr) - 1
-    hop = np.full(n, -2, dtype=np.int64)
-    hop[targets] = -1
     if not len(dst) or not len(targets):
-        return hop
+        return _backward_bfs(n, np.zeros(n + 1, dtype=np.int64), dst[:0], None, targets)
     # predecessors of each node in increasing order: SciPy's CSR -> CSC counting sort
     fwd = csr_matrix((np.ones(len(dst), dtype=np.int8), dst, indptr), shape=(n, n))
     csc = fwd.tocsc()
     del fwd
     rptr, rsrc = csc.indptr.astype(np.int64), csc.indices
     del csc
-    frontier = np.unique(np.asarray(targets, dtype=np.int64))
-    while len(frontier):
-        lo, lens = rptr[frontier], rptr[frontier + 1] - rptr[frontier]
-        total = int(lens.sum())
-        if not total:
-            break
-        pos = np.repeat(lo - np.cumsum(lens) + lens, lens) + np.arange(total)
-        pred, via = rsrc[pos], np.repeat(frontier, lens)
-        fresh = hop[pred] == -2
-        pred, via = pred[fresh], via[fresh]
-        pred, first = np.unique(pred, return_index=True)
-        hop[pred] = via[first]
-        frontier = pred
-    return hop
+    return _backward_bfs(n, rptr, rsrc, None, targets)
 
 
 def _follow(hop: np.ndarray, dst: np.ndarray, v: int) -> tuple[list[int], int]:
