@@ -12,27 +12,8 @@ import itertools
 import numpy as np
 from hypothesis import strategies as st
 
+from tltcheck.harness.reference import holds  # noqa: F401  (the one naive state-formula evaluator)
 from tltcheck.system import CTS
-
-
-def holds(f, letter) -> bool:
-    """Does the letter (a set of proposition names) satisfy the state formula ``f``?"""
-    import spot
-
-    k = f.kind()
-    if k == spot.op_tt:
-        return True
-    if k == spot.op_ff:
-        return False
-    if k == spot.op_ap:
-        return f.ap_name() in letter
-    if k == spot.op_Not:
-        return not holds(f[0], letter)
-    if k == spot.op_And:
-        return all(holds(g, letter) for g in f)
-    if k == spot.op_Or:
-        return any(holds(g, letter) for g in f)
-    raise AssertionError(f"not a state formula: {f}")
 
 
 def post_sets(s: CTS) -> list[list[set[int]]]:

@@ -44,7 +44,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .parity import CHUNK, CTRL, DIST, Winning, _zielonka, attractor
+from .parity import CHUNK, CTRL, DIST, Winning, _move_inside, _zielonka, attractor
 from .product import LayerArena
 
 __all__ = ["automaton_components", "solve_by_components"]
@@ -130,8 +130,7 @@ def _solve_component(arena, Gc: np.ndarray, Gd: np.ndarray, won_ex: np.ndarray, 
         return Ac, Ad
     if np.all(arena.priority[Rc] % 2 == 1):
         # the rest is a trap for the disturbance without dead ends: staying there wins
-        top = np.flatnonzero(Rc)
-        choice[top] = arena.c_some_succ_in(top, Rd)
+        _move_inside(arena, Rc, Rd, choice)
         return Ac | Rc, Ad | Rd
     wc, wd = _zielonka(arena, Rc, Rd, choice)
     return Ac | wc, Ad | wd

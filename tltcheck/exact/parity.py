@@ -187,8 +187,7 @@ def _zielonka(arena, Gc: np.ndarray, Gd: np.ndarray, choice: np.ndarray) -> tupl
         if int(prio[Gc].min()) == d:
             # one priority left: every infinite play sees only d, so its player wins everywhere
             if player == CTRL:
-                top = np.flatnonzero(Gc)
-                choice[top] = arena.c_some_succ_in(top, Gd)
+                _move_inside(arena, Gc, Gd, choice)
                 won_c |= Gc
                 won_d |= Gd
             break
@@ -196,8 +195,7 @@ def _zielonka(arena, Gc: np.ndarray, Gd: np.ndarray, choice: np.ndarray) -> tupl
         Ac, Ad = attractor(arena, Gc, Gd, Tc, np.zeros_like(Gd), player, choice if player == CTRL else None)
         if player == CTRL:
             # at the top priority itself: any move that stays in the subgame
-            top = np.flatnonzero(Tc)
-            choice[top] = arena.c_some_succ_in(top, Gd)
+            _move_inside(arena, Tc, Gd, choice)
         sub_c, sub_d = Gc & ~Ac, Gd & ~Ad
         wc, wd = _zielonka(arena, sub_c, sub_d, choice)
         if player == CTRL:
@@ -225,8 +223,7 @@ def _zielonka(arena, Gc: np.ndarray, Gd: np.ndarray, choice: np.ndarray) -> tupl
             # vertex joined A through moves inside A) and nothing is left below it,
             # so the player wins A; the top vertices now move inside A
             if player == CTRL:
-                top = np.flatnonzero(Tc)
-                choice[top] = arena.c_some_succ_in(top, Ad)
+                _move_inside(arena, Tc, Ad, choice)
                 won_c |= Ac
                 won_d |= Ad
             break
@@ -235,6 +232,13 @@ def _zielonka(arena, Gc: np.ndarray, Gd: np.ndarray, choice: np.ndarray) -> tupl
     if Gd.any() and not Gc.any():
         raise AssertionError("a subgame kept disturbance vertices without successors")
     return won_c, won_d
+
+
+def _move_inside(arena, Tc: np.ndarray, Gd: np.ndarray, choice: np.ndarray) -> None:
+    """At every controller vertex of ``Tc``, choose a move into ``Gd`` (the one
+    with the smallest input; -1 where there is none)."""
+    top = np.flatnonzero(Tc)
+    choice[top] = arena.c_some_succ_in(top, Gd)
 
 
 def _attractor_is_the_rest(arena, player: int, Tc: np.ndarray, Ad: np.ndarray, sub_d: np.ndarray) -> bool:

@@ -230,14 +230,7 @@ def exact_fragment(formula: str | spot.formula) -> bool:
     """
     f = parse(formula) if isinstance(formula, str) else formula
     g = to_tree_form(f)
-    if g.is_boolean():
-        return True
-    k = g.kind()
-    if k in (spot.op_F, spot.op_G, spot.op_X):
-        return g[0].is_boolean()
-    if k == spot.op_U:
-        return g[0].is_boolean() and g[1].is_boolean()
-    return False
+    return g.is_boolean() or _exact_shape(g)
 
 
 def _exact_shape(g: spot.formula) -> bool:
