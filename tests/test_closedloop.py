@@ -57,7 +57,7 @@ def test_tree_controller_bulk_equals_per_configuration(s, data):
     selection = data.draw(st.sampled_from(SELECTIONS))
     rules = data.draw(st.sampled_from([(), ("commit-fg",)]))
     note((f, until, selection, rules))
-    mk = lambda: TreeController(s, f, until=until, selection=selection, rules=rules)  # noqa: E731
+    mk = lambda: TreeController(s, f, until=until, selection=selection, monitor_rules=rules)  # noqa: E731
     bulk, plain = mk(), mk()
     assert is_bulk(bulk)
     starts = np.arange(s.n_states)
@@ -129,7 +129,7 @@ def test_adaptive_controller_bulk_equals_per_configuration(data):
     strengthen = data.draw(st.booleans())
     rules = data.draw(st.sampled_from([(), ("commit-fg",)]))
     mk = lambda: AdaptiveController(s, f, Planner(Exploration(sensed, strengthen=strengthen), events),  # noqa: E731
-                                    until=until, selection=selection, rules=rules)
+                                    until=until, selection=selection, monitor_rules=rules)
     bulk, plain = mk(), mk()
     starts = np.arange(s.n_states)
     assert build_closed_loop_bulk(s, bulk, starts).same_as(build_closed_loop(s, plain, starts))
@@ -156,12 +156,12 @@ def test_bulk_build_in_small_blocks_is_the_same_closed_loop(s, data):
     old = cl.BULK_BLOCK, tc.PULL_BLOCK
     cl.BULK_BLOCK, tc.PULL_BLOCK = block, pull
     try:
-        bulk = TreeController(s, f, until=until, selection=selection, rules=rules)
+        bulk = TreeController(s, f, until=until, selection=selection, monitor_rules=rules)
         starts = np.arange(s.n_states)
         a = build_closed_loop_bulk(s, bulk, starts)
     finally:
         cl.BULK_BLOCK, tc.PULL_BLOCK = old
-    plain = TreeController(s, f, until=until, selection=selection, rules=rules)
+    plain = TreeController(s, f, until=until, selection=selection, monitor_rules=rules)
     assert a.same_as(build_closed_loop(s, plain, starts))
 
 

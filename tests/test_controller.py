@@ -170,13 +170,13 @@ def test_example4_last_step_with_the_commit_rule(grid):
     is the optional rule commit-fg: F G a8 becomes G a8 inside Y6, and φ1's
     G(safe) is dropped since ⟦a8⟧ ⊆ ⟦safe⟧ on this workspace."""
     s = grid
-    ctl = TreeController(s, PHI, selection="time-optimal", rules=["commit-fg"])
+    ctl = TreeController(s, PHI, selection="time-optimal", monitor_rules=["commit-fg"])
     tasks, states = walk(s, ctl)
     assert tasks[-1] == parse("G a8")
     assert len(tasks) == 4 and tasks[2] == to_tree_form(parse(f"{PHI1} & {PHI5}"))
     first_in_y6 = next(i for i, x in enumerate(states) if s.label_set("a8")[x])
     # the task switches at the first state of Y6
-    ctl2 = TreeController(s, PHI, selection="time-optimal", rules=["commit-fg"])
+    ctl2 = TreeController(s, PHI, selection="time-optimal", monitor_rules=["commit-fg"])
     m = ctl2.initial_memory(0)
     for a, b in zip(states[:first_in_y6], states[1:first_in_y6 + 1]):
         m = ctl2.update(m, a, 0, b)
@@ -223,7 +223,7 @@ def test_commit_fg_only_strengthens_the_task(s, text):
     before it. Regression: two committed conjuncts with the same ⟦p⟧ each
     dropped the other, so ``F G a & F G b`` with ⟦a⟧ = ⟦b⟧ became ``true``."""
     phi = to_tree_form(parse(text, s.ap))
-    ctl = TreeController(s, phi, rules=["commit-fg"])
+    ctl = TreeController(s, phi, monitor_rules=["commit-fg"])
     inv = _letters_invariant(s)
     for x in range(s.n_states):
         new = ctl.apply_rules(phi, x)

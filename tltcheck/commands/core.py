@@ -177,7 +177,7 @@ def cmd_control(args) -> int:
         x = system.state_index(args.state)
     except InvalidArgument as exc:
         raise InvalidArgument(f"--state: {exc}") from None
-    ctl = TreeController(system, args.formula, until=args.until, selection=args.selection, rules=args.rule)
+    ctl = TreeController(system, args.formula, until=args.until, selection=args.selection, monitor_rules=args.rule)
     task = ctl.initial_memory(x)
     d = ctl.decide(x, task)
     from ..logic import canonical_text

@@ -120,7 +120,7 @@ class AdaptiveSpec:
         try:
             ctl = AdaptiveController(ab.system, polarize(self.formula, names), planner, until=c.get("until", "set"),
                                      selection=c.get("selection", "time-optimal"), simplify=c.get("simplify", "bdd"),
-                                     rules=c.get("rules", []),
+                                     monitor_rules=c.get("rules", []), rules=c.get("rule_set"),
                                      priority=[polarize(f, names) for f in c.get("priority", [])])
         except InvalidArgument as exc:
             raise _err(self.source, "controller", str(exc)) from None

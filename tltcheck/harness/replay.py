@@ -42,6 +42,7 @@ def controller_from_description(description: Mapping, system: CTS, formula: spot
         return None
     if kind in TREE_KINDS:
         from ..tlt.controller import TreeController
+        from ..tlt.rules import rule_set
 
         opts = {k: description[k] for k in ("until", "selection", "simplify", "rules", "priority") if k in description}
         if isinstance(description.get("options"), Mapping):
@@ -51,6 +52,16 @@ def controller_from_description(description: Mapping, system: CTS, formula: spot
             ok = (isinstance(v, list) and all(isinstance(r, str) for r in v)) if listy else isinstance(v, str)
             if not ok:
                 raise WitnessError(f"field 'controller.{k}' must be {'a list of strings' if listy else 'a string'}, got {v!r}")
+        if "rules" in opts:
+            opts["monitor_rules"] = opts.pop("rules")
+        if "rule_set" in description:
+            rs = description["rule_set"]
+            if not isinstance(rs, Mapping) or not isinstance(rs.get("name"), str):
+                raise WitnessError(f"field 'controller.rule_set' must be a table with a name, got {rs!r}")
+            try:
+                opts["rules"] = rule_set(rs["name"], **{k: v for k, v in rs.items() if k != "name"})
+            except InvalidArgument as exc:
+                raise WitnessError(f"field 'controller.rule_set': {exc}") from None
         try:
             # the witness's own formula: a description made for another one is reported by the replay
             return TreeController(system, formula, **opts)

@@ -47,6 +47,7 @@ from ..system import CTS
 from .controller import SELECTIONS, TreeController
 from .monitor import Monitor
 from .planner import Planner, PlanState
+from .rules import DEFAULT_RULES, RuleSet, rule_set
 from .tree import IncrementalTreeBuilder, TreeBuilder
 
 __all__ = ["AdaptiveController", "ADAPTIVE_SELECTIONS"]
@@ -68,7 +69,7 @@ class AdaptiveController:
     formula : str or spot.formula
         The initial specification ``φ_0``.
     planner : Planner, optional
-    until, simplify, rules, priority
+    until, simplify, monitor_rules, priority, rules
         As for :class:`~tltcheck.tlt.controller.TreeController`.
     selection : one of :data:`ADAPTIVE_SELECTIONS`
     incremental : bool
@@ -79,7 +80,8 @@ class AdaptiveController:
 
     def __init__(self, system: CTS, formula: str | spot.formula, planner: Planner | None = None,
                  until: str = "set", selection: str = "any", simplify: str = "bdd",
-                 rules: Iterable[str] = (), incremental: bool = True, priority: Iterable[str | spot.formula] = ()):
+                 monitor_rules: Iterable[str] = (), incremental: bool = True, priority: Iterable[str | spot.formula] = (),
+                 rules: "RuleSet | str | None" = None):
         if selection not in ADAPTIVE_SELECTIONS:
             raise InvalidArgument(f"selection must be one of {ADAPTIVE_SELECTIONS}, not {selection!r}")
         self.system = system
@@ -87,7 +89,10 @@ class AdaptiveController:
         if self.planner.monitor.simplify != simplify:
             raise InvalidArgument("the planner's monitor and the controller must use the same simplify mode")
         self.until, self.selection, self.simplify = until, selection, simplify
-        self.rules = tuple(rules)
+        self.rules = tuple(monitor_rules)
+        #: the construction of every environment's tree (docs/rules.md)
+        self.rule_set = rule_set(rules) if until is None else _with_until(rule_set(rules), until)
+        self.until = self.rule_set.params.get("until")
         self.priority = tuple(canonical_text(to_tree_form(parse(f, system.ap))) for f in priority)
         self.incremental = incremental
         self.formula = to_tree_form(parse(formula, system.ap))
@@ -134,9 +139,9 @@ class AdaptiveController:
         if self.incremental and base is not None:
             builder = base.builder.relabel(sys_k)
         else:
-            builder = (IncrementalTreeBuilder if self.incremental else TreeBuilder)(sys_k)
-        ctl = TreeController(sys_k, self.formula, until=self.until, selection=self.selection, simplify=self.simplify,
-                             rules=self.rules, builder=builder, priority=self.priority)
+            builder = (IncrementalTreeBuilder if self.incremental else TreeBuilder)(sys_k, rules=self.rule_set)
+        ctl = TreeController(sys_k, self.formula, selection=self.selection, simplify=self.simplify,
+                             monitor_rules=self.rules, builder=builder, priority=self.priority, rules=self.rule_set)
         ctl.monitor = self.planner.monitor  # one canonical form for every environment's tasks
         self._env[props] = ctl
         self.env_stats[props] = {"known": sorted(props), "reused": builder.stats["reused"],
@@ -215,7 +220,9 @@ class AdaptiveController:
     def describe(self) -> dict:
         return {"kind": "adaptive", "formula": canonical_text(self.formula), "until": self.until, "selection": self.selection,
                 "simplify": self.simplify, "rules": list(self.rules), "priority": list(self.priority),
-                "explored": sorted(self.planner.exploration.sensed_at), "events": [e.name for e in self.planner.events]}
+                "explored": sorted(self.planner.exploration.sensed_at), "events": [e.name for e in self.planner.events],
+                **({"rule_set": {k: v for k, v in self.rule_set.describe().items() if k != "until"}}
+                   if self.rule_set.name != DEFAULT_RULES else {})}
 
     # -------------------------------------------------------------- queries
     def control_set(self, x: int, m: PlanState) -> np.ndarray:
@@ -233,3 +240,8 @@ class AdaptiveController:
                 break
             mem.append(self.update(mem[-1], int(cells[k]), int(u), int(cells[k + 1])))
         return mem
+
+
+def _with_until(rules: "RuleSet", until: str) -> "RuleSet":
+    """``rules`` with the until variant, where the rule set has one (the others fix their own)."""
+    return rules.with_params(until=until) if "until" in rules.PARAMS else rules

@@ -54,6 +54,7 @@ from ..errors import InvalidArgument
 from ..logic import canonical_text, parse, to_tree_form
 from .monitor import Monitor
 from .operators import PULL_BLOCK, good_pairs, inputs_into
+from .rules import DEFAULT_RULES, RuleSet, rule_set, rules_label
 from ..system import CTS
 from .tree import Node, TreeBuilder, state_formula_mask
 
@@ -98,34 +99,46 @@ class TreeController:
     ----------
     system : CTS
     formula : str or spot.formula
-    until : {"set", "layered"}
+    until : {"set", "layered"}, optional
+        The until variant, a parameter of the rule set (``paper``'s default: ``set``).
     selection : {"any", "time-optimal", "first", "lexicographic"}
     simplify : {"bdd", "none", "spot"}
         Canonical form of progressed tasks (see :class:`~tltcheck.tlt.monitor.Monitor`).
-    rules : iterable of str
+    monitor_rules : iterable of str
         Optional monitor rules (:data:`MONITOR_RULES`).
     priority : iterable of str or spot.formula
         For ``lexicographic``: the conjuncts to rank first, in this order.
     builder : TreeBuilder, optional
-        Share memoised subtrees with other controllers on the same system.
+        Share memoised subtrees with other controllers on the same system (its
+        rule set must build the same sets: :meth:`RuleSet.tree_key`).
+    rules : RuleSet or str, optional
+        The construction (docs/rules.md): ``paper`` (default, with ``until`` as its
+        parameter), ``guarded``, ``sound`` or one's own. A rule set without an until
+        parameter takes ``until=None``.
     """
 
     def __init__(
         self,
         system: CTS,
         formula: str | spot.formula,
-        until: str = "set",
+        until: str | None = None,
         selection: str = "any",
         simplify: str = "bdd",
-        rules: Iterable[str] = (),
+        monitor_rules: Iterable[str] = (),
         builder: TreeBuilder | None = None,
         priority: Iterable[str | spot.formula] = (),
+        rules: RuleSet | str | None = None,
     ):
-        if until not in UNTIL_VARIANTS:
+        self.rule_set = _resolve_rules(rules, until, builder)
+        until = self.rule_set.params.get("until")
+        if until is not None and until not in UNTIL_VARIANTS:
             raise InvalidArgument(f"until variant must be one of {UNTIL_VARIANTS}, not {until!r}")
         if selection not in SELECTIONS:
             raise InvalidArgument(f"selection must be one of {SELECTIONS}, not {selection!r}")
-        self.rules = tuple(rules)
+        if selection not in self.rule_set.SELECTIONS:
+            raise InvalidArgument(f"rule set {self.rule_set.name!r} supports the selections "
+                                  f"{', '.join(self.rule_set.SELECTIONS)}, not {selection!r}")
+        self.rules = tuple(monitor_rules)
         for r in self.rules:
             if r not in MONITOR_RULES:
                 raise InvalidArgument(f"unknown monitor rule {r!r}; known: {MONITOR_RULES}")
@@ -133,9 +146,12 @@ class TreeController:
         self.until = until
         self.selection = selection
         self.monitor = Monitor(simplify)
-        self.builder = builder if builder is not None else TreeBuilder(system)
+        self.builder = builder if builder is not None else TreeBuilder(system, rules=self.rule_set)
         if self.builder.system is not system:
             raise InvalidArgument("the tree builder belongs to another system")
+        if self.builder.rules.tree_key() != self.rule_set.tree_key():
+            raise InvalidArgument(f"the tree builder's rule set {self.builder.rules!r} builds other sets than "
+                                  f"{self.rule_set!r}")
         # the initial task keeps the user's syntax (the tree depends on it);
         # only progressed tasks are put in canonical form
         self.formula = to_tree_form(parse(formula, system.ap))
@@ -154,17 +170,18 @@ class TreeController:
         key = (memory, int(x))
         got = self._cache.get(key)
         if got is None:
-            got = np.flatnonzero(self._selected(self.builder.node(memory), int(x)))
+            got = np.flatnonzero(self.rule_set.offered_at(self, memory, int(x)))
             self._cache[key] = got
         return got
 
     def update(self, memory: spot.formula, x: int, u: int, x_next: int) -> spot.formula:
-        nxt = self.monitor.progress(memory, self.system.label_of(x))
-        return self.apply_rules(nxt, x_next)
+        return self.rule_set.next_task(self, memory, int(x), int(u), int(x_next))
 
     def __repr__(self) -> str:
         d = self.describe()
         extra = "".join(f", {k}={d[k]!r}" for k in ("rules", "priority") if d.get(k))
+        if "rule_set" in d:
+            extra += f", rule_set={rules_label(d['rule_set'])!r}"
         return f"TreeController({d['formula']!r}, until={self.until!r}, selection={self.selection!r}{extra})"
 
     def describe(self) -> dict:
@@ -173,6 +190,9 @@ class TreeController:
                "simplify": self.monitor.simplify, "rules": list(self.rules)}
         if self.priority:
             out["priority"] = list(self.priority)
+        if self.rule_set.name != DEFAULT_RULES or self.rule_set.params.get("cut_to_live") is False:
+            # absent means the method under test, paper, whose records never change (docs/rules.md)
+            out["rule_set"] = {k: v for k, v in self.rule_set.describe().items() if k != "until"}
         return out
 
     # ----------------------------------------------------------------- bulk
@@ -183,7 +203,7 @@ class TreeController:
         key = ("offered", memory)
         got = self._bulk.get(key)
         if got is None:
-            got = self._bulk[key] = self._selected_all(self.builder.node(memory))
+            got = self._bulk[key] = self.rule_set.offered_all(self, memory)
         return got
 
     def update_classes(self, memory: spot.formula) -> tuple[np.ndarray, np.ndarray]:
@@ -193,7 +213,10 @@ class TreeController:
         key = ("classes", memory)
         got = self._bulk.get(key)
         if got is None:
-            got = self._bulk[key] = (self._label_class(), self._rule_class(memory))
+            got = self.rule_set.update_classes(self, memory)
+            if got is None:
+                got = (self._label_class(), self._rule_class(memory))
+            self._bulk[key] = got
         return got
 
     def initial_classes(self) -> np.ndarray:
@@ -291,35 +314,7 @@ class TreeController:
         return self._memo(("cset", self.until, id(n)), n, self._cset_all_fresh)
 
     def _cset_all_fresh(self, n: Node) -> np.ndarray:
-        nS, m = self.system.n_states, self.system.n_inputs
-        k = n.kind
-        if k == "leaf":
-            out = self._into_all(self.builder.live).copy()
-        elif k == "and":
-            out = np.ones((nS, m), dtype=bool)
-            for c in n.children:
-                out &= self._cset_all(c)
-        elif k == "or":
-            out = np.zeros((nS, m), dtype=bool)
-            for c in n.children:
-                out |= self._cset_all(c)
-        elif k == "next":
-            out = self._into_all(n.children[0].set).copy()
-        elif k == "always":
-            out = self._into_all(n.set) & self._cset_all(n.children[0])
-        elif k == "until":
-            left, right = n.children
-            if self.until == "set":
-                step = self._into_all(n.set)
-            else:
-                # into R_{k(x)-1}: every successor has a layer in [0, k(x) - 1]
-                lay = n.reach.layer.astype(np.int64)
-                step = self._max_layer_all(n.reach.layer) <= (lay - 1)[:, None]
-            out = np.where(right.set[:, None], self._cset_all(right), self._cset_all(left) & step)
-        else:
-            raise AssertionError(f"unknown node kind {k}")
-        out &= n.set[:, None]
-        return out
+        return self.rule_set.control_all(self, n)
 
     def _costs_all(self, n: Node) -> np.ndarray:
         """:meth:`input_costs` at every state at once (states × inputs)."""
@@ -371,8 +366,8 @@ class TreeController:
     # -------------------------------------------------------------- queries
     @property
     def root(self) -> np.ndarray:
-        """Root set of the initial task's tree."""
-        return self.builder.node(self.formula).set
+        """Root set of the initial task's tree: what the rule set claims."""
+        return self.rule_set.claim(self.builder, self.builder.node(self.formula))
 
     def tree_of(self, task: spot.formula):
         from .tree import Tree
@@ -381,16 +376,15 @@ class TreeController:
 
     def control_set(self, x: int, task: spot.formula) -> np.ndarray:
         """``C_ψ(x)`` as a boolean mask over inputs (before selection)."""
-        return self._cset(self.builder.node(task), int(x))
+        return self.rule_set.control_set_at(self, task, int(x))
 
     def decide(self, x: int, task: spot.formula | None = None) -> Decision:
         """The decision at ``x`` for ``task`` (default: the initial task) as a record."""
         task = self.initial_memory(x) if task is None else task
-        node = self.builder.node(task)
-        cset = self._cset(node, int(x))
+        cset = self.control_set(x, task)
         inputs = self.control(x, task)
         reason = ""
-        if not node.set[x]:
+        if not self.rule_set.claim(self.builder, self.builder.node(task))[x]:
             reason = "state outside the root set of the task"
         elif not cset.any():
             reason = "empty control set"
@@ -401,36 +395,7 @@ class TreeController:
         return inputs_into(self.system, x, target)
 
     def _cset(self, n: Node, x: int) -> np.ndarray:
-        m = self.system.n_inputs
-        if not n.set[x]:
-            return np.zeros(m, dtype=bool)
-        k = n.kind
-        if k == "leaf":
-            return self._into(x, self.builder.live)
-        if k == "and":
-            out = np.ones(m, dtype=bool)
-            for c in n.children:
-                out &= self._cset(c, x)
-            return out
-        if k == "or":
-            out = np.zeros(m, dtype=bool)
-            for c in n.children:
-                out |= self._cset(c, x)
-            return out
-        if k == "next":
-            return self._into(x, n.children[0].set)
-        if k == "always":
-            return self._into(x, n.set) & self._cset(n.children[0], x)
-        if k == "until":
-            left, right = n.children
-            if right.set[x]:
-                return self._cset(right, x)
-            if self.until == "set":
-                target = n.set
-            else:
-                target = n.reach.within(int(n.reach.layer[x]) - 1)
-            return self._cset(left, x) & self._into(x, target)
-        raise AssertionError(f"unknown node kind {k}")
+        return self.rule_set.control_at(self, n, x)
 
     def input_costs(self, n: Node, x: int) -> np.ndarray:
         """The ``time-optimal`` cost of every input at ``x`` for the subtree ``n``:
@@ -532,3 +497,18 @@ class TreeController:
             return any(not (p & ~s_mask).any() for p in committed.values())
 
         return self.monitor.canonical(spot.formula.And([c for i, c in enumerate(conj) if not implied(i, c)]))
+
+
+def _resolve_rules(rules, until, builder) -> RuleSet:
+    """The controller's rule set: ``rules`` (default: the builder's, else ``paper``)
+    with the until variant applied where the rule set has one."""
+    if until is not None and until not in UNTIL_VARIANTS:
+        raise InvalidArgument(f"until variant must be one of {UNTIL_VARIANTS}, not {until!r}")
+    if rules is None and builder is not None:
+        rules = builder.rules
+    base = rule_set(rules)
+    if until is None:
+        return base
+    if "until" not in base.PARAMS:
+        raise InvalidArgument(f"rule set {base.name!r} has no until variant (it is fixed by the rule set)")
+    return base.with_params(until=until)

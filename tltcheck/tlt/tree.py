@@ -42,7 +42,8 @@ import spot
 
 from ..errors import InvalidArgument
 from ..logic import canonical_text, parse, to_tree_form
-from .operators import ReachResult, _gather, _unique, good_pairs, live, pre, rci, reach
+from .operators import ReachResult, _gather, _unique, good_pairs, live
+from .rules import DEFAULT_RULES, RuleSet, rule_set
 from ..system import CTS
 
 __all__ = ["Node", "TreeBuilder", "IncrementalTreeBuilder", "rci_below_invariant", "Tree", "build_tree",
@@ -69,6 +70,12 @@ class Node:
         ``until`` has (left, right); ``next``/``always`` one child.
     reach : ReachResult or None
         For ``until``: the reachable set with its layer index ``k(x)``.
+    approx : str or None
+        The approximation direction the rule set records for this node
+        (``exact``, ``under``, ``over``, ``none``), where it records one.
+    cut : bool
+        The rule set cut this node's set because its rule lost the
+        under-approximation (the ``guarded`` rules).
     """
 
     id: int
@@ -77,6 +84,8 @@ class Node:
     set: np.ndarray
     children: tuple["Node", ...] = ()
     reach: ReachResult | None = None
+    approx: str | None = None
+    cut: bool = False
 
     def __repr__(self) -> str:
         return f"Node({self.id}, {self.kind}, {str(self.formula)!r}, |Y|={int(self.set.sum())})"
@@ -114,13 +123,22 @@ class TreeBuilder:
     system : CTS
     cut_to_live : bool
         Cut leaves to ``Live`` (docs/semantics.md §4; default). ``False`` gives the
-        paper's uncut rules, which over-claim on systems that can block.
+        paper's uncut rules, which over-claim on systems that can block. A
+        parameter of the ``paper`` rule set, used when ``rules`` is not given.
+    rules : RuleSet or str, optional
+        The construction (:mod:`tltcheck.tlt.rules`); default ``paper``.
     """
 
-    def __init__(self, system: CTS, cut_to_live: bool = True):
+    def __init__(self, system: CTS, cut_to_live: bool = True, rules: "RuleSet | str | None" = None):
         self.system = system
-        self.cut_to_live = cut_to_live
-        self.live = live(system) if cut_to_live else np.ones(system.n_states, dtype=bool)
+        if rules is None:
+            rules = rule_set(DEFAULT_RULES, cut_to_live=cut_to_live)
+        elif not isinstance(rules, RuleSet):
+            rules = rule_set(rules)
+        #: the construction (docs/rules.md): how every node's set is built
+        self.rules = rules
+        self.cut_to_live = bool(rules.params.get("cut_to_live", True))
+        self.live = live(system) if self.cut_to_live else np.ones(system.n_states, dtype=bool)
         self.nodes: list[Node] = []
         self._memo: dict[spot.formula, Node] = {}
         self._next_id = 0
@@ -173,6 +191,7 @@ class TreeBuilder:
                    if a not in old or a not in new or not np.array_equal(old[a], new[a])}
         out = type(self).__new__(type(self))  # a subclass keeps its class and its extra tables (copied below)
         out.system = system
+        out.rules = self.rules
         out.cut_to_live = self.cut_to_live
         out.live = self.live
         out.nodes = []
@@ -187,30 +206,7 @@ class TreeBuilder:
         return out
 
     def _make(self, f: spot.formula) -> Node:
-        if f.is_boolean():
-            return self._new("leaf", f, state_formula_mask(self.system, f) & self.live)
-        k = f.kind()
-        if k == spot.op_And or k == spot.op_Or:
-            kids = [self.node(g) for g in f]
-            acc = kids[0].set.copy()
-            for c in kids[1:]:
-                if k == spot.op_And:
-                    acc &= c.set
-                else:
-                    acc |= c.set
-            return self._new("and" if k == spot.op_And else "or", f, acc, kids)
-        if k == spot.op_X:
-            c = self.node(f[0])
-            return self._new("next", f, pre(self.system, c.set), [c])
-        if k == spot.op_G:
-            c = self.node(f[0])
-            return self._new("always", f, rci(self.system, c.set), [c])
-        if k == spot.op_U or k == spot.op_F:
-            left = self.node(spot.formula.tt() if k == spot.op_F else f[0])
-            right = self.node(f[0] if k == spot.op_F else f[1])
-            r = reach(self.system, left.set, right.set)
-            return self._new("until", f, r.mask.copy(), [left, right], r)
-        raise InvalidArgument(f"{str(f)!r} is not in tree form (use logic.to_tree_form)")
+        return self.rules.make_node(self, f)
 
     def tree(self, formula: str | spot.formula) -> "Tree":
         """The tree of ``formula`` (parsed against the system's propositions)."""
@@ -227,8 +223,19 @@ class Tree:
 
     @property
     def root(self) -> np.ndarray:
-        """The root set: what the method claims (docs/semantics.md §6)."""
-        return self.top.set
+        """The root set: what the method claims (docs/semantics.md §6); under a rule
+        set that takes over the task level, its claim (:meth:`RuleSet.claim`)."""
+        return self.builder.rules.claim(self.builder, self.top)
+
+    @property
+    def rules(self) -> RuleSet:
+        """The rule set the tree was built with."""
+        return self.builder.rules
+
+    def approximation(self, node: Node | None = None) -> str:
+        """What the rule set guarantees ``node.set`` to be (default: the top node):
+        ``exact``, ``under``, ``over`` or ``none`` (docs/rules.md)."""
+        return self.builder.rules.approximation(self.top if node is None else node)
 
     @property
     def formula(self) -> spot.formula:
@@ -260,7 +267,8 @@ class Tree:
             else:
                 ys = f"|{len(idx)}| states"
             op = {"leaf": "leaf"}.get(n.kind, OPERATOR_SYMBOL[n.kind])
-            lines.append(f"{'  ' * d}Y={ys}  {op}  {n.formula}")
+            note = "  [cut: the rule loses the under-approximation]" if n.cut else ""
+            lines.append(f"{'  ' * d}Y={ys}  {op}  {n.formula}{note}")
         return "\n".join(lines)
 
     def to_networkx(self):
@@ -332,8 +340,11 @@ class Tree:
         return svg(self.to_dot(), nodes, edges, layout="tree")
 
     def to_dict(self) -> dict:
-        """JSON-ready record: every distinct subtree with its set."""
-        return {
+        """JSON-ready record: every distinct subtree with its set; under a rule set
+        other than ``paper``, the rule set and each node's approximation direction."""
+        rules = self.builder.rules
+        other = rules.name != "paper" or rules.params.get("cut_to_live") is False
+        out = {
             "formula": canonical_text(self.formula),
             "root": np.flatnonzero(self.root).tolist(),
             "nodes": [
@@ -344,13 +355,20 @@ class Tree:
                     "set": np.flatnonzero(n.set).tolist(),
                     "children": [c.id for c in n.children],
                     **({"layers": n.reach.layer.tolist()} if n.reach is not None else {}),
+                    **({"approximation": rules.approximation(n), "cut": n.cut} if other else {}),
                 }
                 for n in self.subtrees()
             ],
         }
+        if other:
+            # absent for paper: its records never change (docs/rules.md)
+            out["rule_set"] = {k: v for k, v in rules.describe().items() if k != "until"}
+            out["approximation"] = self.approximation()
+        return out
 
 
-def build_tree(system: CTS, formula: str | spot.formula, cut_to_live: bool = True) -> Tree:
+def build_tree(system: CTS, formula: str | spot.formula, cut_to_live: bool = True,
+               rules: "RuleSet | str | None" = None) -> Tree:
     """Build the TLT of ``formula`` on ``system`` (docs/semantics.md §4).
 
     Parameters
@@ -359,14 +377,18 @@ def build_tree(system: CTS, formula: str | spot.formula, cut_to_live: bool = Tru
     formula : str or spot.formula
         Any LTL formula over the system's propositions.
     cut_to_live : bool
-        Cut leaves to ``Live`` (default, docs/semantics.md §4).
+        Cut leaves to ``Live`` (default, docs/semantics.md §4): the ``paper``
+        rule set's parameter, used when ``rules`` is not given.
+    rules : RuleSet or str, optional
+        The construction (docs/rules.md): ``paper`` (default), ``guarded``,
+        ``sound``, or a rule set of one's own.
 
     Returns
     -------
     Tree
         ``tree.root`` is the root set (a boolean mask).
     """
-    return TreeBuilder(system, cut_to_live).tree(formula)
+    return TreeBuilder(system, cut_to_live, rules=rules).tree(formula)
 
 
 # ------------------------------------------------------- incremental builder
@@ -444,8 +466,8 @@ class IncrementalTreeBuilder(TreeBuilder):
     ([False, False, True], [False, False, True])
     """
 
-    def __init__(self, system: CTS, cut_to_live: bool = True):
-        super().__init__(system, cut_to_live)
+    def __init__(self, system: CTS, cut_to_live: bool = True, rules: "RuleSet | str | None" = None):
+        super().__init__(system, cut_to_live, rules=rules)
         self._good_live = good_pairs(system, self.live)
 
     def relabel(self, system: CTS) -> "IncrementalTreeBuilder":
@@ -456,7 +478,7 @@ class IncrementalTreeBuilder(TreeBuilder):
     def _make(self, f: spot.formula):
         # removal from Live needs Live to be a controlled invariant: without the
         # cut, self.live is every state, deadlocks included
-        if self.cut_to_live and f.kind() == spot.op_G and f[0].is_boolean():
+        if self.cut_to_live and self.rules.rci_of_state_formula and f.kind() == spot.op_G and f[0].is_boolean():
             c = self.node(f[0])  # the leaf ⟦s⟧ ∩ Live
             return self._new("always", f, rci_below_invariant(self.system, self.live, self._good_live, c.set), [c])
         return super()._make(f)

@@ -1,0 +1,390 @@
+"""The sound rules: a TLT construction whose claims hold (rule set ``sound``, docs/rules.md).
+
+The paper's tree claims a state when every node's set holds it; nothing
+checks that *one* policy serves every node at once. This rule set keeps
+the tree and its online controller and adds the three things the claim
+needs (the argument, operator by operator, is in docs/rules.md):
+
+1. **Progress.** An until node offers only inputs one layer down
+   (``R_{k(x)-1}``), so a pending until is fulfilled within ``k(x)`` steps
+   as long as it is pending; ``G p`` re-instantiates ``p`` at every step.
+2. **Commitment.** A disjunction offers the control set of *one* child: the
+   first, in canonical order, that holds the state. The task is updated with
+   that choice: the progressed task is the progression of the *committed*
+   formula (``p`` for ``p | q``; ``q`` for ``p U q`` on ``Y_q``, else
+   ``p & X(p U q)``; ``p & X G p`` for ``G p``), which implies the task. No
+   run can alternate between disjuncts forever.
+3. **Consistency.** The tasks the committed progression reaches from the
+   formula are finitely many (canonical boolean form). Each task's claim is
+   the greatest set of states from which its committed control set has an
+   input whose every successor lies in the claim of the next task: a
+   greatest fixpoint over the tasks, each step a ``Pre`` on the system.
+   From a claimed state the controller is never stuck.
+
+The node sets themselves are built by the reachability operators (``Pre``,
+``R``, ``RCI``); the automaton and the game are never used.
+
+Examples
+--------
+The ``G F a`` counterexample of the paper's rules: ``x -u-> y -> z -> z``,
+``x -v-> x``, ``a`` at ``y``; no strategy visits ``a`` twice.
+
+>>> from tltcheck.system import CTS
+>>> from tltcheck.tlt.tree import build_tree
+>>> s = CTS.from_edges(3, 2, [0, 0, 1, 2], [0, 1, 0, 0], [1, 0, 2, 2], {"a": [1]})
+>>> build_tree(s, "G F a").root.tolist(), build_tree(s, "G F a", rules="sound").root.tolist()
+([True, False, False], [False, False, False])
+>>> build_tree(s, "F a", rules="sound").root.tolist()
+[True, True, False]
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import spot
+
+from ..logic import canonical_text
+from .monitor import Monitor
+from .operators import good_pairs
+from .paper import PaperRules, paper_approximation
+from .rules import RuleSet, register_rules
+
+__all__ = ["SoundRules", "Closure", "Plan"]
+
+_TT = spot.formula.tt()
+
+
+@register_rules
+class SoundRules(RuleSet):
+    """Progress, commitment and consistency on top of the paper's sets: ``certified = root``.
+
+    No parameters: the until variant is fixed (layered) and leaves are cut to ``Live``.
+    """
+
+    name = "sound"
+    PARAMS = {}
+    sound = True
+    SELECTIONS = ("any", "time-optimal", "first")
+
+    _sets = PaperRules(until="layered")
+
+    # ------------------------------------------------------------------ tree
+    def make_node(self, builder, f: spot.formula):
+        return self._sets.make_node(builder, f)
+
+    def approximation(self, node) -> str:
+        # the node sets are the paper's; the claim (the task level) is the rule set's
+        return paper_approximation(node)
+
+    def claim(self, builder, node) -> np.ndarray:
+        return closure(builder).plan(node.formula).claim
+
+    def claim_approximation(self, builder, node) -> str:
+        return "under"
+
+    # ------------------------------------------------------------ controller
+    def control_all(self, ctl, node) -> np.ndarray:
+        return closure(ctl.builder).commit(node)[1]
+
+    def control_at(self, ctl, node, x: int) -> np.ndarray:
+        return closure(ctl.builder).commit(node)[1][x]
+
+    def control_set_at(self, ctl, task, x: int) -> np.ndarray:
+        return closure(ctl.builder).plan(task).offered[x]
+
+    def offered_all(self, ctl, task) -> np.ndarray:
+        plan = closure(ctl.builder).plan(task)
+        return _select(ctl, plan)
+
+    def offered_at(self, ctl, task, x: int) -> np.ndarray:
+        return self.offered_all(ctl, task)[x]
+
+    def next_task(self, ctl, task, x: int, u: int, x_next: int):
+        c = closure(ctl.builder)
+        plan = c.plan(task)
+        j = int(plan.nxt[x])
+        # a state the plan does not hold is stuck: no step leaves it under this controller
+        return c.tasks[j].formula if j >= 0 else c.monitor.progress(task, ctl.system.label_of(x))
+
+    def update_classes(self, ctl, task):
+        plan = closure(ctl.builder).plan(task)
+        n = ctl.system.n_states
+        return plan.nxt.astype(np.int64), np.zeros(n, dtype=np.int64)
+
+
+def _select(ctl, plan: "Plan") -> np.ndarray:
+    got = plan.selected.get(ctl.selection)
+    if got is not None:
+        return got
+    offered = plan.offered
+    if ctl.selection == "any" or not offered.shape[1]:
+        out = offered
+    elif ctl.selection == "first":
+        out = np.zeros_like(offered)
+        rows = np.flatnonzero(offered.any(axis=1))
+        out[rows, np.argmax(offered[rows], axis=1)] = True
+    else:  # time-optimal: the least worst-case layer of the pending untils (the paper's cost)
+        cost = np.where(offered, ctl._costs_all(ctl.builder.node(plan.formula)), np.iinfo(np.int64).max)
+        out = offered & (cost == cost.min(axis=1, keepdims=True))
+    out.flags.writeable = False
+    plan.selected[ctl.selection] = out
+    return out
+
+
+class Plan:
+    """One task of the closure: its committed control and next tasks, and its claim.
+
+    Attributes
+    ----------
+    formula : spot.formula
+    holds : bool mask
+        States where the committed structure holds (before the consistency fixpoint).
+    cset : bool array (states × inputs)
+        The committed control set (before the fixpoint).
+    nxt : int array over states
+        Index (in :attr:`Closure.tasks`) of the task after a step from the state; -1 where not held.
+    claim : bool mask
+        The greatest consistent subset of :attr:`holds`.
+    offered : bool array (states × inputs)
+        ``cset`` restricted to inputs whose successors all lie in the next task's claim.
+    """
+
+    __slots__ = ("formula", "index", "holds", "cset", "nxt", "claim", "offered", "selected", "succ", "_into")
+
+    def __init__(self, formula, index, holds, cset, nxt):
+        self.formula, self.index = formula, index
+        self.holds, self.cset, self.nxt = holds, cset, nxt
+        self.claim = holds.copy()
+        self.offered = cset.copy()
+        self.succ = np.unique(nxt[nxt >= 0])
+        self.selected: dict[str, np.ndarray] = {}
+        self._into = None
+
+    def into_claim(self, system) -> np.ndarray:
+        """``{(x, u) : ∅ ≠ Post(x, u) ⊆ claim}`` (states × inputs), kept until the claim changes."""
+        if self._into is None:
+            self._into = good_pairs(system, self.claim).reshape(system.n_states, system.n_inputs)
+        return self._into
+
+
+def closure(builder) -> "Closure":
+    """The closure of the sound rules kept on a tree builder (one per builder)."""
+    got = builder.__dict__.get("_sound_closure")
+    if got is None:
+        got = builder.__dict__["_sound_closure"] = Closure(builder)
+    return got
+
+
+class Closure:
+    """The tasks the committed progression reaches, with their consistent claims.
+
+    Formulas of committed structures are interned (``_fid``); a task is
+    planned once and its plan is final (the tasks it reaches were planned
+    before the fixpoint that settles it ran).
+    """
+
+    def __init__(self, builder):
+        self.builder = builder
+        self.system = builder.system
+        self.monitor = Monitor("bdd")
+        self.tasks: list[Plan] = []
+        self._task_of: dict[spot.formula, int] = {}
+        self._formulas: list[spot.formula] = []
+        self._fid: dict[spot.formula, int] = {}
+        self._commit: dict[int, tuple] = {}
+        s = self.system
+        self._labels = s.label_rows[1] if s.n_states and s.labels.shape[1] else np.zeros(s.n_states, dtype=np.int64)
+        self._label_rep: dict[int, int] = {}
+        for x, c in enumerate(self._labels.tolist()):
+            self._label_rep.setdefault(c, x)
+        self._into: dict[int, tuple] = {}
+
+    # ------------------------------------------------------------ interning
+    def _id(self, f: spot.formula) -> int:
+        got = self._fid.get(f)
+        if got is None:
+            got = self._fid[f] = len(self._formulas)
+            self._formulas.append(f)
+        return got
+
+    def _into_all(self, target: np.ndarray) -> np.ndarray:
+        key = id(target)
+        got = self._into.get(key)
+        if got is None or got[0] is not target:
+            s = self.system
+            got = self._into[key] = (target, good_pairs(s, target).reshape(s.n_states, s.n_inputs))
+        return got[1]
+
+    def _and(self, parts: list[np.ndarray], extra: spot.formula | None = None) -> np.ndarray:
+        """Per state: the id of ``And`` of the committed formulas ``parts[i][x]`` (and ``extra``),
+        -1 where a part is -1."""
+        n = self.system.n_states
+        out = np.full(n, -1, dtype=np.int64)
+        cols = np.stack(parts, axis=1) if parts else np.zeros((n, 0), dtype=np.int64)
+        ok = (cols >= 0).all(axis=1)
+        if not ok.any():
+            return out
+        rows, inv = np.unique(cols[ok], axis=0, return_inverse=True)
+        ids = np.empty(len(rows), dtype=np.int64)
+        for i, r in enumerate(rows.tolist()):
+            fs = [self._formulas[j] for j in r]
+            if extra is not None:
+                fs.append(extra)
+            ids[i] = self._id(spot.formula.And(fs))
+        out[ok] = ids[np.asarray(inv).reshape(-1)]
+        return out
+
+    # ------------------------------------------------------ committed control
+    def commit(self, node) -> tuple[np.ndarray, np.ndarray]:
+        """``(cid, cset)`` of ``node``: per state the id of the committed formula
+        (-1 where the node does not hold or offers nothing) and the committed
+        control set (states × inputs)."""
+        got = self._commit.get(node.id)
+        if got is not None and got[0] is node:
+            return got[1], got[2]
+        cid, cset = self._commit_fresh(node)
+        cset.flags.writeable = False
+        self._commit[node.id] = (node, cid, cset)
+        return cid, cset
+
+    def _commit_fresh(self, n) -> tuple[np.ndarray, np.ndarray]:
+        s, b = self.system, self.builder
+        nS, m = s.n_states, s.n_inputs
+        k = n.kind
+        if k == "leaf":
+            holds = n.set
+            cset = self._into_all(b.live) & holds[:, None]
+            cid = np.where(holds & cset.any(axis=1), self._id(_TT), -1)
+        elif k == "and":
+            parts = [self.commit(c) for c in n.children]
+            cset = np.ones((nS, m), dtype=bool)
+            for _, c in parts:
+                cset &= c
+            cid = self._and([p[0] for p in parts])
+        elif k == "or":
+            # one child: the first in canonical order (process-independent) that holds the state
+            kids = sorted(n.children, key=lambda c: canonical_text(c.formula))
+            cid = np.full(nS, -1, dtype=np.int64)
+            cset = np.zeros((nS, m), dtype=bool)
+            for c in kids:
+                ccid, ccset = self.commit(c)
+                take = (cid < 0) & (ccid >= 0)
+                cid[take] = ccid[take]
+                cset[take] = ccset[take]
+        elif k == "next":
+            cset = self._into_all(n.children[0].set) & n.set[:, None]
+            cid = np.where(n.set, self._id(n.formula), -1)
+        elif k == "always":
+            pcid, pcset = self.commit(n.children[0])
+            cset = self._into_all(n.set) & pcset & n.set[:, None]
+            cid = self._and([pcid], spot.formula.X(n.formula))
+        elif k == "until":
+            left, right = n.children
+            qcid, qcset = self.commit(right)
+            pcid, pcset = self.commit(left)
+            layer = n.reach.layer.astype(np.int64)
+            down = _max_layer(s, n.reach.layer) <= (layer - 1)[:, None]
+            step = pcset & down & (layer >= 1)[:, None]
+            cont = self._and([pcid], spot.formula.X(n.formula))
+            follow = qcid >= 0
+            cid = np.where(follow, qcid, cont)
+            cset = np.where(follow[:, None], qcset, step)
+        else:
+            raise AssertionError(f"unknown node kind {k}")
+        cset = cset & (cid >= 0)[:, None]
+        cid = np.where(cset.any(axis=1), cid, -1)
+        return cid, cset
+
+    # ------------------------------------------------------------- closure
+    def plan(self, formula: spot.formula) -> Plan:
+        """The plan of the task ``formula`` (tree form), with every task it reaches."""
+        j = self._task_of.get(formula)
+        if j is not None:
+            return self.tasks[j]
+        start = len(self.tasks)
+        todo = [formula]
+        self._add(formula)
+        while todo:
+            f = todo.pop()
+            todo.extend(self._expand(self.tasks[self._task_of[f]]))
+        self._settle(range(start, len(self.tasks)))
+        return self.tasks[self._task_of[formula]]
+
+    def _add(self, f: spot.formula) -> None:
+        node = self.builder.node(f)
+        cid, cset = self.commit(node)
+        idx = len(self.tasks)
+        self._task_of[f] = idx
+        # nxt holds committed-formula ids until _expand maps them to tasks
+        self.tasks.append(Plan(f, idx, cid >= 0, cset, cid))
+
+    def _expand(self, plan: Plan) -> list[spot.formula]:
+        cid = plan.nxt
+        n = len(cid)
+        nxt = np.full(n, -1, dtype=np.int64)
+        held = np.flatnonzero(cid >= 0)
+        out = []
+        if len(held):
+            L = int(self._labels.max()) + 1 if n else 1
+            key = cid[held] * L + self._labels[held]
+            uniq, inv = np.unique(key, return_inverse=True)
+            tasks = np.empty(len(uniq), dtype=np.int64)
+            for i, kv in enumerate(uniq.tolist()):
+                f = self._formulas[kv // L]
+                g = self.monitor.progress(f, self.system.label_of(self._label_rep[kv % L]))
+                if g not in self._task_of:
+                    self._add(g)
+                    out.append(g)
+                tasks[i] = self._task_of[g]
+            nxt[held] = tasks[np.asarray(inv).reshape(-1)]
+        plan.nxt = nxt
+        plan.succ = np.unique(nxt[nxt >= 0])
+        return out
+
+    def _settle(self, new) -> None:
+        """The consistency fixpoint over the new tasks (the old ones are final)."""
+        new = list(new)
+        newset = set(new)
+        users: dict[int, list[int]] = {j: [] for j in new}
+        for j in new:
+            for t in self.tasks[j].succ.tolist():
+                if t in newset:
+                    users[t].append(j)
+        todo = list(new)
+        queued = set(todo)
+        while todo:
+            j = todo.pop()
+            queued.discard(j)
+            p = self.tasks[j]
+            ok = np.zeros_like(p.cset)
+            for t in p.succ.tolist():
+                rows = p.nxt == t
+                ok[rows] = p.cset[rows] & self.tasks[t].into_claim(self.system)[rows]
+            claim = ok.any(axis=1) & p.claim
+            ok &= claim[:, None]
+            changed = bool((claim != p.claim).any())
+            p.offered = ok
+            if changed:
+                p.claim = claim
+                p._into = None
+                for u in users.get(j, ()):
+                    if u not in queued:
+                        queued.add(u)
+                        todo.append(u)
+        for j in new:
+            p = self.tasks[j]
+            p.claim.flags.writeable = False
+            p.offered.flags.writeable = False
+
+
+def _max_layer(s, layer: np.ndarray) -> np.ndarray:
+    """The largest layer among the successors of every pair (states × inputs);
+    unreachable and no successor: the largest int32."""
+    big = np.iinfo(np.int32).max
+    lay = np.where(layer < 0, big, layer).astype(np.int32)
+    out = np.full(s.n_pairs, big, dtype=np.int32)
+    nz = np.flatnonzero(s.post_len)
+    if len(nz):
+        lens, succ = s.successors_of(nz)
+        out[nz] = np.maximum.reduceat(lay[succ], np.cumsum(lens) - lens)
+    return out.reshape(s.n_states, s.n_inputs)
