@@ -42,3 +42,53 @@ def states_text(system: "CTS", states: Iterable[int]) -> str:
     if len(states) > MAX_LISTED:
         shown += f" ... and {len(states) - MAX_LISTED} more (--json lists all)"
     return shown
+
+
+RULES_HELP = ("the TLT construction (rule set, docs/rules.md): paper (the method under test, default), "
+              "guarded (the authors' approximation directions), sound (certified = root), "
+              "or MODULE:ATTRIBUTE for one's own")
+UNTIL_HELP = ("until variant, a parameter of the rule set: set (stay in R(Y_p, Y_q)) or layered (go down one "
+              "layer each step) (default: the rule set's own; paper: set, sound: layered)")
+
+
+def add_rules_argument(p, many: bool = False) -> None:
+    """``--rules NAME`` (one rule set), or with ``many`` a comma-separated list that
+    overrides a corpus's or campaign's ``rules`` axis."""
+    if many:
+        p.add_argument("--rules", metavar="NAMES", type=_rule_list, default=None,
+                       help="comma-separated rule sets to judge, overriding the file's rules axis; " + RULES_HELP)
+    else:
+        p.add_argument("--rules", metavar="NAME", default=None, help=RULES_HELP)
+
+
+def _rule_list(text: str) -> list[str]:
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    if not names:
+        raise ValueError("no rule set named")
+    return names
+
+
+def resolve_rules(args) -> "object":
+    """The rule set an ``args.rules`` names, with ``args.until`` applied where it has one
+    (an InvalidArgument names the option)."""
+    from ..errors import InvalidArgument
+    from ..tlt.rules import rule_set
+
+    try:
+        rs = rule_set(getattr(args, "rules", None))
+        until = getattr(args, "until", None)
+        if until is not None:
+            if "until" not in rs.PARAMS:
+                raise InvalidArgument(f"rule set {rs.name!r} has no until variant")
+            rs = rs.with_params(until=until)
+        return rs
+    except InvalidArgument as exc:
+        raise InvalidArgument(f"--rules: {exc}") from None
+
+
+def variant_text(rs, selection: str) -> str:
+    """``until=set, selection=any`` (and ``rules=NAME`` for a rule set other than paper)."""
+    from ..tlt.rules import rules_label
+
+    text = f"until={rs.params.get('until', '-')}, selection={selection}"
+    return text if rs.name == "paper" else f"rules={rules_label(rs)}, {text}"

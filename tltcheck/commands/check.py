@@ -17,6 +17,8 @@ from __future__ import annotations
 import json
 import sys
 
+from . import UNTIL_HELP, add_rules_argument, resolve_rules, variant_text
+
 
 def register(sub) -> None:
     p = sub.add_parser("check", help="check the TLT controller's closed loop exactly, with witnesses")
@@ -24,9 +26,10 @@ def register(sub) -> None:
                                   "scenario file or built-in scenario name (the formula is then read by polarity)")
     p.add_argument("--formula", "-f", help="LTL formula (Spot syntax); for a scenario, default: its specification")
     p.add_argument("--solver", choices=["ours", "spot"], default="ours", help="solver of the exact winning set")
-    p.add_argument("--until", choices=["set", "layered"], default="set", help="until variant (default: set)")
+    p.add_argument("--until", choices=["set", "layered"], default=None, help=UNTIL_HELP)
     p.add_argument("--selection", choices=["any", "time-optimal", "first", "lexicographic"], default="any",
                    help="which inputs of the control set the closed loop may use (default: any: all of them)")
+    add_rules_argument(p)
     p.add_argument("--json", action="store_true", help="print one JSON record")
     p.add_argument("--witness-dir", metavar="DIR", help="write one witness-<state>.json per violation into DIR")
     p.set_defaults(func=run_check)
@@ -77,14 +80,14 @@ def run_check(args) -> int:
     from ..tlt.controller import TreeController
     from ..exact.game import solve_game
     from ..records import mask_to_list, to_jsonable
-    from ..tlt.tree import build_tree
     from .core import load_target
 
     from . import states_text
 
     system, f, where = load_target(args.system, args.formula)  # a system file warns about its deadlocks
-    ctrl = TreeController(system, f, until=args.until, selection=args.selection)
-    root = np.asarray(build_tree(system, f).root, dtype=bool)
+    rules = resolve_rules(args)
+    ctrl = TreeController(system, f, selection=args.selection, rules=rules)
+    root = np.asarray(ctrl.root, dtype=bool)
     exact = np.asarray(solve_game(system, f, solver=args.solver).winning, dtype=bool)
     # every state is checked (so certified ⊆ root is itself tested); witnesses only for the root
     res = check_closed_loop(system, f, ctrl, witness_starts=root)
@@ -111,7 +114,7 @@ def run_check(args) -> int:
     if args.json:
         print(json.dumps(to_jsonable(record)))
     else:
-        print(f"formula    {f}  (until={args.until}, selection={args.selection})")
+        print(f"formula    {f}  ({variant_text(rules, args.selection)})")
         shown_set = (lambda xs: states_text(system, xs) or "-") if system.state_names else _ranges
         print(f"root       {shown_set(record['root'])}")
         print(f"certified  {shown_set(record['certified'])}")

@@ -8,7 +8,8 @@ import time
 import numpy as np
 
 from ..errors import InvalidArgument
-from . import FORMULA_HELP, STATE_HELP, SYSTEM_HELP, load_system_arg, states_text
+from . import (FORMULA_HELP, STATE_HELP, SYSTEM_HELP, UNTIL_HELP, add_rules_argument, load_system_arg, resolve_rules,
+               states_text)
 
 
 def register(sub) -> None:
@@ -20,6 +21,7 @@ def register(sub) -> None:
                         "of the parity game (default: tlt)")
     p.add_argument("--solver", choices=["ours", "spot"], default="ours",
                    help="automaton engine: our Zielonka on the implicit product, or Spot's solve_parity_game")
+    add_rules_argument(p)
     p.add_argument("--json", action="store_true", help="print a JSON record")
     p.set_defaults(func=cmd_solve)
 
@@ -27,6 +29,7 @@ def register(sub) -> None:
     p.add_argument("system", help=SYSTEM_HELP)
     p.add_argument("--formula", "-f", required=True, help=FORMULA_HELP)
     p.add_argument("--dot", metavar="FILE", help="also write the tree as Graphviz DOT")
+    add_rules_argument(p)
     p.add_argument("--json", action="store_true", help="print the tree as JSON")
     p.set_defaults(func=cmd_tlt)
 
@@ -34,12 +37,11 @@ def register(sub) -> None:
     p.add_argument("system", help=SYSTEM_HELP)
     p.add_argument("--formula", "-f", required=True, help=FORMULA_HELP)
     p.add_argument("--state", "-x", required=True, help=STATE_HELP)
-    p.add_argument("--until", choices=["set", "layered"], default="set",
-                   help="until variant: set (stay in R(Y_p, Y_q)) or layered (go down one layer each step) "
-                        "(default: set)")
+    p.add_argument("--until", choices=["set", "layered"], default=None, help=UNTIL_HELP)
     p.add_argument("--selection", choices=["any", "time-optimal", "first", "lexicographic"], default="any",
                    help="which inputs of the control set are used (default: any)")
-    p.add_argument("--rule", action="append", default=[], choices=["commit-fg"],
+    add_rules_argument(p)
+    p.add_argument("--monitor-rule", "--rule", dest="rule", action="append", default=[], choices=["commit-fg"],
                    help="an optional monitor rule (repeatable); commit-fg: commit to G p once in RCI(Y_p) for a conjunct F G p")
     p.add_argument("--json", action="store_true", help="print a JSON record")
     p.set_defaults(func=cmd_control)
@@ -112,7 +114,7 @@ def load_target(spec: str, formula: str | None, no_cache: bool = False):
     return ab.system, parse(f, ab.system.ap), {"scenario": sc.name, "formula_as_given": text}
 
 
-def solve_record(system, formula, engine: str, solver: str = "ours") -> dict:
+def solve_record(system, formula, engine: str, solver: str = "ours", rules=None) -> dict:
     """The JSON record of ``tltcheck solve`` (shared by both engines)."""
     from ..logic import canonical_text, parse
 
@@ -121,8 +123,8 @@ def solve_record(system, formula, engine: str, solver: str = "ours") -> dict:
     if engine == "tlt":
         from ..tlt.tree import build_tree
 
-        mask = build_tree(system, f).root
-        extra: dict = {}
+        mask = build_tree(system, f, rules=rules).root
+        extra = {} if rules is None or rules.name == "paper" else {"rules": rules.describe()}
     else:
         from ..exact.game import solve_game
 
@@ -144,7 +146,8 @@ def solve_record(system, formula, engine: str, solver: str = "ours") -> dict:
 
 def cmd_solve(args) -> int:
     system, f, where = load_target(args.system, args.formula)
-    rec = {**solve_record(system, f, args.engine, args.solver), **where}
+    rules = resolve_rules(args) if args.rules else None
+    rec = {**solve_record(system, f, args.engine, args.solver, rules), **where}
     if args.json:
         print(json.dumps(rec))
     else:
@@ -157,11 +160,18 @@ def cmd_tlt(args) -> int:
     from ..tlt.tree import build_tree
 
     system = _load(args.system)
-    tree = build_tree(system, args.formula)
+    tree = build_tree(system, args.formula, rules=resolve_rules(args))
     if args.json:
         print(json.dumps(tree.to_dict()))
     else:
         print(tree.render())
+        if tree.rules.name != "paper":
+            claim = np.flatnonzero(tree.root).tolist()
+            print(f"rules {tree.rules.name}: claims {len(claim)} of {system.n_states} states "
+                  f"({tree.approximation()}): {states_text(system, claim) or '-'}")
+            cut = [n for n in tree.subtrees() if n.cut]
+            for n in cut:
+                print(f"cut to the empty set (its rule loses the under-approximation): {n.formula}")
     if args.dot:
         from ..records import write_text_atomic
 
@@ -177,12 +187,18 @@ def cmd_control(args) -> int:
         x = system.state_index(args.state)
     except InvalidArgument as exc:
         raise InvalidArgument(f"--state: {exc}") from None
-    ctl = TreeController(system, args.formula, until=args.until, selection=args.selection, monitor_rules=args.rule)
+    ctl = TreeController(system, args.formula, selection=args.selection, monitor_rules=args.rule,
+                         rules=resolve_rules(args))
     task = ctl.initial_memory(x)
     d = ctl.decide(x, task)
     from ..logic import canonical_text
 
-    nxt = canonical_text(ctl.monitor.progress(task, system.label_of(x)))
+    offered = d.inputs
+    # the task after a step under the first offered input (the rule set's update; the paper's is
+    # progression, which does not depend on the input)
+    u0 = offered[0] if offered else 0
+    nxt = canonical_text(ctl.update(task, x, u0, x) if offered or ctl.rule_set.name == "paper"
+                         else ctl.monitor.progress(task, system.label_of(x)))
     rec = {**d.to_dict(), "progressed_task": nxt, "label": sorted(system.label_of(x))}
     if system.state_names:
         rec["state_name"] = system.state_name(x)

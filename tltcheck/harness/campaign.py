@@ -57,6 +57,7 @@ import math
 import os
 import time
 import traceback
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence
@@ -71,6 +72,7 @@ from .runner import CaseTimeout, ResultsStore, job_fingerprint, read_results, ru
 from .shrinking import shrink_case
 from .strategies import FORMULA_GENERATORS, SYSTEM_GENERATORS, Case, RandomSource, formula_text
 from ..system import CTS
+from ..tlt.rules import DEFAULT_RULES, rule_set
 
 __all__ = [
     "CampaignConfig",
@@ -188,6 +190,10 @@ class CampaignConfig:
         Generator specs ``{"generator", "weight", "knobs"}``.
     properties : list of str
     until, selection : list of str
+    rules : list of str
+        The rule sets to judge (docs/rules.md): registered names or ``module:attribute``;
+        default ``["paper"]``, the method under test. Each rule set runs the until
+        variants it has.
     shrink : dict
         ``enabled`` (bool), ``max_steps`` (int), ``time_limit`` (float).
     source : str
@@ -209,6 +215,7 @@ class CampaignConfig:
     selection: list[str]
     shrink: dict
     source: str = "<dict>"
+    rules: list[str] = dataclasses.field(default_factory=lambda: [DEFAULT_RULES])
 
     @classmethod
     def from_dict(cls, data: Mapping, source: str = "<dict>") -> "CampaignConfig":
@@ -253,8 +260,8 @@ class CampaignConfig:
         if not isinstance(check, Mapping):
             raise _fail(source, "check", "must be a table")
         for k in check:
-            if k not in ("properties", "until", "selection"):
-                raise _fail(source, f"check.{k}", "unknown field (known: properties, selection, until)")
+            if k not in ("properties", "until", "selection", "rules"):
+                raise _fail(source, f"check.{k}", "unknown field (known: properties, rules, selection, until)")
 
         def names(key: str, universe: Sequence[str], default: Sequence[str]) -> list[str]:
             v = check.get(key, list(default))
@@ -270,6 +277,7 @@ class CampaignConfig:
         properties = names("properties", list(PROPERTIES), list(PROPERTIES))
         until = names("until", UNTIL_VARIANTS, ("set", "layered"))
         selection = names("selection", SELECTIONS, ("any", "time-optimal"))
+        rules = _rule_names(source, "check.rules", check.get("rules", [DEFAULT_RULES]))
         sh = data.get("shrink", {})
         if not isinstance(sh, Mapping):
             raise _fail(source, "shrink", "must be a table")
@@ -283,7 +291,7 @@ class CampaignConfig:
                                  f"a positive number of seconds, at most {MAX_SECONDS:.0f}"),
         }
         return cls(name, seed, cases, workers, time_limit, memory_limit, output, chunk,
-                   systems, formulas, properties, until, selection, shrink, source)
+                   systems, formulas, properties, until, selection, shrink, source, rules)
 
     # ------------------------------------------------------------ derived
     @property
@@ -300,14 +308,20 @@ class CampaignConfig:
         return self.directory / "results.jsonl"
 
     def to_dict(self) -> dict:
-        return to_jsonable({k: getattr(self, k) for k in (
+        d = {k: getattr(self, k) for k in (
             "name", "seed", "cases", "workers", "time_limit", "memory_limit", "output", "chunk",
-            "systems", "formulas", "properties", "until", "selection", "shrink", "source")})
+            "systems", "formulas", "properties", "until", "selection", "shrink", "source")}
+        if self.rules != [DEFAULT_RULES]:
+            # absent means paper alone: a campaign of the method under test keeps its fingerprint
+            d["rules"] = self.rules
+            d["rule_sets"] = [rule_set(r).describe() for r in self.rules]
+        return to_jsonable(d)
 
     @classmethod
     def from_snapshot(cls, d: Mapping) -> "CampaignConfig":
         """Rebuild from :meth:`to_dict` (how workers receive the configuration)."""
         d = dict(d)
+        d.pop("rule_sets", None)
         for spec in d["systems"] + d["formulas"]:
             spec["knobs"] = {k: tuple(v) if isinstance(v, list) else v for k, v in spec["knobs"].items()}
         return cls(**d)
@@ -387,22 +401,56 @@ def _system_summary(s: CTS) -> dict:
             "deadlocks": int(len(s.deadlocks()))}
 
 
-def _runs(cfg: CampaignConfig) -> list[tuple[str, str | None, str | None]]:
-    out: list[tuple[str, str | None, str | None]] = []
-    for p in cfg.properties:
-        if PROPERTIES[p].per_controller:
-            out.extend((p, u, s) for u, s in cfg.controller_runs)
-        else:
-            out.append((p, None, None))
+def _rule_names(source: str, field: str, v: Any) -> list[str]:
+    """A validated list of rule-set names (each resolves: a registered name or ``module:attribute``)."""
+    if not isinstance(v, list) or not v or not all(isinstance(s, str) for s in v):
+        raise _fail(source, field, f"must be a non-empty list of rule-set names, got {v!r}")
+    if len(set(v)) != len(v):
+        raise _fail(source, field, "names must not repeat")
+    for name in v:
+        try:
+            rule_set(name)
+        except InvalidArgument as exc:
+            raise _fail(source, field, str(exc)) from None
+    return list(v)
+
+
+def rule_variants(rules: str, until: Sequence[str], selection: Sequence[str]) -> list[tuple[str | None, str]]:
+    """The (until, selection) pairs a rule set runs: the until variants it has
+    (``None`` for a rule set without one) and the selections it supports.
+
+    >>> rule_variants("sound", ["set", "layered"], ["any", "time-optimal"])
+    [('layered', 'any'), ('layered', 'time-optimal')]
+    """
+    rs = rule_set(rules)
+    allowed = rs.PARAMS.get("until")
+    us: list[str | None] = [u for u in until if u in allowed] if allowed else [None]
+    return [(u, s) for u in us for s in selection if s in rs.SELECTIONS]
+
+
+def _runs(cfg: CampaignConfig) -> list[tuple[str, str | None, str | None, str | None]]:
+    out: list[tuple[str, str | None, str | None, str | None]] = []
+    for r in cfg.rules:
+        tag = None if r == DEFAULT_RULES else r  # paper's records name no rule set: they never change
+        for p in cfg.properties:
+            if PROPERTIES[p].per_controller:
+                pairs = cfg.controller_runs if tag is None else rule_variants(r, cfg.until, cfg.selection)
+                out.extend((p, u, s, tag) for u, s in pairs)
+            else:
+                out.append((p, None, None, tag))
     return out
 
 
-def _evaluate(case: Case, runs: Iterable[tuple[str, str | None, str | None]]) -> list[dict]:
-    ctx = CaseContext(case.system, case.formula)
+def _evaluate(case: Case, runs: Iterable[tuple[str, str | None, str | None, str | None]]) -> list[dict]:
+    base = CaseContext(case.system, case.formula)
+    contexts: dict[str | None, CaseContext] = {None: base}
     out = []
-    for p, u, s in runs:
+    for p, u, s, r in runs:
+        ctx = contexts.get(r)
+        if ctx is None:
+            ctx = contexts[r] = base.with_rules(r)
         try:
-            out.append(run_property(p, ctx, u, s).to_dict())
+            rec = run_property(p, ctx, u, s).to_dict()
         except (KeyboardInterrupt, CaseTimeout, MemoryError):
             raise
         except Exception as exc:  # a bug in the pipeline is a finding, not the end of the campaign
@@ -410,26 +458,32 @@ def _evaluate(case: Case, runs: Iterable[tuple[str, str | None, str | None]]) ->
                                                                  "traceback": traceback.format_exc(limit=6)[-2000:]}}
             if u is not None:
                 rec.update(until=u, selection=s)
-            out.append(rec)
+        if r is not None:
+            rec["rules"] = r
+        out.append(rec)
     return out
 
 
-def _failure_name(index: int, prop: str, until: str | None, sel: str | None) -> str:
-    parts = [f"{index:06d}", prop] + ([until, sel] if until else [])
+def _failure_name(index: int, prop: str, until: str | None, sel: str | None, rules: str | None = None) -> str:
+    parts = [f"{index:06d}", prop] + ([until, sel] if until else []) + ([_safe_name(rules)] if rules else [])
     return "-".join(parts) + ".json"
 
 
+def _safe_name(text: str) -> str:
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in text)
+
+
 def _shrink_and_store(cfg: CampaignConfig, case: Case, rec: dict, deadline: float | None) -> dict:
-    p, u, s = rec["property"], rec.get("until"), rec.get("selection")
+    p, u, s, r = rec["property"], rec.get("until"), rec.get("selection"), rec.get("rules")
 
     def still_fails(c: Case) -> bool:
-        return run_property(p, CaseContext(c.system, c.formula), u, s).status == VIOLATED
+        return run_property(p, CaseContext(c.system, c.formula, rules=r), u, s).status == VIOLATED
 
     if cfg.shrink["enabled"]:
         small, stats = shrink_case(case, still_fails, cfg.shrink["max_steps"], deadline)
     else:
         small, stats = case, {"evaluations": 0, "accepted": 0, "complete": False}
-    result = run_property(p, CaseContext(small.system, small.formula), u, s)
+    result = run_property(p, CaseContext(small.system, small.formula, rules=r), u, s)
     data = {
         "format": CASE_FORMAT,
         "campaign": cfg.name,
@@ -445,14 +499,20 @@ def _shrink_and_store(cfg: CampaignConfig, case: Case, rec: dict, deadline: floa
         "shrink": stats,
         "original": {"formula": formula_text(case.formula), "system": case.system.to_dict(), "result": rec},
     }
-    data.update(_closed_loop_witness(small, result, u or "set", s or "any"))
-    name = _failure_name(int(case.meta.get("index", 0)), p, u, s)
+    if r is not None:
+        data["rules"] = r
+    data.update(_closed_loop_witness(small, result, u, s or "any", r))
+    name = _failure_name(int(case.meta.get("index", 0)), p, u, s, r)
     write_json_atomic(cfg.directory / "failures" / name, data)
-    return {"property": p, "until": u, "selection": s, "file": f"failures/{name}",
-            "states": small.system.n_states, "formula": formula_text(small.formula), "still_violated": result.violated}
+    out = {"property": p, "until": u, "selection": s, "file": f"failures/{name}",
+           "states": small.system.n_states, "formula": formula_text(small.formula), "still_violated": result.violated}
+    if r is not None:
+        out["rules"] = r
+    return out
 
 
-def _closed_loop_witness(case: Case, result: PropertyResult, until: str, selection: str) -> dict:
+def _closed_loop_witness(case: Case, result: PropertyResult, until: str | None, selection: str,
+                         rules: str | None = None) -> dict:
     """For a state the tree claims but cannot deliver: the closed-loop run that shows it."""
     x = (result.witness or {}).get("state")
     if not result.violated or x is None:
@@ -461,7 +521,9 @@ def _closed_loop_witness(case: Case, result: PropertyResult, until: str, selecti
         from ..exact.checker import check_closed_loop
         from ..tlt.controller import TreeController
 
-        ctl = TreeController(case.system, case.formula, until=until, selection=selection)
+        if until is None and rules is None:
+            until = "set"
+        ctl = TreeController(case.system, case.formula, until=until, selection=selection, rules=rules)
         res = check_closed_loop(case.system, case.formula, ctl, starts=[int(x)])
         w = res.witness_for(int(x))
         return {"closed_loop_witness": res.witness_record(w)} if w is not None else {}
@@ -512,10 +574,12 @@ def summarize(cfg: CampaignConfig, results: Mapping[int, dict]) -> dict:
         for r in rec.get("results", []):
             key = r["property"]
             variant = f"{r['until']}/{r['selection']}" if "until" in r else "-"
+            if "rules" in r:
+                variant = f"{r['rules']}:{variant}" if variant != "-" else r["rules"]
             cell = table.setdefault(key, {}).setdefault(variant, {})
             cell[r["status"]] = cell.get(r["status"], 0) + 1
         for fl in rec.get("failures", []):
-            kind = fl["property"]
+            kind = fl["property"] + (f" [{fl['rules']}]" if "rules" in fl else "")
             size = (fl["states"], formula_size(spot.formula(fl["formula"])), i)
             if kind not in smallest or size < tuple(smallest[kind]["_key"]):
                 smallest[kind] = {**fl, "index": i, "_key": list(size)}

@@ -60,7 +60,7 @@ def _mask_list(m: np.ndarray) -> list[int]:
     return np.flatnonzero(m).tolist()
 
 
-@_register("control_sets_match_reference", per_controller=True)
+@_register("control_sets_match_reference", per_controller=True, paper_only=True)
 def control_sets_match_reference(ctx: CaseContext, until: str = "set", selection: str = "any") -> PropertyResult:
     """On every configuration the closed loop reaches, the offered set equals a naive docs/semantics.md §5."""
     name = "control_sets_match_reference"
@@ -88,7 +88,7 @@ def control_sets_match_reference(ctx: CaseContext, until: str = "set", selection
         "configurations": len(configs), "tasks": len(tasks), "truncated": truncated})
 
 
-@_register("time_optimal_cost_matches_reference", per_controller=True)
+@_register("time_optimal_cost_matches_reference", per_controller=True, paper_only=True)
 def time_optimal_cost_matches_reference(ctx: CaseContext, until: str = "set", selection: str = "any") -> PropertyResult:
     """The time-optimal costs equal a naive worst-case layer over ``Post(x, u)`` (time-optimal selection only)."""
     name = "time_optimal_cost_matches_reference"
@@ -110,7 +110,7 @@ def time_optimal_cost_matches_reference(ctx: CaseContext, until: str = "set", se
         "configurations": len(configs), "nodes_compared": compared, "truncated": truncated})
 
 
-@_register("certified_equals_root_on_exact_fragment", per_controller=True)
+@_register("certified_equals_root_on_exact_fragment", per_controller=True, paper_only=True)
 def certified_equals_root_on_exact_fragment(ctx: CaseContext, until: str = "set", selection: str = "any") -> PropertyResult:
     """``certified = root = W`` on exact combinations, for the layered variant or the time-optimal selection."""
     name = "certified_equals_root_on_exact_fragment"
@@ -169,15 +169,17 @@ def relabel_matches_fresh_builder(ctx: CaseContext, until=None, selection=None) 
     s = ctx.system
     f = to_tree_form(ctx.formula_copy())
     checked = 0
+    rules = _import("tlt.rules").rule_set(ctx.rules)
+    untils = rules.PARAMS.get("until", (None,))
     for cls in (tree_mod.TreeBuilder, tree_mod.IncrementalTreeBuilder):
-        old = cls(s)
+        old = cls(s, rules=rules)
         old.node(f)
         for how, labels in _relabellings(ctx):
             s2 = s.with_labels(labels, s.ap)
-            got, fresh = old.relabel(s2), cls(s2)
+            got, fresh = old.relabel(s2), cls(s2, rules=rules)
             fresh_nodes = tree_mod.Tree(fresh, fresh.node(f)).subtrees()
-            ctls = {u: (ctl_mod.TreeController(s2, f, until=u, builder=got),
-                        ctl_mod.TreeController(s2, f, until=u, builder=fresh)) for u in ("set", "layered")}
+            ctls = {u: (ctl_mod.TreeController(s2, f, until=u, builder=got, rules=rules),
+                        ctl_mod.TreeController(s2, f, until=u, builder=fresh, rules=rules)) for u in untils}
             for want in fresh_nodes:
                 have = got.node(want.formula)
                 checked += 1

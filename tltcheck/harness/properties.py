@@ -153,12 +153,31 @@ class CaseContext:
     [True]
     """
 
-    def __init__(self, system: CTS, formula: str | spot.formula):
+    def __init__(self, system: CTS, formula: str | spot.formula, rules: Any = None):
         self.system = system
         self.formula = parse(formula, system.ap)
         self._cache: dict[Hashable, Any] = {}
+        #: the rule set under test (docs/rules.md); ``None`` is the method under test, ``paper``
+        self.rules = None if rules is None else _import("tlt.rules").rule_set(rules)
+
+    @property
+    def rules_name(self) -> str:
+        """The rule set's name (``paper`` when none was given)."""
+        return "paper" if self.rules is None else self.rules.name
+
+    def with_rules(self, rules: Any) -> "CaseContext":
+        """The same case under another rule set, sharing what does not depend on it (``W``)."""
+        other = CaseContext.__new__(CaseContext)
+        other.system, other.formula = self.system, self.formula
+        other.rules = None if rules is None else _import("tlt.rules").rule_set(rules)
+        other._cache = {k: v for k, v in self._cache.items() if k == "winning"}
+        other._shared = self
+        return other
 
     def _get(self, key: Hashable, make: Callable[[], Any]) -> Any:
+        if key == "winning" and getattr(self, "_shared", None) is not None:
+            # the exact answer does not depend on the rule set: solved once per case
+            return self._shared._get(key, make)
         if key not in self._cache:
             self._cache[key] = make()
         return self._cache[key]
@@ -166,7 +185,7 @@ class CaseContext:
     @property
     def tree(self):
         """The tree of the formula, built from scratch."""
-        return self._get("tree", lambda: _import("tlt.tree").build_tree(self.system, self.formula_copy()))
+        return self._get("tree", lambda: _import("tlt.tree").build_tree(self.system, self.formula_copy(), rules=self.rules))
 
     @property
     def root(self) -> np.ndarray:
@@ -193,7 +212,8 @@ class CaseContext:
         """The TLT controller of the formula for a variant and a selection."""
         def make():
             ctl = _import("tlt.controller")
-            return ctl.TreeController(self.system, self.formula_copy(), until=until, selection=selection)
+            return ctl.TreeController(self.system, self.formula_copy(), until=until, selection=selection,
+                                      rules=self.rules)
         return self._get(("controller", until, selection), make)
 
     def check(self, until: str, selection: str):
@@ -292,14 +312,17 @@ class PropertySpec:
     check: Callable[..., PropertyResult]
     per_controller: bool
     doc: str
+    #: compares the paper's rules with a naive reference of them: skipped under other rule sets
+    paper_only: bool = False
 
 
 PROPERTIES: dict[str, PropertySpec] = {}
 
 
-def _register(name: str, per_controller: bool):
+def _register(name: str, per_controller: bool, paper_only: bool = False):
     def deco(fn):
-        PROPERTIES[name] = PropertySpec(name, fn, per_controller, (fn.__doc__ or "").strip().splitlines()[0])
+        PROPERTIES[name] = PropertySpec(name, fn, per_controller, (fn.__doc__ or "").strip().splitlines()[0],
+                                        paper_only)
         return fn
     return deco
 
@@ -333,6 +356,23 @@ def certified_subset_root_winning(ctx: CaseContext, until: str = "set", selectio
         x = _first(bad)
         return PropertyResult(name, VIOLATED, until, selection, detail=det, witness={
             "state": x, "outside_root": mask_to_list(out_root), "outside_winning": mask_to_list(out_win)})
+    return PropertyResult(name, HOLDS, until, selection, detail=det)
+
+
+@_register("certified_equals_root", per_controller=True)
+def certified_equals_root(ctx: CaseContext, until: str = "set", selection: str = "any") -> PropertyResult:
+    """``certified(φ) = root(φ)`` for a rule set that declares itself sound (skipped for the others)."""
+    name = "certified_equals_root"
+    if ctx.rules is None or not ctx.rules.sound:
+        return PropertyResult(name, SKIPPED, until, selection,
+                              detail={"reason": f"rule set {ctx.rules_name!r} does not declare itself sound"})
+    cert, root = ctx.certified(until, selection), ctx.root
+    det = _sizes(certified=cert, root=root)
+    missing = root & ~cert
+    if missing.any() or (cert & ~root).any():
+        return PropertyResult(name, VIOLATED, until, selection, detail=det, witness={
+            "state": _first(missing | (cert & ~root)), "root_not_certified": mask_to_list(missing),
+            "certified_outside_root": mask_to_list(cert & ~root)})
     return PropertyResult(name, HOLDS, until, selection, detail=det)
 
 
@@ -389,7 +429,7 @@ def progression_matches_rebuild(ctx: CaseContext, until: str = "set", selection:
         seen.add((x, task))
         if task not in fresh:
             # compare every subtree the shared builder holds for this task
-            rebuilt = _node_sets(tree_mod.build_tree(s, spot.formula(str(task))))
+            rebuilt = _node_sets(tree_mod.build_tree(s, spot.formula(str(task)), rules=ctx.rules))
             used = _node_sets(c.tree_of(task))
             for key, val in rebuilt.items():
                 if used.get(key) != val:
@@ -438,7 +478,8 @@ def bulk_matches_per_configuration(ctx: CaseContext, until: str = "set", selecti
     name = "bulk_matches_per_configuration"
     bulk = ctx.controller(until, selection)
     # a second controller for the per-configuration path: no cache shared with the bulk one
-    plain = _import("tlt.controller").TreeController(ctx.system, ctx.formula_copy(), until=until, selection=selection)
+    plain = _import("tlt.controller").TreeController(ctx.system, ctx.formula_copy(), until=until, selection=selection,
+                                                     rules=ctx.rules)
     starts = np.arange(ctx.system.n_states)
     a = checker.build_closed_loop_bulk(ctx.system, bulk, starts)
     b = checker.build_closed_loop(ctx.system, plain, starts)
@@ -514,6 +555,10 @@ def run_property(name: str, ctx: CaseContext, until: str | None = None, selectio
     spec = PROPERTIES.get(name)
     if spec is None:
         raise InvalidArgument(f"unknown property {name!r}; known: {', '.join(PROPERTIES)}")
+    if spec.paper_only and ctx.rules_name != "paper":
+        u, sel = (until or "set", selection or "any") if spec.per_controller else (None, None)
+        return PropertyResult(name, SKIPPED, u, sel, detail={
+            "reason": f"compares the paper's rules with their naive reference; the rule set is {ctx.rules_name!r}"})
     try:
         if spec.per_controller:
             return spec.check(ctx, until or "set", selection or "any")

@@ -58,11 +58,12 @@ _TT = spot.formula.tt()
 class SoundRules(RuleSet):
     """Progress, commitment and consistency on top of the paper's sets: ``certified = root``.
 
-    No parameters: the until variant is fixed (layered) and leaves are cut to ``Live``.
+    Its only until variant is ``layered`` (progress is part of the argument);
+    leaves are cut to ``Live``.
     """
 
     name = "sound"
-    PARAMS = {}
+    PARAMS = {"until": ("layered",)}
     sound = True
     SELECTIONS = ("any", "time-optimal", "first")
 
