@@ -92,3 +92,18 @@ def variant_text(rs, selection: str) -> str:
 
     text = f"until={rs.params.get('until', '-')}, selection={selection}"
     return text if rs.name == "paper" else f"rules={rules_label(rs)}, {text}"
+
+
+def checked_rule_names(names: list[str]) -> list[str]:
+    """``--rules NAMES`` validated: each resolves, none repeats (an InvalidArgument names the option)."""
+    from ..errors import InvalidArgument
+    from ..tlt.rules import rule_set
+
+    if len(set(names)) != len(names):
+        raise InvalidArgument("--rules: names must not repeat")
+    for name in names:
+        try:
+            rule_set(name)
+        except InvalidArgument as exc:
+            raise InvalidArgument(f"--rules: {exc}") from None
+    return list(names)

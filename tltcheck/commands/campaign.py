@@ -5,6 +5,9 @@ from __future__ import annotations
 import json
 
 
+from . import add_rules_argument, checked_rule_names
+
+
 def register(sub) -> None:
     p = sub.add_parser("campaign", help="run or resume a property-based soundness campaign (TOML config)",
                        description="Run or resume a campaign (results in <output>/<name>/results.jsonl), "
@@ -25,6 +28,7 @@ def register(sub) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the summary (or the replay's verdict) as JSON")
     p.add_argument("--replay", metavar="FILE", help="re-run a stored failing case (exit 1 if it still fails)")
+    add_rules_argument(p, many=True)
     p.set_defaults(func=run)
 
 
@@ -47,6 +51,10 @@ def run(args) -> int:
     overrides = {"workers": args.workers, "cases": args.cases, "seed": args.seed, "output": args.output,
                  "time_limit": args.time_limit, "memory_limit": args.memory_limit}
     cfg = load_config(args.config, overrides)
+    if args.rules:
+        import dataclasses
+
+        cfg = dataclasses.replace(cfg, rules=checked_rule_names(args.rules))
     if args.summary:
         summary = summarize(cfg, read_results(cfg.results_path))
     else:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+from . import add_rules_argument, checked_rule_names
+
 
 def register(sub) -> None:
     p = sub.add_parser("compare", help="differential run: TLT method against the automaton baseline over a corpus",
@@ -21,6 +23,7 @@ def register(sub) -> None:
     p.add_argument("--no-report", action="store_true", help="do not write the report next to the results")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (there is none off a terminal anyway)")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON record")
+    add_rules_argument(p, many=True)
     p.set_defaults(func=run_compare_cmd)
 
     r = sub.add_parser("report", help="soundness report (HTML, JSON, Markdown) from comparison and campaign results",
@@ -52,6 +55,9 @@ def run_compare_cmd(args) -> int:
         raise InvalidArgument(f"--max-pairs must be at least 1, not {args.max_pairs}")
     corpus = load_corpus(args.corpus)
     from ..limits import mib_flag, seconds_flag
+
+    if args.rules:
+        corpus.compare["rules"] = checked_rule_names(args.rules)
 
     if args.time_limit is not None:
         if seconds_flag(args.time_limit, "--time-limit") == 0:

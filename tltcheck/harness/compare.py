@@ -67,6 +67,7 @@ from ..errors import ScenarioError
 from ..logic import canonical_text, formula_size, parse
 from ..records import machine_info, mask_to_list
 from ..system import CTS
+from ..tlt.rules import rule_set
 from ..limits import peak_mib as _peak_mib
 
 __all__ = [
@@ -251,7 +252,8 @@ def _witness_len(w) -> int:
 
 
 def compare_pair(system: CTS, formula: str | spot.formula, *, until: Sequence[str] = ("set", "layered"),
-                 selection: Sequence[str] = ("any", "time-optimal"), keep_sets: bool = True) -> dict:
+                 selection: Sequence[str] = ("any", "time-optimal"), keep_sets: bool = True,
+                 rules: Sequence[str] = ("paper",)) -> dict:
     """Compare the tree method with the automaton baseline on one pair.
 
     Parameters
@@ -260,6 +262,11 @@ def compare_pair(system: CTS, formula: str | spot.formula, *, until: Sequence[st
     formula : str or spot.formula
     until, selection : sequence of str
         The variants of the controller to run (all combinations).
+    rules : sequence of str
+        The rule sets to judge (docs/rules.md). ``paper``, the method under test,
+        fills the record's ``tree``, ``ratios``, ``over_claim`` and the runs without a
+        ``rules`` key, as it always has; every other rule set adds an entry to
+        ``rule_sets`` and runs named by their ``rules`` key.
     keep_sets : bool
         Store the state sets themselves (lists of states), not only their sizes.
 
@@ -271,8 +278,6 @@ def compare_pair(system: CTS, formula: str | spot.formula, *, until: Sequence[st
         ``over_claim`` (None, or the states and the checked witness),
         ``seconds``.
     """
-    from ..exact.checker import check_closed_loop
-    from ..tlt.controller import TreeController
     from ..exact.game import solve_game
     from ..tlt.tree import build_tree
 
@@ -307,43 +312,36 @@ def compare_pair(system: CTS, formula: str | spot.formula, *, until: Sequence[st
         rec["exact"]["winning"] = mask_to_list(W)
         rec["tree"]["root"] = mask_to_list(root)
     bad = root & ~W
-    builder = tree.builder  # the variants share the tree just built (and its whole-array results)
-    runs = []
-    first_check = None
-    for u in until:
-        for s in selection:
-            t3 = time.perf_counter()
-            ctl = TreeController(system, spot.formula(text), until=u, selection=s, builder=builder)
-            # witnesses only where the report reads them: the root states the loop does not certify
-            res = check_closed_loop(system, spot.formula(text), ctl, witness_starts=root, max_witnesses=MAX_WITNESSES)
-            t4 = time.perf_counter()
-            cert = np.asarray(res.certified, dtype=bool)
-            nC = int(cert.sum())
-            missing = root & ~cert
-            run: dict[str, Any] = {
-                "until": u, "selection": s, "verdict": verdict(root, W, cert), "n_certified": nC,
-                "certified_over_winning": _ratio(nC, nW), "certified_over_root": _ratio(nC, nR),
-                "seconds": round(t4 - t3, 6), "n_root_not_certified": int(missing.sum()),
-                "configurations": res.stats.get("configurations"),
-                "check_timings": {k: round(v, 6) for k, v in res.stats.items() if k.startswith("time_")},
-                "certified_outside_root": mask_to_list(cert & ~root),
-                "certified_outside_winning": mask_to_list(cert & ~W),
-            }
-            if keep_sets:
-                run["certified"] = mask_to_list(cert)
-            kinds = {k: v for k, v in res.stats["violation_kinds"].items() if v}
-            best = None
-            for w in res.witnesses:
-                if missing[w.initial]:
-                    if best is None or (_witness_len(w), w.initial) < (_witness_len(best), best.initial):
-                        best = w
-            run["witness_kinds"] = kinds
-            if best is not None:
-                run["witness"] = best.to_dict()
-            if first_check is None:
-                first_check = res
-            runs.append(run)
+    runs, first_check = _variant_runs(system, text, tree.builder, root, W, until, selection, keep_sets, None) \
+        if "paper" in rules else ([], None)
+    others: dict[str, dict] = {}
+    for r in rules:
+        if r == "paper":
+            continue
+        # every other rule set: its own claim, judged by the same W and the same checker
+        rs = rule_set(r)
+        t5 = time.perf_counter()
+        tree_r = build_tree(system, spot.formula(text), rules=rs)
+        root_r = np.asarray(tree_r.root, dtype=bool)
+        t6 = time.perf_counter()
+        nR_r = int(root_r.sum())
+        over_r = root_r & ~W
+        entry: dict[str, Any] = {"rules": rs.describe(), "n": nR_r, "seconds": round(t6 - t5, 6),
+                                 "nodes": len(list(tree_r.subtrees())), "approximation": tree_r.approximation(),
+                                 "cut": sorted(canonical_text(n.formula) for n in tree_r.subtrees() if n.cut),
+                                 "ratios": {"root_over_winning": _ratio(nR_r, nW)},
+                                 "over_claim": ({"states": mask_to_list(over_r), "n": int(over_r.sum())}
+                                                if over_r.any() else None)}
+        if keep_sets:
+            entry["root"] = mask_to_list(root_r)
+        others[r] = entry
+        pairs = [(u, s) for u, s in _rule_pairs(rs, until, selection)]
+        more, _ = _variant_runs(system, text, tree_r.builder, root_r, W, [u for u, _ in pairs], None, keep_sets, r,
+                                pairs=pairs)
+        runs.extend(more)
     rec["runs"] = runs
+    if others:
+        rec["rule_sets"] = others
     rec["over_claim"] = None
     if bad.any():
         x = int(np.flatnonzero(bad)[0])
@@ -365,6 +363,64 @@ def compare_pair(system: CTS, formula: str | spot.formula, *, until: Sequence[st
         rec["system_inline"] = system.to_dict()
     rec["seconds"] = round(time.perf_counter() - t_start, 6)
     return rec
+
+
+def _variant_runs(system: CTS, text: str, builder, root: np.ndarray, W: np.ndarray, until, selection,
+                  keep_sets: bool, rules: str | None, pairs=None) -> tuple[list[dict], Any]:
+    """The closed-loop runs of one rule set's variants on one pair (``rules`` None: paper's,
+    whose runs carry no ``rules`` key), and the first check (for the over-claim's witness)."""
+    from ..exact.checker import check_closed_loop
+    from ..tlt.controller import TreeController
+
+    nW, nR = int(W.sum()), int(root.sum())
+    # the variants share the tree just built (and its whole-array results)
+    runs = []
+    first_check = None
+    if pairs is None:
+        pairs = [(u, s) for u in until for s in selection]
+    for u, s in pairs:
+        t3 = time.perf_counter()
+        ctl = TreeController(system, spot.formula(text), until=u, selection=s, builder=builder,
+                             rules=None if rules is None else builder.rules)
+        # witnesses only where the report reads them: the root states the loop does not certify
+        res = check_closed_loop(system, spot.formula(text), ctl, witness_starts=root, max_witnesses=MAX_WITNESSES)
+        t4 = time.perf_counter()
+        cert = np.asarray(res.certified, dtype=bool)
+        nC = int(cert.sum())
+        missing = root & ~cert
+        run: dict[str, Any] = {
+            "until": u, "selection": s, "verdict": verdict(root, W, cert), "n_certified": nC,
+            "certified_over_winning": _ratio(nC, nW), "certified_over_root": _ratio(nC, nR),
+            "seconds": round(t4 - t3, 6), "n_root_not_certified": int(missing.sum()),
+            "configurations": res.stats.get("configurations"),
+            "check_timings": {k: round(v, 6) for k, v in res.stats.items() if k.startswith("time_")},
+            "certified_outside_root": mask_to_list(cert & ~root),
+            "certified_outside_winning": mask_to_list(cert & ~W),
+        }
+        if keep_sets:
+            run["certified"] = mask_to_list(cert)
+        kinds = {k: v for k, v in res.stats["violation_kinds"].items() if v}
+        best = None
+        for w in res.witnesses:
+            if missing[w.initial]:
+                if best is None or (_witness_len(w), w.initial) < (_witness_len(best), best.initial):
+                    best = w
+        run["witness_kinds"] = kinds
+        if best is not None:
+            run["witness"] = best.to_dict()
+        if rules is not None:
+            run["rules"] = rules
+        if first_check is None:
+            first_check = res
+        runs.append(run)
+    return runs, first_check
+
+
+def _rule_pairs(rs, until: Sequence[str], selection: Sequence[str]) -> list[tuple[str | None, str]]:
+    """The (until, selection) pairs a rule set runs: its own until variants among ``until``, its selections."""
+    allowed = rs.PARAMS.get("until")
+    us = [u for u in until if u in allowed] if allowed else [None]
+    return [(u, s) for u in us for s in selection if s in rs.SELECTIONS]
 
 
 # -------------------------------------------------------------------- jobs
@@ -405,6 +461,7 @@ class CompareJob:
         self.name = corpus.name if corpus is not None else settings["name"]
         self.until = list(c["until"])
         self.selection = list(c["selection"])
+        self.rules = list(c.get("rules", ["paper"]))
         self.time_limit = float(c["time_limit"])
         self.memory_limit = int(c["memory_limit"])
         self.workers = int(workers or c["workers"])
@@ -428,11 +485,15 @@ class CompareJob:
         tltcheck and Spot versions (:func:`~tltcheck.harness.runner.job_fingerprint`)."""
         d = {"pairs": [(p.system, p.formula) for p in self.corpus.pairs()],
              "systems": [_content_spec(s) for s in self.corpus.systems], "until": self.until, "selection": self.selection}
+        if self.rules != ["paper"]:
+            # absent means paper alone: a comparison of the method under test keeps its fingerprint
+            d["rules"] = [rule_set(r).describe() for r in self.rules]
         return job_fingerprint({"compare": d})
 
     def to_dict(self) -> dict:
         """The snapshot every case process receives (small: no corpus)."""
-        return {"name": self.name, "until": self.until, "selection": self.selection, "time_limit": self.time_limit,
+        return {"name": self.name, "until": self.until, "selection": self.selection, "rules": self.rules,
+                "time_limit": self.time_limit,
                 "memory_limit": self.memory_limit, "workers": self.workers, "chunk": self.chunk,
                 "output": self.output, "source": self.source}
 
@@ -466,7 +527,7 @@ class CompareJob:
         measured = _reset_peak()
         # a system may run fewer variants than the corpus (a large abstraction)
         rec = compare_pair(system, p["formula"], until=payload.get("until") or self.until,
-                           selection=payload.get("selection") or self.selection)
+                           selection=payload.get("selection") or self.selection, rules=self.rules)
         return {"index": int(index), "status": "ok", "system": p["system"], "system_kind": payload["kind"],
                 "spec": p["spec"], "source": p["source"], "pattern": p["pattern"], **rec,
                 "layout": payload["layout"], "peak_mib": _peak_mib(), "peak_scope": "pair" if measured else "process"}

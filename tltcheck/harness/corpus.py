@@ -444,6 +444,22 @@ def _families(v: _V, data: Any, fld: str) -> list[str]:
     return fams
 
 
+def _rules_axis(v: _V, value: Any, fld: str) -> list[str]:
+    """A list of rule-set names, each of which resolves (docs/rules.md)."""
+    from ..errors import InvalidArgument
+    from ..tlt.rules import rule_set
+
+    names = v.strs(value, fld, nonempty=True)
+    if len(set(names)) != len(names):
+        raise v.fail(fld, "names must not repeat")
+    for j, name in enumerate(names):
+        try:
+            rule_set(name)
+        except InvalidArgument as exc:
+            raise v.fail(f"{fld}[{j}]", str(exc)) from None
+    return names
+
+
 def _system_entries(v: _V, i: int, e: Any, base: Path) -> list[SystemSpec]:
     specs = _system_entries_plain(v, i, e, base)
     # optional per-system controller variants (a large abstraction may run fewer than the corpus's)
@@ -614,8 +630,8 @@ def load_corpus_data(data: Any, source: str = "<data>", base: str | Path = ".") 
     description = d.get("description", "")
     if not isinstance(description, str):
         raise v.fail("description", "must be a string")
-    cmp = v.table(d.get("compare", {}), "compare", ("until", "selection", "time_limit", "memory_limit", "workers",
-                                                      "output", "chunk"))
+    cmp = v.table(d.get("compare", {}), "compare", ("until", "selection", "rules", "time_limit", "memory_limit",
+                                                      "workers", "output", "chunk"))
     from ..tlt.controller import SELECTIONS, UNTIL_VARIANTS
 
     compare: dict[str, Any] = {}
@@ -628,6 +644,7 @@ def load_corpus_data(data: Any, source: str = "<data>", base: str | Path = ".") 
         if len(set(names)) != len(names):
             raise v.fail(f"compare.{key}", "names must not repeat")
         compare[key] = names
+    compare["rules"] = _rules_axis(v, cmp.get("rules", ["paper"]), "compare.rules")
     compare["time_limit"] = v.num(cmp.get("time_limit", 120.0), "compare.time_limit")
     compare["memory_limit"] = v.int_(cmp.get("memory_limit", 2048), "compare.memory_limit", 0)
     compare["workers"] = v.int_(cmp.get("workers", 2), "compare.workers", 1)

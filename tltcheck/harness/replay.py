@@ -108,7 +108,15 @@ def replay_failure(path: str | Path) -> dict:
         raise ScenarioError(f"{path}: field 'property': unknown property {data['property']!r}")
     system = CTS.from_dict(data["system"], f"{path} (system)")
     formula = parse(data["formula"], system.ap)
-    res = run_property(data["property"], CaseContext(system, formula), data.get("until"), data.get("selection"))
+    rules = data.get("rules")
+    if rules is not None and not isinstance(rules, str):
+        raise ScenarioError(f"{path}: field 'rules': must be a rule-set name, got {rules!r}")
+    try:
+        ctx = CaseContext(system, formula, rules=rules)
+    except InvalidArgument as exc:
+        raise ScenarioError(f"{path}: field 'rules': {exc}") from None
+    res = run_property(data["property"], ctx, data.get("until"), data.get("selection"))
     return {"file": str(path), "property": data["property"], "until": data.get("until"),
+            **({"rules": rules} if rules is not None else {}),
             "selection": data.get("selection"), "formula": data["formula"], "states": system.n_states,
             "recorded": data.get("result", {}).get("status"), "result": res.to_dict()}
