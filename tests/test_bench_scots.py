@@ -42,6 +42,29 @@ def test_run_measured_reports_the_child_alone():
     assert r["cpu_seconds"] >= 0.2 and r["peak_rss_mib"] >= 64 and r["wall_seconds"] >= r["cpu_seconds"] * 0.5
 
 
+def test_run_measured_does_not_inherit_the_parents_peak():
+    """Linux keeps ru_maxrss across fork and exec: a tiny child forked straight from this
+    (large) process would report this process's size. Through the launcher it reports its own."""
+    import numpy as np
+    import resource
+
+    big = np.ones(384 << 17)  # 384 MiB touched in this process
+    assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024 >= 384
+    r = run_measured(["/bin/sh", "-c", "echo tiny"])
+    assert r["stdout"].strip() == "tiny" and r["returncode"] == 0
+    assert r["peak_rss_mib"] < 32, r["peak_rss_mib"]
+    # and a child that does grow is still measured at its own size
+    r = run_measured([sys.executable, "-c", "x = bytearray(96 << 20); x[::4096] = b'1' * len(x[::4096])"])
+    assert 96 <= r["peak_rss_mib"] < 300, r["peak_rss_mib"]
+    del big
+
+
+def test_run_measured_kills_at_the_timeout_and_reports_a_failed_exec():
+    r = run_measured(["/bin/sh", "-c", "sleep 5"], timeout=0.3)
+    assert r["returncode"] == -9 and r["wall_seconds"] < 4
+    assert run_measured(["/nonexistent/binary"])["returncode"] == 127
+
+
 def test_bench_rejects_a_missing_scots_dir_and_unknown_options(tmp_path):
     from tltcheck.cli import main
 

@@ -19,11 +19,11 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
 import sys
 import time
 
 from . import benchmark
+from .measure import run_measured
 from ..limits import peak_mib as _peak_mib
 
 #: (scenario, formula, check variant (until, selection))
@@ -92,16 +92,16 @@ def _stage(stage: str, scenario: str, formula: str, until: str, selection: str) 
 
 
 def _run_stage(stage: str, scenario: str, formula: str, until: str, selection: str, limit: float) -> dict:
+    # through the launcher: a stage forked from this process would report this
+    # process's peak RSS (the sets of the earlier stages) as its own floor
     cmd = [sys.executable, "-m", "tltcheck.benchmarks.exact_scale", stage, scenario, formula, until, selection]
-    t0 = time.perf_counter()
-    try:
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=limit, env={**os.environ})
-    except subprocess.TimeoutExpired:
+    proc = run_measured(cmd, env={**os.environ}, timeout=limit)
+    if proc["returncode"] == -9:
         return {"stage": stage, "timed_out_after_s": limit}
-    if proc.returncode != 0:
-        return {"stage": stage, "failed": proc.stderr.strip().splitlines()[-1:] or [f"exit {proc.returncode}"],
-                "wall_s": round(time.perf_counter() - t0, 1)}
-    return json.loads(proc.stdout.strip().splitlines()[-1])
+    if proc["returncode"] != 0:
+        return {"stage": stage, "failed": proc["stderr"].strip().splitlines()[-1:] or [f"exit {proc['returncode']}"],
+                "wall_s": round(proc["wall_seconds"], 1)}
+    return json.loads(proc["stdout"].strip().splitlines()[-1])
 
 
 @benchmark("exact-scale")

@@ -10,7 +10,9 @@ first fixpoint (``index_cpu_seconds`` of the record): the abstraction CPU of
 tltcheck counts that index build and its synthesis CPU does not, so that the
 two phases compare like with like (the totals do not depend on it).
 Each run is its own process, so CPU (user + system), wall time and peak
-RSS are the kernel's figures for that process (``os.wait4``). The runs are
+RSS are the kernel's figures for that process (``os.wait4``), read by a
+small launcher (:mod:`tltcheck.benchmarks.measure`) so that no run inherits
+the benchmark process's own peak RSS. The runs are
 interleaved (SCOTS, tltcheck, SCOTS, ... for each problem, ``rounds``
 times) so that the load of the machine affects both alike; medians are
 reported with the ratios tltcheck / SCOTS. The winning sets are compared
@@ -36,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from . import benchmark
+from .measure import run_measured
 from ..errors import InvalidArgument
 
 __all__ = ["PROBLEMS", "run_measured", "read_scots_controller", "scots_bench"]
@@ -44,39 +47,6 @@ __all__ = ["PROBLEMS", "run_measured", "read_scots_controller", "scots_bench"]
 PROBLEMS = {"vehicle": ("vehicle_maze", "vehicle"), "dcdc": ("dcdc", "dcdc")}
 
 _CORPUS = Path(__file__).resolve().parents[2] / "corpus" / "scenarios"
-
-
-def run_measured(cmd: list[str], cwd: str | Path | None = None, env: dict | None = None,
-                 timeout: float = 1800.0) -> dict:
-    """Run ``cmd`` as a child process; its stdout, exit code, CPU seconds
-    (user + system), wall seconds and peak RSS (MiB) from ``os.wait4``.
-
-    Examples
-    --------
-    >>> r = run_measured([sys.executable, "-c", "print(6 * 7)"])
-    >>> r["stdout"].strip(), r["returncode"], r["cpu_seconds"] >= 0, r["peak_rss_mib"] > 0
-    ('42', 0, True, True)
-    """
-    t0 = time.perf_counter()
-    with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
-        proc = subprocess.Popen(cmd, cwd=cwd, env=env, stdout=out, stderr=err)
-        deadline = t0 + timeout
-        while True:
-            pid, status, ru = os.wait4(proc.pid, os.WNOHANG)
-            if pid:
-                break
-            if time.perf_counter() > deadline:
-                proc.kill()
-                pid, status, ru = os.wait4(proc.pid, 0)
-                break
-            time.sleep(0.005)
-        wall = time.perf_counter() - t0
-        proc.returncode = os.waitstatus_to_exitcode(status)
-        out.seek(0)
-        err.seek(0)
-        stdout, stderr = out.read().decode(errors="replace"), err.read().decode(errors="replace")
-    return {"stdout": stdout, "stderr": stderr[-2000:], "returncode": proc.returncode,
-            "cpu_seconds": ru.ru_utime + ru.ru_stime, "wall_seconds": wall, "peak_rss_mib": ru.ru_maxrss / 1024.0}
 
 
 def read_scots_controller(path: str | Path, shape: tuple[int, ...]) -> np.ndarray:
@@ -138,6 +108,11 @@ def _tlt_run(scenario: Path, cache_dir: str) -> dict:
     return r
 
 
+def _load_average() -> float:
+    """The 1-minute load average (recorded with every figure: the machine is shared)."""
+    return round(os.getloadavg()[0], 2)
+
+
 def _median(runs: list[dict], key: str) -> float:
     return float(statistics.median(r[key] for r in runs))
 
@@ -191,6 +166,7 @@ def scots_bench(quick: bool = False, scots_bin: str | None = None, rounds: int |
                 raise InvalidArgument(f"--scots-bin {bindir}: no SCOTS binary {b!r} there (build it with SCOTS's build.sh)")
     problems = {"dcdc": PROBLEMS["dcdc"]} if quick else PROBLEMS
     runs: dict[str, dict[str, list]] = {p: {"scots": [], "tltcheck": []} for p in problems}
+    load = [_load_average()]
     with tempfile.TemporaryDirectory(prefix="tltcheck-cache-") as cache:
         for r in range(rounds):
             for prob, (stem, binary) in problems.items():
@@ -200,7 +176,11 @@ def scots_bench(quick: bool = False, scots_bin: str | None = None, rounds: int |
                         runs[prob]["scots"].append(_scots_run(bindir / binary))
                     elif tool == "tltcheck":
                         runs[prob]["tltcheck"].append(_tlt_run(_CORPUS / f"{stem}.toml", cache))
+            load.append(_load_average())
     fig: dict = {"rounds": rounds, "scots_bin": str(bindir) if bindir else None,
+                 "load_average_1min": load,
+                 "rss_measurement": "each run through a fresh launcher (tltcheck.benchmarks.measure): "
+                                    "no run inherits the benchmark process's peak RSS",
                  "note": ("SCOTS binaries and tltcheck interleaved; medians; ratios tltcheck / SCOTS" if bindir else
                           "no --scots-bin: tltcheck alone, no SCOTS figures and no ratios"),
                  "problems": {}}
