@@ -84,3 +84,43 @@ def test_bench_scots_alone_on_dcdc(tmp_path, capsys):
     d = fig["problems"]["dcdc"]
     assert d["cells"] == 639200 and d["winning_cells"] == 593089 and "scots" not in d
     assert "tltcheck alone" in capsys.readouterr().out
+
+
+def test_series_sets_each_grid_eta_in_scots_source_and_refuses_other_sources():
+    from tltcheck.benchmarks.scots import patch_scots_source
+    from tltcheck.errors import InvalidArgument
+
+    text = "state_type s_eta={{.2,.2,.2}};\n  input_type i_eta={{.3,.3}};\n"
+    out = patch_scots_source(text, "vehicle", "inputs", [0.15, 0.15])
+    assert out == "state_type s_eta={{.2,.2,.2}};\n  input_type i_eta={{0.15,0.15}};\n"
+    dcdc = "  state_type eta={{2.0/4e3,2.0/4e3}};"
+    assert patch_scots_source(dcdc, "dcdc", "states", [0.00025] * 2) == "  state_type eta={{0.00025,0.00025}};"
+    with pytest.raises(InvalidArgument, match="expected one states"):
+        patch_scots_source("int main() {}", "dcdc", "states", [0.1, 0.1])
+
+
+def test_series_points_refine_both_vehicle_grids_and_dcdc():
+    from tltcheck.benchmarks.scots import SERIES, _parse_factors, _series_points
+    from tltcheck.errors import InvalidArgument
+
+    factors = _parse_factors("0.5,1,0.75")
+    assert factors == [1.0, 0.75, 0.5]
+    pts = {(p["problem"], p["factor"]): p["eta"] for p in _series_points(factors, SERIES)}
+    assert pts[("vehicle_states", 0.5)] == [0.1, 0.1, 0.1] and pts[("vehicle_states", 0.75)] == [0.15] * 3
+    assert pts[("vehicle_inputs", 0.5)] == [0.15, 0.15] and ("vehicle_inputs", 1.0) not in pts  # = the states' F=1
+    assert pts[("dcdc_states", 0.5)] == [0.00025, 0.00025] and len(pts) == 8
+    for bad in ("0", "1.5", "a,b", ""):
+        with pytest.raises(InvalidArgument, match="--refine"):
+            _parse_factors(bad)
+
+
+def test_a_refined_point_is_the_scenario_with_that_eta(tmp_path):
+    """The vehicle at F = 0.5 is SCOTS's 724,271-cell grid (its eta 0.1 rule)."""
+    from tltcheck.abstraction.scenario import load_scenario
+    from tltcheck.benchmarks.scots import SERIES, _point_scenario, _series_points
+
+    pts = {(p["problem"], p["factor"]): p for p in _series_points([1.0, 0.5], SERIES)}
+    g = load_scenario(_point_scenario(pts[("vehicle_states", 0.5)], tmp_path)).grid()
+    assert g.shape == (101, 101, 71) and g.n_cells == 724271
+    sc = load_scenario(_point_scenario(pts[("vehicle_inputs", 0.5)], tmp_path))
+    assert sc.grid().n_cells == 91035 and len(sc.inputs()) == 169

@@ -46,7 +46,10 @@ def run_benchmark(name: str, out_dir: str | Path = "reports/benchmarks", quick: 
     """Run a named benchmark and write its record; returns the record.
 
     ``options`` (those not ``None``) go to the benchmark function as keyword
-    arguments; a benchmark that takes none rejects them."""
+    arguments; a benchmark that takes none rejects them. A benchmark that takes
+    ``out_dir`` gets it (to write files beside its record), and one whose figures
+    hold ``record_name`` is written to ``RECORD_NAME.json`` instead of ``NAME.json``
+    (``record["written"]`` says where)."""
     reg = registry()
     if name not in reg:
         raise InvalidArgument(f"unknown benchmark {name!r}; known: {', '.join(reg) or 'none'}")
@@ -59,7 +62,11 @@ def run_benchmark(name: str, out_dir: str | Path = "reports/benchmarks", quick: 
     bad = sorted(set(options) - accepted)
     if bad:
         raise InvalidArgument(f"benchmark {name!r} takes no option --{bad[0].replace('_', '-')}")
+    if "out_dir" in accepted:  # a benchmark that writes files beside its record (a plot)
+        options["out_dir"] = Path(out_dir)
     figures = fn(quick=quick, **options)
+    # a benchmark may name its record otherwise (bench scots --refine: scots-refine.json)
+    record_name = figures.pop("record_name", name)
     record = {
         "benchmark": name,
         "quick": quick,
@@ -68,5 +75,6 @@ def run_benchmark(name: str, out_dir: str | Path = "reports/benchmarks", quick: 
         "machine": machine_info(),
         "figures": figures,
     }
-    write_json_atomic(Path(out_dir) / f"{name}.json", record)
+    write_json_atomic(Path(out_dir) / f"{record_name}.json", record)
+    record["written"] = str(Path(out_dir) / f"{record_name}.json")
     return record

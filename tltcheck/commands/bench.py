@@ -14,6 +14,11 @@ def register(sub) -> None:
                    help="where the record NAME.json is written (default: reports/benchmarks)")
     p.add_argument("--scots-bin", help="scots: directory with SCOTS v0.2's vehicle and dcdc binaries "
                                        "(without it, tltcheck runs alone)")
+    p.add_argument("--scots-src", help="scots: SCOTS v0.2's source tree (src/, utils/, examples/); the benchmark "
+                                       "builds its examples with g++ -O3 into a temporary directory")
+    p.add_argument("--refine", help="scots: the scaling series, factors F1,F2,... in (0, 1]: the vehicle's state "
+                                    "grid and input grid and dcdc's grid at η·F (record scots-refine.json, "
+                                    "plot scots-refine.svg); SCOTS is built at every point from --scots-src")
     p.add_argument("--rounds", type=int, help="scots: interleaved rounds (default 3)")
     p.add_argument("--json", action="store_true", help="print the figures (or the list) as JSON")
     p.set_defaults(func=run)
@@ -32,11 +37,12 @@ def run(args) -> int:
         return 0
     if args.name not in registry():
         raise InvalidArgument(f"unknown benchmark {args.name!r} (see tltcheck bench --list)")
-    record = run_benchmark(args.name, args.out_dir, quick=args.quick, scots_bin=args.scots_bin, rounds=args.rounds)
+    record = run_benchmark(args.name, args.out_dir, quick=args.quick, scots_bin=args.scots_bin, rounds=args.rounds,
+                           scots_src=args.scots_src, refine=args.refine)
     if args.json:
         print(json.dumps(record["figures"]))
         return 0
     for key, value in record["figures"].items():
         print(f"{key:32s} {json.dumps(value) if isinstance(value, (dict, list)) else value}")
-    print(f"written {args.out_dir}/{args.name}.json")
+    print(f"written {record['written']}")
     return 0
