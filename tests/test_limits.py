@@ -101,7 +101,7 @@ def test_2_a_second_run_into_a_locked_directory_fails_at_once(tmp_path):
         t0 = time.monotonic()
         with pytest.raises(OutputError, match="another tltcheck run is writing this directory"):
             cp.run_campaign(cfg, progress=False)
-        assert time.monotonic() - t0 < 5
+        assert time.monotonic() - t0 < 60  # not waiting for the lock (the holder keeps it until the end)
     cp.run_campaign(cfg, progress=False)  # the lock went with its holder
 
 
@@ -221,27 +221,64 @@ def test_9_spot_on_the_cli_runs_under_a_time_limit(tmp_path, command):
     t0 = time.monotonic()
     r = subprocess.run([PY, "-m", "tltcheck.cli", command[0], str(system), "-f", f, *command[1:],
                         "--time-limit", "1.5"], capture_output=True, text=True, timeout=60)
-    assert r.returncode == 2 and time.monotonic() - t0 < 15
+    assert r.returncode == 2 and time.monotonic() - t0 < 120  # Spot alone would not finish: the limit stopped it
     assert r.stderr.strip() == (f"tltcheck {command[0]}: error: stopped after the time limit of 1.5 s "
                                 "(raise it with --time-limit; docs/limits.md)")
+
+
+def _default_sigint():
+    # A shell starts a background job (``pytest ... &``) with SIGINT ignored, and a child inherits that:
+    # the command then rightly ignores Ctrl-C (as Python and every POSIX tool do). That, not the load,
+    # is what made this test time out when several test runs shared the machine (issue 25, item 19).
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def _children(pid: int) -> list[int]:
+    try:
+        return [int(c) for c in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
+    except OSError:
+        return []
+
+
+def _cpu_seconds(pid: int) -> float:
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # utime + stime
 
 
 def test_9_sigint_is_honoured_promptly_inside_spot(tmp_path):
     """Ctrl-C inside Spot ends the command (measured: 0.11 s on 2 idle cores).
 
-    The bound asserted is generous on purpose: under a loaded machine the
-    interpreter's shutdown alone can take over a second, and what this pins is
-    that the signal is honoured while Spot runs, not how fast the machine is
-    (speed belongs in benchmarks)."""
+    What this pins is that the signal is honoured while Spot runs, not how fast
+    the machine is (speed belongs in benchmarks): the signal is sent once the
+    bounded child has spent a second of CPU inside the translation (which never
+    finishes: a run that ignored the signal would only end at its 900 s time
+    limit), and the bound on the exit is generous (issue 25, item 19: it must
+    pass at load 4 on 2 cores)."""
     system, f = _heavy_system(tmp_path)
     p = subprocess.Popen([PY, "-m", "tltcheck.cli", "check", str(system), "-f", f], stderr=subprocess.PIPE,
-                         text=True)
-    time.sleep(2.5)  # imports done, deep in Spot's translation
-    t0 = time.monotonic()
-    p.send_signal(signal.SIGINT)
-    rc = p.wait(timeout=30)
-    assert rc == 130 and time.monotonic() - t0 < 10.0
+                         text=True, preexec_fn=_default_sigint)
+    try:
+        deadline = time.monotonic() + 300
+        child = None
+        while time.monotonic() < deadline and p.poll() is None:
+            kids = _children(p.pid)
+            if kids and _cpu_seconds(kids[0]) >= 1.0:
+                child = kids[0]
+                break
+            time.sleep(0.05)
+        assert child is not None, "the bounded computation never started"
+        p.send_signal(signal.SIGINT)
+        rc = p.wait(timeout=120)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    assert rc == 130
     assert p.stderr.read().strip() == "tltcheck check: interrupted"
+    assert not Path(f"/proc/{child}").exists() or "Z" in Path(f"/proc/{child}/stat").read_text().rsplit(")", 1)[1][:3]
 
 
 def test_9_the_memory_limit_is_a_one_line_error(tmp_path):
@@ -272,7 +309,7 @@ def test_10_knobs_and_cases_are_bounded_before_any_draw(tmp_path, capsys):
     fam = load_corpus_data(dict(CORPUS, formulas={"families": ["LTL_AND_F"]}), "<t>")
     with pytest.raises(ScenarioError, match="'LTL_AND_F' has no last formula: give per_family"):
         fam.pairs()
-    assert time.monotonic() - t0 < 20
+    assert time.monotonic() - t0 < 120  # no draw of a billion states happened
 
 
 def test_11_sizes_are_refused_before_allocation(tmp_path, capsys):
@@ -387,3 +424,235 @@ def test_memory_limit_under_a_lower_hard_limit_from_the_shell():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == f"({6 * 2**30}, {6 * 2**30})"
+
+
+# ===================================================================== issue 25
+# Reliability, third round: one test (or a few) per item; the soak of `run` is in tests/faults/soak.py.
+RUN = ["run", "example4", "--realizations", "2", "--steps", "15", "--no-figures"]
+
+
+def _tiny_abstraction(directory=None, use_cache=True):
+    import numpy as np
+
+    from tltcheck.abstraction.dynamics import get_model
+    from tltcheck.abstraction.grid import Grid, InputSet
+    from tltcheck.abstraction.store import cached_transitions
+
+    return cached_transitions(get_model("single_integrator", dim=1), Grid.from_bounds([0.0], [40.0], [1.0]),
+                              InputSet(np.array([[1.0], [-1.0]])), directory=directory, use_cache=use_cache)
+
+
+def test_25_1_a_concurrent_run_is_refused_and_every_record_is_fingerprinted(tmp_path, capsys, monkeypatch):
+    from filelock import FileLock
+
+    monkeypatch.chdir(ROOT)
+    out = tmp_path / "D"
+    assert main([*RUN, "--out-dir", str(out)]) == 0
+    capsys.readouterr()
+    recs = [json.loads(line) for line in (out / "runs.jsonl").read_text().splitlines()]
+    assert [r["index"] for r in recs] == [0, 1] and len({r["fingerprint"] for r in recs}) == 1
+    before = (out / "runs.jsonl").read_bytes()
+    with FileLock(str(out / ".lock")):  # as a run writing the directory holds it
+        line = one_line_error(capsys, [*RUN, "--seed", "1000", "--out-dir", out])
+    assert "another tltcheck run is writing this directory" in line
+    # a run with another seed into the same directory mixes nothing: refused in one line, --fresh starts over
+    line = one_line_error(capsys, [*RUN, "--seed", "1000", "--out-dir", out])
+    assert "runs.jsonl holds 2 record(s) of another configuration or version" in line and "--fresh" in line
+    assert (out / "runs.jsonl").read_bytes() == before
+    assert main([*RUN, "--seed", "1000", "--out-dir", str(out), "--fresh"]) == 0
+    assert [json.loads(x)["seed"] for x in (out / "runs.jsonl").read_text().splitlines()] == [1000, 1001]
+    capsys.readouterr()
+
+
+def test_25_3_a_missing_or_corrupt_run_json_discards_nothing(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(ROOT)
+    out = tmp_path / "D"
+    assert main([*RUN, "--out-dir", str(out)]) == 0
+    before = (out / "runs.jsonl").read_bytes()
+    (out / "run.json").unlink()
+    assert main([*RUN, "--out-dir", str(out)]) == 0  # the records carry their fingerprint: resumed
+    assert "all 2 realizations already done" in capsys.readouterr().err
+    assert (out / "runs.jsonl").read_bytes() == before
+    (out / "run.json").write_text('{"format": "tltcheck.adaptive-run-progress/1", "fing')
+    assert f"{out / 'run.json'}: not valid JSON" in one_line_error(capsys, [*RUN, "--out-dir", out])
+    assert (out / "runs.jsonl").read_bytes() == before and (out / "run.json").read_text().endswith("fing")
+
+
+def test_25_4_results_files_are_never_opened_through_a_link(tmp_path, capsys, monkeypatch):
+    from tltcheck.records import append_jsonl
+
+    monkeypatch.chdir(ROOT)
+    victim = tmp_path / "outside.txt"
+    victim.write_text("user text without a final newline")
+    cfgp = campaign_file(tmp_path, cases=2)
+    (tmp_path / "out" / "c").mkdir(parents=True)
+    (tmp_path / "out" / "c" / "results.jsonl").symlink_to(victim)
+    line = one_line_error(capsys, ["campaign", cfgp, "--no-progress"])
+    assert "results.jsonl: is a symbolic link; tltcheck writes no output through a link" in line
+    out = tmp_path / "D"
+    out.mkdir()
+    (out / "runs.jsonl").symlink_to(victim)
+    assert "runs.jsonl: is a symbolic link" in one_line_error(capsys, [*RUN, "--out-dir", out])
+    with pytest.raises(OutputError, match="is a symbolic link"):
+        append_jsonl(out / "runs.jsonl", {"index": 0})
+    assert victim.read_text() == "user text without a final newline"  # neither cut nor appended to
+
+
+def test_25_5_run_figures_are_written_atomically_as_a_set_and_never_through_a_link(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(ROOT)
+    out = tmp_path / "D"
+    argv = [a for a in RUN if a != "--no-figures"] + ["--out-dir", str(out)]
+    assert main(argv) == 0
+    capsys.readouterr()
+    names = ["figures.html", "realization0.png", "summary.json", "tasks.png", "trajectories.png"]
+    old = {n: (out / n).read_bytes() for n in names}
+    victim = tmp_path / "victim.png"
+    victim.write_bytes(b"precious")
+    (out / "tasks.png").unlink()
+    (out / "tasks.png").symlink_to(victim)
+    assert "tasks.png: is a symbolic link" in one_line_error(capsys, argv)
+    assert victim.read_bytes() == b"precious"
+    # nothing of the set was replaced (the link was found before any rename), and no temporary file is left
+    assert {n: (out / n).read_bytes() for n in names if n != "tasks.png"} == {k: v for k, v in old.items()
+                                                                             if k != "tasks.png"}
+    assert not [p for p in out.iterdir() if p.name.endswith(".tmp")]
+
+
+def test_25_6_a_corrupt_cache_entry_is_rebuilt_with_a_warning_naming_it(tmp_path, capsys, monkeypatch):
+    from tltcheck.abstraction.store import CacheWarning
+
+    ab, hit = _tiny_abstraction(tmp_path)
+    assert not hit and _tiny_abstraction(tmp_path)[1]
+    (npz,) = tmp_path.glob("*.npz")
+    good = npz.read_bytes()
+    flipped = bytearray(good)
+    flipped[len(good) // 2] ^= 0xFF
+    for damage in (good[: len(good) // 3], b"", bytes(flipped)):
+        npz.write_bytes(damage)
+        with pytest.warns(CacheWarning, match=f"{npz}: cannot read abstraction arrays.*rebuilt"):
+            again, hit = _tiny_abstraction(tmp_path)
+        assert not hit and again.key == ab.key
+        assert _tiny_abstraction(tmp_path)[1]  # the entry was replaced: the next load hits
+    # on the command line: one warning line, exit 0
+    monkeypatch.setenv("TLTCHECK_CACHE_DIR", str(tmp_path / "cli"))
+    assert main(["abstract", "example1_workspace"]) == 0
+    (npz,) = (tmp_path / "cli").glob("*.npz")
+    npz.write_bytes(b"")
+    capsys.readouterr()
+    assert main(["abstract", "example1_workspace"]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"tltcheck: warning: {npz}: cannot read abstraction arrays")
+
+
+def test_25_2_cache_clear_removes_only_files_that_are_cache_entries(tmp_path, capsys, monkeypatch):
+    d = tmp_path / "c"
+    d.mkdir()
+    user = {"notes.json": b'{"mine": 1}', "data.npz": b"PK\x05\x06" + bytes(18), "a.txt": b"x",
+            "0123456789abcdef01234567.json": b'{"format": "something else"}'}
+    for name, data in user.items():
+        (d / name).write_bytes(data)
+    _tiny_abstraction(d)
+    (d / ".0123456789abcdef01234567.99.tmp.npz").write_bytes(b"")  # an interrupted save
+    monkeypatch.setenv("TLTCHECK_CACHE_DIR", str(d))
+    assert main(["cache", "clear"]) == 0
+    out = capsys.readouterr().out
+    assert "removed 1 abstractions and 1 temporary file(s)" in out and "4 other files there" in out
+    assert {p.name: p.read_bytes() for p in d.iterdir()} == user
+
+
+def test_25_12_a_full_disk_during_a_cache_save_is_a_warning_naming_the_cache(tmp_path):
+    code = ("import resource, sys, warnings; sys.path.insert(0, 'tests'); import test_limits as t; "
+            "resource.setrlimit(resource.RLIMIT_FSIZE, (200, resource.RLIM_INFINITY)); "
+            "warnings.simplefilter('always'); ab, hit = t._tiny_abstraction(sys.argv[1]); print(ab.n_cells, hit)")
+    r = subprocess.run([PY, "-c", code, str(tmp_path)], capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert r.returncode == 0 and r.stdout.split() == ["40", "False"], r.stderr
+    assert f"cannot store the abstraction in the cache {tmp_path}" in r.stderr and "File too large" in r.stderr
+    assert "--no-cache" in r.stderr
+    assert list(tmp_path.iterdir()) == []  # no temporary file, no entry without its sidecar
+
+
+def test_25_16_cache_directory_errors_name_the_cache_and_no_cache(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("TLTCHECK_CACHE_DIR", "  ")
+    line = one_line_error(capsys, ["abstract", "example1_workspace"])
+    assert "TLTCHECK_CACHE_DIR='  ' is blank" in line and "--no-cache" in line
+    assert not Path("  ").exists()
+    (tmp_path / "file").write_text("")
+    monkeypatch.setenv("TLTCHECK_CACHE_DIR", str(tmp_path / "file" / "cache"))
+    assert main(["abstract", "example1_workspace"]) == 0  # the command goes on without the cache
+    err = capsys.readouterr().err
+    assert f"cannot store the abstraction in the cache {tmp_path / 'file' / 'cache'}" in err and "--no-cache" in err
+
+
+def test_25_18_the_cache_key_covers_the_code_and_tests_use_their_own_cache(tmp_path, monkeypatch):
+    import shutil
+
+    from tltcheck.abstraction import store
+    from tltcheck.provenance import PACKAGE_DIR, files_hash
+
+    # the tests never see the user's cache (tests/conftest.py)
+    assert not str(store.cache_dir()).startswith(os.path.expanduser("~/.cache"))
+    # a change anywhere in the abstraction's source changes the code version, so every key
+    copy = tmp_path / "abstraction"
+    shutil.copytree(PACKAGE_DIR / "abstraction", copy, ignore=shutil.ignore_patterns("__pycache__"))
+    assert files_hash(copy) == store.code_version()
+    with open(copy / "transitions.py", "a") as fh:
+        fh.write("\n# a change to the fill pass\n")
+    assert files_hash(copy) != store.code_version()
+    ab, _ = _tiny_abstraction(tmp_path / "c")
+    assert _tiny_abstraction(tmp_path / "c")[1]
+    monkeypatch.setattr(store, "code_version", lambda model=None: files_hash(copy))
+    assert not _tiny_abstraction(tmp_path / "c")[1]  # other code: the old entry is not served
+
+
+def test_25_leftover_the_fingerprint_covers_the_source(tmp_path, monkeypatch):
+    from tltcheck import provenance
+    from tltcheck.harness.runner import job_fingerprint
+
+    fp = job_fingerprint({"a": 1})
+    monkeypatch.setattr(provenance, "source_hash", lambda subpackage=None: "edited")
+    assert job_fingerprint({"a": 1}) != fp
+
+
+@pytest.mark.parametrize("value", ["nan", "inf", "1e400", "-1", "0", "lots"])
+def test_25_8_tltcheck_memory_limit_gb_is_validated(tmp_path, capsys, monkeypatch, value):
+    monkeypatch.setenv("TLTCHECK_MEMORY_LIMIT_GB", value)
+    line = one_line_error(capsys, ["solve", SYSTEM, "-f", "F a", "--engine", "automaton"])
+    assert f"TLTCHECK_MEMORY_LIMIT_GB={value!r}: must be a positive number of gigabytes" in line
+    # a comparison refuses it before its first pair: nothing is recorded, so nothing is "already done" later
+    from tltcheck.errors import EnvironmentSettingError
+
+    with pytest.raises(EnvironmentSettingError, match="TLTCHECK_MEMORY_LIMIT_GB"):
+        run_compare(load_corpus_data(CORPUS, "<t>"), output=tmp_path, progress=False)
+    assert read_results(tmp_path / "compare" / "tiny" / "results.jsonl") == {}
+
+
+def test_25_8_errors_caused_by_the_environment_do_not_count_as_done(tmp_path, capsys):
+    from tltcheck.errors import EnvironmentSettingError
+    from tltcheck.harness.runner import run_guarded
+
+    class Job:  # a case that fails because of where it runs, then one that fails of itself
+        time_limit, memory_limit = 10, 0
+
+        def describe_case(self, index, payload):
+            return {"formula": "F a"}
+
+        def evaluate_case(self, index, payload, arm):
+            raise (EnvironmentSettingError("TLTCHECK_X='?': bad") if payload else ValueError("the case's own bug"))
+
+    env_rec, own_rec = run_guarded(Job(), 0, True), run_guarded(Job(), 1, False)
+    assert env_rec["cause"] == "environment" and "cause" not in own_rec
+    corpus = load_corpus_data(CORPUS, "<t>")
+    run_compare(corpus, output=tmp_path, progress=False)
+    res = tmp_path / "compare" / "tiny" / "results.jsonl"
+    lines = res.read_bytes().splitlines(keepends=True)
+    rec0 = json.loads(lines[0])
+    planted = {**{k: rec0[k] for k in ("index", "fingerprint", "system", "formula") if k in rec0}, **env_rec}
+    res.write_bytes(json.dumps({**planted, "index": rec0["index"], "fingerprint": rec0["fingerprint"]}).encode()
+                    + b"\n" + b"".join(lines[1:]))
+    run_compare(corpus, output=tmp_path, progress=False)  # runs the planted pair again
+    assert "1 record(s) of errors caused by the environment" in capsys.readouterr().err
+    again = read_results(res)
+    assert again[rec0["index"]]["status"] == "ok" and len(res.read_bytes().splitlines()) == len(lines) + 1
+    from tltcheck.report.results import load_results
+
+    assert [r["status"] for r in load_results([res]) if r["index"] == rec0["index"]] == ["ok"]  # so does the report

@@ -9,6 +9,7 @@ import sys
 import tomllib
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import tltcheck
@@ -112,19 +113,25 @@ def test_corpus_list(capsys):
 
 
 def test_cache_info_and_clear(tmp_path, monkeypatch, capsys):
+    from tltcheck.abstraction.dynamics import get_model
+    from tltcheck.abstraction.grid import Grid, InputSet
+    from tltcheck.abstraction.store import cached_transitions
+
     monkeypatch.setenv("TLTCHECK_CACHE_DIR", str(tmp_path / "c"))
     assert main(["cache", "info"]) == 0
     assert "does not exist yet" in capsys.readouterr().out
-    (tmp_path / "c").mkdir()
-    (tmp_path / "c" / "k.npz").write_bytes(b"x" * 1500)
-    (tmp_path / "c" / "k.json").write_text("{}")
+    cached_transitions(get_model("single_integrator", dim=1), Grid.from_bounds([0.0], [4.0], [1.0]),
+                       InputSet(np.array([[1.0]])))
     (tmp_path / "c" / "keep.txt").write_text("not ours")
+    (tmp_path / "c" / "k.npz").write_bytes(b"x" * 1500)  # a cache's suffix, but not an entry
     assert main(["cache", "info", "--json"]) == 0
     rec = json.loads(capsys.readouterr().out)
-    assert rec == {"directory": str(tmp_path / "c"), "exists": True, "entries": 1, "bytes": 1502}
+    size = sum(p.stat().st_size for p in (tmp_path / "c").iterdir() if p.name not in ("keep.txt", "k.npz"))
+    assert rec == {"directory": str(tmp_path / "c"), "exists": True, "entries": 1, "bytes": size,
+                   "temporary": 0, "temporary_bytes": 0, "other_files": 2}
     assert main(["cache", "clear"]) == 0
-    assert "removed 1 abstractions, 1.5 KB" in capsys.readouterr().out
-    assert sorted(p.name for p in (tmp_path / "c").iterdir()) == ["keep.txt"]
+    assert "removed 1 abstractions" in capsys.readouterr().out
+    assert sorted(p.name for p in (tmp_path / "c").iterdir()) == ["k.npz", "keep.txt"]
 
 
 @pytest.mark.slow

@@ -58,7 +58,22 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None, _default=None):
+    """tltcheck's own warnings as one line on stderr (``tltcheck: warning: ...``)."""
+    from .errors import TltcheckWarning
+
+    if issubclass(category, TltcheckWarning):
+        print(f"tltcheck: warning: {message}", file=file or sys.stderr)
+    else:
+        _default(message, category, filename, lineno, file, line)
+
+
 def main(argv: list[str] | None = None) -> int:
+    import functools
+    import warnings
+
+    if getattr(warnings.showwarning, "func", None) is not _show_warning:
+        warnings.showwarning = functools.partial(_show_warning, _default=warnings.showwarning)
     parser = build_parser()
     args = parser.parse_args(argv)
     if getattr(args, "bounded", False):

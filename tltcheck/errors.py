@@ -18,6 +18,7 @@ from __future__ import annotations
 __all__ = [
     "TltcheckError",
     "InvalidArgument",
+    "EnvironmentSettingError",
     "SystemFormatError",
     "FormulaError",
     "UnknownPropositionError",
@@ -25,6 +26,7 @@ __all__ = [
     "WitnessError",
     "OutputError",
     "SizeLimitError",
+    "TltcheckWarning",
 ]
 
 
@@ -34,6 +36,13 @@ class TltcheckError(Exception):
 
 class InvalidArgument(TltcheckError, ValueError):
     """A function was called with an argument it cannot accept."""
+
+
+class EnvironmentSettingError(InvalidArgument):
+    """An environment variable (``TLTCHECK_MEMORY_LIMIT_GB``, ``TLTCHECK_MAX_STATES``,
+    ``TLTCHECK_CACHE_DIR``, ...) holds a value tltcheck cannot use. A case that
+    fails of it is recorded with ``"cause": "environment"`` and run again on
+    resume: the error says nothing about the case."""
 
 
 class SystemFormatError(TltcheckError, ValueError):
@@ -85,3 +94,9 @@ class OutputError(TltcheckError, OSError):
 class SizeLimitError(TltcheckError, MemoryError):
     """A computation would need more memory than its limit allows; refused
     before anything large is allocated. The message names the sizes and the limit."""
+
+
+class TltcheckWarning(UserWarning):
+    """Something went wrong that the command works around (a damaged cache entry is
+    rebuilt, say). The ``tltcheck`` command prints it as one line,
+    ``tltcheck: warning: ...``; from Python it is an ordinary warning."""

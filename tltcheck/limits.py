@@ -33,7 +33,7 @@ import sys
 import time
 from typing import Callable
 
-from .errors import InvalidArgument, TltcheckError
+from .errors import EnvironmentSettingError, InvalidArgument, TltcheckError
 
 __all__ = ["SizeLimitError", "ResourceLimitError", "LIMITS", "limit", "check_size", "check_depth", "run_bounded",
            "limit_memory", "die_with_parent", "DEFAULT_TIME_LIMIT", "DEFAULT_MEMORY_LIMIT", "MAX_SECONDS"]
@@ -80,7 +80,7 @@ def limit(name: str) -> int:
     except ValueError:
         v = 0
     if v < 1:
-        raise InvalidArgument(f"{env}={raw!r}: must be a positive integer")
+        raise EnvironmentSettingError(f"{env}={raw!r}: must be a positive integer")
     return v
 
 

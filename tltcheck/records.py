@@ -15,14 +15,15 @@ import os
 import platform
 import tempfile
 from pathlib import Path
-from typing import Any
+from typing import Any, Mapping
 
 import numpy as np
 
 from .errors import OutputError
 
-__all__ = ["MEASURED_FIELDS", "strip_measurements", "to_jsonable", "read_data_file", "write_json_atomic", "write_text_atomic", "append_jsonl", "machine_info",
-           "mask_to_list", "make_dir", "OutputError"]
+__all__ = ["MEASURED_FIELDS", "strip_measurements", "to_jsonable", "read_data_file", "write_json_atomic", "write_text_atomic",
+           "write_files_atomic", "append_jsonl", "refuse_link", "open_no_follow", "machine_info", "mask_to_list", "make_dir",
+           "OutputError"]
 
 
 def _cannot_write(path: Path, exc: OSError, what: str = "file") -> OutputError:
@@ -82,19 +83,58 @@ def write_json_atomic(path: str | Path, data: Any, indent: int | None = 1) -> No
     write_text_atomic(path, text)
 
 
+def _link_error(path: Path) -> OutputError:
+    return OutputError(f"{path}: is a symbolic link; tltcheck writes no output through a link "
+                       "(remove it, or use another output directory)")
+
+
+def refuse_link(path: str | Path) -> None:
+    """Raise :class:`OutputError` if ``path`` is a symbolic link (an output file is never
+    written through one: it could point anywhere outside the output directory).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> d = Path(tempfile.mkdtemp()); (d / "r.jsonl").symlink_to("/etc/passwd")
+    >>> refuse_link(d / "r.jsonl")
+    Traceback (most recent call last):
+    ...
+    tltcheck.errors.OutputError: .../r.jsonl: is a symbolic link; tltcheck writes no output through a link (remove it, or use another output directory)
+    """
+    if Path(path).is_symlink():
+        raise _link_error(Path(path))
+
+
+def open_no_follow(path: str | Path, flags: int, mode: int = 0o666) -> int:
+    """``os.open`` with ``O_NOFOLLOW`` (no race between a check and the open); a link is
+    :class:`OutputError`, as is any other failure, naming ``path``."""
+    path = Path(path)
+    try:
+        return os.open(path, flags | os.O_NOFOLLOW | getattr(os, "O_CLOEXEC", 0), mode)
+    except OSError as exc:
+        import errno
+
+        if exc.errno == errno.ELOOP and path.is_symlink():
+            raise _link_error(path) from None
+        raise _cannot_write(path, exc) from None
+
+
 def append_jsonl(path: str | Path, record: Any) -> None:
     """Append one record as a line, flushed and synced, so that a killed run
-    keeps every line it finished."""
+    keeps every line it finished. Never through a symbolic link (:func:`refuse_link`)."""
     path = Path(path)
     make_dir(path.parent)
-    line = json.dumps(to_jsonable(record), separators=(",", ":")) + "\n"
+    line = (json.dumps(to_jsonable(record), separators=(",", ":")) + "\n").encode("utf-8")
+    fd = open_no_follow(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT)
     try:
-        with open(path, "a", encoding="utf-8") as fh:
-            fh.write(line)
-            fh.flush()
-            os.fsync(fh.fileno())
+        view = memoryview(line)
+        while view:
+            view = view[os.write(fd, view):]
+        os.fsync(fd)
     except OSError as exc:
         raise _cannot_write(path, exc) from None
+    finally:
+        os.close(fd)
 
 
 #: Fields of a record that measure the run (time, machine, memory), not the case.
@@ -150,29 +190,58 @@ def machine_info() -> dict:
     return info
 
 
-def write_text_atomic(path: str | Path, text: str) -> None:
-    """Write text through a temporary file and a rename."""
-    path = Path(path)
-    make_dir(path.parent)
-    if path.is_dir():
-        raise OutputError(f"{path}: cannot write file: it is a directory")
+def write_text_atomic(path: str | Path, text: str | bytes) -> None:
+    """Write text (or bytes) through a temporary file and a rename; never through a
+    symbolic link (:func:`refuse_link`)."""
+    write_files_atomic({path: text})
+
+
+def write_files_atomic(files: Mapping[str | Path, str | bytes]) -> None:
+    """Write a set of files as a unit: every file to a temporary file beside it
+    first, then all renamed into place. When any write fails (a full disk),
+    every temporary file is removed and no file of the set is replaced, so an
+    old set is never left half updated. Never through a symbolic link.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> d = Path(tempfile.mkdtemp())
+    >>> write_files_atomic({d / "a.md": "# a\\n", d / "a.json": b"{}"})
+    >>> sorted(p.name for p in d.iterdir())
+    ['a.json', 'a.md']
+    """
+    staged: list[tuple[str, Path]] = []
     try:
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    except OSError as exc:
-        raise _cannot_write(path, exc) from None
-    try:
-        # mkstemp makes the file 0600; a result file gets the mode any new file gets (0666 less the umask)
-        os.fchmod(fd, 0o666 & ~_umask())
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException as exc:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        if isinstance(exc, OSError):
-            # name the file asked for, not the temporary one
-            raise _cannot_write(path, exc) from None
-        raise
+        for path, content in files.items():
+            path = Path(path)
+            make_dir(path.parent)
+            if path.is_dir() and not path.is_symlink():
+                raise OutputError(f"{path}: cannot write file: it is a directory")
+            refuse_link(path)
+            data = content.encode("utf-8") if isinstance(content, str) else bytes(content)
+            try:
+                fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+            except OSError as exc:
+                raise _cannot_write(path, exc) from None
+            staged.append((tmp, path))
+            try:
+                # mkstemp makes the file 0600; a result file gets the mode any new file gets (0666 less the umask)
+                os.fchmod(fd, 0o666 & ~_umask())
+                with os.fdopen(fd, "wb") as fh:
+                    fh.write(data)
+            except OSError as exc:
+                # name the file asked for, not the temporary one
+                raise _cannot_write(path, exc) from None
+        for tmp, path in staged:
+            refuse_link(path)  # a link made meanwhile would be replaced, not followed: refuse it all the same
+            try:
+                os.replace(tmp, path)
+            except OSError as exc:
+                raise _cannot_write(path, exc) from None
+    finally:
+        for tmp, _ in staged:
+            if os.path.lexists(tmp):
+                os.unlink(tmp)
 
 
 def _umask() -> int:

@@ -15,12 +15,19 @@ ROOT = Path(__file__).resolve().parents[2]
 PY = sys.executable
 
 
+def default_sigint() -> None:
+    """``preexec_fn`` of a run that is sent SIGINT: a shell starts a background job (a test run
+    started with ``&``) with SIGINT ignored, and the run would inherit that and rightly ignore it."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def start(args, tag: str | None = None, **kw) -> subprocess.Popen:
-    """``tltcheck ARGS`` in its own session, its processes marked by ``TLTCHECK_FAULT_TAG``."""
+    """``tltcheck ARGS`` in its own session, its processes marked by ``TLTCHECK_FAULT_TAG``,
+    with SIGINT at its default (:func:`default_sigint`)."""
     env = {**os.environ, "TLTCHECK_FAULT_TAG": tag or uuid.uuid4().hex}
     return subprocess.Popen([PY, "-m", "tltcheck.cli", *map(str, args)], cwd=ROOT, env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True, **kw)
+                            start_new_session=True, preexec_fn=default_sigint, **kw)
 
 
 def run(args, timeout=900) -> subprocess.CompletedProcess:

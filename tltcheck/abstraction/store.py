@@ -44,6 +44,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 import time
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -57,10 +58,11 @@ from .grid import Grid, InputSet
 from .regions import Region, polarize, region_from_spec, region_props
 from .relation import GridRelation
 from .transitions import _as_box, _measurement_error, build_boxes
-from ..errors import ScenarioError
+from ..errors import ScenarioError, TltcheckWarning
 from ..system import CTS
 
-__all__ = ["Abstraction", "cache_dir", "cached_transitions", "transition_params", "params_key", "FORMAT_TAG"]
+__all__ = ["Abstraction", "cache_dir", "cached_transitions", "transition_params", "params_key", "cache_key",
+           "code_version", "cache_entries", "CacheWarning", "FORMAT_TAG"]
 
 FORMAT_TAG = "tltcheck.abstraction/2"  # /2: index boxes instead of the forward CSR
 
@@ -94,14 +96,127 @@ def params_key(params: Mapping[str, Any]) -> str:
     return hashlib.sha256(_canonical(params).encode()).hexdigest()
 
 
+def code_version(model: Model | None = None) -> str:
+    """Hash of the code that computes a cached entry: the source of
+    :mod:`tltcheck.abstraction` (grid, dynamics, the fill pass, the relation,
+    this format), and the source file of ``model``'s class when it is defined
+    elsewhere (a user's model). Any change to that code changes every cache key.
+
+    Examples
+    --------
+    >>> code_version() == code_version(get_model("single_integrator", dim=1))
+    True
+    """
+    from ..provenance import PACKAGE_DIR, files_hash, source_hash
+
+    own = source_hash("abstraction")
+    src = None
+    if model is not None:
+        import inspect
+
+        try:
+            src = Path(inspect.getsourcefile(type(model)) or "").resolve()
+        except (TypeError, OSError):
+            src = None
+    if src is None or not src.is_file() or src.is_relative_to(PACKAGE_DIR / "abstraction"):
+        return own
+    return f"{own}+{files_hash(src.parent, [src])}"
+
+
+def cache_key(params: Mapping[str, Any], code: str) -> str:
+    """Key of a cache entry: the parameters' :func:`params_key` and the :func:`code_version`."""
+    return hashlib.sha256(f"{params_key(params)}/{code}".encode()).hexdigest()
+
+
+class CacheWarning(TltcheckWarning):
+    """The abstraction cache could not be used (a damaged entry, an unwritable directory);
+    the command goes on without it. The message names the file or directory."""
+
+
+def _cache_warn(msg: str) -> None:
+    import warnings
+
+    warnings.warn(msg, CacheWarning, stacklevel=3)
+
+
 def cache_dir() -> Path:
     """Where built abstractions are cached: ``$TLTCHECK_CACHE_DIR``, else
-    ``$XDG_CACHE_HOME/tltcheck/abstractions`` (``~/.cache/...``)."""
+    ``$XDG_CACHE_HOME/tltcheck/abstractions`` (``~/.cache/...``).
+
+    Raises
+    ------
+    InvalidArgument
+        if ``TLTCHECK_CACHE_DIR`` is set to blanks (an empty value means unset).
+    """
+    from ..errors import InvalidArgument
+
     env = os.environ.get("TLTCHECK_CACHE_DIR")
+    if env is not None and env != "" and not env.strip():
+        raise InvalidArgument(f"TLTCHECK_CACHE_DIR={env!r} is blank: set it to the cache's directory, or unset it "
+                              "(or pass --no-cache)")
     if env:
         return Path(env)
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
     return Path(base) / "tltcheck" / "abstractions"
+
+
+_ENTRY = re.compile(r"[0-9a-f]{24}")
+_TEMP = re.compile(r"\.([0-9a-f]{24})\.[0-9]+\.tmp\.npz")
+_ARRAYS = {"first.npy", "sizes.npy", "leaves.npy"}
+
+
+def _npz_of_cache(path: Path) -> bool:
+    """Whether ``path`` is a zip holding exactly the arrays of an entry (read from its directory only)."""
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(path) as z:
+            return set(z.namelist()) == _ARRAYS
+    except (OSError, zipfile.BadZipFile, ValueError):
+        return False
+
+
+def _json_of_cache(path: Path) -> bool:
+    """Whether ``path`` is an entry's metadata: the format tag and a key that its name starts."""
+    try:
+        if path.stat().st_size > 50_000_000:
+            return False
+        meta = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError, RecursionError):
+        return False
+    return (isinstance(meta, dict) and str(meta.get("format", "")).startswith("tltcheck.abstraction/")
+            and str(meta.get("cache_key", meta.get("key", ""))).startswith(path.stem))
+
+
+def cache_entries(directory: str | Path | None = None) -> dict[str, list[Path]]:
+    """The files of the cache that are the cache's own, by their own content:
+    ``entries`` (``KEY.npz`` whose zip holds an entry's arrays, and ``KEY.json``
+    with the format tag and a key starting ``KEY``), ``temporary`` (an
+    interrupted save, ``.KEY.PID.tmp.npz``, also checked to be such a zip,
+    or empty), and ``other`` (everything else, never touched).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> d = Path(tempfile.mkdtemp()); _ = (d / "notes.json").write_text("{}")
+    >>> _ = (d / ("ab" * 12 + ".json")).write_text('{"format": "mine"}')
+    >>> {k: [p.name for p in v] for k, v in cache_entries(d).items()}
+    {'entries': [], 'temporary': [], 'other': ['abababababababababababab.json', 'notes.json']}
+    """
+    d = Path(directory) if directory is not None else cache_dir()
+    out: dict[str, list[Path]] = {"entries": [], "temporary": [], "other": []}
+    if not d.is_dir():
+        return out
+    for p in sorted(d.iterdir()):
+        kind = "other"
+        if p.is_file() and not p.is_symlink():
+            if _ENTRY.fullmatch(p.stem) and ((p.suffix == ".npz" and _npz_of_cache(p))
+                                             or (p.suffix == ".json" and _json_of_cache(p))):
+                kind = "entries"
+            elif _TEMP.fullmatch(p.name) and (p.stat().st_size == 0 or _npz_of_cache(p)):
+                kind = "temporary"
+        out[kind].append(p)
+    return out
 
 
 @dataclass(eq=False)
@@ -225,21 +340,42 @@ class Abstraction:
         }
 
     # ------------------------------------------------------------ save/load
-    def save(self, path: str | Path) -> Path:
+    def save(self, path: str | Path, cache_key: str | None = None) -> Path:
         """Write ``path`` (``.npz``: the boxes and flags) and ``path`` with suffix
-        ``.json`` (format tag, parameters, key, checksum, regions, sizes).
-        Both are written through a temporary file and a rename."""
-        from ..records import write_json_atomic
+        ``.json`` (format tag, parameters, key, code version, checksum, regions,
+        sizes). Both are written through a temporary file and a rename.
+
+        Raises
+        ------
+        OutputError
+            naming ``path`` (not the temporary file, which is removed) when
+            it cannot be written, e.g. on a full disk, or is a symbolic link.
+        """
+        from ..records import make_dir, refuse_link, write_json_atomic
 
         path = Path(path).with_suffix(".npz")
-        path.parent.mkdir(parents=True, exist_ok=True)
+        make_dir(path.parent)
+        refuse_link(path)
+        refuse_link(path.with_suffix(".json"))
         tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
         rel = self.relation
-        np.savez(tmp, first=rel.first, sizes=rel.sizes, leaves=rel.leaves)
-        os.replace(tmp, path)
+        try:
+            with open(tmp, "xb") as fh:
+                np.savez(fh, first=rel.first, sizes=rel.sizes, leaves=rel.leaves)
+                fh.flush()
+            os.replace(tmp, path)
+        except BaseException as exc:
+            tmp.unlink(missing_ok=True)
+            if isinstance(exc, OSError):
+                from ..errors import OutputError
+
+                raise OutputError(f"{path}: cannot write file: {exc.strerror or exc}") from None
+            raise
         meta = {
             "format": FORMAT_TAG,
             "tltcheck": _version(),
+            "code": code_version(self.model),
+            **({"cache_key": cache_key} if cache_key else {}),
             "key": self.key,
             "params": self.params(),
             "checksum": _checksum(rel.first, rel.sizes, rel.leaves),
@@ -249,7 +385,11 @@ class Abstraction:
             "summary": {"cells": self.n_cells, "inputs": len(self.inputs), "transitions": self.n_transitions},
             "info": self.info,
         }
-        write_json_atomic(path.with_suffix(".json"), meta)
+        try:
+            write_json_atomic(path.with_suffix(".json"), meta)
+        except BaseException:
+            path.unlink(missing_ok=True)  # arrays without their sidecar are no entry
+            raise
         return path
 
     @classmethod
@@ -267,8 +407,8 @@ class Abstraction:
         mpath = path.with_suffix(".json")
         try:
             meta = json.loads(mpath.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError) as exc:
-            raise ScenarioError(f"{mpath}: cannot read abstraction metadata: {exc}") from None
+        except (OSError, ValueError, RecursionError) as exc:  # ValueError: not UTF-8, not JSON
+            raise ScenarioError(f"{mpath}: cannot read abstraction metadata: {type(exc).__name__}: {exc}") from None
         if not isinstance(meta, dict) or meta.get("format") != FORMAT_TAG:
             raise ScenarioError(f"{mpath}: field 'format': expected {FORMAT_TAG!r}")
         params = meta.get("params", {})
@@ -276,11 +416,15 @@ class Abstraction:
             raise ScenarioError(f"{mpath}: field 'key' does not match the parameters")
         if expect_key is not None and meta["key"] != expect_key:
             raise ScenarioError(f"{mpath}: abstraction key {meta['key'][:12]} differs from the expected {expect_key[:12]}")
+        import zipfile
+        import zlib
+
         try:
-            with np.load(path) as z:
+            with np.load(path, allow_pickle=False) as z:
                 first, sizes, leaves = z["first"], z["sizes"], z["leaves"]
-        except (OSError, KeyError, ValueError) as exc:
-            raise ScenarioError(f"{path}: cannot read abstraction arrays: {exc}") from None
+        except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
+            # a truncated, empty or bit-flipped file (zipfile raises BadZipFile or EOFError)
+            raise ScenarioError(f"{path}: cannot read abstraction arrays: {type(exc).__name__}: {exc}") from None
         if verify and _checksum(first, sizes, leaves) != meta.get("checksum"):
             raise ScenarioError(f"{path}: the arrays do not match the checksum in {mpath.name}")
         model = get_model(params["model"]["name"], **params["model"]["params"])
@@ -322,18 +466,38 @@ def cached_transitions(model: Model, grid: Grid, inputs: InputSet, disturbance=N
     """Load the abstraction with these parameters from the cache, or build
     and store it. Returns ``(abstraction, loaded_from_cache)``.
 
-    The cache is keyed by the content hash of the transition parameters
-    only; regions are recomputed on every load (they are cheap), so changing
-    a label never rebuilds the transitions.
+    The cache is keyed by the content hash of the transition parameters and
+    of the code that computes them (:func:`cache_key`, :func:`code_version`);
+    regions are recomputed on every load (they are cheap), so changing a
+    label never rebuilds the transitions. A damaged entry is rebuilt, and a
+    cache that cannot be read or written is skipped, each with a
+    :class:`CacheWarning` naming the file or directory.
     """
-    key = params_key(transition_params(model, grid, inputs, disturbance, measurement_error))
-    directory = Path(directory) if directory is not None else cache_dir()
-    path = directory / f"{key[:24]}.npz"
-    if use_cache and path.exists() and path.with_suffix(".json").exists():
+    from ..errors import OutputError
+
+    params = transition_params(model, grid, inputs, disturbance, measurement_error)
+    key = params_key(params)
+    code = code_version(model)
+    ckey = cache_key(params, code)
+    if use_cache:
+        directory = Path(directory) if directory is not None else cache_dir()
+    path = directory / f"{ckey[:24]}.npz" if use_cache else None
+    try:
+        present = path is not None and (path.exists() or path.with_suffix(".json").exists())
+    except OSError as exc:  # e.g. a cache directory that cannot be searched
+        _cache_warn(f"cannot read the cache {directory} ({exc.strerror or exc}); going on without it "
+                    "(set TLTCHECK_CACHE_DIR to a usable directory, or pass --no-cache)")
+        present, path = False, None
+    if present:
+        ab = None
         try:
             ab = Abstraction.load(path, expect_key=key)
-        except ScenarioError:
-            ab = None  # a corrupt or foreign entry: rebuild and overwrite it
+            got = json.loads(path.with_suffix(".json").read_text(encoding="utf-8")).get("code")
+            if got != code:
+                raise ScenarioError(f"{path.with_suffix('.json')}: built by other code ({got}, now {code})")
+        except ScenarioError as exc:
+            ab = None
+            _cache_warn(f"{exc}: a damaged cache entry; the abstraction is rebuilt and the entry replaced")
         if ab is not None:
             ab = ab.with_regions(regions or {})
             ab.label_tolerance = float(label_tolerance)
@@ -341,6 +505,10 @@ def cached_transitions(model: Model, grid: Grid, inputs: InputSet, disturbance=N
             return ab, True
     ab = Abstraction.build(model, grid, inputs, disturbance, measurement_error, regions, label_tolerance,
                            name, progress=progress)
-    if use_cache:
-        ab.save(path)
+    if path is not None:
+        try:
+            ab.save(path, cache_key=ckey)
+        except OutputError as exc:
+            _cache_warn(f"cannot store the abstraction in the cache {directory} ({exc}); going on without it "
+                        "(set TLTCHECK_CACHE_DIR to a writable directory, or pass --no-cache)")
     return ab, False

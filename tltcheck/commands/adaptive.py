@@ -4,7 +4,9 @@ Writes to ``reports/<scenario>/``: ``runs.jsonl`` (one record per
 realization, appended as each finishes; a run that is interrupted and
 started again with the same scenario, realizations, seed and step budget keeps the
 realizations already finished and runs only the others, ``--fresh`` starts
-over), ``run.json`` (what those records were computed from), ``summary.json`` (counts, where
+over; the directory is written by one run at a time and every record carries
+the run's fingerprint, as for campaigns: docs/limits.md §4), ``run.json``
+(what those records were computed from), ``summary.json`` (counts, where
 regions were first sensed and manoeuvres started, the task sequence, and
 with ``--verify`` the exact check of the adaptive closed loop on the
 abstraction), and the figures ``trajectories.png`` (all realizations, Fig.
@@ -38,30 +40,33 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def _fingerprint(spec, ab, n: int, seed: int, steps: int) -> str:
-    """Hash of everything the realizations' records depend on."""
+#: What ``--fresh`` removes besides the records and run.json: the files a run writes.
+RUN_OWNED = ("summary.json", "trajectories.png", "realization0.png", "tasks.png", "figures.html")
+
+
+def _fingerprint(spec, n: int, seed: int, steps: int) -> str:
+    """Hash of everything the realizations' records depend on: the scenario files'
+    bytes, the realizations, seed and step budget, and (through
+    :func:`~tltcheck.harness.runner.job_fingerprint`) tltcheck's source and Spot."""
     import hashlib
 
-    from .. import __version__
+    from ..harness.runner import job_fingerprint
 
-    h = hashlib.sha256()
+    files = {}
     for src in (spec.source, spec.scenario.source):
         try:
-            h.update(Path(src).read_bytes())
+            files[str(Path(src).name)] = hashlib.sha256(Path(src).read_bytes()).hexdigest()
         except OSError:
-            h.update(str(src).encode())
-    h.update(json.dumps({"key": ab.key, "realizations": n, "seed": seed, "steps": steps, "run": spec.run, "version": __version__},
-                        sort_keys=True, default=str).encode())
-    return h.hexdigest()[:16]
+            files[str(src)] = None
+    return job_fingerprint({"run": {"files": files, "realizations": n, "seed": seed, "steps": steps,
+                                    "run": spec.run}})
 
 
 def run(args) -> int:
-    import numpy as np
-    from tqdm import tqdm
-
-    from ..harness.casestudy import load_adaptive, realization, regions_visited, resolve_adaptive, verify
+    from ..harness.casestudy import load_adaptive, resolve_adaptive
+    from ..harness.runner import ResultsStore
     from ..errors import InvalidArgument
-    from ..records import append_jsonl, machine_info, make_dir, write_json_atomic
+    from ..records import refuse_link
 
     spec = load_adaptive(resolve_adaptive(args.scenario))
     n = args.realizations if args.realizations is not None else spec.run.get("realizations", 1)
@@ -70,27 +75,31 @@ def run(args) -> int:
     if n < 1 or steps < 1 or seed < 0:
         raise InvalidArgument("--realizations and --steps must be at least 1, --seed at least 0")
     out = Path(args.out_dir) if args.out_dir else Path("reports") / spec.name
-    make_dir(out)
+    # the same store as campaigns and comparisons (docs/limits.md §4): one writer, fingerprinted
+    # records, a resume that keeps exactly the finished realizations of this very run
+    store = ResultsStore(out, "run.json", _fingerprint(spec, n, seed, steps), spec.source, owned=RUN_OWNED,
+                         results_name="runs.jsonl")
+    with store:
+        done = store.open({"format": "tltcheck.adaptive-run-progress/1", "scenario": spec.name,
+                           "source": spec.source, "realizations": n, "seed": seed, "steps": steps},
+                          fresh=args.fresh)
+        for name in RUN_OWNED:  # before the work, not after it: no output goes through a link
+            refuse_link(out / name)
+        return _run_locked(args, spec, store, done, n, seed, steps, out)
+
+
+def _run_locked(args, spec, store, done, n, seed, steps, out) -> int:
+    import numpy as np
+    from tqdm import tqdm
+
+    from ..harness.casestudy import realization, regions_visited, verify
+    from ..records import machine_info, write_json_atomic
+
     t0 = time.perf_counter()
     ab, ctl = spec.build(use_cache=not args.no_cache, progress=None)
     t_build = time.perf_counter() - t0
     c0 = int(ab.quantize(np.asarray([spec.x0]))[0])
     root0 = bool(ctl.env(ctl._root_env_known(), None).builder.node(ctl.formula).set[c0])
-    from ..harness.campaign import read_results
-
-    jsonl = out / "runs.jsonl"
-    meta = out / "run.json"
-    fp = _fingerprint(spec, ab, n, seed, steps)
-    try:
-        old = json.loads(meta.read_text()) if meta.exists() else {}
-    except (OSError, ValueError):
-        old = {}
-    if args.fresh or not isinstance(old, dict) or old.get("fingerprint") != fp:
-        jsonl.unlink(missing_ok=True)  # records of another scenario, seed or budget
-    write_json_atomic(meta, {"format": "tltcheck.adaptive-run-progress/1", "scenario": spec.name,
-                             "source": spec.source, "realizations": n, "seed": seed, "steps": steps,
-                             "fingerprint": fp})
-    done = read_results(jsonl, repair=True)  # keyed by "index" (= the realization); a torn last line is cut
     done = {i: r for i, r in done.items() if 0 <= i < n}
     if done:  # say so: a rerun reuses the realizations already finished
         print(f"run {spec.name}: resuming: {len(done)} of {n} done" if len(done) < n else
@@ -107,7 +116,7 @@ def run(args) -> int:
             rec = realization(ab, ctl, spec.x0, steps, seed + i, stop_when, spec.run.get("nominal_input"),
                               spec.run.get("disturbance", "uniform"))
             rec["visited"] = regions_visited(ab, rec, avoid)
-            append_jsonl(jsonl, {"index": i, "realization": i, **rec})
+            store.append({"index": i, "realization": i, **rec})
         summary_runs.append({k: rec[k] for k in ("seed", "stop", "steps", "reached", "visited", "deviations")}
                             | {"events": [{k: e[k] for k in e if k != "task"} for e in rec["events"]]})
         if i < 100:  # the figures draw at most 100 realizations (the paper's Fig. 10)
@@ -148,9 +157,10 @@ def run(args) -> int:
                                    "certified": c0 in res.certified_states, "stats": res.stats,
                                    "seconds": round(time.perf_counter() - t1, 3),
                                    "witness": None if c0 in res.certified_states else res.witness_record(c0)}
-    write_json_atomic(out / "summary.json", summary)
-    if not args.no_figures:
-        _figures(spec, ab, records, out)
+    if args.no_figures:
+        write_json_atomic(out / "summary.json", summary)
+    else:  # the summary and the figures are one set, replaced as a unit
+        _figures(spec, ab, records, out, {out / "summary.json": json.dumps(summary, indent=1) + "\n"})
     if args.json:
         print(json.dumps(summary))
         return 0
@@ -191,8 +201,10 @@ def format_run_summary(summary: dict, out: Path, figures: bool = True) -> str:
     return "\n".join(lines)
 
 
-def _figures(spec, ab, records, out) -> None:
-    """trajectories.png (Fig. 10), realization0.png (Fig. 9) and tasks.png; see docs/adaptive.md."""
+def _figures(spec, ab, records, out, also: dict | None = None) -> None:
+    """trajectories.png (Fig. 10), realization0.png (Fig. 9), tasks.png and figures.html
+    (see docs/adaptive.md), with the files ``also`` (path -> text), written as one set:
+    each rendered in memory first, so that a failure (a full disk) leaves the old set whole."""
     import matplotlib.pyplot as plt
     import numpy as np
 
@@ -228,7 +240,7 @@ def _figures(spec, ab, records, out) -> None:
     workspace(ax, records, f"{spec.name}: state trajectories of {len(records)} realizations, coloured by task"
               + ("; stars: where realization 0 sensed a region" if sensed else "") + note)
     F.task_key(fig, phases)
-    F.save(fig, out / "trajectories.png")
+    pngs = {"trajectories": F.png_bytes(fig)}
     r0 = records[0]
     k = ab.inputs.points.shape[1]
     fig, axes = plt.subplots(1 + k, 1, figsize=(width, ws_height + 2.4 * k), layout="constrained",
@@ -242,14 +254,14 @@ def _figures(spec, ab, records, out) -> None:
         F.plot_inputs(r0, ab.inputs.points, i, lo[i], hi[i], ax=axes[1 + i], label=lab)
         axes[1 + i].set_title(f"({chr(ord('b') + i)}) input {lab} of realization 0", fontsize=11)
     F.task_key(fig, phases)
-    F.save(fig, out / "realization0.png")
+    pngs["realization0"] = F.png_bytes(fig)
     fig, ax = plt.subplots(figsize=(width, 1.2 + 0.45 * len(phases)), layout="constrained")
     F.plot_tasks(r0, ax=ax, phases=phases)
     ax.set_title(f"{spec.name}: the task φ_k along realization 0 ({', '.join(phi_key(i) for i in range(len(phases)))})",
                  fontsize=11)
     F.task_key(fig, phases)
-    F.save(fig, out / "tasks.png")
-    from ..records import write_text_atomic
+    pngs["tasks"] = F.png_bytes(fig)
+    from ..records import write_files_atomic
 
-    write_text_atomic(out / "figures.html", F.case_study_page(f"tltcheck run {spec.name}", out,
-                                                              [spec.description] if spec.description else []))
+    page = F.case_study_page(f"tltcheck run {spec.name}", out, [spec.description] if spec.description else [], pngs)
+    write_files_atomic({**(also or {}), **{out / f"{k}.png": v for k, v in pngs.items()}, out / "figures.html": page})

@@ -37,6 +37,7 @@ Examples
 
 from __future__ import annotations
 
+import math
 import os
 import time
 from dataclasses import dataclass, field
@@ -45,7 +46,7 @@ from typing import Any
 import numpy as np
 import spot  # spot before buddy: spottl ships buddy inside the spot package
 
-from ..errors import InvalidArgument, SizeLimitError
+from ..errors import EnvironmentSettingError, InvalidArgument, SizeLimitError
 from ..logic import canonical_text, parse
 from ..system import CTS
 from .arena import GameArena, arena_bytes_estimate, arena_hoa, build_game, _arena_by_new_edge
@@ -73,14 +74,35 @@ SOLVERS = ("ours", "spot")
 DEFAULT_MEMORY_LIMIT_GB = 8.0
 
 
+#: The largest ceiling accepted (a petabyte): beyond it a value is a typo, and ``1e400`` overflows to inf.
+MAX_MEMORY_LIMIT_GB = 1e6
+
+
 def memory_limit_bytes(limit_gb: float | None = None) -> int:
-    """The memory ceiling in bytes: ``limit_gb``, else ``$TLTCHECK_MEMORY_LIMIT_GB``, else 8 GB."""
+    """The memory ceiling in bytes: ``limit_gb``, else ``$TLTCHECK_MEMORY_LIMIT_GB``, else 8 GB.
+
+    Raises
+    ------
+    EnvironmentSettingError
+        if the variable is not a positive, finite number of gigabytes up to
+        :data:`MAX_MEMORY_LIMIT_GB` (``nan``, ``inf``, ``1e400``, ``-1``, ``0``).
+
+    Examples
+    --------
+    >>> memory_limit_bytes(2.5)
+    2500000000
+    """
     if limit_gb is None:
         env = os.environ.get("TLTCHECK_MEMORY_LIMIT_GB")
+        if not env:
+            return int(DEFAULT_MEMORY_LIMIT_GB * 1e9)
         try:
-            limit_gb = float(env) if env else DEFAULT_MEMORY_LIMIT_GB
+            limit_gb = float(env)
         except ValueError:
-            raise InvalidArgument(f"TLTCHECK_MEMORY_LIMIT_GB must be a number of gigabytes, not {env!r}") from None
+            limit_gb = math.nan
+        if not 0 < limit_gb <= MAX_MEMORY_LIMIT_GB:  # also refuses nan
+            raise EnvironmentSettingError(f"TLTCHECK_MEMORY_LIMIT_GB={env!r}: must be a positive number of "
+                                          f"gigabytes, at most {MAX_MEMORY_LIMIT_GB:g}")
     return int(limit_gb * 1e9)
 
 

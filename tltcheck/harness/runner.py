@@ -56,9 +56,10 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
-from ..errors import InvalidArgument, OutputError, ScenarioError, TltcheckError
+from ..errors import EnvironmentSettingError, InvalidArgument, OutputError, ScenarioError, TltcheckError
 from ..limits import die_with_parent, limit_memory
-from ..records import MEASURED_FIELDS, append_jsonl, make_dir, read_data_file, strip_measurements, write_json_atomic
+from ..records import (MEASURED_FIELDS, append_jsonl, make_dir, open_no_follow, read_data_file, refuse_link,
+                       strip_measurements, write_json_atomic)
 
 __all__ = [
     "CaseTimeout",
@@ -183,11 +184,36 @@ def run_guarded(job: Any, index: int, payload: Any, on_start: Callable[[dict], N
     except Exception as exc:
         rec, extra = {"index": int(index), "status": "error", **desc}, {
             "error": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc(limit=6)[-2000:]}
+        if from_environment(exc):
+            extra["cause"] = "environment"
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
     rec.update(extra)
     rec["seconds"] = round(time.perf_counter() - t0, 4)
     return rec
+
+
+def from_environment(exc: BaseException) -> bool:
+    """Whether a case's error comes from where it ran, not from the case: a bad
+    environment variable, or a file the case could not write (a full disk). Such a
+    record is kept but does not count as done: a resume runs the case again."""
+    return isinstance(exc, (EnvironmentSettingError, OSError))
+
+
+def check_environment() -> None:
+    """Refuse, in the parent and before the first case, an environment variable that would
+    make every case fail (``TLTCHECK_MEMORY_LIMIT_GB``, the size limits): one line, no records."""
+    from ..exact.game import memory_limit_bytes
+    from ..limits import LIMITS, limit
+
+    memory_limit_bytes()
+    for name in LIMITS:
+        limit(name)
+
+
+def superseded(rec: Mapping) -> bool:
+    """A record that a later record of its index replaces (an error caused by the environment)."""
+    return rec.get("cause") == "environment"
 
 
 def _case_main(conn, snapshot: dict, index: int, payload: Any, server_pid: int) -> None:
@@ -398,7 +424,8 @@ def run_dask(job: Any, indices: Sequence[int], on_result: Callable[[dict], None]
 
 # ----------------------------------------------------------------- results
 def read_results(path: str | Path, repair: bool = False) -> dict[int, dict]:
-    """The finished cases of a results file, by index (an index written twice keeps its first record).
+    """The finished cases of a results file, by index (an index written twice keeps its first
+    record, unless that one is :func:`superseded`: then the next one).
 
     Only a torn *last* line (no newline: a kill in mid-write) is ignored, and
     with ``repair`` cut off. Any other line that is not a record is a
@@ -444,13 +471,16 @@ def read_results(path: str | Path, repair: bool = False) -> dict[int, dict]:
             msg = str(exc)[:80] if not isinstance(exc, KeyError) else "no field 'index'"
             raise ScenarioError(f"{path}: line {lineno}: not a result record ({msg}); nothing was changed: "
                                 "repair or delete that line, or start over with --fresh") from None
-        out.setdefault(idx, rec)
+        if idx not in out or superseded(out[idx]):
+            out[idx] = rec
         pos = nl + 1
     if repair and torn_at is not None:
-        with open(path, "r+b") as fh:
-            fh.truncate(torn_at)
-            fh.flush()
-            os.fsync(fh.fileno())
+        fd = open_no_follow(path, os.O_WRONLY)  # never cut a file a link points to
+        try:
+            os.ftruncate(fd, torn_at)
+            os.fsync(fd)
+        finally:
+            os.close(fd)
     return out
 
 
@@ -461,7 +491,9 @@ def canonical_results(path: str | Path) -> bytes:
 
 
 def job_fingerprint(content: Any) -> str:
-    """Hash of what decides a job's records: its configuration, the tltcheck version and the Spot version.
+    """Hash of what decides a job's records: its configuration, the tltcheck version, a hash of
+    tltcheck's own source (:func:`~tltcheck.provenance.source_hash`: an edit between releases, or in
+    an editable install, changes it too) and the Spot version.
 
     Examples
     --------
@@ -471,18 +503,23 @@ def job_fingerprint(content: Any) -> str:
     import spot
 
     from .. import __version__
+    from ..provenance import source_hash
 
-    d = {"content": content, "tltcheck": __version__, "spot": spot.version()}
+    d = {"content": content, "tltcheck": __version__, "source": source_hash(), "spot": spot.version()}
     return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
 class ResultsStore:
     """An output directory owned by one run: lock, metadata, fingerprinted records.
 
-    ``meta_name`` is the metadata file (``campaign.json``, ``compare.json``),
-    ``fingerprint`` the job's :func:`job_fingerprint`, ``source`` the
-    configuration file (for messages), ``owned`` the glob patterns
-    (relative to ``directory``) that ``fresh`` removes besides the results.
+    ``meta_name`` is the metadata file (``campaign.json``, ``compare.json``,
+    ``run.json``), ``fingerprint`` the job's :func:`job_fingerprint`, ``source``
+    the configuration file (for messages), ``owned`` the glob patterns
+    (relative to ``directory``) that ``fresh`` removes besides the results,
+    ``results_name`` the results file (``results.jsonl``; ``runs.jsonl`` for
+    ``tltcheck run``). Neither the results nor the metadata file is ever
+    opened through a symbolic link. Records of errors caused by the
+    environment (:func:`from_environment`) are not returned as done.
 
     Examples
     --------
@@ -499,17 +536,17 @@ class ResultsStore:
     ...     st.open({"format": "x"})
     Traceback (most recent call last):
     ...
-    tltcheck.errors.ScenarioError: <doc>: ...results.jsonl holds 1 record(s) of another configuration or version (fingerprint f1, now f2); use --fresh to start over, or another output directory
+    tltcheck.errors.ScenarioError: <doc>: ...results.jsonl holds 1 record(s) of another configuration or version (of the job, of tltcheck's code or of Spot: fingerprint f1, now f2); use --fresh to start over, or another output directory
     """
 
     RESULTS = "results.jsonl"
     LOCK = ".lock"
 
     def __init__(self, directory: str | Path, meta_name: str, fingerprint: str, source: str,
-                 owned: Sequence[str] = ()):
+                 owned: Sequence[str] = (), results_name: str | None = None):
         self.directory = Path(directory)
         self.meta_path = self.directory / meta_name
-        self.results_path = self.directory / self.RESULTS
+        self.results_path = self.directory / (results_name or self.RESULTS)
         self.fingerprint = fingerprint
         self.source = source
         self.owned = tuple(owned)
@@ -542,6 +579,8 @@ class ResultsStore:
         """Check (or, with ``fresh``, clear) the directory, write ``meta``; the finished records."""
         if self._lock is None:
             raise RuntimeError("ResultsStore.open outside its `with` block")
+        for p in (self.results_path, self.meta_path):
+            refuse_link(p)  # before anything is read, cut or removed
         if fresh:
             for p in [self.results_path, self.meta_path]:
                 p.unlink(missing_ok=True)
@@ -559,8 +598,14 @@ class ResultsStore:
         if foreign:
             other = foreign[0].get("fingerprint")
             raise ScenarioError(f"{self.source}: {self.results_path} holds {len(foreign)} record(s) of another "
-                                f"configuration or version (fingerprint {other}, now {self.fingerprint}); "
+                                f"configuration or version (of the job, of tltcheck's code or of Spot: fingerprint {other}, "
+                                f"now {self.fingerprint}); "
                                 "use --fresh to start over, or another output directory")
+        again = sorted(i for i, r in done.items() if superseded(r))
+        if again:
+            print(f"{self.source}: {len(again)} record(s) of errors caused by the environment (field 'cause'), "
+                  f"e.g. case {again[0]}, are run again", file=sys.stderr)
+            done = {i: r for i, r in done.items() if not superseded(r)}
         write_json_atomic(self.meta_path, {**meta, "fingerprint": self.fingerprint})
         return done
 
@@ -582,6 +627,7 @@ def run_and_record(job: Any, store: ResultsStore, todo: Iterable[int], done: dic
     killed run keeps everything finished. ``done`` is updated in place; a
     progress bar shows how many records ``counts`` flags (failures,
     over-claims). Shared by campaigns and comparisons; returns that count."""
+    check_environment()
     count = sum(1 for r in done.values() if counts(r))
     todo = list(todo) if scheduler else todo
     if done:  # a rerun says that it reuses earlier records (--fresh starts over)

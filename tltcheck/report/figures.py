@@ -50,7 +50,7 @@ from matplotlib.patches import Patch, Rectangle  # noqa: E402
 from .fmt import OKABE_ITO, phi_key  # noqa: E402
 
 __all__ = ["plot_workspace", "plot_trajectories", "plot_inputs", "plot_tasks", "task_order", "task_key", "save",
-           "figure_page", "case_study_page", "CASE_STUDY_FIGURES", "PHASE_COLOURS", "CONTROL_SET_COLOUR"]
+           "figure_page", "case_study_page", "png_bytes", "CASE_STUDY_FIGURES", "PHASE_COLOURS", "CONTROL_SET_COLOUR"]
 
 #: Region fills (Okabe–Ito without the blues, which the trajectories use).
 _REGION_COLOURS = [OKABE_ITO[i] for i in (5, 2, 0, 6, 3, 1)] + ["#999999", "#000000"]
@@ -229,13 +229,29 @@ def task_key(fig, phases: Sequence[str], width: int = 150, fontsize: float = 8.5
     fig.text(0.01, 0.0, "\n".join(lines), ha="left", va="top", fontsize=fontsize, family="DejaVu Sans Mono")
 
 
-def save(fig_or_ax, path: str | Path, dpi: int = 110) -> Path:
-    """Write the figure of ``fig_or_ax`` to ``path`` (tight: nothing outside the canvas is cut) and close it."""
+def png_bytes(fig_or_ax, dpi: int = 110) -> bytes:
+    """The figure of ``fig_or_ax`` as PNG bytes (tight: nothing outside the canvas is cut); closes it."""
+    import io
+
     fig = fig_or_ax.figure if hasattr(fig_or_ax, "figure") and not hasattr(fig_or_ax, "savefig") else fig_or_ax
+    buf = io.BytesIO()
+    try:
+        fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight", pad_inches=0.15)
+    finally:
+        plt.close(fig)
+    return buf.getvalue()
+
+
+def save(fig_or_ax, path: str | Path, dpi: int = 110) -> Path:
+    """Write the figure of ``fig_or_ax`` to ``path`` and close it: rendered in memory, then
+    written through a temporary file and a rename, never through a symbolic link
+    (:func:`~tltcheck.records.write_text_atomic`). A set of figures that belong
+    together is written with :func:`png_bytes` and
+    :func:`~tltcheck.records.write_files_atomic` instead."""
+    from ..records import write_text_atomic
+
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=dpi, bbox_inches="tight", pad_inches=0.15)
-    plt.close(fig)
+    write_text_atomic(path, png_bytes(fig_or_ax, dpi))
     return path
 
 
@@ -271,8 +287,12 @@ CASE_STUDY_FIGURES = (
 )
 
 
-def case_study_page(title: str, directory: str | Path, notes: Sequence[str] = ()) -> str:
-    """The :func:`figure_page` of the case-study figures in ``directory`` (those that exist)."""
+def case_study_page(title: str, directory: str | Path, notes: Sequence[str] = (),
+                    pngs: Mapping[str, bytes] | None = None) -> str:
+    """The :func:`figure_page` of the case-study figures: ``pngs`` (name without
+    ``.png`` -> bytes) when given, else those in ``directory`` that exist."""
     d = Path(directory)
-    figs = [(cap, (d / f"{n}.png").read_bytes()) for n, cap in CASE_STUDY_FIGURES if (d / f"{n}.png").exists()]
+    if pngs is None:
+        pngs = {n: (d / f"{n}.png").read_bytes() for n, _ in CASE_STUDY_FIGURES if (d / f"{n}.png").exists()}
+    figs = [(cap, pngs[n]) for n, cap in CASE_STUDY_FIGURES if n in pngs]
     return figure_page(title, figs, notes)

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Iterable
 
 from ..errors import ScenarioError
+from ..harness.runner import superseded
 
 __all__ = ["load_results"]
 
@@ -42,7 +43,7 @@ def load_results(paths: Iterable[str | Path]) -> list[dict]:
         if path.resolve() in seen_files:  # the same file named twice is read once
             continue
         seen_files.add(path.resolve())
-        seen_index: set = set()
+        seen_index: dict = {}
         try:
             lines = path.read_bytes().split(b"\n")
         except OSError as exc:
@@ -61,9 +62,13 @@ def load_results(paths: Iterable[str | Path]) -> list[dict]:
             if not isinstance(rec, dict) or "index" not in rec or "status" not in rec:
                 raise ScenarioError(f"{path}: line {n}: field 'index'/'status': not a result record")
             key = json.dumps(rec["index"])
-            if key in seen_index:  # written twice (two runs at once, before the lock): counted once
-                continue
-            seen_index.add(key)
+            if key in seen_index:
+                # written twice (two runs at once, before the lock): counted once, the first record,
+                # unless that one was an error caused by the environment, which a resume runs again
+                if not superseded(seen_index[key]):
+                    continue
+                out.remove(seen_index[key])
+            seen_index[key] = rec
             rec["_source"] = str(path)
             rec["_line"] = n
             rec["_kind"] = "compare" if "runs" in rec or "system_kind" in rec else "campaign"
