@@ -314,7 +314,7 @@ class CampaignConfig:
         if self.rules != [DEFAULT_RULES]:
             # absent means paper alone: a campaign of the method under test keeps its fingerprint
             d["rules"] = self.rules
-            d["rule_sets"] = [rule_set(r).describe() for r in self.rules]
+            d["rule_sets"] = [rule_set(_rule_entry(r)[0]).describe() for r in self.rules]
         return to_jsonable(d)
 
     @classmethod
@@ -401,18 +401,53 @@ def _system_summary(s: CTS) -> dict:
             "deadlocks": int(len(s.deadlocks()))}
 
 
-def _rule_names(source: str, field: str, v: Any) -> list[str]:
-    """A validated list of rule-set names (each resolves: a registered name or ``module:attribute``)."""
-    if not isinstance(v, list) or not v or not all(isinstance(s, str) for s in v):
+def _rule_names(source: str, field: str, v: Any) -> list:
+    """A validated list of rule sets: names (a registered name or ``module:attribute``), or
+    tables ``{name = ..., until = [...], selection = [...]}`` that restrict the variants
+    that rule set runs (the campaign's axes otherwise)."""
+    if not isinstance(v, list) or not v:
         raise _fail(source, field, f"must be a non-empty list of rule-set names, got {v!r}")
-    if len(set(v)) != len(v):
-        raise _fail(source, field, "names must not repeat")
-    for name in v:
+    out: list = []
+    names: list[str] = []
+    for j, item in enumerate(v):
+        where = f"{field}[{j}]"
+        if isinstance(item, Mapping):
+            extra = set(item) - {"name", "until", "selection"}
+            if extra:
+                raise _fail(source, f"{where}.{sorted(extra)[0]}", "unknown field (known: name, selection, until)")
+            name = item.get("name")
+            for key in ("until", "selection"):
+                if key in item and (not isinstance(item[key], list) or not item[key]
+                                    or not all(isinstance(s, str) for s in item[key])):
+                    raise _fail(source, f"{where}.{key}", f"must be a non-empty list of names, got {item[key]!r}")
+            entry: Any = {k: (list(item[k]) if k != "name" else item[k]) for k in item}
+        else:
+            name, entry = item, item
+        if not isinstance(name, str) or not name:
+            raise _fail(source, where, f"must be a rule-set name or a table with a name, got {item!r}")
         try:
-            rule_set(name)
+            rs = rule_set(name)
         except InvalidArgument as exc:
-            raise _fail(source, field, str(exc)) from None
-    return list(v)
+            raise _fail(source, where, str(exc)) from None
+        if isinstance(entry, dict):
+            bad = [u for u in entry.get("until", []) if u not in (rs.PARAMS.get("until") or ())]
+            if bad:
+                raise _fail(source, f"{where}.until", f"rule set {name!r} has no until variant {bad[0]!r}")
+            bad = [s for s in entry.get("selection", []) if s not in rs.SELECTIONS]
+            if bad:
+                raise _fail(source, f"{where}.selection", f"rule set {name!r} does not support the selection {bad[0]!r}")
+        names.append(name)
+        out.append(entry)
+    if len(set(names)) != len(names):
+        raise _fail(source, field, "names must not repeat")
+    return out
+
+
+def _rule_entry(entry: Any) -> tuple[str, dict]:
+    """``(name, restriction)`` of a ``rules`` entry (a name, or a table)."""
+    if isinstance(entry, Mapping):
+        return entry["name"], {k: v for k, v in entry.items() if k != "name"}
+    return entry, {}
 
 
 def rule_variants(rules: str, until: Sequence[str], selection: Sequence[str]) -> list[tuple[str | None, str]]:
@@ -430,11 +465,14 @@ def rule_variants(rules: str, until: Sequence[str], selection: Sequence[str]) ->
 
 def _runs(cfg: CampaignConfig) -> list[tuple[str, str | None, str | None, str | None]]:
     out: list[tuple[str, str | None, str | None, str | None]] = []
-    for r in cfg.rules:
+    for entry in cfg.rules:
+        r, only = _rule_entry(entry)
         tag = None if r == DEFAULT_RULES else r  # paper's records name no rule set: they never change
+        until, selection = only.get("until", cfg.until), only.get("selection", cfg.selection)
         for p in cfg.properties:
             if PROPERTIES[p].per_controller:
-                pairs = cfg.controller_runs if tag is None else rule_variants(r, cfg.until, cfg.selection)
+                pairs = ([(u, s) for u in until for s in selection] if tag is None and not only
+                         else rule_variants(r, until, selection))
                 out.extend((p, u, s, tag) for u, s in pairs)
             else:
                 out.append((p, None, None, tag))
