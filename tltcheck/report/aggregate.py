@@ -74,17 +74,20 @@ def _size_key(rec: dict, wit_len: int) -> tuple:
 
 
 def _variant(r: dict) -> str:
-    return f"{r['until']}/{r['selection']}" if r.get("until") else "-"
+    v = f"{r['until']}/{r['selection']}" if r.get("until") else "-"
+    # a rule set other than paper names itself (paper's labels never change)
+    return f"{r['rules']}:{v}" if r.get("rules") else v
 
 
-def replay_command(system_file: str, formula: str, until: str, selection: str) -> str:
+def replay_command(system_file: str, formula: str, until: str, selection: str, rules: str | None = None) -> str:
     """The shell commands that reproduce a comparison witness from the system saved as ``system_file``.
 
     >>> replay_command("system.json", "F a", "set", "any")
     "tltcheck check system.json --formula 'F a' --until set --selection any --witness-dir witness; tltcheck replay witness/witness-*.json"
     """
+    extra = f" --rules {shlex.quote(rules)}" if rules else ""
     return (f"tltcheck check {shlex.quote(system_file)} --formula {shlex.quote(formula)} --until {shlex.quote(until)} "
-            f"--selection {shlex.quote(selection)} --witness-dir witness; tltcheck replay witness/witness-*.json")
+            f"--selection {shlex.quote(selection)}{extra} --witness-dir witness; tltcheck replay witness/witness-*.json")
 
 
 def _campaign_cells(rec: dict) -> list[tuple[str, str, dict]]:
@@ -242,8 +245,13 @@ def build_report(records: Sequence[dict], *, sources: Sequence[str] = (), title:
                 wid = None
                 wlen = 0
                 if v != "sound":
-                    wid = f"{rid}-{v}"
-                    if v == "over-claims":
+                    wid = f"{rid}-{v}" + (f"-{run['rules']}" if run.get("rules") else "")
+                    if v == "over-claims" and run.get("rules"):
+                        ocr = rec["rule_sets"][run["rules"]]["over_claim"] or {}
+                        w = {"state": (ocr.get("states") or [None])[0], "states": ocr.get("states"),
+                             "run": run.get("witness")}
+                        shown = run
+                    elif v == "over-claims":
                         w = {"state": oc["state"], "states": oc["states"], "refutation": oc.get("refutation"),
                              "run": oc.get("closed_loop")}
                         shown = {k: oc.get("closed_loop", {}).get(k, run[k]) for k in ("until", "selection")}
@@ -261,7 +269,8 @@ def build_report(records: Sequence[dict], *, sources: Sequence[str] = (), title:
                         "system": rec.get("system"), "source": rec.get("source"), "variants": [], "detail": w,
                         "run_variant": _variant(shown), "system_inline": rec.get("system_inline"),
                         "sizes": rec.get("sizes"), "n_winning": nW, "n_root": rec["tree"]["n"],
-                        "replay": replay_command("system.json", rec["formula"], shown["until"], shown["selection"])
+                        "replay": replay_command("system.json", rec["formula"], shown["until"], shown["selection"],
+                                                 run.get("rules"))
                         if rec.get("system_inline") else None})
                 note(cell(cls, var), v, _size_key(rec, wlen), wid)
             if rec.get("layout") and "winning" in rec["exact"]:
@@ -298,6 +307,11 @@ def build_report(records: Sequence[dict], *, sources: Sequence[str] = (), title:
     ratios = [t["tree_s"] / t["game_s"] for t in timing if t["game_s"] > 0 and t["tree_s"] > 0]
     order = {c: i for i, c in enumerate(CLASS_ORDER)}
     n_camp = sum(statuses["campaign"].values())
+    from .rules import rule_matrix
+
+    # only when a rule set other than paper was judged: a report of the method under test is unchanged
+    matrix = rule_matrix(records)
+    extra = {"rule_sets": matrix} if matrix is not None else {}
     return {
         "format": REPORT_FORMAT,
         "title": title,
@@ -328,4 +342,5 @@ def build_report(records: Sequence[dict], *, sources: Sequence[str] = (), title:
             "seconds": quantiles(case_seconds), "seconds_values": [round(s, 4) for s in case_seconds],
             "worker_seconds": round(sum(case_seconds), 3),
             "cases_per_worker_second": round(len(case_seconds) / sum(case_seconds), 3) if sum(case_seconds) > 0 else None},
+        **extra,
     }

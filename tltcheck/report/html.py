@@ -217,6 +217,10 @@ def render_html(rep: Mapping) -> str:
     if rep.get("classes"):
         h += _findings(rep)
     h += _conservatism(rep)
+    if rep.get("rule_sets"):
+        from .rules import rules_html
+
+        h.append(rules_html(rep["rule_sets"]))
     if rep.get("timing"):
         h.append("<h2>Time</h2><div class='figs'>" + scatter(rep["timing"], [c for c in CLASS_ORDER])
                  + "</div><p class='small'>Below the dashed diagonal the tree is faster.</p>")

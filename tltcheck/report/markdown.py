@@ -72,6 +72,9 @@ def render_markdown(rep: Mapping) -> str:
                  for t in (tot.get(var, {}) for var in variants)]
         n_all = max((t.get("n", 0) for t in tot.values()), default=0)
         lines.append(f"| **total** | {num(n_all)} | " + " | ".join(cells) + " |")
+    from .rules import rules_markdown
+
+    lines += rules_markdown(rep.get("rule_sets"))
     camp = rep.get("campaign")
     if camp:
         lines += ["", f"Campaign: {num(camp['cases'])} cases ({counts_text(st.get('campaign', {}))}); "
