@@ -19,6 +19,9 @@ SCENARIO_HELP = "scenario file, or a built-in scenario by name (tltcheck corpus 
 NO_CACHE_HELP = "rebuild the abstraction instead of loading it from the cache (tltcheck cache info), and do not store it"
 
 
+from . import UNTIL_HELP, add_rules_argument, resolve_rules
+
+
 def register(sub) -> None:
     p = sub.add_parser("abstract", help="build (or load from the cache) a scenario's abstraction and print its size")
     p.add_argument("scenario", help=SCENARIO_HELP)
@@ -53,7 +56,8 @@ def register(sub) -> None:
                    help="which input of the control set the simulation applies (default: random)")
     p.add_argument("--disturbance", choices=SIM_DISTURBANCES, default="uniform",
                    help="how the disturbance is drawn from its box: uniform, its vertices, or zero (default: uniform)")
-    p.add_argument("--until", choices=UNTIL, default="set", help="TLT until variant (default: set)")
+    p.add_argument("--until", choices=UNTIL, default=None, help=UNTIL_HELP)
+    add_rules_argument(p)
     p.add_argument("--out", help="write the runs to this JSON file (default: reports/simulations/SCENARIO.json)")
     p.add_argument("--no-cache", action="store_true", help=NO_CACHE_HELP)
     p.add_argument("--json", action="store_true", help="print the summary as a JSON record")
@@ -208,7 +212,7 @@ def run_simulate(args) -> int:
     else:
         raise ScenarioError(f"{sc.source}: field 'specification.initial': none given (use --x0)")
     f = polarize(text, sc.regions_spec)
-    ctrl = TreeController(ab.system, f, until=args.until)
+    ctrl = TreeController(ab.system, f, rules=resolve_rules(args))
     runs = simulate_many(ab, ctrl, x0, realizations=args.realizations, seed=args.seed, steps=args.steps,
                          selection=args.selection, disturbance=args.disturbance)
     stops: dict[str, int] = {}
@@ -217,7 +221,8 @@ def run_simulate(args) -> int:
     out = Path(args.out) if args.out else Path("reports") / "simulations" / f"{sc.name}.json"
     head = {
         "scenario": sc.name, "formula": text, "polarized": str(f), "x0": x0, "seed": args.seed,
-        "selection": args.selection, "disturbance": args.disturbance, "until": args.until,
+        "selection": args.selection, "disturbance": args.disturbance, "until": ctrl.until,
+        **({"rules": ctrl.rule_set.describe()} if ctrl.rule_set.name != "paper" else {}),
         "in_root": bool(ctrl.root[ab.quantize([x0])[0]]), "stops": stops,
         "abstraction_violations": sum(len(r.abstraction_violations) for r in runs),
     }

@@ -23,6 +23,9 @@ import time
 from pathlib import Path
 
 
+from . import add_rules_argument
+
+
 def register(sub) -> None:
     p = sub.add_parser("run", help="simulate an adaptive case study (e.g. lane_change) and write its figures")
     p.add_argument("scenario", help="adaptive scenario file, or a built-in one by name (tltcheck corpus list --kind adaptive)")
@@ -37,6 +40,7 @@ def register(sub) -> None:
                    help="rebuild the abstraction instead of loading it from the cache (tltcheck cache info)")
     p.add_argument("--json", action="store_true", help="print the summary record (summary.json) instead of text")
     p.add_argument("--fresh", action="store_true", help="discard the realizations of an earlier, interrupted run")
+    add_rules_argument(p)
     p.set_defaults(func=run)
 
 
@@ -45,6 +49,7 @@ RUN_OWNED = ("summary.json", "trajectories.png", "realization0.png", "tasks.png"
 
 
 def _fingerprint(spec, n: int, seed: int, steps: int) -> str:
+    # the rule set, where it is not the file's (--rules), is part of what decides the records
     """Hash of everything the realizations' records depend on: the scenario files'
     bytes, the realizations, seed and step budget, and (through
     :func:`~tltcheck.harness.runner.job_fingerprint`) tltcheck's source and Spot."""
@@ -58,8 +63,10 @@ def _fingerprint(spec, n: int, seed: int, steps: int) -> str:
             files[str(Path(src).name)] = hashlib.sha256(Path(src).read_bytes()).hexdigest()
         except OSError:
             files[str(src)] = None
-    return job_fingerprint({"run": {"files": files, "realizations": n, "seed": seed, "steps": steps,
-                                    "run": spec.run}})
+    d = {"files": files, "realizations": n, "seed": seed, "steps": steps, "run": spec.run}
+    if spec.controller.get("rule_set") not in (None, "paper"):
+        d["rule_set"] = spec.controller["rule_set"]
+    return job_fingerprint({"run": d})
 
 
 def run(args) -> int:
@@ -69,12 +76,17 @@ def run(args) -> int:
     from ..records import refuse_link
 
     spec = load_adaptive(resolve_adaptive(args.scenario))
+    if args.rules:
+        _use_rules(spec, args.rules)
     n = args.realizations if args.realizations is not None else spec.run.get("realizations", 1)
     seed = args.seed if args.seed is not None else spec.run.get("seed", 0)
     steps = args.steps if args.steps is not None else spec.run.get("steps", 200)
     if n < 1 or steps < 1 or seed < 0:
         raise InvalidArgument("--realizations and --steps must be at least 1, --seed at least 0")
-    out = Path(args.out_dir) if args.out_dir else Path("reports") / spec.name
+    tag = spec.controller.get("rule_set")
+    # another rule set's run goes to its own directory: the store refuses to mix them anyway
+    out = Path(args.out_dir) if args.out_dir else Path("reports") / (
+        spec.name if tag in (None, "paper") else f"{spec.name}-{tag}")
     # the same store as campaigns and comparisons (docs/limits.md §4): one writer, fingerprinted
     # records, a resume that keeps exactly the finished realizations of this very run
     store = ResultsStore(out, "run.json", _fingerprint(spec, n, seed, steps), spec.source, owned=RUN_OWNED,
@@ -99,7 +111,7 @@ def _run_locked(args, spec, store, done, n, seed, steps, out) -> int:
     ab, ctl = spec.build(use_cache=not args.no_cache, progress=None)
     t_build = time.perf_counter() - t0
     c0 = int(ab.quantize(np.asarray([spec.x0]))[0])
-    root0 = bool(ctl.env(ctl._root_env_known(), None).builder.node(ctl.formula).set[c0])
+    root0 = bool(ctl.env(ctl._root_env_known(), None).root[c0])
     done = {i: r for i, r in done.items() if 0 <= i < n}
     if done:  # say so: a rerun reuses the realizations already finished
         print(f"run {spec.name}: resuming: {len(done)} of {n} done" if len(done) < n else
@@ -265,3 +277,24 @@ def _figures(spec, ab, records, out, also: dict | None = None) -> None:
 
     page = F.case_study_page(f"tltcheck run {spec.name}", out, [spec.description] if spec.description else [], pngs)
     write_files_atomic({**(also or {}), **{out / f"{k}.png": v for k, v in pngs.items()}, out / "figures.html": page})
+
+
+def _use_rules(spec, name: str) -> None:
+    """``--rules NAME`` on a case study: the rule set replaces the file's; an until variant
+    the rule set does not have gives way to the rule set's own (said on stderr)."""
+    from ..errors import InvalidArgument
+    from ..tlt.rules import rule_set
+
+    try:
+        rs = rule_set(name)
+    except InvalidArgument as exc:
+        raise InvalidArgument(f"--rules: {exc}") from None
+    c = dict(spec.controller)
+    c["rule_set"] = name
+    allowed = rs.PARAMS.get("until")
+    if c.get("until") is not None and (not allowed or c["until"] not in allowed):
+        own = allowed[0] if allowed else None
+        print(f"tltcheck: note: rule set {name!r} has no until variant {c['until']!r}; it uses {own!r}",
+              file=sys.stderr)
+        c.pop("until")
+    spec.controller = c

@@ -118,7 +118,7 @@ class AdaptiveSpec:
         c = self.controller
         planner = Planner(Exploration(sensed, props, conj, bool(self.strengthen)), events, Monitor(c.get("simplify", "bdd")))
         try:
-            ctl = AdaptiveController(ab.system, polarize(self.formula, names), planner, until=c.get("until", "set"),
+            ctl = AdaptiveController(ab.system, polarize(self.formula, names), planner, until=c.get("until"),
                                      selection=c.get("selection", "time-optimal"), simplify=c.get("simplify", "bdd"),
                                      monitor_rules=c.get("rules", []), rules=c.get("rule_set"),
                                      priority=[polarize(f, names) for f in c.get("priority", [])])
@@ -198,6 +198,16 @@ def load_adaptive_data(data: Any, source: str, base_dir: Path | None = None) -> 
         if k == "rules":
             if not isinstance(v, list) or not all(r in ("commit-fg",) for r in v):
                 raise _err(source, "controller.rules", f"must be a list of rules from ('commit-fg',), got {v!r}")
+        elif k == "rule_set":
+            from ..errors import InvalidArgument
+            from ..tlt.rules import rule_set
+
+            try:
+                rs = rule_set(v) if isinstance(v, str) else None
+            except InvalidArgument as exc:
+                raise _err(source, "controller.rule_set", str(exc)) from None
+            if rs is None:
+                raise _err(source, "controller.rule_set", f"must be a rule-set name, got {v!r}")
         elif k == "priority":
             if not isinstance(v, list) or ctl.get("selection") != "lexicographic":
                 raise _err(source, "controller.priority",
@@ -208,7 +218,8 @@ def load_adaptive_data(data: Any, source: str, base_dir: Path | None = None) -> 
             if v not in allowed[k]:
                 raise _err(source, f"controller.{k}", f"must be one of {allowed[k]}, got {v!r}")
         else:
-            raise _err(source, f"controller.{k}", "unknown field (allowed: until, selection, simplify, rules, priority)")
+            raise _err(source, f"controller.{k}",
+                       "unknown field (allowed: until, selection, simplify, rules, rule_set, priority)")
     ex = data.get("exploration", {})
     if not isinstance(ex, dict):
         raise _err(source, "exploration", "must be a table")

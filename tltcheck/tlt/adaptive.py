@@ -79,7 +79,7 @@ class AdaptiveController:
     """
 
     def __init__(self, system: CTS, formula: str | spot.formula, planner: Planner | None = None,
-                 until: str = "set", selection: str = "any", simplify: str = "bdd",
+                 until: str | None = None, selection: str = "any", simplify: str = "bdd",
                  monitor_rules: Iterable[str] = (), incremental: bool = True, priority: Iterable[str | spot.formula] = (),
                  rules: "RuleSet | str | None" = None):
         if selection not in ADAPTIVE_SELECTIONS:
@@ -183,7 +183,9 @@ class AdaptiveController:
     def _update(self, m: PlanState, x: int, x_next: int) -> PlanState:
         ctl = self._ctl(m)
         letter = ctl.system.label_of(int(x))  # the label in the known environment
-        nxt = self.planner.step(self.system, m, int(x), int(x_next), letter)
+        # a rule set with its own update (the sound rules' committed progression) progresses the task
+        progressed = ctl.rule_set.next_task(ctl, m.task, int(x), 0, int(x_next)) if ctl.rule_set.own_update else None
+        nxt = self.planner.step(self.system, m, int(x), int(x_next), letter, progressed=progressed)
         ctl2 = self.env(nxt.known, m.known)
         return nxt._replace(task=ctl2.apply_rules(nxt.task, int(x_next)))
 
@@ -200,7 +202,13 @@ class AdaptiveController:
         there (with monitor rules, which read the tree at the state entered,
         every state is its own class)."""
         n = self.system.n_states
-        by_state = self._ctl(m)._label_class()
+        ctl = self._ctl(m)
+        by_state = ctl._label_class()
+        if ctl.rule_set.own_update:
+            # the rule set's update reads the state left beyond its label (the sound rules' commitment)
+            own = ctl.update_classes(m.task)[0]
+            _, inv = np.unique(np.stack([by_state, own], axis=1), axis=0, return_inverse=True)
+            by_state = np.asarray(inv).reshape(-1).astype(np.int64)
         if self.rules:
             return by_state, np.arange(n, dtype=np.int64)
         cols = [np.asarray(mask, dtype=bool) for r, mask in sorted(self.planner.exploration.sensed_at.items())

@@ -145,8 +145,12 @@ class TreeController:
         self.system = system
         self.until = until
         self.selection = selection
-        self.monitor = Monitor(simplify)
         self.builder = builder if builder is not None else TreeBuilder(system, rules=self.rule_set)
+        shared = self.rule_set.shared_monitor(self.builder)
+        if shared is not None and simplify != shared.simplify:
+            raise InvalidArgument(f"rule set {self.rule_set.name!r} progresses tasks in the {shared.simplify!r} "
+                                  f"canonical form, not {simplify!r}")
+        self.monitor = shared if shared is not None else Monitor(simplify)
         if self.builder.system is not system:
             raise InvalidArgument("the tree builder belongs to another system")
         if self.builder.rules.tree_key() != self.rule_set.tree_key():
@@ -367,7 +371,7 @@ class TreeController:
     @property
     def root(self) -> np.ndarray:
         """Root set of the initial task's tree: what the rule set claims."""
-        return self.rule_set.claim(self.builder, self.builder.node(self.formula))
+        return self.rule_set.claim(self.builder, self.builder.node(self.formula), self.monitor)
 
     def tree_of(self, task: spot.formula):
         from .tree import Tree
@@ -384,7 +388,7 @@ class TreeController:
         cset = self.control_set(x, task)
         inputs = self.control(x, task)
         reason = ""
-        if not self.rule_set.claim(self.builder, self.builder.node(task))[x]:
+        if not self.rule_set.claim(self.builder, self.builder.node(task), self.monitor)[x]:
             reason = "state outside the root set of the task"
         elif not cset.any():
             reason = "empty control set"

@@ -294,17 +294,23 @@ class Planner:
         task, fired, _ = self.operate(system, task, frozenset(), 0, x0)
         return PlanState(task, known, fired, 0)
 
-    def step(self, system: CTS, state: PlanState, x: int, x_next: int, letter: Iterable[str] | None = None) -> PlanState:
+    def step(self, system: CTS, state: PlanState, x: int, x_next: int, letter: Iterable[str] | None = None,
+             progressed=None) -> PlanState:
         """``g``: the planner state after the system moved from ``x`` to ``x_next``.
 
         ``letter`` is the label of ``x`` in the known environment (default:
         the true label without the propositions of regions not yet known —
-        the task reads no other).
+        the task reads no other). ``progressed``: the task after the step as the
+        controller's rule set updates it (its committed progression, docs/rules.md);
+        default: the task progressed through ``letter``.
         """
-        if letter is None:
-            hidden = self.exploration.hidden_props(state.known)
-            letter = [a for a in system.label_of(x) if a not in hidden]
-        task = self.monitor.progress(state.task, letter)
+        if progressed is not None:
+            task = progressed
+        else:
+            if letter is None:
+                hidden = self.exploration.hidden_props(state.known)
+                letter = [a for a in system.label_of(x) if a not in hidden]
+            task = self.monitor.progress(state.task, letter)
         task, known, _ = self.explore(system, task, state.known, x_next)
         step = min(state.step + 1, self.horizon)
         task, fired, _ = self.operate(system, task, state.fired, step, x_next)

@@ -146,8 +146,9 @@ class RuleSet:
         """What ``node.set`` is guaranteed to be (one of :data:`APPROXIMATIONS`)."""
         return "none"
 
-    def claim(self, builder: "TreeBuilder", node: "Node") -> np.ndarray:
-        """The root set this rule set claims for the task ``node.formula``."""
+    def claim(self, builder: "TreeBuilder", node: "Node", monitor=None) -> np.ndarray:
+        """The root set this rule set claims for the task ``node.formula`` (``monitor``: the
+        controller's, for rule sets whose claim depends on the tasks' canonical form)."""
         return node.set
 
     # -------------------------------------------------------- controller level
@@ -174,6 +175,14 @@ class RuleSet:
     def next_task(self, ctl: "TreeController", task: "spot.formula", x: int, u: int, x_next: int) -> "spot.formula":
         """The task after the system moved from ``x`` under ``u`` to ``x_next``."""
         return ctl.apply_rules(ctl.monitor.progress(task, ctl.system.label_of(x)), x_next)
+
+    def shared_monitor(self, builder: "TreeBuilder"):
+        """A monitor the controller must use (``None``: its own), for rule sets whose claim
+        depends on the canonical form of the tasks."""
+        return None
+
+    #: does :meth:`next_task` differ from the paper's progression (the planner then asks the rule set)?
+    own_update: ClassVar[bool] = False
 
     def update_classes(self, ctl: "TreeController", task: "spot.formula") -> tuple[np.ndarray, np.ndarray] | None:
         """Classes of states such that :meth:`next_task` depends only on the class of

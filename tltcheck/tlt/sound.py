@@ -65,6 +65,7 @@ class SoundRules(RuleSet):
     name = "sound"
     PARAMS = {"until": ("layered",)}
     sound = True
+    own_update = True
     SELECTIONS = ("any", "time-optimal", "first")
 
     _sets = PaperRules(until="layered")
@@ -77,38 +78,43 @@ class SoundRules(RuleSet):
         # the node sets are the paper's; the claim (the task level) is the rule set's
         return paper_approximation(node)
 
-    def claim(self, builder, node) -> np.ndarray:
-        return closure(builder).plan(node.formula).claim
+    def claim(self, builder, node, monitor=None) -> np.ndarray:
+        return closure(builder, monitor).plan(node.formula).claim
 
     def claim_approximation(self, builder, node) -> str:
         return "under"
 
     # ------------------------------------------------------------ controller
     def control_all(self, ctl, node) -> np.ndarray:
-        return closure(ctl.builder).commit(node)[1]
+        return closure(ctl.builder, ctl.monitor).commit(node)[1]
 
     def control_at(self, ctl, node, x: int) -> np.ndarray:
-        return closure(ctl.builder).commit(node)[1][x]
+        return closure(ctl.builder, ctl.monitor).commit(node)[1][x]
 
     def control_set_at(self, ctl, task, x: int) -> np.ndarray:
-        return closure(ctl.builder).plan(task).offered[x]
+        return closure(ctl.builder, ctl.monitor).plan(task).offered[x]
 
     def offered_all(self, ctl, task) -> np.ndarray:
-        plan = closure(ctl.builder).plan(task)
+        plan = closure(ctl.builder, ctl.monitor).plan(task)
         return _select(ctl, plan)
 
     def offered_at(self, ctl, task, x: int) -> np.ndarray:
         return self.offered_all(ctl, task)[x]
 
     def next_task(self, ctl, task, x: int, u: int, x_next: int):
-        c = closure(ctl.builder)
+        c = closure(ctl.builder, ctl.monitor)
         plan = c.plan(task)
         j = int(plan.nxt[x])
         # a state the plan does not hold is stuck: no step leaves it under this controller
         return c.tasks[j].formula if j >= 0 else c.monitor.progress(task, ctl.system.label_of(x))
 
+    def shared_monitor(self, builder) -> Monitor:
+        """The monitor of the builder's closure: a controller shares it, so that its tasks
+        are those the tree's claim was computed with."""
+        return closure(builder).monitor
+
     def update_classes(self, ctl, task):
-        plan = closure(ctl.builder).plan(task)
+        plan = closure(ctl.builder, ctl.monitor).plan(task)
         n = ctl.system.n_states
         return plan.nxt.astype(np.int64), np.zeros(n, dtype=np.int64)
 
@@ -168,11 +174,19 @@ class Plan:
         return self._into
 
 
-def closure(builder) -> "Closure":
-    """The closure of the sound rules kept on a tree builder (one per builder)."""
-    got = builder.__dict__.get("_sound_closure")
-    if got is None:
-        got = builder.__dict__["_sound_closure"] = Closure(builder)
+def closure(builder, monitor: Monitor | None = None) -> "Closure":
+    """The closure of the sound rules on a tree builder, with the tasks in ``monitor``'s
+    canonical form (default: the builder's own monitor, which a controller of the
+    rule set shares unless it is given another, as the adaptive controller does)."""
+    table = builder.__dict__.setdefault("_sound_closures", {})
+    key = None if monitor is None else id(monitor)
+    got = table.get(key)
+    if got is None or (monitor is not None and got.monitor is not monitor):
+        if monitor is None:
+            monitor = Monitor("bdd")
+        got = table[key] = Closure(builder, monitor)
+        if key is None:
+            table[id(monitor)] = got
     return got
 
 
@@ -184,10 +198,10 @@ class Closure:
     before the fixpoint that settles it ran).
     """
 
-    def __init__(self, builder):
+    def __init__(self, builder, monitor: Monitor):
         self.builder = builder
         self.system = builder.system
-        self.monitor = Monitor("bdd")
+        self.monitor = monitor
         self.tasks: list[Plan] = []
         self._task_of: dict[spot.formula, int] = {}
         self._formulas: list[spot.formula] = []
