@@ -297,4 +297,8 @@ def _use_rules(spec, name: str) -> None:
         print(f"tltcheck: note: rule set {name!r} has no until variant {c['until']!r}; it uses {own!r}",
               file=sys.stderr)
         c.pop("until")
+    if c.get("rules") and rs.own_update:
+        print(f"tltcheck: note: rule set {name!r} updates the task itself; the file's monitor rules "
+              f"{c['rules']} do not apply (its until rule commits as commit-fg does)", file=sys.stderr)
+        c.pop("rules")
     spec.controller = c

@@ -142,6 +142,10 @@ class TreeController:
         for r in self.rules:
             if r not in MONITOR_RULES:
                 raise InvalidArgument(f"unknown monitor rule {r!r}; known: {MONITOR_RULES}")
+        if self.rules and self.rule_set.own_update:
+            raise InvalidArgument(f"rule set {self.rule_set.name!r} updates the task itself (its until rule commits "
+                                  f"to G p as soon as the state is in RCI(Y_p), as commit-fg does); "
+                                  f"monitor rules do not apply")
         self.system = system
         self.until = until
         self.selection = selection

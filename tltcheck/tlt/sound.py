@@ -43,9 +43,9 @@ from __future__ import annotations
 import numpy as np
 import spot
 
-from ..logic import canonical_text
+from ..logic import canonical_text, to_tree_form
 from .monitor import Monitor
-from .operators import good_pairs
+from .operators import good_pairs, reach
 from .paper import PaperRules, paper_approximation
 from .rules import RuleSet, register_rules
 
@@ -66,12 +66,16 @@ class SoundRules(RuleSet):
     PARAMS = {"until": ("layered",)}
     sound = True
     own_update = True
-    SELECTIONS = ("any", "time-optimal", "first")
+    SELECTIONS = ("any", "time-optimal", "first", "lexicographic")
 
     _sets = PaperRules(until="layered")
 
     # ------------------------------------------------------------------ tree
     def make_node(self, builder, f: spot.formula):
+        if f.kind() == spot.op_And:
+            n = _sequenced_node(self, builder, f)
+            if n is not None:
+                return n
         return self._sets.make_node(builder, f)
 
     def approximation(self, node) -> str:
@@ -119,6 +123,90 @@ class SoundRules(RuleSet):
         return plan.nxt.astype(np.int64), np.zeros(n, dtype=np.int64)
 
 
+#: Untils a conjunction sequences at most (the right child has one disjunct per until,
+#: each a conjunction of the others: 2^k nodes); beyond, the paper's intersection
+MAX_SEQUENCED = 4
+
+
+def _is_until(g: spot.formula) -> bool:
+    return g.kind() in (spot.op_U, spot.op_F)
+
+
+def _until_parts(g: spot.formula) -> tuple[spot.formula, spot.formula]:
+    return (_TT, g[0]) if g.kind() == spot.op_F else (g[0], g[1])
+
+
+def sequencing(f: spot.formula) -> tuple[spot.formula, spot.formula] | None:
+    """For a conjunction ``f = G g_1 & … & (p_1 U q_1) & …`` of at least two untils, or of
+    untils and ``G`` conjuncts: ``(left, right)`` with ``f ≡ left U right`` (docs/rules.md,
+    "sequencing"); ``None`` for any other shape.
+
+    ``left = p_1 & … & G g_1 & …`` and ``right = ∨_i (q_i & ∧_{j≠i} (p_j U q_j) & G g_1 & …)``:
+    the untils progress together and whichever is fulfilled first is fulfilled first; the
+    ``G`` conjuncts hold on the way and after. Only the formula's own subformulas appear,
+    so the tasks the controller progresses stay finitely many.
+
+    Examples
+    --------
+    >>> from tltcheck.logic import canonical_text
+    >>> [canonical_text(g) for g in sequencing(spot.formula("F a & F b"))]
+    ['1', '(Fa & b) | (Fb & a)']
+    >>> [canonical_text(g) for g in sequencing(spot.formula("G c & (a U b)"))]
+    ['Gc & a', 'Gc & b']
+    >>> sequencing(spot.formula("F a & G b & c")) is None
+    True
+    """
+    kids = list(f)
+    us = sorted((g for g in kids if not g.is_boolean() and _is_until(g)), key=canonical_text)
+    gs = [g for g in kids if g.kind() == spot.op_G]
+    if len(us) + len(gs) != len(kids) or not us or len(us) + len(gs) < 2 or len(us) > MAX_SEQUENCED:
+        return None
+    if any(not _until_parts(u)[0].is_boolean() for u in us) or any(not g[0].is_boolean() for g in gs):
+        return None
+    parts = [_until_parts(u) for u in us]
+    left = spot.formula.And([p for p, _ in parts] + gs)
+    right = spot.formula.Or([spot.formula.And([q] + us[:i] + us[i + 1:] + gs) for i, (_, q) in enumerate(parts)])
+    return left, right
+
+
+def _sequenced_node(rules, builder, f: spot.formula):
+    """The node of a conjunction with untils that must progress together (``None``: the paper's)."""
+    kids = list(f)
+    xs = [g for g in kids if g.kind() == spot.op_X]
+    gs = [g for g in kids if g.kind() == spot.op_G]
+    if len(xs) > 1 or len(gs) > 1:
+        # X a & X b = X(a & b) and G a & G b = G(a & b): one input serves both
+        merged = [g for g in kids if g.kind() not in (spot.op_X, spot.op_G)]
+        if xs:
+            merged.append(spot.formula.X(spot.formula.And([g[0] for g in xs])))
+        if gs:
+            merged.append(spot.formula.G(spot.formula.And([g[0] for g in gs])))
+        return builder.node(to_tree_form(spot.formula.And(merged)))
+    us = [g for g in kids if not g.is_boolean() and _is_until(g)]
+    if not us or len(us) + len(gs) < 2 or len(us) > MAX_SEQUENCED:
+        return None
+    if any(not _until_parts(u)[0].is_boolean() for u in us) or any(not g[0].is_boolean() for g in gs):
+        # a conjunct that spawns untils at every step (G over a temporal formula, an until whose
+        # left side is temporal) would join the group again and again and reset its layers:
+        # the untils then progress each on its own (docs/rules.md, "sequencing")
+        return None
+    core = us + gs
+    if len(core) < len(kids):
+        # the state formulas and other conjuncts beside the sequenced core
+        others = [builder.node(g) for g in kids if g not in core]
+        c = builder.node(spot.formula.And(core))
+        acc = c.set.copy()
+        for o in others:
+            acc &= o.set
+        return builder._new("and", f, acc, others + [c])
+    left_f, right_f = sequencing(f)
+    left, right = builder.node(to_tree_form(left_f)), builder.node(to_tree_form(right_f))
+    r = reach(builder.system, left.set, right.set)
+    # an until node whose formula is the conjunction itself: the controller's committed
+    # continuation is ``left & X f``, in the formula's own subformulas
+    return builder._new("until", f, r.mask.copy(), [left, right], r)
+
+
 def _select(ctl, plan: "Plan") -> np.ndarray:
     got = plan.selected.get(ctl.selection)
     if got is not None:
@@ -130,6 +218,11 @@ def _select(ctl, plan: "Plan") -> np.ndarray:
         out = np.zeros_like(offered)
         rows = np.flatnonzero(offered.any(axis=1))
         out[rows, np.argmax(offered[rows], axis=1)] = True
+    elif ctl.selection == "lexicographic":  # the paper's cost of each conjunct in turn
+        out = offered.copy()
+        for c in ctl.conjuncts(ctl.builder.node(plan.formula), ctl._rank):
+            cost = np.where(out, ctl._costs_all(c), np.iinfo(np.int64).max)
+            out &= cost == cost.min(axis=1, keepdims=True)
     else:  # time-optimal: the least worst-case layer of the pending untils (the paper's cost)
         cost = np.where(offered, ctl._costs_all(ctl.builder.node(plan.formula)), np.iinfo(np.int64).max)
         out = offered & (cost == cost.min(axis=1, keepdims=True))
