@@ -183,6 +183,12 @@ def _sequenced_node(rules, builder, f: spot.formula):
             merged.append(spot.formula.G(spot.formula.And([g[0] for g in gs])))
         return builder.node(to_tree_form(spot.formula.And(merged)))
     us = [g for g in kids if not g.is_boolean() and _is_until(g)]
+    ors = sorted((g for g in kids if g.kind() == spot.op_Or and not g.is_boolean()), key=canonical_text)
+    if ors and us and len(ors[0]) <= MAX_SEQUENCED:
+        # (A | B) & C = (A & C) | (B & C): each disjunct's untils can then progress together,
+        # and the disjunction commits to one of them
+        rest = [g for g in kids if g is not ors[0]]
+        return builder.node(to_tree_form(spot.formula.Or([spot.formula.And([d] + rest) for d in ors[0]])))
     if not us or len(us) + len(gs) < 2 or len(us) > MAX_SEQUENCED:
         return None
     if any(not _until_parts(u)[0].is_boolean() for u in us) or any(not g[0].is_boolean() for g in gs):
