@@ -48,7 +48,7 @@ MUTANTS = HERE / "mutants.toml"
 REQUIRED = ("id", "area", "file", "find", "replace", "kind", "why")
 #: The part of the code a mutant lives in (``area``); ``kind`` is free text: what sort of bug it is.
 AREAS = ("operators", "tree", "controller", "monitor", "game", "checker", "abstraction", "dynamics",
-         "properties", "system", "logic", "modelcheck")
+         "properties", "system", "logic", "modelcheck", "rules")
 
 
 class MutantError(ValueError):
@@ -161,7 +161,7 @@ _FAILED = re.compile(r"^(FAILED|ERROR) (.+?)(?: - |$)")
 #: Test files run first (then the rest of the tier, each file once): the
 #: property tests against naive references and the planted cases kill most
 #: mutants within seconds, so a killed mutant does not wait for the whole tier.
-FIRST = ("tests/test_exactness.py", "tests/test_planted_properties.py", "tests/test_acceptance.py",
+FIRST = ("tests/test_exactness.py", "tests/test_planted_properties.py", "tests/test_acceptance.py", "tests/test_rules.py",
          "tests/test_operators.py", "tests/test_relation.py", "tests/test_tree.py", "tests/test_controller.py", "tests/test_monitor.py",
          "tests/test_logic.py", "tests/test_game.py", "tests/test_checker.py", "tests/test_properties.py",
          "tests/test_abstraction.py")

@@ -1,0 +1,208 @@
+"""Rule sets (docs/rules.md): the seam, the paper's rules unchanged, guarded, and the sound repair.
+
+The sound rule set is judged by the exact side only: the parity game's ``W``
+(``root ⊆ W``) and the closed-loop checker (``certified = root``). Neither
+imports the method; the checks here compare them with what the rule set claims.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+import spot
+from hypothesis import example, given, strategies as st
+
+from tltcheck.errors import InvalidArgument
+from tltcheck.exact.checker import check_closed_loop
+from tltcheck.exact.game import solve_game
+from tltcheck.harness.strategies import formulas, systems
+from tltcheck.logic import parse, to_tree_form
+from tltcheck.system import CTS, load_system
+from tltcheck.tlt.controller import TreeController
+from tltcheck.tlt.rules import RULE_SETS, RuleSet, register_rules, rule_set
+from tltcheck.tlt.sound import sequencing
+from tltcheck.tlt.tree import TreeBuilder, build_tree
+
+
+
+def _judge(s: CTS, f: str, rules: str, until: str | None = None, selection: str = "any") -> dict:
+    """root, W and certified of one rule set on one pair, from the exact side."""
+    W = np.asarray(solve_game(s, spot.formula(f)).winning, bool)
+    ctl = TreeController(s, spot.formula(f), until=until, selection=selection, rules=rules)
+    res = check_closed_loop(s, spot.formula(f), ctl)
+    root = np.asarray(ctl.root, bool)
+    return {"root": root, "W": W, "certified": np.asarray(res.certified, bool)}
+
+
+def _sys(n, m, edges, labels, names=None) -> CTS:
+    src, inp, dst = zip(*edges)
+    return CTS.from_edges(n, m, list(src), list(inp), list(dst), labels)
+
+
+# the issue's counterexample shapes, each on a system where the paper's rules over-claim
+GFA = _sys(3, 2, [(0, 0, 1), (0, 1, 0), (1, 0, 2), (2, 0, 2)], {"a": [1], "b": [2]})  # x -u-> y -> z -> z, x -v-> x
+FORK = _sys(3, 2, [(0, 0, 1), (0, 1, 2), (1, 0, 1), (2, 0, 2)], {"a": [1], "b": [2]})  # x -u-> y(a), x -v-> z(b)
+BOTH = _sys(3, 2, [(0, 0, 1), (0, 1, 2), (1, 0, 1), (2, 0, 2)], {"a": [0, 1], "b": [0, 2]})
+PINNED = [("X a & X !a", GFA), ("G X a", GFA), ("G F a", GFA), ("X a & X b", FORK), ("F a & F b", FORK),
+          ("G a & G b", BOTH)]
+
+
+@pytest.mark.parametrize("formula, system", PINNED, ids=[f for f, _ in PINNED])
+def test_pinned_shapes_paper_over_claims_the_repair_does_not(formula, system):
+    paper = _judge(system, formula, "paper", "layered", "time-optimal")
+    assert (paper["root"] & ~paper["W"]).any(), "the paper's rules should over-claim here"
+    sound = _judge(system, formula, "sound")
+    assert not (sound["root"] & ~sound["W"]).any()
+    assert np.array_equal(sound["certified"], sound["root"])
+    guarded = _judge(system, formula, "guarded", "layered", "time-optimal")
+    assert not (guarded["root"] & ~guarded["W"]).any()
+
+
+def test_sound_rules_keep_what_the_paper_certifies_on_the_readme_example():
+    s = load_system("rooms")
+    r = _judge(s, "home U out", "sound")
+    assert np.array_equal(r["root"], r["W"]) and np.array_equal(r["certified"], r["root"])
+    # set/any gets stuck in the hall (README); the sound rules force progress
+    assert r["root"][s.state_index("hall")]
+
+
+def test_sequencing_sees_both_orders_of_a_conjunction_of_eventualities():
+    # from x the disturbance decides whether a or b comes first; from either the other is reachable
+    s = _sys(4, 1, [(0, 0, 1), (0, 0, 2), (1, 0, 2), (2, 0, 3), (3, 0, 3)], {"a": [1, 3], "b": [2]})
+    r = _judge(s, "F a & F b", "sound")
+    assert r["W"][0] and r["root"][0] and r["certified"][0]
+
+
+@given(st.data())
+@example(data=None)
+def test_sound_root_inside_W_and_certified_equals_root(data):
+    if data is None:  # pinned: the starvation found while building the sequencing rule (docs/rules.md)
+        from tltcheck.harness.strategies import RandomSource, draw_system
+
+        s = draw_system(RandomSource.for_case(7, 1447), max_states=30, max_inputs=3, max_successors=2,
+                        nondeterminism=0.3, ap=("a", "b"))
+        f = "Ga | ((Fb U a) W a)"
+    else:
+        s = data.draw(systems(max_states=7, max_inputs=3, max_successors=2, ap=("a", "b")))
+        f = str(data.draw(formulas(ap=("a", "b"), max_size=10)))
+    r = _judge(s, f, "sound")
+    assert not (r["root"] & ~r["W"]).any(), f
+    assert np.array_equal(r["certified"], r["root"]), f
+
+
+@given(formulas(ap=("a", "b", "c"), max_size=12))
+def test_every_rewritten_node_is_equivalent_to_its_formula(f):
+    s = _sys(2, 1, [(0, 0, 1), (1, 0, 0)], {"a": [0], "b": [1], "c": []})
+    b = TreeBuilder(s, rules="sound")
+    b.tree(f)
+    for key, node in b._memo.items():
+        assert spot.are_equivalent(key, node.formula), (str(key), str(node.formula))
+        if key.kind() == spot.op_And and sequencing(key) is not None:
+            left, right = sequencing(key)
+            assert spot.are_equivalent(key, spot.formula.U(left, right)), str(key)
+
+
+@given(st.data())
+def test_guarded_root_inside_W_and_cut_nodes_are_empty(data):
+    s = data.draw(systems(max_states=6, max_inputs=2, max_successors=2, ap=("a", "b")))
+    f = str(data.draw(formulas(ap=("a", "b"), max_size=9)))
+    t = build_tree(s, f, rules="guarded")
+    W = np.asarray(solve_game(s, spot.formula(f)).winning, bool)
+    assert not (t.root & ~W).any(), f
+    assert all(not n.set.any() for n in t.subtrees() if n.cut)
+    assert t.approximation() in ("exact", "under")
+
+
+def test_paper_is_the_default_and_its_records_name_no_rule_set():
+    s = load_system("rooms")
+    default, paper = TreeController(s, "F out"), TreeController(s, "F out", rules="paper")
+    assert default.describe() == paper.describe() and "rule_set" not in default.describe()
+    assert "rule_set" not in build_tree(s, "F out").to_dict()
+    d = TreeController(s, "F out", rules="sound").describe()
+    assert d["rule_set"] == {"name": "sound"} and d["until"] == "layered"
+    assert build_tree(s, "G F out", rules="guarded").to_dict()["rule_set"] == {"name": "guarded"}
+
+
+def test_resolution_and_registration_errors_name_the_problem():
+    with pytest.raises(InvalidArgument, match="did you mean 'sound'"):
+        rule_set("sond")
+    with pytest.raises(InvalidArgument, match="until must be one of 'layered'"):
+        TreeController(load_system("rooms"), "F out", until="set", rules="sound")
+    with pytest.raises(InvalidArgument, match="no parameter 'depth'"):
+        rule_set("paper", depth=3)
+    with pytest.raises(InvalidArgument, match="cannot be loaded"):
+        rule_set("no.such.module:Rules")
+
+    class Twin(RuleSet):
+        name = "paper"
+
+    with pytest.raises(InvalidArgument, match="two rule sets claim the name 'paper'"):
+        register_rules(Twin)
+    assert RULE_SETS["paper"].__name__ == "PaperRules"
+
+
+def test_a_users_rule_set_loads_by_module_attribute(tmp_path, monkeypatch):
+    (tmp_path / "myrules.py").write_text(textwrap.dedent('''
+        from tltcheck.tlt.paper import PaperRules
+        from tltcheck.tlt.rules import register_rules
+
+        @register_rules
+        class Nothing(PaperRules):
+            """Claims nothing: sound, and useless."""
+            name = "nothing-test"
+            def claim(self, builder, node, monitor=None):
+                return node.set & False
+    '''))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    rs = rule_set("myrules:Nothing")
+    assert rs.name == "nothing-test" and rule_set("nothing-test").name == "nothing-test"
+    assert not build_tree(load_system("rooms"), "F out", rules=rs).root.any()
+    del RULE_SETS["nothing-test"]
+
+
+def _cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "tltcheck", *args], capture_output=True, text=True, cwd=cwd)
+
+
+def test_cli_rules_option(tmp_path):
+    p = tmp_path / "gfa.json"
+    p.write_text(json.dumps({"format": "tltcheck.cts/1", "name": "gfa", "states": ["x", "y", "z"],
+                             "inputs": ["u", "v"], "ap": ["a"], "labels": {"a": ["y"]},
+                             "transitions": [["x", "u", ["y"]], ["x", "v", ["x"]], ["y", "u", ["z"]],
+                                             ["z", "u", ["z"]]]}))
+    paper = _cli("check", str(p), "-f", "G F a", "--until", "layered", "--selection", "time-optimal")
+    assert paper.returncode == 1 and "stuck" in paper.stdout
+    sound = _cli("check", str(p), "-f", "G F a", "--rules", "sound", "--json")
+    assert sound.returncode == 0, sound.stderr
+    assert json.loads(sound.stdout)["controller"]["rule_set"] == {"name": "sound"}
+    bad = _cli("check", str(p), "-f", "G F a", "--rules", "sond")
+    assert bad.returncode == 2 and "did you mean 'sound'" in bad.stderr and bad.stderr.count("\n") == 1
+    tree = _cli("tlt", str(p), "-f", "G F a", "--rules", "guarded")
+    assert tree.returncode == 0 and "cut to the empty set" in tree.stdout
+
+
+def test_campaign_rules_axis_names_rule_sets_and_keeps_papers_fingerprint():
+    from tltcheck.harness.campaign import CampaignConfig, evaluate_case
+
+    base = {"campaign": {"name": "r", "cases": 3, "seed": 4},
+            "system": {"generator": "systems", "max_states": 5},
+            "formula": {"generator": "formulas", "max_size": 6},
+            "check": {"properties": ["root_subset_winning", "certified_equals_root"], "until": ["layered"],
+                      "selection": ["any"]}}
+    plain = CampaignConfig.from_dict(base)
+    named = CampaignConfig.from_dict({**base, "check": {**base["check"], "rules": ["paper"]}})
+    assert plain.fingerprint() == named.fingerprint()
+    both = CampaignConfig.from_dict({**base, "check": {**base["check"], "rules": ["paper", "sound"]}})
+    assert both.fingerprint() != plain.fingerprint()
+    rec = evaluate_case(both, 0)
+    tags = {(r["property"], r.get("rules")) for r in rec["results"]}
+    assert ("certified_equals_root", "sound") in tags and ("root_subset_winning", None) in tags
+    sound = [r for r in rec["results"] if r.get("rules") == "sound"]
+    assert all(r["status"] == "holds" for r in sound), sound
+    paper_eq = [r for r in rec["results"] if r["property"] == "certified_equals_root" and "rules" not in r]
+    assert paper_eq and all(r["status"] == "skipped" for r in paper_eq)
