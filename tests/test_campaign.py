@@ -154,18 +154,17 @@ def test_resume_refuses_another_configuration(tmp_path):
 @pytest.fixture
 def misbehaving_properties():
     """Properties that crash, hang, blow memory or block the timer on chosen cases (tests/faults/planted.py)."""
-    from tltcheck.harness import runner
+    from tltcheck import plugins
 
-    plugin = str(ROOT / "tests" / "faults" / "planted.py")
-    planted = runner.load_plugin(plugin)
-    runner.PLUGINS.append(plugin)
-    yield list(planted.NAMES)
-    runner.PLUGINS.remove(plugin)
-    for n in planted.NAMES:
-        PROPERTIES.pop(n, None)
+    plugin = plugins.load(str(ROOT / "tests" / "faults" / "planted.py"))
     import sys
 
-    sys.modules.pop("tltcheck_plugin_planted", None)
+    planted = sys.modules[plugin.module]
+    yield list(planted.NAMES)
+    plugins._forget(plugin)
+    for n in planted.NAMES:
+        PROPERTIES.pop(n, None)
+    sys.modules.pop(plugin.module, None)
 
 
 def test_bad_cases_are_recorded_and_the_campaign_goes_on(tmp_path, misbehaving_properties):

@@ -10,7 +10,9 @@ the ground      ``system``, ``gridworld``, ``logic``, ``protocol``, ``errors``, 
 ``report``      HTML, JUnit and figures
 
 The names most users need are re-exported here (imported on first use, so
-``import tltcheck`` stays cheap).
+``import tltcheck`` stays cheap), among them the decorators a plug-in
+registers its own models, properties and rule sets with
+(``docs/extending.md``).
 """
 
 from __future__ import annotations
@@ -31,6 +33,13 @@ _LAZY = {
     "check_closed_loop": "tltcheck.exact.checker",
     "replay_witness": "tltcheck.harness.replay",
     "parse": "tltcheck.logic",
+    # extension points (docs/extending.md): what a plug-in module registers its names with
+    "register_model": "tltcheck.abstraction.dynamics",
+    "Model": "tltcheck.abstraction.dynamics",
+    "GrowthBoundModel": "tltcheck.abstraction.dynamics",
+    "register_property": "tltcheck.harness.properties",
+    "PropertyResult": "tltcheck.harness.properties",
+    "CaseContext": "tltcheck.harness.properties",
 }
 
 __all__ = ["CTS", "load_system", "TltcheckError", "__version__", *_LAZY]

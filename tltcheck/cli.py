@@ -46,6 +46,10 @@ def build_parser() -> argparse.ArgumentParser:
     sub.required = True
     for mod in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):
         importlib.import_module(f"{commands.__name__}.{mod.name}").register(sub)
+    for p in _leaves(sub):
+        p.add_argument("--plugin", action="append", default=[], metavar="MODULE_OR_FILE",
+                       help="load a plug-in first: a module name or a .py file registering models, properties "
+                            "or rule sets (repeatable; docs/extending.md)")
     for name, p in sub.choices.items():
         if name in SELF_BOUNDED:
             continue
@@ -56,6 +60,16 @@ def build_parser() -> argparse.ArgumentParser:
                        help=f"address space the computation may grow by (default {DEFAULT_MEMORY_LIMIT}; 0: no limit)")
         p.set_defaults(bounded=True)
     return parser
+
+
+def _leaves(sub) -> list[argparse.ArgumentParser]:
+    """The parsers that run a command (``cache info``, not ``cache``), so that every command's
+    own options, ``--plugin`` among them, go after its name."""
+    out = []
+    for p in sub.choices.values():
+        nested = [a for a in p._actions if isinstance(a, argparse._SubParsersAction)]
+        out.extend(_leaves(nested[0]) if nested else [p])
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -85,6 +99,10 @@ def main(argv: list[str] | None = None) -> int:
 def _dispatch(args) -> int:
     """Run the command, turning every expected failure into one line on stderr and an exit code."""
     try:
+        if getattr(args, "plugin", None):
+            from .plugins import load_many
+
+            load_many(args.plugin)
         code = args.func(args)
     except TltcheckError as exc:
         print(f"tltcheck {args.command}: error: {exc}", file=sys.stderr)

@@ -25,6 +25,7 @@ __all__ = [
     "WitnessError",
     "OutputError",
     "SizeLimitError",
+    "PluginError",
 ]
 
 
@@ -85,3 +86,8 @@ class OutputError(TltcheckError, OSError):
 class SizeLimitError(TltcheckError, MemoryError):
     """A computation would need more memory than its limit allows; refused
     before anything large is allocated. The message names the sizes and the limit."""
+
+
+class PluginError(TltcheckError, ImportError):
+    """A plug-in (docs/extending.md) cannot be loaded, claims a name another one
+    holds, or changed since a run started. The message names the plug-in."""

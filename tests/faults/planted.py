@@ -1,8 +1,8 @@
 """Planted faults: properties that crash, hang, blow memory or block the timer on chosen cases.
 
-Loaded as a runner plugin (``tltcheck.harness.runner.PLUGINS``), so that the
-case processes (forked from the clean fork server, not from the test) know
-them too. Which case misbehaves is read from the system's name
+Loaded as a plug-in (``tltcheck.plugins.load``, or ``--plugin``), so that the
+case processes (forked from the clean fork server, not from the test) load
+it too. Which case misbehaves is read from the system's name
 (``<campaign>-<index>``).
 """
 
@@ -11,7 +11,7 @@ import os
 import signal
 import time
 
-from tltcheck.harness.properties import HOLDS, PROPERTIES, PropertyResult, PropertySpec
+from tltcheck.harness.properties import HOLDS, PropertyResult, register_property
 
 KINDS = ("crash", "sleep", "memory", "raise", "block")
 NAMES = [f"t_{k}" for k in KINDS]
@@ -38,4 +38,4 @@ def _bad(kind):
 
 
 for _k in KINDS:
-    PROPERTIES[f"t_{_k}"] = PropertySpec(f"t_{_k}", _bad(_k), False, _k)
+    register_property(f"t_{_k}", per_controller=False)(_bad(_k))

@@ -176,12 +176,11 @@ def test_planted_crashes_hangs_and_memory_blowups_are_recorded(tmp_path):
         'properties = ["root_subset_winning", "certified_subset_root_winning"]',
         'properties = ["t_crash", "t_sleep", "t_memory", "t_raise", "t_block"]').replace(
         "time_limit = 20.0", "time_limit = 1.0\nmemory_limit = 512").replace("enabled = true", "enabled = false"))
-    script = ("import sys; from tltcheck.harness import runner; runner.load_plugin(sys.argv[1]); "
-              "runner.PLUGINS.append(sys.argv[1]); from tltcheck.cli import main; sys.exit(main(sys.argv[2:]))")
     import subprocess
     import sys
 
-    r = subprocess.run([sys.executable, "-c", script, str(plugin), "campaign", str(p), "--no-progress"],
+    # the planted properties come in with --plugin, as a user's own would
+    r = subprocess.run([sys.executable, "-m", "tltcheck", "campaign", str(p), "--no-progress", "--plugin", str(plugin)],
                        cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     got = records(tmp_path / "out" / "planted" / "results.jsonl")

@@ -37,7 +37,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ..errors import InvalidArgument
+from ..errors import InvalidArgument, PluginError
+from ..plugins import claim, entry_point_names, find_entry_point, plugin_of
 
 __all__ = [
     "Model",
@@ -50,22 +51,63 @@ __all__ = [
     "register_model",
     "get_model",
     "model_names",
+    "model_class",
+    "model_origins",
 ]
 
 _MODELS: dict[str, type["Model"]] = {}
+_ORIGINS: dict[str, Any] = {}  # name -> the plug-in (or module) that registered it
 
 
 def register_model(cls: type["Model"]) -> type["Model"]:
-    """Class decorator: make ``cls`` available to scenario files under ``cls.name``."""
-    if not getattr(cls, "name", None):
+    """Class decorator: make ``cls`` available to scenario files under ``cls.name``.
+
+    Exported as :func:`tltcheck.register_model`; a plug-in module uses it
+    (docs/extending.md). A name already taken by another class is an error.
+
+    Raises
+    ------
+    InvalidArgument
+        for a class that is not a :class:`Model` or has no ``name``.
+    PluginError
+        for a name another class holds.
+    """
+    if not (isinstance(cls, type) and issubclass(cls, Model)):
+        raise InvalidArgument(f"register_model: {cls!r} is not a subclass of tltcheck's Model")
+    if not isinstance(getattr(cls, "name", None), str) or not cls.name:
         raise InvalidArgument(f"model class {cls.__name__} has no 'name'")
-    _MODELS[cls.name] = cls
+    claim(_MODELS, _ORIGINS, "model", cls.name, cls)
     return cls
 
 
 def model_names() -> list[str]:
-    """Names of the registered models, sorted."""
-    return sorted(_MODELS)
+    """Names of the registered models, sorted (with those installed plug-ins provide, not yet loaded)."""
+    return sorted(set(_MODELS) | set(entry_point_names("models")))
+
+
+def model_origins() -> dict[str, Any]:
+    """Where each registered model came from (a :class:`~tltcheck.plugins.Plugin`, or a module name)."""
+    return dict(_ORIGINS)
+
+
+def model_class(name: str) -> type["Model"]:
+    """The class registered as ``name``, loading the installed plug-in that provides it if needed.
+
+    Raises
+    ------
+    InvalidArgument
+        for an unknown model.
+    PluginError
+        if the plug-in that provides it fails to load, or does not register it.
+    """
+    if name not in _MODELS:
+        p = find_entry_point("models", name)
+        if p is not None and name not in _MODELS:
+            raise PluginError(f"plug-in {p.name} ({p.origin}) provides model {name!r} but did not register it "
+                              "(decorate the class with tltcheck.register_model)")
+    if name not in _MODELS:
+        raise InvalidArgument(f"unknown model {name!r}; known: {', '.join(model_names())}")
+    return _MODELS[name]
 
 
 def get_model(name: str, **params: Any) -> "Model":
@@ -85,9 +127,7 @@ def get_model(name: str, **params: Any) -> "Model":
     ...
     tltcheck.errors.InvalidArgument: unknown model 'rocket'; known: boost_converter, double_integrator, scots_vehicle, single_integrator, unicycle
     """
-    if name not in _MODELS:
-        raise InvalidArgument(f"unknown model {name!r}; known: {', '.join(model_names())}")
-    cls = _MODELS[name]
+    cls = model_class(name)
     allowed = set(cls.parameters)
     bad = sorted(set(params) - allowed)
     if bad:
@@ -145,8 +185,16 @@ class Model:
         raise NotImplementedError
 
     def spec(self) -> dict:
-        """Name and parameters as a JSON-ready record (hashed into the abstraction key)."""
-        return {"name": self.name, "params": {p: _plain(getattr(self, p)) for p in self.parameters}}
+        """Name and parameters as a JSON-ready record (hashed into the abstraction key).
+
+        A model from a plug-in also names the plug-in and its version, so that a
+        changed plug-in never reads an abstraction the old one built from the cache.
+        """
+        out = {"name": self.name, "params": {p: _plain(getattr(self, p)) for p in self.parameters}}
+        plugin = plugin_of(_ORIGINS, self.name) if _MODELS.get(self.name) is type(self) else None
+        if plugin is not None:
+            out["plugin"] = [plugin.name, plugin.version]
+        return out
 
     def __repr__(self) -> str:
         args = ", ".join(f"{p}={getattr(self, p)!r}" for p in self.parameters)

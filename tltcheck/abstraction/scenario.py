@@ -8,6 +8,7 @@ naming the file and the field. Format ``tltcheck.scenario/1``::
     format = "tltcheck.scenario/1"
     name = "vehicle_maze"                     # optional, default: file stem
     description = "..."                       # optional
+    plugins = ["mymodel.py"]                  # optional: plug-ins to load first (docs/extending.md)
 
     [model]                                   # required
     name = "scots_vehicle"
@@ -73,7 +74,7 @@ import numpy as np
 from .grid import Grid, InputSet
 from .regions import Region
 from .store import Abstraction, cached_transitions
-from .dynamics import Model, get_model
+from .dynamics import Model, get_model, model_class
 from ..errors import InvalidArgument, ScenarioError
 from ..records import read_data_file
 
@@ -85,7 +86,7 @@ FORMAT_TAG = "tltcheck.scenario/1"
 CORPUS_DIR = Path("corpus") / "scenarios"
 
 _NAME = re.compile(r"^[a-z_][a-z0-9_]*$")
-_TOP = {"format", "name", "description", "model", "states", "inputs", "disturbance", "abstraction",
+_TOP = {"format", "name", "description", "plugins", "model", "states", "inputs", "disturbance", "abstraction",
         "regions", "specification", "notes"}
 
 
@@ -223,8 +224,9 @@ def _box_grid(t: dict, source: str, key: str) -> dict:
     return {"lower": lower, "upper": upper, "eta": eta, "align": align}
 
 
-def load_scenario_data(data: Any, source: str = "<data>") -> Scenario:
-    """Validate a parsed scenario record (see the module docstring)."""
+def load_scenario_data(data: Any, source: str = "<data>", base_dir: str | Path | None = None) -> Scenario:
+    """Validate a parsed scenario record (see the module docstring); relative ``plugins``
+    paths are read from ``base_dir`` (default: the directory of ``source``)."""
     if not isinstance(data, dict):
         raise _err(source, None, "the top level must be a table")
     for k in data:
@@ -238,12 +240,21 @@ def load_scenario_data(data: Any, source: str = "<data>") -> Scenario:
     desc = data.get("description", "")
     if not isinstance(desc, str):
         raise _err(source, "description", "must be a string")
+    if "plugins" in data:  # before the model is looked up: a plug-in may provide it
+        from ..plugins import load_listed
+
+        load_listed(data["plugins"], source, base_dir if base_dir is not None else
+                    (Path(source).parent if not source.startswith("<") else None))
     model = _table(data, "model", source, True, {"name", "params"})
     if not isinstance(model.get("name"), str):
         raise _err(source, "model.name", "missing or not a string")
     params = model.get("params", {})
     if not isinstance(params, dict):
         raise _err(source, "model.params", "must be a table")
+    try:  # the model is known now (an installed plug-in that provides it is loaded here)
+        model_class(model["name"])
+    except InvalidArgument as exc:
+        raise _err(source, "model.name", str(exc)) from None
     states = _box_grid(_table(data, "states", source, True, {"lower", "upper", "eta", "align"}), source, "states")
     inp = _table(data, "inputs", source, True, {"lower", "upper", "eta", "align", "points"})
     if "points" in inp:

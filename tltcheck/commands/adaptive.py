@@ -50,8 +50,12 @@ def _fingerprint(spec, ab, n: int, seed: int, steps: int) -> str:
             h.update(Path(src).read_bytes())
         except OSError:
             h.update(str(src).encode())
+    from ..plugins import fingerprint_records
+
     h.update(json.dumps({"key": ab.key, "realizations": n, "seed": seed, "steps": steps, "run": spec.run, "version": __version__},
                         sort_keys=True, default=str).encode())
+    if fingerprint_records():  # the plug-ins loaded (a model, a rule set), by name and version
+        h.update(json.dumps(fingerprint_records()).encode())
     return h.hexdigest()[:16]
 
 
@@ -85,11 +89,17 @@ def run(args) -> int:
         old = json.loads(meta.read_text()) if meta.exists() else {}
     except (OSError, ValueError):
         old = {}
+    from ..harness.runner import plugin_change
+    from ..plugins import records as plugin_records
+
     if args.fresh or not isinstance(old, dict) or old.get("fingerprint") != fp:
-        jsonl.unlink(missing_ok=True)  # records of another scenario, seed or budget
+        changed = plugin_change(old.get("plugins", []), plugin_records()) if isinstance(old, dict) and old else None
+        if changed and not args.fresh and jsonl.exists():
+            print(f"run {spec.name}: {changed}: starting over", file=sys.stderr)
+        jsonl.unlink(missing_ok=True)  # records of another scenario, seed, budget or plug-in
     write_json_atomic(meta, {"format": "tltcheck.adaptive-run-progress/1", "scenario": spec.name,
                              "source": spec.source, "realizations": n, "seed": seed, "steps": steps,
-                             "fingerprint": fp})
+                             **({"plugins": plugin_records()} if plugin_records() else {}), "fingerprint": fp})
     done = read_results(jsonl, repair=True)  # keyed by "index" (= the realization); a torn last line is cut
     done = {i: r for i, r in done.items() if 0 <= i < n}
     if done:  # say so: a rerun reuses the realizations already finished

@@ -65,7 +65,8 @@ import spot
 
 from ..errors import InvalidArgument, ScenarioError
 from ..logic import formula_size
-from .properties import PROPERTIES, VIOLATED, CaseContext, PropertyResult, run_property
+from .properties import (PROPERTIES, VIOLATED, CaseContext, PropertyResult, builtin_property_names, get_property,
+                         run_property)
 from ..records import read_data_file, to_jsonable, write_json_atomic
 from .runner import CaseTimeout, ResultsStore, job_fingerprint, read_results, run_and_record
 from .shrinking import shrink_case
@@ -221,10 +222,14 @@ class CampaignConfig:
         """
         if not isinstance(data, Mapping):
             raise ScenarioError(f"{source}: the document must be a table")
-        known = {"campaign", "system", "formula", "check", "shrink"}
+        known = {"campaign", "system", "formula", "check", "shrink", "plugins"}
         for k in data:
             if k not in known:
                 raise _fail(source, k, f"unknown section (known: {', '.join(sorted(known))})")
+        if "plugins" in data:  # before the properties are looked up: a plug-in may register them
+            from ..plugins import load_listed
+
+            load_listed(data["plugins"], source, Path(source).parent if not source.startswith("<") else None)
         camp = data.get("campaign", {})
         if not isinstance(camp, Mapping):
             raise _fail(source, "campaign", "must be a table")
@@ -256,20 +261,27 @@ class CampaignConfig:
             if k not in ("properties", "until", "selection"):
                 raise _fail(source, f"check.{k}", "unknown field (known: properties, selection, until)")
 
-        def names(key: str, universe: Sequence[str], default: Sequence[str]) -> list[str]:
+        def names(key: str, universe: Callable[[], Sequence[str]], default: Sequence[str]) -> list[str]:
             v = check.get(key, list(default))
             if not isinstance(v, list) or not v or not all(isinstance(s, str) for s in v):
                 raise _fail(source, f"check.{key}", f"must be a non-empty list of names, got {v!r}")
             for s in v:
-                if s not in universe:
-                    raise _fail(source, f"check.{key}", f"unknown name {s!r}; known: {', '.join(universe)}")
+                if key == "properties":
+                    try:  # a property an installed plug-in provides is loaded here
+                        get_property(s)
+                    except InvalidArgument:
+                        pass
+                if s not in universe():
+                    raise _fail(source, f"check.{key}", f"unknown name {s!r}; known: {', '.join(universe())}")
             if len(set(v)) != len(v):
                 raise _fail(source, f"check.{key}", "names must not repeat")
             return list(v)
 
-        properties = names("properties", list(PROPERTIES), list(PROPERTIES))
-        until = names("until", UNTIL_VARIANTS, ("set", "layered"))
-        selection = names("selection", SELECTIONS, ("any", "time-optimal"))
+        # the default is tltcheck's own properties: loading a plug-in never changes what a
+        # campaign that names no properties checks (nor its fingerprint's configuration)
+        properties = names("properties", lambda: list(PROPERTIES), builtin_property_names())
+        until = names("until", lambda: UNTIL_VARIANTS, ("set", "layered"))
+        selection = names("selection", lambda: SELECTIONS, ("any", "time-optimal"))
         sh = data.get("shrink", {})
         if not isinstance(sh, Mapping):
             raise _fail(source, "shrink", "must be a table")

@@ -63,7 +63,7 @@ ADAPTIVE_FORMAT = "tltcheck.adaptive/1"
 #: Where ``tltcheck run`` looks for a scenario given by bare name.
 ADAPTIVE_DIR = Path("corpus") / "adaptive"
 
-_TOP = {"format", "name", "description", "scenario", "task", "controller", "exploration", "events", "run",
+_TOP = {"format", "name", "description", "plugins", "scenario", "task", "controller", "exploration", "events", "run",
         "verify", "figures", "notes"}
 
 
@@ -165,6 +165,10 @@ def load_adaptive_data(data: Any, source: str, base_dir: Path | None = None) -> 
             raise _err(source, k, f"unknown field (allowed: {', '.join(sorted(_TOP))})")
     if data.get("format") != ADAPTIVE_FORMAT:
         raise _err(source, "format", f"expected {ADAPTIVE_FORMAT!r}, got {data.get('format')!r}")
+    if "plugins" in data:  # before the scenario is read: a plug-in may provide its model or rule set
+        from ..plugins import load_listed
+
+        load_listed(data["plugins"], source, base_dir)
     ref = _str(data.get("scenario"), source, "scenario")
     path = Path(ref)
     if base_dir is not None and not path.is_absolute() and (base_dir / path).exists():

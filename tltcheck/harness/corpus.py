@@ -18,6 +18,7 @@ the file; ``corpus/compare/`` holds the project's corpora::
     format = "tltcheck.corpus/1"
     name = "small"                      # optional, default: the file stem
     description = "..."                 # optional
+    plugins = ["mymodel.py"]            # optional: plug-ins to load first (docs/extending.md)
 
     [compare]                           # optional: how the pairs are run
     until = ["set", "layered"]
@@ -555,6 +556,10 @@ def _system_entries_plain(v: _V, i: int, e: Any, base: Path) -> list[SystemSpec]
         ref = v.str_(e["scenario"], f"{fld}.scenario")
         from ..abstraction.scenario import load_scenario, resolve_scenario
 
+        near = Path(base) / ref  # a scenario file beside the corpus file, as for kind = "file"
+        if not Path(ref).is_absolute() and not Path(ref).exists() and near.is_file():
+            ref = str(near)
+
         try:
             sc = load_scenario(resolve_scenario(ref))
         except ScenarioError as exc:
@@ -606,7 +611,11 @@ def load_corpus_data(data: Any, source: str = "<data>", base: str | Path = ".") 
         naming ``source`` and the offending field.
     """
     v = _V(source)
-    d = v.table(data, "", ("format", "name", "description", "compare", "formulas", "systems"))
+    d = v.table(data, "", ("format", "name", "description", "plugins", "compare", "formulas", "systems"))
+    if "plugins" in d:  # before the systems' scenarios are read: a plug-in may provide their models
+        from ..plugins import load_listed
+
+        load_listed(d["plugins"], source, base)
     if d.get("format") != FORMAT_TAG:
         raise v.fail("format", f"must be {FORMAT_TAG!r}, got {d.get('format')!r}")
     stem = Path(source).stem if not source.startswith("<") else "corpus"

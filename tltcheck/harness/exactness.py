@@ -19,7 +19,7 @@ from ..logic import to_tree_form
 from ..records import mask_to_list
 from ..system import CTS
 from .properties import (HOLDS, MAX_PROGRESSION_CONFIGS, SKIPPED, VIOLATED, CaseContext, PropertyResult, _first,
-                         _import, _register, _sizes, exact_combination)
+                         _import, _sizes, register_property, exact_combination)
 
 __all__ = ["control_sets_match_reference", "time_optimal_cost_matches_reference",
            "certified_equals_root_on_exact_fragment", "relabel_matches_fresh_builder"]
@@ -60,7 +60,7 @@ def _mask_list(m: np.ndarray) -> list[int]:
     return np.flatnonzero(m).tolist()
 
 
-@_register("control_sets_match_reference", per_controller=True)
+@register_property("control_sets_match_reference", per_controller=True)
 def control_sets_match_reference(ctx: CaseContext, until: str = "set", selection: str = "any") -> PropertyResult:
     """On every configuration the closed loop reaches, the offered set equals a naive docs/semantics.md §5."""
     name = "control_sets_match_reference"
@@ -88,7 +88,7 @@ def control_sets_match_reference(ctx: CaseContext, until: str = "set", selection
         "configurations": len(configs), "tasks": len(tasks), "truncated": truncated})
 
 
-@_register("time_optimal_cost_matches_reference", per_controller=True)
+@register_property("time_optimal_cost_matches_reference", per_controller=True)
 def time_optimal_cost_matches_reference(ctx: CaseContext, until: str = "set", selection: str = "any") -> PropertyResult:
     """The time-optimal costs equal a naive worst-case layer over ``Post(x, u)`` (time-optimal selection only)."""
     name = "time_optimal_cost_matches_reference"
@@ -110,7 +110,7 @@ def time_optimal_cost_matches_reference(ctx: CaseContext, until: str = "set", se
         "configurations": len(configs), "nodes_compared": compared, "truncated": truncated})
 
 
-@_register("certified_equals_root_on_exact_fragment", per_controller=True)
+@register_property("certified_equals_root_on_exact_fragment", per_controller=True)
 def certified_equals_root_on_exact_fragment(ctx: CaseContext, until: str = "set", selection: str = "any") -> PropertyResult:
     """``certified = root = W`` on exact combinations, for the layered variant or the time-optimal selection."""
     name = "certified_equals_root_on_exact_fragment"
@@ -160,7 +160,7 @@ def _relabellings(ctx: CaseContext) -> list[tuple[str, np.ndarray]]:
     return out
 
 
-@_register("relabel_matches_fresh_builder", per_controller=False)
+@register_property("relabel_matches_fresh_builder", per_controller=False)
 def relabel_matches_fresh_builder(ctx: CaseContext, until=None, selection=None) -> PropertyResult:
     """After relabelling, every node's set and control set equal those of a fresh builder."""
     tree_mod = _import("tlt.tree")

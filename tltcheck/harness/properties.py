@@ -55,13 +55,15 @@ True
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from typing import Any, Callable, Hashable
 
 import numpy as np
 import spot
 
-from ..errors import InvalidArgument
+from ..errors import InvalidArgument, PluginError
+from ..plugins import claim, entry_point_names, find_entry_point, plugin_of
 from ..logic import parse, to_tree_form
 from ..records import mask_to_list, to_jsonable
 from ..system import CTS
@@ -72,6 +74,10 @@ __all__ = [
     "PropertySpec",
     "PROPERTIES",
     "property_names",
+    "builtin_property_names",
+    "property_origins",
+    "get_property",
+    "register_property",
     "run_property",
     "exact_fragment",
     "exact_combination",
@@ -295,13 +301,53 @@ class PropertySpec:
 
 
 PROPERTIES: dict[str, PropertySpec] = {}
+_ORIGINS: dict[str, Any] = {}  # name -> the plug-in (or module) that registered it
+_NAME_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 
 
-def _register(name: str, per_controller: bool):
-    def deco(fn):
-        PROPERTIES[name] = PropertySpec(name, fn, per_controller, (fn.__doc__ or "").strip().splitlines()[0])
+def register_property(name: str, *, per_controller: bool) -> Callable[[Callable[..., PropertyResult]], Callable[..., PropertyResult]]:
+    """Decorator: register a check as the campaign property ``name``.
+
+    Exported as :func:`tltcheck.register_property` (docs/extending.md). The
+    check takes a :class:`CaseContext` and, when ``per_controller``, the until
+    variant and the selection (``check(ctx, until, selection)``; otherwise
+    ``check(ctx)``), and returns a :class:`PropertyResult`. A campaign names
+    it in ``[check].properties``. A name already taken is an error.
+
+    Raises
+    ------
+    InvalidArgument
+        for a name that is not ``[A-Za-z][A-Za-z0-9_]*``.
+    PluginError
+        for a name another check holds.
+
+    Examples
+    --------
+    >>> @register_property("doc_always_holds", per_controller=False)
+    ... def doc_always_holds(ctx):
+    ...     \"\"\"A property that holds on every case.\"\"\"
+    ...     return PropertyResult("doc_always_holds", HOLDS)
+    >>> PROPERTIES["doc_always_holds"].doc
+    'A property that holds on every case.'
+    >>> _ = PROPERTIES.pop("doc_always_holds"), _ORIGINS.pop("doc_always_holds")
+    """
+    if not isinstance(name, str) or not _NAME_RE.match(name):
+        raise InvalidArgument(f"register_property: {name!r} is not a property name ([A-Za-z][A-Za-z0-9_]*)")
+    if not isinstance(per_controller, bool):
+        raise InvalidArgument(f"register_property({name!r}): per_controller must be True or False")
+
+    def deco(fn: Callable[..., PropertyResult]) -> Callable[..., PropertyResult]:
+        if not callable(fn):
+            raise InvalidArgument(f"register_property({name!r}): {fn!r} is not callable")
+        doc = (fn.__doc__ or "").strip().splitlines()
+        spec = PropertySpec(name, fn, per_controller, doc[0] if doc else "")
+        claim(_BY_FUNCTION, _ORIGINS, "property", name, fn)
+        PROPERTIES[name] = spec
         return fn
     return deco
+
+
+_BY_FUNCTION: dict[str, Callable] = {}  # the registered checks, by name (what claim compares)
 
 
 def property_names() -> list[str]:
@@ -309,7 +355,38 @@ def property_names() -> list[str]:
     return list(PROPERTIES)
 
 
-@_register("root_subset_winning", per_controller=False)
+def builtin_property_names() -> list[str]:
+    """The properties tltcheck itself registers, in registration order (a campaign's default)."""
+    return [n for n in PROPERTIES if plugin_of(_ORIGINS, n) is None and str(_ORIGINS.get(n, "")).startswith("tltcheck.")]
+
+
+def property_origins() -> dict[str, Any]:
+    """Where each registered property came from (a :class:`~tltcheck.plugins.Plugin`, or a module name)."""
+    return dict(_ORIGINS)
+
+
+def get_property(name: str) -> PropertySpec:
+    """The property ``name``, loading the installed plug-in that provides it if needed.
+
+    Raises
+    ------
+    InvalidArgument
+        for an unknown property.
+    PluginError
+        if the plug-in that provides it fails to load, or does not register it.
+    """
+    if name not in PROPERTIES:
+        p = find_entry_point("properties", name)
+        if p is not None and name not in PROPERTIES:
+            raise PluginError(f"plug-in {p.name} ({p.origin}) provides property {name!r} but did not register it "
+                              "(decorate the check with tltcheck.register_property)")
+    if name not in PROPERTIES:
+        known = list(PROPERTIES) + [n for n in entry_point_names("properties") if n not in PROPERTIES]
+        raise InvalidArgument(f"unknown property {name!r}; known: {', '.join(known)}")
+    return PROPERTIES[name]
+
+
+@register_property("root_subset_winning", per_controller=False)
 def root_subset_winning(ctx: CaseContext, until=None, selection=None) -> PropertyResult:
     """``root(φ) ⊆ W``: the tree claims no state the exact solution loses."""
     root, win = ctx.root, ctx.winning
@@ -320,7 +397,7 @@ def root_subset_winning(ctx: CaseContext, until=None, selection=None) -> Propert
     return PropertyResult("root_subset_winning", HOLDS, detail=det)
 
 
-@_register("certified_subset_root_winning", per_controller=True)
+@register_property("certified_subset_root_winning", per_controller=True)
 def certified_subset_root_winning(ctx: CaseContext, until: str = "set", selection: str = "any") -> PropertyResult:
     """``certified(φ) ⊆ root(φ) ∩ W``: the closed loop certifies nothing the tree or the game rejects."""
     cert, root, win = ctx.certified(until, selection), ctx.root, ctx.winning
@@ -336,7 +413,7 @@ def certified_subset_root_winning(ctx: CaseContext, until: str = "set", selectio
     return PropertyResult(name, HOLDS, until, selection, detail=det)
 
 
-@_register("root_equals_winning_exact", per_controller=False)
+@register_property("root_equals_winning_exact", per_controller=False)
 def root_equals_winning_exact(ctx: CaseContext, until=None, selection=None) -> PropertyResult:
     """``root(φ) = W`` when ``φ`` is in the exact fragment (skipped otherwise)."""
     name = "root_equals_winning_exact"
@@ -363,7 +440,7 @@ def _node_sets(tree) -> dict[str, tuple]:
     return out
 
 
-@_register("progression_matches_rebuild", per_controller=True)
+@register_property("progression_matches_rebuild", per_controller=True)
 def progression_matches_rebuild(ctx: CaseContext, until: str = "set", selection: str = "any") -> PropertyResult:
     """The tree the controller uses for every reachable task equals the tree rebuilt from scratch for that task."""
     tree_mod = _import("tlt.tree")
@@ -404,7 +481,7 @@ def progression_matches_rebuild(ctx: CaseContext, until: str = "set", selection:
         "tasks": len(fresh), "configurations": len(seen), "truncated": truncated})
 
 
-@_register("witnesses_replay", per_controller=True)
+@register_property("witnesses_replay", per_controller=True)
 def witnesses_replay(ctx: CaseContext, until: str = "set", selection: str = "any") -> PropertyResult:
     """Every witness the closed-loop checker returns replays on its own."""
     checker = _import("exact.checker")
@@ -430,7 +507,7 @@ def witnesses_replay(ctx: CaseContext, until: str = "set", selection: str = "any
     return PropertyResult(name, HOLDS, until, selection, detail={"witnesses": len(res.witnesses)})
 
 
-@_register("bulk_matches_per_configuration", per_controller=True)
+@register_property("bulk_matches_per_configuration", per_controller=True)
 def bulk_matches_per_configuration(ctx: CaseContext, until: str = "set", selection: str = "any") -> PropertyResult:
     """The checker's bulk closed loop (memory by memory, arrays) is the per-configuration one:
     the same configurations, edges and stuck records, the same verdicts and witnesses."""
@@ -457,7 +534,7 @@ def bulk_matches_per_configuration(ctx: CaseContext, until: str = "set", selecti
     return PropertyResult(name, HOLDS, until, selection, detail=det)
 
 
-@_register("universal_mc_existential", per_controller=False)
+@register_property("universal_mc_existential", per_controller=False)
 def universal_mc_existential(ctx: CaseContext, until=None, selection=None) -> PropertyResult:
     """Universal tree ⊆ model-checking set ⊆ existential tree (TLT paper, model checking)."""
     mc = _import("exact.modelcheck")
@@ -511,9 +588,7 @@ def run_property(name: str, ctx: CaseContext, until: str | None = None, selectio
     InvalidArgument
         for an unknown property name.
     """
-    spec = PROPERTIES.get(name)
-    if spec is None:
-        raise InvalidArgument(f"unknown property {name!r}; known: {', '.join(PROPERTIES)}")
+    spec = get_property(name)
     try:
         if spec.per_controller:
             return spec.check(ctx, until or "set", selection or "any")

@@ -58,6 +58,8 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 
 from ..errors import InvalidArgument, OutputError, ScenarioError, TltcheckError
 from ..limits import die_with_parent, limit_memory
+from ..plugins import fingerprint_records, load_recorded
+from ..plugins import records as plugin_records
 from ..records import MEASURED_FIELDS, append_jsonl, make_dir, read_data_file, strip_measurements, write_json_atomic
 
 __all__ = [
@@ -80,14 +82,6 @@ __all__ = [
 PRELOAD = ("numpy", "scipy.sparse", "spot", "tltcheck.harness.campaign", "tltcheck.harness.compare",
            "tltcheck.harness.properties", "tltcheck.exact.checker", "tltcheck.exact.game", "tltcheck.tlt.tree",
            "tltcheck.tlt.controller", "tltcheck.harness.warmup")
-
-
-#: Modules every case process imports before it builds its job, e.g. to
-#: register extra properties (the fault-injection tests plant misbehaving
-#: ones this way). Case processes are forked from the fork server, not from
-#: the run's process, so what the run's process registered at run time is
-#: not seen there otherwise.
-PLUGINS: list[str] = []
 
 
 class CaseTimeout(BaseException):
@@ -123,26 +117,10 @@ def _context():
 
 
 # ---------------------------------------------------------------- the case
-def load_plugin(name: str) -> Any:
-    """Import a plugin: a module name, or the path of a ``.py`` file (imported once, under its stem)."""
-    if not name.endswith(".py"):
-        return importlib.import_module(name)
-    import importlib.util
-
-    mod_name = f"tltcheck_plugin_{Path(name).stem}"
-    if mod_name in sys.modules:
-        return sys.modules[mod_name]
-    spec = importlib.util.spec_from_file_location(mod_name, name)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[mod_name] = module
-    spec.loader.exec_module(module)
-    return module
-
-
 def job_from_snapshot(snapshot: Mapping) -> Any:
-    """Rebuild a job from ``{"job": "module:Class", "data": job.to_dict(), "plugins": [...]}``."""
-    for plugin in snapshot.get("plugins", ()):
-        load_plugin(plugin)
+    """Rebuild a job from ``{"job": "module:Class", "data": job.to_dict(), "plugins": [...]}``,
+    after loading the plug-ins the parent loaded (refusing any that changed since)."""
+    load_recorded(snapshot.get("plugins", ()))
     job = str(snapshot.get("job", ""))
     module, _, cls = job.partition(":")
     if not module.startswith("tltcheck.") or not cls:
@@ -151,8 +129,10 @@ def job_from_snapshot(snapshot: Mapping) -> Any:
 
 
 def snapshot_of(job: Any) -> dict:
-    """What a case process receives: the job's class and its :meth:`to_dict`."""
-    return {"job": f"{type(job).__module__}:{type(job).__qualname__}", "data": job.to_dict(), "plugins": list(PLUGINS)}
+    """What a case process receives: the job's class, its :meth:`to_dict` and the plug-ins
+    this process loaded (:func:`tltcheck.plugins.records`), which it loads before its first case."""
+    return {"job": f"{type(job).__module__}:{type(job).__qualname__}", "data": job.to_dict(),
+            "plugins": plugin_records()}
 
 
 def run_guarded(job: Any, index: int, payload: Any, on_start: Callable[[dict], None] | None = None) -> dict:
@@ -460,8 +440,31 @@ def canonical_results(path: str | Path) -> bytes:
     return b"".join(json.dumps(strip_measurements(recs[i]), sort_keys=True).encode() + b"\n" for i in sorted(recs))
 
 
+def plugin_change(before: Sequence[Mapping], now: Sequence[Mapping]) -> str | None:
+    """The line that says how the plug-ins of stored results differ from those loaded now, or None.
+
+    Examples
+    --------
+    >>> plugin_change([{"name": "d", "version": "sha256:1"}], [{"name": "d", "version": "sha256:2"}])
+    'plug-in d changed since these results were written (version sha256:1, now sha256:2)'
+    >>> plugin_change([], [{"name": "d", "version": "1.0"}])
+    'plug-in d was not loaded when these results were written'
+    """
+    old = {str(p.get("name")): str(p.get("version")) for p in before if isinstance(p, Mapping)}
+    new = {str(p.get("name")): str(p.get("version")) for p in now}
+    for name in sorted(old.keys() | new.keys()):
+        if name not in new:
+            return f"plug-in {name} ({old[name]}) was loaded when these results were written, and is not now"
+        if name not in old:
+            return f"plug-in {name} was not loaded when these results were written"
+        if old[name] != new[name]:
+            return f"plug-in {name} changed since these results were written (version {old[name]}, now {new[name]})"
+    return None
+
+
 def job_fingerprint(content: Any) -> str:
-    """Hash of what decides a job's records: its configuration, the tltcheck version and the Spot version.
+    """Hash of what decides a job's records: its configuration, the tltcheck version, the Spot
+    version and the name and version of every plug-in loaded (none: the hash of before plug-ins).
 
     Examples
     --------
@@ -473,6 +476,9 @@ def job_fingerprint(content: Any) -> str:
     from .. import __version__
 
     d = {"content": content, "tltcheck": __version__, "spot": spot.version()}
+    used = fingerprint_records()
+    if used:
+        d["plugins"] = used
     return hashlib.sha256(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
@@ -549,7 +555,8 @@ class ResultsStore:
                 for p in self.directory.glob(pattern):
                     if p.is_file() and p.resolve().parent.is_relative_to(self.directory.resolve()):
                         p.unlink()
-        elif self.meta_path.exists():
+        old: Any = None
+        if not fresh and self.meta_path.exists():
             # a damaged metadata file is reported, never silently replaced
             old = read_data_file(self.meta_path, ScenarioError, kind="json")
             if not isinstance(old, dict):
@@ -558,10 +565,12 @@ class ResultsStore:
         foreign = [r for r in done.values() if r.get("fingerprint") != self.fingerprint]
         if foreign:
             other = foreign[0].get("fingerprint")
-            raise ScenarioError(f"{self.source}: {self.results_path} holds {len(foreign)} record(s) of another "
-                                f"configuration or version (fingerprint {other}, now {self.fingerprint}); "
-                                "use --fresh to start over, or another output directory")
-        write_json_atomic(self.meta_path, {**meta, "fingerprint": self.fingerprint})
+            changed = plugin_change(old.get("plugins", []) if isinstance(old, dict) else [], plugin_records())
+            why = changed or (f"{self.results_path} holds {len(foreign)} record(s) of another configuration or "
+                              f"version (fingerprint {other}, now {self.fingerprint})")
+            raise ScenarioError(f"{self.source}: {why}; use --fresh to start over, or another output directory")
+        extra = {"plugins": plugin_records()} if plugin_records() else {}
+        write_json_atomic(self.meta_path, {**meta, **extra, "fingerprint": self.fingerprint})
         return done
 
     def append(self, rec: dict) -> dict:
@@ -569,6 +578,9 @@ class ResultsStore:
         if self._lock is None:
             raise RuntimeError("ResultsStore.append outside its `with` block")
         rec = {**rec, "fingerprint": self.fingerprint}
+        used = fingerprint_records()
+        if used:  # a record names the plug-ins it was computed with
+            rec["plugins"] = dict(used)
         append_jsonl(self.results_path, rec)
         return rec
 
