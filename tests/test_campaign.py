@@ -154,16 +154,23 @@ def test_resume_refuses_another_configuration(tmp_path):
 @pytest.fixture
 def misbehaving_properties():
     """Properties that crash, hang, blow memory or block the timer on chosen cases (tests/faults/planted.py)."""
-    from tltcheck import plugins
-
-    plugin = plugins.load(str(ROOT / "tests" / "faults" / "planted.py"))
     import sys
+
+    from tltcheck import plugins
+    from tltcheck.harness import properties
+
+    def unregister(names):
+        for n in names:  # pytest's doctest collection may have imported planted.py as a module of its own
+            for d in (PROPERTIES, properties._ORIGINS, properties._BY_FUNCTION):
+                d.pop(n, None)
+
+    unregister([f"t_{k}" for k in ("crash", "sleep", "memory", "raise", "block")])
+    plugin = plugins.load(str(ROOT / "tests" / "faults" / "planted.py"))
 
     planted = sys.modules[plugin.module]
     yield list(planted.NAMES)
     plugins._forget(plugin)
-    for n in planted.NAMES:
-        PROPERTIES.pop(n, None)
+    unregister(planted.NAMES)
     sys.modules.pop(plugin.module, None)
 
 

@@ -24,7 +24,7 @@ from pathlib import Path
 
 from .errors import ScenarioError, SystemFormatError, TltcheckError
 
-__all__ = ["KINDS", "corpus_root", "builtin", "resolve", "listing"]
+__all__ = ["KINDS", "corpus_root", "builtin", "resolve", "listing", "SCHEMA_KINDS", "schema"]
 
 #: kind -> (folder under corpus/, what it is, the error a failed lookup raises)
 KINDS: dict[str, tuple[str, str, type[TltcheckError]]] = {
@@ -95,3 +95,32 @@ def listing() -> dict[str, dict]:
             "kinds": {k: {"folder": folder, "description": desc,
                           "names": {n: str(p.relative_to(root)) for n, p in builtin(k).items()}}
                       for k, (folder, desc, _) in KINDS.items()}}
+
+
+#: the file formats with a JSON Schema shipped in the package (``tltcheck/schemas/KIND.schema.json``)
+SCHEMA_KINDS = ("system", "scenario", "corpus", "campaign", "adaptive", "witness", "record")
+
+
+def schema(kind: str) -> dict:
+    """The JSON Schema (draft 2020-12) of one file format, as shipped in the package.
+
+    The loaders check more than a schema can say (that a formula parses, that a
+    grid's extent is a whole number of cells); a file the schema rejects is
+    rejected by its loader too (tests/test_schemas.py).
+
+    Examples
+    --------
+    >>> schema("scenario")["properties"]["format"]
+    {'const': 'tltcheck.scenario/1'}
+    >>> schema("rocket")
+    Traceback (most recent call last):
+    ...
+    tltcheck.errors.InvalidArgument: no schema for 'rocket'; kinds: system, scenario, corpus, campaign, adaptive, witness, record
+    """
+    import json
+
+    from .errors import InvalidArgument
+
+    if kind not in SCHEMA_KINDS:
+        raise InvalidArgument(f"no schema for {kind!r}; kinds: {', '.join(SCHEMA_KINDS)}")
+    return json.loads((Path(__file__).resolve().parent / "schemas" / f"{kind}.schema.json").read_text(encoding="utf-8"))
