@@ -292,3 +292,17 @@ def test_file_fields_load_plugins_relative_to_the_file(tmp_path, clean):
     unknown = write(tmp_path / "unknown.toml", 'format = "tltcheck.scenario/1"\n[model]\nname = "zzz"\n')
     with pytest.raises(ScenarioError, match=r"field 'model.name': unknown model 'zzz'"):
         load_scenario(unknown)
+
+
+def test_a_plugin_changed_during_a_run_makes_its_cases_errors_naming_it(tmp_path, clean):
+    from tltcheck.harness import campaign as cp
+    from tltcheck.harness.runner import run_local
+
+    prop = write(tmp_path / "midrun.py", PROPERTY.format(name="plug_prop"))
+    cfg = cp.load_config(_campaign(tmp_path, prop, tmp_path / "out"))
+    prop.write_text(prop.read_text() + "# edited while the run goes on\n")
+    got: list[dict] = []
+    run_local(cfg, [0, 1], got.append, workers=1)
+    assert sorted(r["index"] for r in got) == [0, 1]
+    for r in got:
+        assert r["status"] == "error" and "plug-in midrun: changed since the run started" in r["error"]

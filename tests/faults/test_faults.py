@@ -186,3 +186,30 @@ def test_planted_crashes_hangs_and_memory_blowups_are_recorded(tmp_path):
     got = records(tmp_path / "out" / "planted" / "results.jsonl")
     assert [got[i]["status"] for i in range(8)] == ["ok", "crash", "timeout", "memory", "ok", "timeout", "ok", "ok"]
     assert got[1]["signal"] == "SIGSEGV" and got[5]["killed"] and "formula" in got[1]
+
+
+def test_killed_campaign_with_a_plugin_property_resumes_to_the_uninterrupted_result(tmp_path):
+    # the issue-22 target: a campaign whose property comes from a plug-in file (loaded by the
+    # parent and by every case process), killed twice and resumed, gives the uninterrupted records
+    example = ROOT / "examples" / "plugins"
+    (tmp_path / "deadlocks.py").write_bytes((example / "deadlocks.py").read_bytes())
+    text = (example / "campaign.toml").read_text().replace("cases = 12", "cases = 30")
+    for out in ("killed", "clean"):
+        (tmp_path / f"{out}.toml").write_text(text.replace('name = "plugin-deadlocks"',
+                                                           f'name = "plugin-deadlocks"\noutput = "{tmp_path / out}"'))
+    res = tmp_path / "killed" / "plugin-deadlocks" / "results.jsonl"
+    rng = random.Random(22)
+    for _ in range(2):
+        tag = uuid.uuid4().hex
+        proc = start(["campaign", tmp_path / "killed.toml", "--no-progress"], tag=tag)
+        kill_when(proc, res, lines(res) + rng.randint(2, 8), signal.SIGKILL)
+        assert not wait_gone(tag), "a process of the killed run lives on"
+    assert 0 < lines(res) < 30
+    assert run(["campaign", tmp_path / "killed.toml", "--no-progress"]).returncode == 0
+    assert run(["campaign", tmp_path / "clean.toml", "--no-progress"]).returncode == 0
+    got, want = records(res), records(tmp_path / "clean" / "plugin-deadlocks" / "results.jsonl")
+    assert sorted(got) == list(range(30))
+    assert got == want  # the whole records (fingerprint and plug-in versions too), measurements aside
+    assert all(r["plugins"] == {"deadlocks": got[0]["plugins"]["deadlocks"]} for r in got.values())
+    assert {x["property"] for r in got.values() for x in r["results"]} == {"root_excludes_deadlocks",
+                                                                           "root_subset_winning"}

@@ -42,3 +42,12 @@ def states_text(system: "CTS", states: Iterable[int]) -> str:
     if len(states) > MAX_LISTED:
         shown += f" ... and {len(states) - MAX_LISTED} more (--json lists all)"
     return shown
+
+
+def with_plugins(rec: dict) -> dict:
+    """``rec`` with ``"plugins": {name: version}`` of every plug-in loaded (docs/extending.md),
+    so that a command's JSON record names the plug-ins it was computed with; unchanged when none is."""
+    from ..plugins import fingerprint_records
+
+    used = fingerprint_records()
+    return {**rec, "plugins": dict(used)} if used else rec

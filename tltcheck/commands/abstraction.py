@@ -6,6 +6,7 @@ import json
 import time
 
 from ..limits import peak_mib as _peak_mib
+from . import with_plugins
 
 
 #: ``--semantics`` values of ``solve-scenario``.
@@ -88,7 +89,7 @@ def run_abstract(args) -> int:
     rec = {"scenario": sc.name, **ab.summary(), "cached": cached, "seconds": round(secs, 3),
            "peak_rss_mib": round(_peak_mib(), 1)}
     if args.json:
-        print(json.dumps(rec, indent=1))
+        print(json.dumps(with_plugins(rec), indent=1))
     else:
         src = "loaded from the cache" if cached else "built"
         print(f"{sc.name}: {rec['cells']} cells (+ outside), {rec['inputs']} inputs, {rec['transitions']} transitions "
@@ -172,7 +173,7 @@ def run_solve(args) -> int:
     }
     if args.json:
         rec["winning"] = cells
-        print(json.dumps(to_jsonable(rec)))
+        print(json.dumps(with_plugins(to_jsonable(rec))))
     else:
         tc = "" if rec["target_cells"] is None else f", {rec['target_cells']} of them target cells"
         starts = ", ".join(f"{c} {'wins' if w else 'loses'}" for c, w in zip(init, rec["initial_winning"]))
@@ -223,7 +224,7 @@ def run_simulate(args) -> int:
     }
     write_json_atomic(out, {**head, "runs": [r.to_dict() for r in runs]}, indent=None)
     if args.json:
-        print(json.dumps({**head, "written": str(out)}))
+        print(json.dumps(with_plugins({**head, "written": str(out)})))
     else:
         print(f"{sc.name}: {len(runs)} runs of {text!r} from {x0}: "
               f"{', '.join(f'{k} {v}' for k, v in sorted(stops.items()))}; written {out}")

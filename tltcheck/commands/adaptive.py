@@ -20,6 +20,8 @@ import sys
 import time
 from pathlib import Path
 
+from . import with_plugins
+
 
 def register(sub) -> None:
     p = sub.add_parser("run", help="simulate an adaptive case study (e.g. lane_change) and write its figures")
@@ -162,7 +164,7 @@ def run(args) -> int:
     if not args.no_figures:
         _figures(spec, ab, records, out)
     if args.json:
-        print(json.dumps(summary))
+        print(json.dumps(with_plugins(summary)))
         return 0
     print(format_run_summary(summary, out, figures=not args.no_figures))
     return 0

@@ -17,6 +17,8 @@ from __future__ import annotations
 import json
 import sys
 
+from . import with_plugins
+
 
 def register(sub) -> None:
     p = sub.add_parser("check", help="check the TLT controller's closed loop exactly, with witnesses")
@@ -109,7 +111,7 @@ def run_check(args) -> int:
         "stats": res.stats,
     }
     if args.json:
-        print(json.dumps(to_jsonable(record)))
+        print(json.dumps(with_plugins(to_jsonable(record))))
     else:
         print(f"formula    {f}  (until={args.until}, selection={args.selection})")
         shown_set = (lambda xs: states_text(system, xs) or "-") if system.state_names else _ranges

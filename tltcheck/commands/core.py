@@ -8,7 +8,7 @@ import time
 import numpy as np
 
 from ..errors import InvalidArgument
-from . import FORMULA_HELP, STATE_HELP, SYSTEM_HELP, load_system_arg, states_text
+from . import FORMULA_HELP, STATE_HELP, SYSTEM_HELP, load_system_arg, states_text, with_plugins
 
 
 def register(sub) -> None:
@@ -146,7 +146,7 @@ def cmd_solve(args) -> int:
     system, f, where = load_target(args.system, args.formula)
     rec = {**solve_record(system, f, args.engine, args.solver), **where}
     if args.json:
-        print(json.dumps(rec))
+        print(json.dumps(with_plugins(rec)))
     else:
         print(f"{rec['engine']} {rec['formula']}: {rec['size']} of {rec['states']} states")
         print(states_text(system, rec["winning"]))

@@ -13,11 +13,12 @@ def register(sub) -> None:
                                    + ", ".join(SCHEMA_KINDS) + ". The loaders check more than a schema can say "
                                    "(docs/scenarios.md).")
     p.add_argument("kind", choices=SCHEMA_KINDS, help="the file format")
+    p.add_argument("--json", action="store_true", help="print the schema on one line (it is JSON either way)")
     p.set_defaults(func=cmd_schema, uses_scipy=False)
 
 
 def cmd_schema(args) -> int:
     from ..resources import schema
 
-    print(json.dumps(schema(args.kind), indent=1))
+    print(json.dumps(schema(args.kind), indent=None if args.json else 1))
     return 0

@@ -174,7 +174,11 @@ def _case_main(conn, snapshot: dict, index: int, payload: Any, server_pid: int) 
     """A case process: build the job, send ``("start", description)``, then ``("done", record)``."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when to stop
     die_with_parent(server_pid)
-    job = job_from_snapshot(snapshot)
+    try:
+        job = job_from_snapshot(snapshot)
+    except TltcheckError as exc:  # a plug-in changed since the run started: a record naming it
+        conn.send(("done", {"index": int(index), "status": "error", "error": f"{type(exc).__name__}: {exc}"}))
+        return
     limit_memory(job.memory_limit)
     rec = run_guarded(job, index, payload, lambda d: conn.send(("start", d)))
     try:
