@@ -18,6 +18,7 @@ from __future__ import annotations
 __all__ = [
     "TltcheckError",
     "InvalidArgument",
+    "EnvironmentSettingError",
     "SystemFormatError",
     "FormulaError",
     "UnknownPropositionError",
@@ -26,6 +27,7 @@ __all__ = [
     "OutputError",
     "SizeLimitError",
     "PluginError",
+    "TltcheckWarning",
 ]
 
 
@@ -35,6 +37,13 @@ class TltcheckError(Exception):
 
 class InvalidArgument(TltcheckError, ValueError):
     """A function was called with an argument it cannot accept."""
+
+
+class EnvironmentSettingError(InvalidArgument):
+    """An environment variable (``TLTCHECK_MEMORY_LIMIT_GB``, ``TLTCHECK_MAX_STATES``,
+    ``TLTCHECK_CACHE_DIR``, ...) holds a value tltcheck cannot use. A case that
+    fails of it is recorded with ``"cause": "environment"`` and run again on
+    resume: the error says nothing about the case."""
 
 
 class SystemFormatError(TltcheckError, ValueError):
@@ -91,3 +100,9 @@ class SizeLimitError(TltcheckError, MemoryError):
 class PluginError(TltcheckError, ImportError):
     """A plug-in (docs/extending.md) cannot be loaded, claims a name another one
     holds, or changed since a run started. The message names the plug-in."""
+
+
+class TltcheckWarning(UserWarning):
+    """Something went wrong that the command works around (a damaged cache entry is
+    rebuilt, say). The ``tltcheck`` command prints it as one line,
+    ``tltcheck: warning: ...``; from Python it is an ordinary warning."""
