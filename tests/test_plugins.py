@@ -306,3 +306,13 @@ def test_a_plugin_changed_during_a_run_makes_its_cases_errors_naming_it(tmp_path
     assert sorted(r["index"] for r in got) == [0, 1]
     for r in got:
         assert r["status"] == "error" and "plug-in midrun: changed since the run started" in r["error"]
+
+
+def test_plugins_reports_an_entry_point_that_claims_a_builtin_name(tmp_path, clean, monkeypatch, capsys):
+    site = tmp_path / "site"
+    fake_dist(site, "fakeclash", "0.1", {"tltcheck.models": {"unicycle": "fakeclash_mod"}}, {"fakeclash_mod": "X = 1\n"})
+    monkeypatch.syspath_prepend(str(site))
+    assert dynamics.model_class("unicycle").__module__ == "tltcheck.abstraction.dynamics"  # a lookup finds the built-in
+    assert main(["plugins"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "provides model 'unicycle', but that name is held by tltcheck (built in)" in err[0]

@@ -59,6 +59,7 @@ from .errors import PluginError
 __all__ = [
     "KINDS",
     "GROUPS",
+    "NOUNS",
     "Plugin",
     "load",
     "load_many",
@@ -82,6 +83,8 @@ KINDS = {"models": "tltcheck.abstraction.dynamics", "properties": "tltcheck.harn
          "rules": "tltcheck.tlt.rules"}
 #: The entry-point group of each kind.
 GROUPS = {kind: f"tltcheck.{kind}" for kind in KINDS}
+#: What one name of each kind is called in messages.
+NOUNS = {"models": "model", "properties": "property", "rules": "rule set"}
 
 #: a package plug-in hashes at most this many bytes of source (a plug-in is code, not data)
 _MAX_HASHED = 64 * 2**20
@@ -375,10 +378,12 @@ def plugin_of(origins: Mapping, name: str) -> Plugin | None:
 
 # ------------------------------------------------------------- entry points
 def _entry_points(group: str) -> list:
-    if group not in _EP_CACHE:
+    if not _EP_CACHE:  # one scan of the installed distributions' metadata for the three groups
         from importlib.metadata import entry_points
 
-        _EP_CACHE[group] = sorted(entry_points(group=group), key=lambda ep: (ep.name, ep.value))
+        found = entry_points()
+        for g in GROUPS.values():
+            _EP_CACHE[g] = sorted(found.select(group=g), key=lambda ep: (ep.name, ep.value))
     return _EP_CACHE[group]
 
 
@@ -401,8 +406,8 @@ def _load_entry_point(kind: str, name: str) -> Plugin | None:
         return None
     if len(eps) > 1:
         who = ", ".join(f"{_ep_dist(ep)[0]} ({ep.value})" for ep in eps)
-        raise PluginError(f"two plug-ins claim the {kind[:-1] if kind != 'properties' else 'property'} "
-                          f"name {name!r}: entry points of {who}; uninstall one of them")
+        raise PluginError(f"two plug-ins claim the {NOUNS[kind]} name {name!r}: entry points of {who}; "
+                          "uninstall one of them")
     ep = eps[0]
     spec = f"{group}:{name}"
     if spec in _LOADED:

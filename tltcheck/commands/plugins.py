@@ -30,6 +30,7 @@ def register(sub) -> None:
 def listing(kinds=None) -> dict:
     """Every registered name of each kind with its origin, and the plug-ins loaded."""
     from .. import plugins
+    from ..errors import PluginError
     from ..plugins import Plugin, origin_text
 
     out: dict = {"kinds": {}}
@@ -41,9 +42,17 @@ def listing(kinds=None) -> dict:
             if exc.name != module:
                 raise
             continue
-        plugins.load_entry_points(kind)
+        loaded = {p.spec: p for p in plugins.load_entry_points(kind)}
+        origins = getattr(registry, func)()
+        for name in plugins.entry_point_names(kind):
+            p = loaded.get(f"{plugins.GROUPS[kind]}:{name}")
+            if p is not None and origins.get(name) is not p:  # the name is built in, or another's
+                holder = origins.get(name)
+                raise PluginError(f"plug-in {p.name} ({p.origin}) provides {plugins.NOUNS[kind]} {name!r}, but "
+                                  + (f"that name is held by {origin_text(holder)}" if holder is not None
+                                     else "did not register it"))
         rows = []
-        for name, origin in getattr(registry, func)().items():
+        for name, origin in origins.items():
             p = origin if isinstance(origin, Plugin) else None
             rows.append({"name": name, "origin": origin_text(origin), "builtin": origin_text(origin).endswith("(built in)"),
                          "plugin": p.name if p else None, "version": p.version if p else None})
