@@ -59,18 +59,21 @@ def test_the_model_from_compare_and_run(tl, tmp_path):
     assert "2 of 2 pairs compared (ok 2); over-claims: 0" in out
     recs = [json.loads(x) for x in (tmp_path / "compare" / "plugin-damped2d" / "results.jsonl").read_text().splitlines()]
     assert {r["system"] for r in recs} == {"damped2d"} and all(r["plugins"]["damped2d"].startswith("sha256:") for r in recs)
+    assert all(sorted(r["plugins"]) == ["bounded", "damped2d"] for r in recs)
+    assert all({x.get("rules", "paper") for x in r["runs"]} == {"paper", "bounded"} for r in recs)
     out = tl("run", f"{EX}/adaptive.toml", "--out-dir", tmp_path / "run", "--no-figures", "--verify")
     assert "target: reached by 3 of 3 realizations" in out and "verified on the abstraction: certified" in out
     assert json.loads((tmp_path / "run" / "run.json").read_text())["plugins"][0]["name"] == "damped2d"
 
 
-def test_the_property_from_campaign(tl, tmp_path):
+def test_the_property_and_the_rule_set_from_campaign(tl, tmp_path):
     out = tl("campaign", f"{EX}/campaign.toml", "--output", tmp_path, "--no-progress")
-    assert "12/12 cases (ok 12)" in out and "root_excludes_deadlocks" in out
+    assert "12/12 cases (ok 12)" in out
+    assert "root_excludes_deadlocks          bounded              holds 12" in out  # the two plug-ins together
     summary = json.loads(tl("campaign", f"{EX}/campaign.toml", "--output", tmp_path, "--summary", "--json"))
     assert summary["cases_done"] == 12
     meta = json.loads((tmp_path / "plugin-deadlocks" / "campaign.json").read_text())
-    assert [p["name"] for p in meta["plugins"]] == ["deadlocks"]
+    assert [p["name"] for p in meta["plugins"]] == ["deadlocks", "bounded"]
 
 
 def test_plugins_lists_the_examples_by_kind(tl):
@@ -81,3 +84,15 @@ def test_plugins_lists_the_examples_by_kind(tl):
     assert [p["name"] for p in rec["plugins"]] == ["damped2d", "deadlocks"]
     text = tl("plugins", "--plugin", f"{EX}/damped2d.py", "--kind", "models")
     assert "damped2d" in text and "sha256:" in text
+
+
+def test_the_rule_set_from_solve_and_check(tl):
+    out = tl("solve", f"{EX}/damped2d.toml", "--rules", "bounded", "--plugin", f"{EX}/bounded.py")
+    assert out.startswith("tlt !wall_out U goal_in: 229 of 1025 states")  # the paper's: 924 (horizon 8)
+    out = tl("check", "rooms", "--formula", "home U out", "--rules", "bounded", "--plugin", f"{EX}/bounded.py")
+    assert "(rules=bounded, until=layered, selection=any)" in out and "no violation" in out
+    err = tl("check", "rooms", "--formula", "home U out", "--rules", "bounded", code=2)
+    assert "unknown rule set 'bounded'" in err  # without the plug-in, one line
+    rec = json.loads(tl("plugins", "--kind", "rules", "--json", "--plugin", f"{EX}/bounded.py"))
+    assert {r["name"]: r["builtin"] for r in rec["kinds"]["rules"]} == {"guarded": True, "paper": True, "sound": True,
+                                                                      "bounded": False}

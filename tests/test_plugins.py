@@ -16,6 +16,7 @@ from tltcheck.abstraction import dynamics
 from tltcheck.cli import build_parser, main
 from tltcheck.errors import PluginError, ScenarioError
 from tltcheck.harness import properties
+from tltcheck.tlt import rules
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples" / "plugins"
@@ -36,6 +37,15 @@ class {cls}(tltcheck.GrowthBoundModel):
         return r
 """
 
+RULES = """
+import tltcheck
+from tltcheck.tlt.paper import PaperRules
+
+@tltcheck.register_rules
+class {cls}(PaperRules):
+    name = "{name}"
+"""
+
 PROPERTY = """
 import tltcheck
 from tltcheck.harness.properties import HOLDS
@@ -50,10 +60,12 @@ def check(ctx):
 @pytest.fixture
 def clean(monkeypatch):
     """Every registry and the loader's state as they were before the test."""
+    rules.rule_set_origins()  # the built-in rule sets register on first use: before the copy
     saved = [(plugins._LOADED, dict(plugins._LOADED)), (plugins._EP_CACHE, dict(plugins._EP_CACHE)),
              (dynamics._MODELS, dict(dynamics._MODELS)), (dynamics._ORIGINS, dict(dynamics._ORIGINS)),
              (properties.PROPERTIES, dict(properties.PROPERTIES)), (properties._ORIGINS, dict(properties._ORIGINS)),
-             (properties._BY_FUNCTION, dict(properties._BY_FUNCTION))]
+             (properties._BY_FUNCTION, dict(properties._BY_FUNCTION)),
+             (rules.RULE_SETS, dict(rules.RULE_SETS)), (rules._ORIGINS, dict(rules._ORIGINS))]
     mods = set(sys.modules)
     plugins._EP_CACHE.clear()
     yield
@@ -316,3 +328,28 @@ def test_plugins_reports_an_entry_point_that_claims_a_builtin_name(tmp_path, cle
     assert main(["plugins"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "provides model 'unicycle', but that name is held by tltcheck (built in)" in err[0]
+
+
+def test_rule_sets_load_as_plugins_by_file_module_reference_and_entry_point(tmp_path, clean, monkeypatch):
+    rules.rule_set_origins()  # the built-ins first
+    f = write(tmp_path / "myrules.py", RULES.format(cls="Mine", name="mine"))
+    p = plugins.load(str(f))
+    assert rules.rule_set("mine", until="layered").describe() == {"name": "mine", "until": "layered", "cut_to_live": True}
+    assert rules.rule_set_origins()["mine"] is p and rules.rule_set_origins()["paper"] == "tltcheck.tlt.paper"
+    with pytest.raises(PluginError, match="rule set 'paper' is already registered by tltcheck"):
+        plugins.load(str(write(tmp_path / "clash.py", RULES.format(cls="P", name="paper"))))
+    # FILE.py:ATTRIBUTE goes through the same loader: loaded once, versioned
+    g = write(tmp_path / "byref.py", RULES.format(cls="ByRef", name="byref"))
+    assert rules.rule_set(f"{g}:ByRef").name == "byref"
+    assert any(q.name == "byref" and q.version.startswith("sha256:") for q in plugins.loaded())
+    # an installed distribution's entry point, imported when the name is first asked for
+    site = tmp_path / "site"
+    fake_dist(site, "fakerules", "3.1", {"tltcheck.rules": {"epr": "fakerules_mod"}},
+              {"fakerules_mod": RULES.format(cls="Ep", name="epr")})
+    monkeypatch.syspath_prepend(str(site))
+    plugins._EP_CACHE.clear()
+    assert "fakerules_mod" not in sys.modules
+    assert rules.rule_set("epr").name == "epr"
+    assert rules.rule_set_origins()["epr"].version == "3.1"
+    with pytest.raises(ValueError, match=r"unknown rule set 'eqr' \(did you mean 'epr'\?\)"):
+        rules.rule_set("eqr")

@@ -40,6 +40,8 @@ _LAZY = {
     "register_property": "tltcheck.harness.properties",
     "PropertyResult": "tltcheck.harness.properties",
     "CaseContext": "tltcheck.harness.properties",
+    "register_rules": "tltcheck.tlt.rules",
+    "RuleSet": "tltcheck.tlt.rules",
 }
 
 __all__ = ["CTS", "load_system", "TltcheckError", "__version__", *_LAZY]

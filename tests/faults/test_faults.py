@@ -192,7 +192,8 @@ def test_killed_campaign_with_a_plugin_property_resumes_to_the_uninterrupted_res
     # the issue-22 target: a campaign whose property comes from a plug-in file (loaded by the
     # parent and by every case process), killed twice and resumed, gives the uninterrupted records
     example = ROOT / "examples" / "plugins"
-    (tmp_path / "deadlocks.py").write_bytes((example / "deadlocks.py").read_bytes())
+    for f in ("deadlocks.py", "bounded.py"):  # a plug-in property and a plug-in rule set
+        (tmp_path / f).write_bytes((example / f).read_bytes())
     text = (example / "campaign.toml").read_text().replace("cases = 12", "cases = 30")
     for out in ("killed", "clean"):
         (tmp_path / f"{out}.toml").write_text(text.replace('name = "plugin-deadlocks"',
@@ -210,6 +211,7 @@ def test_killed_campaign_with_a_plugin_property_resumes_to_the_uninterrupted_res
     got, want = records(res), records(tmp_path / "clean" / "plugin-deadlocks" / "results.jsonl")
     assert sorted(got) == list(range(30))
     assert got == want  # the whole records (fingerprint and plug-in versions too), measurements aside
-    assert all(r["plugins"] == {"deadlocks": got[0]["plugins"]["deadlocks"]} for r in got.values())
+    assert all(r["plugins"] == got[0]["plugins"] and sorted(r["plugins"]) == ["bounded", "deadlocks"]
+               for r in got.values())
     assert {x["property"] for r in got.values() for x in r["results"]} == {"root_excludes_deadlocks",
                                                                            "root_subset_winning"}

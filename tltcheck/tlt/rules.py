@@ -23,8 +23,11 @@ The testbed judges every rule set the same way (docs/semantics.md §6):
 :attr:`~RuleSet.sound`, ``certified = root``. A rule set never calls the
 automaton, the game or the checker.
 
-Rule sets are registered by name (:func:`register_rules`); :func:`rule_set`
-resolves a name, a ``module:attribute`` reference or an instance.
+Rule sets are registered by name (:func:`register_rules`, exported as
+:func:`tltcheck.register_rules`); :func:`rule_set` resolves a name (built
+in, or an installed plug-in's entry point in the group ``tltcheck.rules``),
+a ``module:attribute`` or ``file.py:attribute`` reference (loaded as a
+plug-in, docs/extending.md) or an instance.
 
 Examples
 --------
@@ -45,11 +48,14 @@ from __future__ import annotations
 
 import difflib
 import importlib
+import sys
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
-from ..errors import InvalidArgument
+from ..errors import InvalidArgument, PluginError
+from ..plugins import claim, entry_point_names, find_entry_point
+from ..plugins import load as load_plugin
 
 if TYPE_CHECKING:  # pragma: no cover
     import spot
@@ -57,8 +63,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from .controller import TreeController
     from .tree import Node, TreeBuilder
 
-__all__ = ["RuleSet", "RULE_SETS", "register_rules", "rule_set", "DEFAULT_RULES", "APPROXIMATIONS",
-           "rules_label"]
+__all__ = ["RuleSet", "RULE_SETS", "register_rules", "rule_set", "rule_set_origins", "DEFAULT_RULES",
+           "APPROXIMATIONS", "rules_label"]
 
 #: The method under test: the default everywhere.
 DEFAULT_RULES = "paper"
@@ -67,6 +73,7 @@ APPROXIMATIONS = ("exact", "under", "over", "none")
 
 #: Registered rule sets by name (:func:`register_rules`).
 RULE_SETS: dict[str, type["RuleSet"]] = {}
+_ORIGINS: dict[str, Any] = {}  # name -> the plug-in (or module) that registered it
 
 
 class RuleSet:
@@ -184,7 +191,9 @@ class RuleSet:
 def register_rules(cls: type[RuleSet]) -> type[RuleSet]:
     """Register a :class:`RuleSet` subclass under its :attr:`~RuleSet.name` (a class decorator).
 
-    Two rule sets may not claim one name (registering the same class again is a no-op).
+    Exported as :func:`tltcheck.register_rules`; a plug-in module uses it
+    (docs/extending.md). Two rule sets may not claim one name (registering
+    the same class again is a no-op).
 
     Examples
     --------
@@ -197,19 +206,21 @@ def register_rules(cls: type[RuleSet]) -> type[RuleSet]:
     >>> register_rules(Other)
     Traceback (most recent call last):
     ...
-    tltcheck.errors.InvalidArgument: two rule sets claim the name 'doc-example': ...
-    >>> del RULE_SETS["doc-example"]
+    tltcheck.errors.PluginError: tltcheck (built in): rule set 'doc-example' is already registered by tltcheck (built in)
+    >>> del RULE_SETS["doc-example"], _ORIGINS["doc-example"]
     """
     if not (isinstance(cls, type) and issubclass(cls, RuleSet)):
         raise InvalidArgument(f"register_rules takes a RuleSet subclass, not {cls!r}")
     if not cls.name or not isinstance(cls.name, str):
         raise InvalidArgument(f"rule set class {cls.__qualname__} has no name")
-    have = RULE_SETS.get(cls.name)
-    if have is not None and have is not cls:
-        raise InvalidArgument(f"two rule sets claim the name {cls.name!r}: {have.__module__}.{have.__qualname__} "
-                              f"and {cls.__module__}.{cls.__qualname__}")
-    RULE_SETS[cls.name] = cls
+    claim(RULE_SETS, _ORIGINS, "rule set", cls.name, cls)
     return cls
+
+
+def rule_set_origins() -> dict[str, Any]:
+    """Where each registered rule set came from (a :class:`~tltcheck.plugins.Plugin`, or a module name)."""
+    _load_builtin()
+    return dict(_ORIGINS)
 
 
 def _load_builtin() -> None:
@@ -236,9 +247,13 @@ def rule_set(spec: "str | RuleSet | None" = None, **params: Any) -> RuleSet:
         raise InvalidArgument(f"a rule set is a name, 'module:attribute' or a RuleSet, not {spec!r}")
     _load_builtin()
     if ":" in spec:
-        mod, _, attr = spec.partition(":")
+        mod, _, attr = spec.rpartition(":")
         try:
-            obj = getattr(importlib.import_module(mod), attr)
+            if mod == "tltcheck" or mod.startswith("tltcheck."):
+                module = importlib.import_module(mod)
+            else:  # one's own module or .py file: a plug-in, loaded (and versioned) as every other
+                module = sys.modules[load_plugin(mod).module]
+            obj = getattr(module, attr)
         except (ImportError, AttributeError) as exc:
             raise InvalidArgument(f"rule set {spec!r} cannot be loaded: {exc}") from None
         if isinstance(obj, type) and issubclass(obj, RuleSet):
@@ -249,10 +264,17 @@ def rule_set(spec: "str | RuleSet | None" = None, **params: Any) -> RuleSet:
             return obj.with_params(**_own(type(obj), params)) if params else obj
         raise InvalidArgument(f"rule set {spec!r} is neither a RuleSet subclass nor an instance")
     cls = RULE_SETS.get(spec)
+    if cls is None:  # an installed plug-in's entry point may provide it
+        p = find_entry_point("rules", spec)
+        cls = RULE_SETS.get(spec)
+        if p is not None and cls is None:
+            raise PluginError(f"plug-in {p.name} ({p.origin}) provides rule set {spec!r} but did not register it "
+                              "(decorate the class with tltcheck.register_rules)")
     if cls is None:
-        near = difflib.get_close_matches(spec, RULE_SETS, n=1)
+        known = sorted(set(RULE_SETS) | set(entry_point_names("rules")))
+        near = difflib.get_close_matches(spec, known, n=1)
         hint = f" (did you mean {near[0]!r}?)" if near else ""
-        raise InvalidArgument(f"unknown rule set {spec!r}{hint}; known: {', '.join(sorted(RULE_SETS))}")
+        raise InvalidArgument(f"unknown rule set {spec!r}{hint}; known: {', '.join(known)}")
     return cls(**_own(cls, params))
 
 
