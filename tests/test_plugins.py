@@ -353,3 +353,67 @@ def test_rule_sets_load_as_plugins_by_file_module_reference_and_entry_point(tmp_
     assert rules.rule_set_origins()["epr"].version == "3.1"
     with pytest.raises(ValueError, match=r"unknown rule set 'eqr' \(did you mean 'epr'\?\)"):
         rules.rule_set("eqr")
+
+
+def test_a_failure_of_a_plugin_property_replays_in_a_fresh_process(tmp_path, clean):
+    from tltcheck.harness import campaign as cp
+
+    prop = write(tmp_path / "alwaysbad.py", """
+        import tltcheck
+        from tltcheck.harness.properties import VIOLATED
+
+        @tltcheck.register_property("plug_prop", per_controller=False)
+        def check(ctx):
+            'Violated on every case (a planted finding).'
+            return tltcheck.PropertyResult("plug_prop", VIOLATED, witness={"state": 0})
+    """)
+    camp = _campaign(tmp_path, prop, tmp_path / "out")
+    camp.write_text(camp.read_text().replace("cases = 4", "cases = 1") + "[shrink]\nmax_steps = 5\n")
+    cfg = cp.load_config(camp)
+    cp.run_campaign(cfg, progress=False)
+    (failure,) = sorted((cfg.directory / "failures").glob("*plug_prop*.json"))
+    assert json.loads(failure.read_text())["plugins"][0]["name"] == "alwaysbad"
+
+    def replay():
+        return subprocess.run([sys.executable, "-m", "tltcheck", "campaign", "--replay", str(failure)],
+                              capture_output=True, text=True, timeout=300, cwd=tmp_path)
+
+    r = replay()  # no --plugin: the failure file names the plug-in
+    assert r.returncode == 1 and "plug_prop" in r.stdout and "still fails" in r.stdout, r.stderr
+    prop.write_text(prop.read_text() + "# edited\n")
+    r = replay()
+    assert r.returncode == 1
+    assert "plug-in alwaysbad changed since the failure was recorded" in r.stderr and r.stderr.count("\n") == 1
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+_names = st.sampled_from(["a", "b", "c", "d"])
+_versions = st.sampled_from(["1.0", "2.0", "sha256:0123456789abcdef", "sha256:fedcba9876543210"])
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.dictionaries(_names, _versions, max_size=3), st.dictionaries(_names, _versions, max_size=3),
+       st.permutations(range(3)))
+def test_the_fingerprint_changes_exactly_when_the_plugins_names_or_versions_do(one, two, order):
+    # independent definition: two runs may share records iff they loaded the same {name: version};
+    # the load order, the paths and the kind of plug-in do not matter
+    from tltcheck.harness.runner import job_fingerprint, plugin_change
+
+    def fp(loaded: dict, perm) -> str:
+        saved = dict(plugins._LOADED)
+        plugins._LOADED.clear()
+        items = sorted(loaded.items())
+        items = [items[i] for i in perm if i < len(items)] + items[len(perm):]
+        for n, v in items:
+            plugins._LOADED[f"/somewhere/{n}.py"] = plugins.Plugin(n, "file", f"/x/{n}.py", v, f"m_{n}", "test")
+        try:
+            return job_fingerprint({"job": 1}), plugins.records()
+        finally:
+            plugins._LOADED.clear()
+            plugins._LOADED.update(saved)
+
+    (f1, r1), (f2, r2) = fp(one, order), fp(two, list(reversed(order)))
+    assert (f1 == f2) == (one == two)
+    assert (plugin_change(r1, r2) is None) == (one == two)

@@ -513,6 +513,10 @@ def _shrink_and_store(cfg: CampaignConfig, case: Case, rec: dict, deadline: floa
     }
     if r is not None:
         data["rules"] = r
+    from ..plugins import records as plugin_records
+
+    if plugin_records():  # what --replay loads again (a property or rule set of a plug-in)
+        data["plugins"] = plugin_records()
     data.update(_closed_loop_witness(small, result, u, s or "any", r))
     name = _failure_name(int(case.meta.get("index", 0)), p, u, s, r)
     write_json_atomic(cfg.directory / "failures" / name, data)

@@ -82,6 +82,25 @@ def replay_witness(witness: str | Path | Mapping, *, controller: Controller | No
     return _replay(witness, controller_from_description, controller=controller)
 
 
+def _load_recorded_plugins(recs, path: Path) -> None:
+    """Load the plug-ins a failure file was recorded with; a version that differs now is a
+    warning naming the plug-in (the replay says what the code does now)."""
+    import warnings
+
+    from ..errors import ScenarioError, TltcheckWarning
+    from ..plugins import load
+
+    if not isinstance(recs, list) or not all(isinstance(r, dict) and isinstance(r.get("spec"), str) for r in recs):
+        raise ScenarioError(f"{path}: field 'plugins': must be a list of plug-in records")
+    for rec in recs:
+        if rec.get("kind") == "entry point":
+            continue  # found again by name when its property or rule set is asked for
+        p = load(rec["spec"])
+        if p.version != rec.get("version"):
+            warnings.warn(f"{path}: plug-in {p.name} changed since the failure was recorded "
+                          f"(version {rec.get('version')}, now {p.version})", TltcheckWarning, stacklevel=2)
+
+
 def replay_failure(path: str | Path) -> dict:
     """Re-run the property of a campaign's stored failing case (``tltcheck.campaign-case/1``)
     on the case's own system and formula; returns the new verdict record.
@@ -95,7 +114,7 @@ def replay_failure(path: str | Path) -> dict:
     from ..logic import parse
     from ..records import read_data_file
     from .campaign import CASE_FORMAT
-    from .properties import PROPERTIES, CaseContext, run_property
+    from .properties import CaseContext, get_property, run_property
 
     path = Path(path)
     data = read_data_file(path, ScenarioError, kind="json")
@@ -104,8 +123,11 @@ def replay_failure(path: str | Path) -> dict:
     for k in ("property", "formula", "system"):
         if k not in data:
             raise ScenarioError(f"{path}: field {k!r}: missing required field")
-    if data["property"] not in PROPERTIES:
-        raise ScenarioError(f"{path}: field 'property': unknown property {data['property']!r}")
+    _load_recorded_plugins(data.get("plugins", []), path)
+    try:
+        get_property(str(data["property"]))
+    except InvalidArgument:
+        raise ScenarioError(f"{path}: field 'property': unknown property {data['property']!r}") from None
     system = CTS.from_dict(data["system"], f"{path} (system)")
     formula = parse(data["formula"], system.ap)
     rules = data.get("rules")
