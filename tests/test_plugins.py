@@ -417,3 +417,17 @@ def test_the_fingerprint_changes_exactly_when_the_plugins_names_or_versions_do(o
     (f1, r1), (f2, r2) = fp(one, order), fp(two, list(reversed(order)))
     assert (f1 == f2) == (one == two)
     assert (plugin_change(r1, r2) is None) == (one == two)
+
+
+def test_a_module_plugin_is_versioned_by_its_source_before_it_registers(tmp_path, clean, monkeypatch):
+    pkg = tmp_path / "fakepkg_mod"
+    write(pkg / "__init__.py", MODEL.format(cls="Pk", name="pkg1d"))
+    write(pkg / "helper.py", "X = 1\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    p = plugins.load("fakepkg_mod")
+    assert (p.kind, p.name) == ("module", "fakepkg_mod") and p.version.startswith("sha256:")
+    assert dynamics.model_origins()["pkg1d"] is p  # the registry holds the versioned record
+    assert dynamics.get_model("pkg1d").spec()["plugin"] == ["fakepkg_mod", p.version]
+    # the version covers the package's other files too
+    write(pkg / "helper.py", "X = 2\n")
+    assert plugins._module_version(str(pkg / "__init__.py")) != p.version

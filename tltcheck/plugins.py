@@ -145,12 +145,11 @@ def _file_version(path: Path) -> str:
     return "sha256:" + hashlib.sha256(path.read_bytes()).hexdigest()[:16]
 
 
-def _module_version(module: Any) -> str:
+def _module_version(origin: str | None) -> str:
     """Content hash of a module's source: its file, or every ``.py`` file of its package."""
-    f = getattr(module, "__file__", None)
-    if not f:
-        return "unversioned"
-    f = Path(f)
+    if not origin or not Path(origin).is_file():
+        return "unversioned"  # a namespace package, or a module built into the interpreter
+    f = Path(origin)
     if f.name == "__init__.py":
         return _hash_files(f.parent.rglob("*.py"), f.parent)
     return _file_version(f)
@@ -209,20 +208,29 @@ def _load_file(path: Path) -> Plugin:
 
 
 def _load_module(name: str) -> Plugin:
+    import importlib.util
+
     if not all(part.isidentifier() for part in name.split(".")):
         raise PluginError(f"plug-in {name!r}: not a module name (a file must end in .py)")
-    plugin = Plugin(name, "module", name, "", name, f"module {name}")
+    try:  # found (and versioned) before it is imported: what it registers names this version
+        found = importlib.util.find_spec(name)
+    except (ImportError, ValueError) as exc:
+        raise _fail(name, exc) from None
+    if found is None:
+        raise PluginError(f"plug-in {name}: no module named {name!r} (a file must end in .py)")
+    try:
+        version = _module_version(found.origin)
+    except OSError as exc:
+        raise PluginError(f"plug-in {name}: cannot read its source: {exc.strerror or exc}") from None
+    plugin = Plugin(name, "module", name, version, name, f"module {name} ({found.origin or 'namespace'})")
     try:
         with _importing(plugin):
-            mod = importlib.import_module(name)
+            importlib.import_module(name)
     except BaseException as exc:
         if isinstance(exc, (KeyboardInterrupt, SystemExit)):
             raise
-        if isinstance(exc, ModuleNotFoundError) and exc.name == name.split(".")[0]:
-            raise PluginError(f"plug-in {name}: no module named {name!r} (a file must end in .py)") from None
         raise _fail(name, exc) from None
-    origin = f"module {name} ({getattr(mod, '__file__', None) or 'built in'})"
-    return Plugin(name, "module", name, _module_version(mod), name, origin)
+    return plugin
 
 
 def load(spec: str, base: str | Path | None = None) -> Plugin:
