@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import stat
 import subprocess
@@ -656,3 +657,215 @@ def test_25_8_errors_caused_by_the_environment_do_not_count_as_done(tmp_path, ca
     from tltcheck.report.results import load_results
 
     assert [r["status"] for r in load_results([res]) if r["index"] == rec0["index"]] == ["ok"]  # so does the report
+
+
+def test_25_7_the_reports_reproduction_commands_work_with_several_witnesses(tmp_path):
+    from tltcheck.report.aggregate import replay_command
+
+    # two waiting rooms: with until=set, 'stay' keeps inside the reach set, so both are lassos
+    system = {"format": "tltcheck.cts/1", "name": "two", "states": ["h1", "h2", "g"], "inputs": ["stay", "go"],
+              "ap": ["g"], "labels": {"g": ["g"]},
+              "transitions": [["h1", "stay", ["h1"]], ["h1", "go", ["g"]], ["h2", "stay", ["h2"]],
+                              ["h2", "go", ["g"]], ["g", "stay", ["g"]]]}
+    (tmp_path / "system.json").write_text(json.dumps(system))
+    cmd = replay_command("system.json", "F g", "set", "any")
+    env = {**os.environ, "PATH": f"{Path(PY).parent}{os.pathsep}{os.environ.get('PATH', '')}"}
+    r = subprocess.run(["sh", "-c", cmd.replace("; ", " ; ")], cwd=tmp_path, env=env, capture_output=True,
+                       text=True, timeout=300)
+    assert len(list((tmp_path / "witness").glob("witness-*.json"))) == 2
+    assert r.returncode == 0, r.stderr  # the last command (replay of both files) decides
+    assert r.stdout.count("replays and violates the formula") == 2 and "unrecognized" not in r.stderr
+
+
+# ------------------------------------------------ 15. the public API on wrong types
+def _api_calls():
+    """(name, function, good keyword arguments, type of a correct result) of each public entry point."""
+    import numpy as np
+
+    import tltcheck
+    from tltcheck.abstraction.regions import Region
+    from tltcheck.abstraction.simulation import Run, simulate
+    from tltcheck.exact.checker import CheckResult
+    from tltcheck.exact.game import GameResult
+    from tltcheck.system import CTS
+    from tltcheck.tlt.tree import Tree
+
+    s = tltcheck.load_system("rooms")
+    ctl = tltcheck.TreeController(s, "home U out")
+    ab, _ = _tiny_abstraction()
+    ab = ab.with_regions({"goal": Region.boxes([[30.0, 40.0]])})
+    actl = tltcheck.TreeController(ab.system, "F goal_in")
+    edges = dict(n_states=3, n_inputs=1, src=[0, 1, 2], inp=[0, 0, 0], dst=[1, 2, 2], labels={"a": [2]}, ap=None,
+                 initial=[0], name="s", state_names=["x", "y", "z"], input_names=["go"])
+    csr = dict(n_states=2, n_inputs=1, indptr=np.array([0, 1, 2]), succ=np.array([1, 1]), labels=None, ap=None,
+               initial=None, name="s")
+    return [
+        ("CTS.from_edges", CTS.from_edges, edges, CTS),
+        ("CTS.from_csr", CTS.from_csr, csr, CTS),
+        ("load_system", tltcheck.load_system, dict(path="rooms"), CTS),
+        ("CTS.state_names_of", s.state_names_of, dict(states=[0, 3]), list),
+        ("CTS.state_name", s.state_name, dict(x=1), str),
+        ("CTS.state_index", s.state_index, dict(ref="hall"), int),
+        ("build_tree", tltcheck.build_tree, dict(system=s, formula="home U out", cut_to_live=True), Tree),
+        ("TreeController", tltcheck.TreeController,
+         dict(system=s, formula="F out", until="set", selection="any", simplify="bdd", rules=()), tltcheck.TreeController),
+        ("solve_game", tltcheck.solve_game,
+         dict(system=s, formula="F out", builder=None, reachable_only=None, keep_arena=False, solver=None,
+              memory_limit_gb=None), GameResult),
+        ("check_closed_loop", tltcheck.check_closed_loop,
+         dict(system=s, formula="home U out", controller=ctl, starts=[0, 1], max_witnesses=None), CheckResult),
+        ("simulate", simulate, dict(abstraction=ab, controller=actl, x0=[0.5], steps=5, seed=0, selection="random",
+                                    disturbance="uniform", until=None, record_memory=False), Run),
+    ]
+
+
+def _wrong_values():
+    import numpy as np
+    from hypothesis import strategies as st
+
+    return st.one_of(
+        st.none(), st.booleans(), st.integers(-10**20, 10**20), st.floats(allow_nan=True, allow_infinity=True),
+        st.text(max_size=6), st.binary(max_size=4), st.lists(st.integers(-3, 6), max_size=4),
+        st.lists(st.floats(-2, 2), max_size=3), st.lists(st.text(max_size=3), max_size=3),
+        st.dictionaries(st.text(max_size=3), st.integers(-2, 4), max_size=2), st.tuples(st.integers(), st.text()),
+        st.sampled_from([object(), np.array([[1, 2], [3, 4]]), np.array([0.5]), np.zeros(0), np.array(["a"]),
+                         np.float64(1.5), np.int64(-1), np.array([True, False, True, False]), complex(1, 2),
+                         "\x1b[31m", "a\x00b", [None], {1: [0]}, {"a": [0.5]}, {"a": "x"}, 3.0, Path("rooms")]))
+
+
+def test_25_15_the_public_api_on_wrong_types_raises_only_tltcheck_errors():
+    """Every public entry point, fed a value of the wrong type or shape for one argument,
+    returns a correct result or raises a TltcheckError that is also a TypeError or a
+    ValueError, naming the argument when it is the type that is wrong. (Long run:
+    HYPOTHESIS_PROFILE=campaign, 5,000 examples.)"""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    from conftest import examples
+    from tltcheck.errors import ArgumentTypeError, SizeLimitError, TltcheckError
+
+    calls = _api_calls()
+    tried: list[str] = []
+
+    @settings(max_examples=examples(250), deadline=None)
+    @given(st.data())
+    def run(data):
+        name, fn, good, result_type = data.draw(st.sampled_from(calls), label="function")
+        arg = data.draw(st.sampled_from(sorted(good)), label="argument")
+        bad = data.draw(_wrong_values(), label="value")
+        tried.append(name)
+        try:
+            out = fn(**{**good, arg: bad})
+        except SizeLimitError:
+            assert arg == "memory_limit_gb" and 0 < bad  # a small ceiling: a correct refusal, not bad input
+        except TltcheckError as exc:
+            assert isinstance(exc, (TypeError, ValueError)), f"{name}({arg}={bad!r}): {type(exc).__name__}: {exc}"
+            if isinstance(exc, ArgumentTypeError):
+                assert arg.split("_")[0] in str(exc) or arg in str(exc), f"{name}({arg}={bad!r}): {exc}"
+        else:
+            assert isinstance(out, result_type), f"{name}({arg}={bad!r}) gave {out!r}"
+
+    run()
+    if os.environ.get("TLTCHECK_REPORT_EXAMPLES"):  # how many calls the run made, per function
+        print({n: tried.count(n) for n in sorted(set(tried))}, len(tried))
+
+
+def test_25_15_the_issues_examples_are_clear_errors_naming_the_argument():
+    import tltcheck
+    from tltcheck.errors import ArgumentTypeError, InvalidArgument
+    from tltcheck.system import CTS
+
+    s = tltcheck.load_system("rooms")
+    ctl = tltcheck.TreeController(s, "home U out")
+    cases = [
+        (lambda: tltcheck.build_tree(None, "F out"), ArgumentTypeError, "system must be a CTS"),
+        (lambda: tltcheck.check_closed_loop(s, "F out", None), ArgumentTypeError, "controller must be a controller"),
+        (lambda: tltcheck.load_system(123), ArgumentTypeError, "path must be a file path"),
+        (lambda: s.state_names_of([99]), InvalidArgument, "states: index 99 is out of range [0, 4)"),
+        (lambda: s.state_names_of([-1]), InvalidArgument, "states: index -1 is out of range"),
+        (lambda: tltcheck.build_tree(s, 42), ArgumentTypeError, "formula must be a string or a spot.formula, not int"),
+        (lambda: CTS.from_edges(2.5, 1, [0], [0], [1]), ArgumentTypeError, "n_states must be an integer, not float"),
+        (lambda: CTS.from_edges(2, 1, [0.5], [0], [1]), ArgumentTypeError, "src must hold integer"),
+        (lambda: CTS.from_edges(2, 1, [0], [0], [1], {3: [0]}), ArgumentTypeError, "labels[0] must be a proposition"),
+        (lambda: tltcheck.check_closed_loop(tltcheck.load_system("example"), "F a",
+                                            tltcheck.TreeController(CTS.from_edges(2, 1, [0, 1], [0, 0], [1, 1],
+                                                                                   {"a": [1]}), "F a")),
+         InvalidArgument, "controller was built for a system of 2 states and 1 inputs"),
+        (lambda: tltcheck.check_closed_loop(s, "F out", ctl, starts="hall"), ArgumentTypeError, "starts must be"),
+    ]
+    for call, kind, text in cases:
+        with pytest.raises(kind, match=re.escape(text)) as info:
+            call()
+        assert isinstance(info.value, (TypeError, ValueError))
+
+
+def test_25_14_control_characters_in_names_are_refused(tmp_path, capsys):
+    from tltcheck.errors import InvalidArgument
+    from tltcheck.system import CTS
+
+    for bad in ("\x00", "\x07", "\x1b[31mred"):
+        p = tmp_path / "ctl.json"
+        p.write_text(json.dumps({"format": "tltcheck.cts/1", "states": ["ok", f"s{bad}"], "inputs": [f"u{bad}"],
+                                 "ap": [], "transitions": [[0, 0, [1]], [1, 0, [1]]]}))
+        line = one_line_error(capsys, ["solve", p, "-f", "true"])
+        assert "field 'states[1]'" in line and "control character" in line and "\x1b" not in line
+        with pytest.raises(InvalidArgument, match=r"input_names\[0\].*control character"):
+            CTS.from_edges(1, 1, [0], [0], [0], input_names=[f"u{bad}"])
+    # a system named by a file whose name holds one is escaped, not refused
+    p = tmp_path / "odd\x1bname.json"
+    p.write_text(json.dumps({"format": "tltcheck.cts/1", "states": 1, "inputs": 1, "transitions": [[0, 0, [0]]]}))
+    from tltcheck import load_system
+
+    assert load_system(p).name == "odd\\x1bname"
+
+
+def test_25_17_a_syntax_error_in_a_long_formula_quotes_an_excerpt(capsys):
+    f = " & ".join(f"F a{i % 5}" for i in range(6000)) + " & (("
+    assert len(f) > 40000
+    line = one_line_error(capsys, ["solve", SYSTEM, "-f", f])
+    assert len(line) < 400 and f"({len(f)} characters; from column" in line and "syntax error" in line
+
+
+def test_25_11_a_declared_size_is_checked_before_allocation(tmp_path, capsys):
+    from tltcheck.errors import InvalidArgument
+    from tltcheck.system import CTS
+
+    p = tmp_path / "wide.json"
+    p.write_text(json.dumps({"format": "tltcheck.cts/1", "states": 9_000_000, "inputs": 200, "ap": [],
+                             "transitions": []}))
+    line = one_line_error(capsys, ["solve", p, "-f", "true", "--memory-limit", "0"])
+    assert "1800000000 states x inputs" not in line  # the pairs are named as such
+    assert "(state, input) pairs is over the limit of 100000000 (set TLTCHECK_MAX_SYSTEM_PAIRS" in line
+    with pytest.raises(InvalidArgument, match="over the limit of 100000000"):
+        CTS.from_edges(9_000_000, 200, [], [], [])
+
+
+def test_25_10_an_empty_campaign_file_is_refused(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    p = tmp_path / "empty.toml"
+    p.write_text("")
+    line = one_line_error(capsys, ["campaign", p, "--no-progress"])
+    assert "empty.toml" in line and "[campaign]" in line
+    assert not (tmp_path / "reports").exists()
+    p.write_text("# only a comment\n")
+    assert "[campaign]" in one_line_error(capsys, ["campaign", p, "--no-progress"])
+
+
+def test_25_9_junit_output_is_valid_xml_whatever_the_names(tmp_path, capsys):
+    import xml.etree.ElementTree as ET
+
+    cfgp = campaign_file(tmp_path, cases=2)
+    assert main(["campaign", str(cfgp), "--no-progress"]) == 0
+    capsys.readouterr()
+    odd = tmp_path / "out" / "c\x1b[31m\x07"
+    (tmp_path / "out" / "c").rename(odd)
+    res = odd / "results.jsonl"
+    lines = res.read_text().splitlines()
+    rec = json.loads(lines[0])
+    rec["formula"] = "F a\x00\x0b"
+    res.write_text("\n".join([json.dumps(rec)] + lines[1:]) + "\n")
+    out = tmp_path / "junit.xml"
+    assert main(["junit", str(odd), "--out", str(out)]) in (0, 1)
+    root = ET.parse(out).getroot()  # a parser accepts it
+    assert root.find("testsuite").get("name") == "c\\x1b[31m\\x07"
+    capsys.readouterr()

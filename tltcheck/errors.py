@@ -18,6 +18,7 @@ from __future__ import annotations
 __all__ = [
     "TltcheckError",
     "InvalidArgument",
+    "ArgumentTypeError",
     "EnvironmentSettingError",
     "SystemFormatError",
     "FormulaError",
@@ -36,6 +37,12 @@ class TltcheckError(Exception):
 
 class InvalidArgument(TltcheckError, ValueError):
     """A function was called with an argument it cannot accept."""
+
+
+class ArgumentTypeError(InvalidArgument, TypeError):
+    """A function was called with an argument of the wrong type (``build_tree(None, ...)``,
+    ``n_states=2.5``); the message names the argument. Both ``except TypeError`` and
+    ``except ValueError`` catch it, as Hypothesis's ``InvalidArgument`` is caught."""
 
 
 class EnvironmentSettingError(InvalidArgument):

@@ -49,6 +49,8 @@ LIMITS: dict[str, tuple[int, str]] = {
     "max_states": (10**7, "TLTCHECK_MAX_STATES"),
     "max_cells": (10**7, "TLTCHECK_MAX_CELLS"),
     "max_pairs": (10**6, "TLTCHECK_MAX_PAIRS"),
+    # an explicit system's CSR row pointer takes 8 bytes a (state, input) pair, transitions or not
+    "max_system_pairs": (10**8, "TLTCHECK_MAX_SYSTEM_PAIRS"),
     "max_knob": (10**4, "TLTCHECK_MAX_KNOB"),
     "max_family": (1000, "TLTCHECK_MAX_FAMILY"),
     "max_depth": (200, "TLTCHECK_MAX_DEPTH"),

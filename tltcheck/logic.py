@@ -69,7 +69,29 @@ def _syntax_message(text: str, spot_message: str) -> str:
                 msg = lines[i + 2].strip() if i + 2 < len(lines) else msg
                 break
     where = f" at column {col}" if col is not None else ""
-    return f"syntax error in formula {text!r}{where}: {msg}"
+    return f"syntax error in formula {_excerpt(text, col)}{where}: {msg}"
+
+
+#: How much of a formula an error message quotes (a 60 KB formula is not echoed whole).
+EXCERPT = 80
+
+
+def _excerpt(text: str, col: int | None) -> str:
+    """``text`` quoted, or, when it is longer than :data:`EXCERPT` characters, the part
+    around column ``col`` (1-based), with the formula's length and where the part starts.
+
+    >>> _excerpt("F a", 2)
+    "'F a'"
+    >>> _excerpt("a & " * 50 + "(", 201)
+    "...' & a & a & a & a & a & a & a & a & a & a & a & a & a & a & a & a & a & a & a & (' (201 characters; from column 122)"
+    """
+    if len(text) <= EXCERPT:
+        return repr(text)
+    at = (col or 1) - 1
+    lo = max(0, min(at - EXCERPT // 2, len(text) - EXCERPT))
+    part = text[lo:lo + EXCERPT]
+    return (f"{'...' if lo else ''}{part!r}{'...' if lo + EXCERPT < len(text) else ''} "
+            f"({len(text)} characters; from column {lo + 1})")
 
 
 def parse(text: str, ap: Iterable[str] | None = None) -> spot.formula:
@@ -93,7 +115,11 @@ def parse(text: str, ap: Iterable[str] | None = None) -> spot.formula:
     if isinstance(text, spot.formula):
         f = text
     else:
-        if not isinstance(text, str) or not text.strip():
+        if not isinstance(text, str):
+            from .arguments import type_error
+
+            raise type_error("formula", text, "a string or a spot.formula")
+        if not text.strip():
             raise FormulaError("the formula is empty")
         try:
             f = spot.formula(text)

@@ -123,20 +123,17 @@ class CTS:
         >>> s.post(0, 1).tolist(), s.ap
         ([1], ('a',))
         """
-        n, m = int(n_states), int(n_inputs)
-        if n < 0 or m < 0:
-            raise InvalidArgument("the numbers of states and inputs must be non-negative")
+        from . import arguments as A
         from .limits import check_size
 
+        n, m = A.count("n_states", n_states), A.count("n_inputs", n_inputs)
         check_size("states", n, "max_states")  # before anything of that size is allocated
-        src = np.asarray(src, dtype=np.int64).ravel()
-        inp = np.asarray(inp, dtype=np.int64).ravel()
-        dst = np.asarray(dst, dtype=np.int64).ravel()
+        check_size("(state, input) pairs", n * m, "max_system_pairs")
+        src = A.indices("src", src, n, "source state")
+        inp = A.indices("inp", inp, m, "input")
+        dst = A.indices("dst", dst, n, "successor")
         if not (len(src) == len(inp) == len(dst)):
             raise InvalidArgument("src, inp and dst must have the same length")
-        for arr, what, bound in ((src, "source state", n), (inp, "input", m), (dst, "successor", n)):
-            if len(arr) and (arr.min() < 0 or arr.max() >= bound):
-                raise InvalidArgument(f"a {what} index is out of range [0, {bound})")
         P = n * m
         pair = src * m + inp
         # one key per transition; unique() both sorts (by pair, then successor) and merges repeats
@@ -170,10 +167,15 @@ class CTS:
         """
         if succ is None:
             raise InvalidArgument("from_csr needs indptr and succ (a relation source goes to from_relation)")
-        n, m = int(n_states), int(n_inputs)
+        from . import arguments as A
         from .limits import check_size
 
+        n, m = A.count("n_states", n_states), A.count("n_inputs", n_inputs)
         check_size("states", n, "max_states")  # before anything of that size is allocated
+        check_size("(state, input) pairs", n * m, "max_system_pairs")
+        for arg, v in (("indptr", indptr), ("succ", succ)):
+            if not isinstance(v, (np.ndarray, list, tuple)) or np.asarray(v).dtype.kind not in "iu":
+                raise A.type_error(arg, v, "an integer array")
         indptr = np.ascontiguousarray(indptr, dtype=np.int64)
         succ = np.ascontiguousarray(succ, dtype=_index_dtype(n))
         if check:
@@ -211,34 +213,44 @@ class CTS:
     @classmethod
     def _assemble(cls, n, m, indptr, succ, labels, ap, initial, name, state_names, input_names,
                   relation=None) -> "CTS":
+        from . import arguments as A
+
         if labels is None:
             labels = {}
         if isinstance(labels, Mapping):
-            names = tuple(ap) if ap is not None else tuple(labels)
+            names = A.names("ap", ap, what="proposition") if ap is not None else A.names(
+                "labels", tuple(labels), what="proposition")
             mat = np.zeros((n, len(names)), dtype=bool)
             pos = {a: i for i, a in enumerate(names)}
             for a, states in labels.items():
                 if a not in pos:
                     raise InvalidArgument(f"label {a!r} is not among the propositions {names}")
-                idx = np.asarray(list(states), dtype=np.int64)
-                if len(idx) and (idx.min() < 0 or idx.max() >= n):
-                    raise InvalidArgument(f"label {a!r} names a state out of range")
-                mat[idx, pos[a]] = True
+                mat[A.indices(f"labels[{a!r}]", states, n), pos[a]] = True
         else:
-            mat = np.asarray(labels, dtype=bool)
-            names = tuple(ap) if ap is not None else tuple(f"p{i}" for i in range(mat.shape[1]))
+            if not isinstance(labels, (np.ndarray, list, tuple)):
+                raise A.type_error("labels", labels, "a boolean matrix (states x propositions) or a mapping")
+            mat = np.asarray(labels)
+            if mat.dtype.kind not in "bui" or mat.ndim != 2:
+                raise InvalidArgument(f"labels must be a boolean matrix of shape (states, propositions), not of "
+                                      f"dtype {mat.dtype} and shape {mat.shape}")
+            mat = mat.astype(bool)
+            names = A.names("ap", ap, what="proposition") if ap is not None else tuple(
+                f"p{i}" for i in range(mat.shape[1]))
             if mat.shape != (n, len(names)):
                 raise InvalidArgument(f"labels must have shape ({n}, {len(names)}), not {mat.shape}")
-        if len(set(names)) != len(names):
-            raise InvalidArgument("proposition names must be distinct")
+        if state_names is not None:
+            state_names = A.names("state_names", state_names, n, "state name")
+        if input_names is not None:
+            input_names = A.names("input_names", input_names, m, "input name")
+        if not isinstance(name, str):
+            raise A.type_error("name", name, "a string")
+        A.check_printable("name", name, "system name")
         if initial is None:
             init = np.arange(n, dtype=np.int64)
         else:
-            init = np.asarray(initial if isinstance(initial, np.ndarray) else list(initial), dtype=np.int64).ravel()
+            init = A.indices("initial", initial, n)
             if len(init) > 1 and not np.all(init[1:] > init[:-1]):  # already sorted and unique: no sort
                 init = np.unique(init)
-        if len(init) and (init.min() < 0 or init.max() >= n):
-            raise InvalidArgument("an initial state is out of range")
         return cls(
             n_states=n,
             n_inputs=m,
@@ -473,11 +485,13 @@ class CTS:
 
     def state_name(self, x: int) -> str:
         """The name of state ``x`` (its index as text when states have no names)."""
-        return self.state_names[x] if self.state_names else str(int(x))
+        x = _index_arg("x", x, self.n_states, "state")
+        return self.state_names[x] if self.state_names else str(x)
 
     def input_name(self, u: int) -> str:
         """The name of input ``u`` (its index as text when inputs have no names)."""
-        return self.input_names[u] if self.input_names else str(int(u))
+        u = _index_arg("u", u, self.n_inputs, "input")
+        return self.input_names[u] if self.input_names else str(u)
 
     def state_index(self, ref: int | str) -> int:
         """The index of a state given by index or by name (``"3"`` is index 3 unless a state is named so).
@@ -510,8 +524,17 @@ class CTS:
         return out
 
     def state_names_of(self, states: Iterable[int]) -> list[str]:
-        """Names (or indices as text) of the given states, in order."""
-        return [self.state_name(int(x)) for x in states]
+        """Names (or indices as text) of the given states, in order.
+
+        Raises
+        ------
+        InvalidArgument
+            for an index out of range (a negative one never wraps around), or a non-integer.
+        """
+        from . import arguments as A
+
+        idx = A.indices("states", states, self.n_states).tolist()
+        return [self.state_names[x] for x in idx] if self.state_names else [str(x) for x in idx]
 
     def with_labels(self, labels: np.ndarray, ap: Sequence[str]) -> "CTS":
         """The same transitions with another labelling (used when the environment changes).
@@ -766,6 +789,17 @@ def _is_int(v: Any) -> bool:
     return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
 
 
+def _index_arg(arg: str, x: Any, bound: int, what: str) -> int:
+    """An index in ``[0, bound)``: an integer (never a float, never wrapping around)."""
+    if not _is_int(x):
+        from .arguments import type_error
+
+        raise type_error(arg, x, f"a {what} index (an integer)")
+    if not 0 <= x < bound:
+        raise InvalidArgument(f"{what} {int(x)} is out of range [0, {bound})")
+    return int(x)
+
+
 def _lookup(ref: Any, names: tuple[str, ...] | None, bound: int, what: str) -> int:
     """Index of ``ref`` (an index, a name, or an index written as text) among ``bound`` items."""
     plural = "states" if what == "state" else "inputs"
@@ -796,6 +830,7 @@ def load_system(path: str | Path) -> CTS:
         if the file cannot be read, is not JSON, or any field is wrong; the
         message names the file and the field.
     """
+    from .arguments import path as path_arg
     from .system_format import read_system
 
-    return read_system(path)
+    return read_system(path_arg(path))

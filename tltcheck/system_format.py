@@ -33,6 +33,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from .arguments import CONTROL
 from .errors import SystemFormatError
 from .system import CTS, FORMAT_TAG, MAX_PAIRS, _is_int
 
@@ -51,6 +52,10 @@ def _count_or_names(data: dict, key: str, source: str) -> tuple[int, list[str] |
         for i, s in enumerate(v):
             if not isinstance(s, str):
                 raise SystemFormatError(f"names must be strings, got {s!r}", source=source, field=f"{key}[{i}]")
+            m = CONTROL.search(s)
+            if m is not None:  # it would reach the terminal and the reports as it is
+                raise SystemFormatError(f"name {s!r} holds the control character U+{ord(m.group()):04X}",
+                                        source=source, field=f"{key}[{i}]")
         if len(set(v)) != len(v):
             dup = next(s for s in v if v.count(s) > 1)
             raise SystemFormatError(f"duplicate name {dup!r}", source=source, field=key)
@@ -105,6 +110,7 @@ def parse_system(data: Any, source: str) -> CTS:
 
     try:  # before the labels and the CSR are allocated
         check_size("states", n, "max_states")
+        check_size(f"{n} states x {m} inputs: (state, input) pairs", n * m, "max_system_pairs")
     except SizeLimitError as exc:
         raise SystemFormatError(str(exc), source=source, field="states") from None
     snames = {s: i for i, s in enumerate(state_names)} if state_names is not None else None
@@ -116,6 +122,8 @@ def parse_system(data: Any, source: str) -> CTS:
     for i, a in enumerate(ap):
         if not isinstance(a, str) or not a:
             raise SystemFormatError(f"a proposition name must be a non-empty string, got {a!r}", source=source, field=f"ap[{i}]")
+        if CONTROL.search(a):
+            raise SystemFormatError(f"proposition name {a!r} holds a control character", source=source, field=f"ap[{i}]")
         if a in seen:
             raise SystemFormatError(f"duplicate proposition name {a!r}", source=source, field=f"ap[{i}]")
         seen.add(a)
@@ -161,9 +169,13 @@ def parse_system(data: Any, source: str) -> CTS:
         if not isinstance(data["initial"], list):
             raise SystemFormatError("must be a list of states (indices or names)", source=source, field="initial")
         initial = [_index(x, n, "state", source, f"initial[{j}]", snames) for j, x in enumerate(data["initial"])]
-    name = data.get("name", Path(source).stem if source and not source.startswith("<") else "system")
+    # the file's stem names a system without a name; a control character in it is escaped, not refused
+    stem = CONTROL.sub(lambda c: f"\\x{ord(c.group()):02x}", Path(source).stem)
+    name = data.get("name", stem if source and not source.startswith("<") else "system")
     if not isinstance(name, str):
         raise SystemFormatError("must be a string", source=source, field="name")
+    if CONTROL.search(name):
+        raise SystemFormatError(f"{name!r} holds a control character", source=source, field="name")
     return CTS.from_edges(n, m, src, inp, dst, mat, ap, initial, name, state_names, input_names)
 
 

@@ -30,6 +30,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from .store import Abstraction
+from .. import arguments as A
 from ..errors import InvalidArgument
 
 __all__ = ["Run", "simulate", "simulate_many", "SELECTION_RULES", "DISTURBANCE_RULES"]
@@ -117,18 +118,29 @@ def simulate(abstraction: Abstraction, controller: Any, x0: Sequence[float], ste
     """
     # every argument is checked before the first step: a run that happens to get
     # stuck at once must not hide a misspelt rule
+    if not isinstance(abstraction, Abstraction):
+        raise A.type_error("abstraction", abstraction, "an Abstraction (a scenario's .abstraction() gives one)")
+    A.controller(controller, abstraction.system)
+    if not callable(selection) and not isinstance(selection, str):
+        raise A.type_error("selection", selection, f"one of {SELECTION_RULES} or a callable")
     if not callable(selection) and selection not in SELECTION_RULES:
         raise InvalidArgument(f"selection must be one of {SELECTION_RULES} or a callable, not {selection!r}")
-    if disturbance not in DISTURBANCE_RULES:
-        raise InvalidArgument(f"disturbance must be one of {DISTURBANCE_RULES}, not {disturbance!r}")
-    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 0:
-        raise InvalidArgument(f"steps must be a non-negative integer, not {steps!r}")
-    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
-        raise InvalidArgument(f"seed must be a non-negative integer or None, not {seed!r}")
+    A.choice("disturbance", disturbance, DISTURBANCE_RULES)
+    A.count("steps", steps)
+    if seed is not None:
+        A.count("seed", seed)
+    if until is not None and not callable(until):
+        raise A.type_error("until", until, "a callable of a cell, or None")
+    A.flag("record_memory", record_memory)
     rng = np.random.default_rng(seed)
     ab = abstraction
     d = ab.grid.dim
-    x = np.asarray(x0, dtype=np.float64).ravel()
+    if isinstance(x0, (str, bytes, dict)) or np.isscalar(x0) or x0 is None:
+        raise A.type_error("x0", x0, f"a point of {d} numbers")
+    try:
+        x = np.asarray(x0, dtype=np.float64).ravel()
+    except (TypeError, ValueError):
+        raise A.type_error("x0", x0, f"a point of {d} numbers") from None
     if x.shape != (d,):
         raise InvalidArgument(f"x0 must have {d} components, got {len(x)}")
     if not np.all(np.isfinite(x)):

@@ -31,9 +31,11 @@ def register(sub) -> None:
     p.add_argument("--witness-dir", metavar="DIR", help="write one witness-<state>.json per violation into DIR")
     p.set_defaults(func=run_check)
 
-    r = sub.add_parser("replay", help="replay a witness file and check that it shows a violation")
-    r.add_argument("witness", help="witness file (tltcheck.witness/1 JSON)")
-    r.add_argument("--json", action="store_true", help="print the verdict as JSON")
+    r = sub.add_parser("replay", help="replay witness files and check that each shows a violation",
+                       description="Replay each witness file (or campaign failure file) on its own; exit 0 "
+                                   "when every one shows its violation, 1 otherwise.")
+    r.add_argument("witness", nargs="+", help="witness files (tltcheck.witness/1 JSON), e.g. witness/witness-*.json")
+    r.add_argument("--json", action="store_true", help="print each verdict as one JSON record per line")
     r.set_defaults(func=run_replay)
 
 
@@ -133,35 +135,43 @@ def run_check(args) -> int:
 
 
 def run_replay(args) -> int:
+    ok = True
+    for path in args.witness:  # the report's reproduction command names every witness of a card
+        ok &= _replay_one(path, args.json)
+    return 0 if ok else 1
+
+
+def _replay_one(path: str, as_json: bool) -> bool:
+    """Replay one witness or failure file, print its verdict; whether it shows its violation."""
     from ..harness.campaign import CASE_FORMAT
     from ..harness.replay import replay_failure
     from ..harness.replay import replay_witness
     from ..errors import WitnessError
     from ..records import read_data_file
 
-    data = read_data_file(args.witness, WitnessError, kind="json")
+    data = read_data_file(path, WitnessError, kind="json")
     if isinstance(data, dict) and data.get("format") == CASE_FORMAT:
         # a campaign's stored failing case: re-run its property on its system and formula
-        rec = replay_failure(args.witness)
+        rec = replay_failure(path)
         again = rec["result"]["status"] == "violated"
-        if args.json:
+        if as_json:
             print(json.dumps(rec))
         else:
-            print(f"{args.witness}: {rec['property']} on {rec['formula']!r} ({rec['states']} states) "
+            print(f"{path}: {rec['property']} on {rec['formula']!r} ({rec['states']} states) "
                   f"{'is still violated' if again else 'no longer fails'}")
-        return 0 if again else 1
-    rep = replay_witness(args.witness)
-    if args.json:
+        return again
+    rep = replay_witness(path)
+    if as_json:
         print(json.dumps(rep.to_dict()))
     else:
         verdict = "replays and violates the formula" if rep.ok else "does NOT show a violation"
         names = data.get("system", {}).get("states") if isinstance(data.get("system"), dict) else None
         who = (f"{names[rep.initial]} ({rep.initial})" if isinstance(names, list) and isinstance(rep.initial, int)
                and 0 <= rep.initial < len(names) else rep.initial)
-        print(f"{args.witness}: {rep.kind} witness from state {who} {verdict}"
+        print(f"{path}: {rep.kind} witness from state {who} {verdict}"
               f" (controller {'checked' if rep.controller_checked else 'not rebuilt: system and formula only'})")
         for c in rep.checked:
             print(f"  checked: {c}")
         for p in rep.problems:
             print(f"  problem: {p}", file=sys.stdout)
-    return 0 if rep.ok else 1
+    return rep.ok

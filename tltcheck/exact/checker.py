@@ -71,6 +71,7 @@ import buddy  # noqa: E402  (spot must be imported first: it ships buddy)
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
+from .. import arguments as A
 from ..errors import InvalidArgument
 from ..logic import canonical_text, parse
 from ..protocol import Controller, is_bulk
@@ -205,18 +206,14 @@ class CheckResult:
 
 
 # ------------------------------------------------------------------- checker
-def _starts_array(system: CTS, starts: Any) -> np.ndarray:
+def _starts_array(system: CTS, starts: Any, name: str = "starts") -> np.ndarray:
     if starts is None:
         return np.arange(system.n_states, dtype=np.int64)
-    arr = np.asarray(starts)
-    if arr.dtype == bool:
-        if arr.shape != (system.n_states,):
-            raise InvalidArgument(f"a start mask must have length {system.n_states}")
-        return np.flatnonzero(arr)
-    arr = np.unique(arr.astype(np.int64).ravel())
-    if len(arr) and (arr.min() < 0 or arr.max() >= system.n_states):
-        raise InvalidArgument("a start state is out of range")
-    return arr
+    if isinstance(starts, np.ndarray) and starts.dtype == bool:
+        if starts.shape != (system.n_states,):
+            raise InvalidArgument(f"{name}: a start mask must have length {system.n_states}")
+        return np.flatnonzero(starts)
+    return np.unique(A.indices(name, starts, system.n_states))
 
 
 def _next_hop(n: int, src: np.ndarray, dst: np.ndarray, targets: np.ndarray) -> np.ndarray:
@@ -395,8 +392,12 @@ def check_closed_loop(
     offer them nothing admissible).
     """
     t0 = time.perf_counter()
-    f = parse(formula, system.ap)
+    A.system(system)
+    f = parse(A.formula(formula), system.ap)
+    A.controller(controller, system)
     start_states = _starts_array(system, starts)
+    if max_witnesses is not None:
+        A.count("max_witnesses", max_witnesses)
     if closed_loop not in CLOSED_LOOP_BUILDS:
         raise InvalidArgument(f"closed_loop must be one of {CLOSED_LOOP_BUILDS}, not {closed_loop!r}")
     bulk = closed_loop == "bulk" or (closed_loop == "auto" and is_bulk(controller))

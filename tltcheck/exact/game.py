@@ -46,6 +46,7 @@ from typing import Any
 import numpy as np
 import spot  # spot before buddy: spottl ships buddy inside the spot package
 
+from .. import arguments as A
 from ..errors import EnvironmentSettingError, InvalidArgument, SizeLimitError
 from ..logic import canonical_text, parse
 from ..system import CTS
@@ -318,6 +319,21 @@ def solve_game(
     FormulaError, UnknownPropositionError
         for a formula that does not parse or names an unknown proposition.
     """
+    A.system(system)
+    A.formula(formula)
+    keep_arena = A.flag("keep_arena", keep_arena)
+    if reachable_only is not None:
+        reachable_only = A.flag("reachable_only", reachable_only)
+    if memory_limit_gb is not None and (isinstance(memory_limit_gb, bool)
+                                        or not isinstance(memory_limit_gb, (int, float, np.integer, np.floating))):
+        raise A.type_error("memory_limit_gb", memory_limit_gb, "a number of gigabytes")
+    if memory_limit_gb is not None and not 0 < memory_limit_gb <= MAX_MEMORY_LIMIT_GB:
+        raise InvalidArgument(f"memory_limit_gb must be a positive number of gigabytes, at most "
+                              f"{MAX_MEMORY_LIMIT_GB:g}, not {memory_limit_gb!r}")
+    if solver is not None:
+        A.choice("solver", solver, SOLVERS)
+    if builder is not None:
+        A.choice("builder", builder, ("hoa", "new_edge"))
     if solver is None:
         solver = "spot" if (builder is not None or keep_arena) else "ours"
     if solver not in SOLVERS:

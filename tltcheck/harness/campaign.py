@@ -352,6 +352,10 @@ def load_config(path: str | Path, overrides: Mapping[str, Any] | None = None) ->
 
     path = resolve("campaign", path)  # a path, or a built-in campaign by name (smoke, ...)
     data = read_data_file(path, ScenarioError, kind="toml")
+    if isinstance(data, Mapping) and "campaign" not in data:
+        # an empty file (or one of other sections only) is no campaign: it would run 100 default cases
+        raise ScenarioError(f"{path}: no [campaign] table: a campaign file names at least its [campaign] "
+                            "(name, cases, seed, ...; docs/campaigns.md)")
     if overrides:
         data.setdefault("campaign", {})
         data["campaign"].update({k: v for k, v in overrides.items() if v is not None})

@@ -54,10 +54,11 @@ True
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Mapping, Sequence
 
-from ..records import write_json_atomic, write_text_atomic
+from ..records import to_jsonable, write_files_atomic
 from .aggregate import CLASS_ORDER, REPORT_FORMAT, build_report
 from .campaign import campaign_section
 from .cards import badge, render_card
@@ -246,7 +247,8 @@ def write_report(paths: Sequence[str | Path], out_dir: str | Path, title: str = 
     records = load_results(paths)
     rep = build_report(records, sources=[str(p) for p in paths], title=title)
     out = Path(out_dir)
-    write_json_atomic(out / "report.json", rep)
-    write_text_atomic(out / "report.md", render_markdown(rep))
-    write_text_atomic(out / "report.html", render_html(rep))
+    # one set, replaced as a unit: a full disk leaves the old report whole, never a new
+    # report.json beside an old report.html
+    write_files_atomic({out / "report.json": json.dumps(to_jsonable(rep), indent=1) + "\n",
+                        out / "report.md": render_markdown(rep), out / "report.html": render_html(rep)})
     return {"json": str(out / "report.json"), "md": str(out / "report.md"), "html": str(out / "report.html"), "report": rep}

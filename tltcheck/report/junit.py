@@ -20,6 +20,7 @@ Examples
 
 from __future__ import annotations
 
+import re
 import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Mapping, Sequence
@@ -82,6 +83,31 @@ def _testcases(name: str, records: Sequence[dict]) -> list[ET.Element]:
     return out
 
 
+#: What XML 1.0 cannot hold: control characters other than tab, newline and carriage return,
+#: lone surrogates and U+FFFE/U+FFFF. A parser refuses a file with one, escaped or not.
+_NOT_XML = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\ud800-\udfff\ufffe\uffff]")
+
+
+def xml_safe(text: str) -> str:
+    r"""``text`` with every character XML cannot hold written as a visible escape (``\x1b``).
+
+    >>> xml_safe("run\x1b[31m\x00")
+    'run\\x1b[31m\\x00'
+    """
+    return _NOT_XML.sub(lambda m: f"\\x{ord(m.group()):02x}" if ord(m.group()) < 256 else f"\\u{ord(m.group()):04x}",
+                        text)
+
+
+def _sanitise(root: ET.Element) -> None:
+    """Make every attribute and text of the tree XML-safe (names of directories, formulas
+    and error messages of edited records can hold control characters)."""
+    for el in root.iter():
+        for k, v in el.attrib.items():
+            el.set(k, xml_safe(str(v)))
+        if el.text:
+            el.text = xml_safe(el.text)
+
+
 def junit_xml(campaigns: Mapping[str, Sequence[dict]]) -> str:
     """JUnit XML text for ``{campaign name: its result records}``.
 
@@ -98,6 +124,7 @@ def junit_xml(campaigns: Mapping[str, Sequence[dict]]) -> str:
                               errors=str(sum(1 for c in cases if c.find("error") is not None)),
                               skipped=str(sum(1 for c in cases if c.find("skipped") is not None)))
         suite.extend(cases)
+    _sanitise(root)
     ET.indent(root)
     return '<?xml version="1.0" encoding="utf-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
 
@@ -115,6 +142,7 @@ def write_junit(paths: Sequence[str | Path], out: str | Path) -> dict:
         name = (Path(p) if Path(p).is_dir() else Path(p).resolve().parent).name
         campaigns[name] = recs
     text = junit_xml(campaigns)
+    root = ET.fromstring(text)  # parsed before it is written: an invalid file is never left at --out
+    counts = {s.get("name"): {k: int(s.get(k)) for k in ("tests", "failures", "errors", "skipped")} for s in root}
     write_text_atomic(out, text)
-    root = ET.fromstring(text)
-    return {s.get("name"): {k: int(s.get(k)) for k in ("tests", "failures", "errors", "skipped")} for s in root}
+    return counts

@@ -50,6 +50,7 @@ from typing import Iterable
 import numpy as np
 import spot
 
+from .. import arguments as A
 from ..errors import InvalidArgument
 from ..logic import canonical_text, parse, to_tree_form
 from .monitor import Monitor
@@ -121,12 +122,24 @@ class TreeController:
         builder: TreeBuilder | None = None,
         priority: Iterable[str | spot.formula] = (),
     ):
+        A.system(system)
+        A.formula(formula)
+        if not isinstance(until, str):
+            raise A.type_error("until", until, f"an until variant, one of {UNTIL_VARIANTS}")
         if until not in UNTIL_VARIANTS:
             raise InvalidArgument(f"until variant must be one of {UNTIL_VARIANTS}, not {until!r}")
+        if not isinstance(selection, str):
+            raise A.type_error("selection", selection, f"one of {SELECTIONS}")
         if selection not in SELECTIONS:
             raise InvalidArgument(f"selection must be one of {SELECTIONS}, not {selection!r}")
+        if isinstance(rules, str) or not isinstance(rules, Iterable):
+            raise A.type_error("rules", rules, f"a list of monitor rules from {MONITOR_RULES}")
+        if not isinstance(simplify, str):
+            raise A.type_error("simplify", simplify, "a simplification name ('bdd', 'none', 'spot')")
         self.rules = tuple(rules)
         for r in self.rules:
+            if not isinstance(r, str):
+                raise A.type_error("rules", r, f"a monitor rule from {MONITOR_RULES}")
             if r not in MONITOR_RULES:
                 raise InvalidArgument(f"unknown monitor rule {r!r}; known: {MONITOR_RULES}")
         self.system = system

@@ -40,6 +40,7 @@ from typing import Iterable
 import numpy as np
 import spot
 
+from .. import arguments as A
 from ..errors import InvalidArgument
 from ..logic import canonical_text, parse, to_tree_form
 from .operators import ReachResult, _gather, _unique, good_pairs, live, pre, rci, reach
@@ -366,7 +367,9 @@ def build_tree(system: CTS, formula: str | spot.formula, cut_to_live: bool = Tru
     Tree
         ``tree.root`` is the root set (a boolean mask).
     """
-    return TreeBuilder(system, cut_to_live).tree(formula)
+    A.system(system)
+    A.formula(formula)
+    return TreeBuilder(system, A.flag("cut_to_live", cut_to_live)).tree(formula)
 
 
 # ------------------------------------------------------- incremental builder
