@@ -352,14 +352,16 @@ def load_config(path: str | Path, overrides: Mapping[str, Any] | None = None) ->
 
     path = resolve("campaign", path)  # a path, or a built-in campaign by name (smoke, ...)
     data = read_data_file(path, ScenarioError, kind="toml")
-    if isinstance(data, Mapping) and "campaign" not in data:
-        # an empty file (or one of other sections only) is no campaign: it would run 100 default cases
-        raise ScenarioError(f"{path}: no [campaign] table: a campaign file names at least its [campaign] "
-                            "(name, cases, seed, ...; docs/campaigns.md)")
+    given = isinstance(data, Mapping) and "campaign" in data
     if overrides:
         data.setdefault("campaign", {})
         data["campaign"].update({k: v for k, v in overrides.items() if v is not None})
-    return CampaignConfig.from_dict(data, str(path))
+    cfg = CampaignConfig.from_dict(data, str(path))  # the fields' own errors first
+    if not given:
+        # an empty file (or one of other sections only) is no campaign: it would run 100 default cases
+        raise ScenarioError(f"{path}: no [campaign] table: a campaign file names at least its [campaign] "
+                            "(name, cases, seed, ...; docs/campaigns.md)")
+    return cfg
 
 
 # ------------------------------------------------------------------- cases
