@@ -86,7 +86,10 @@ def main(argv: list[str] | None = None) -> int:
                 wants = getattr(args, "uses_scipy", True)  # a command may say it never imports SciPy
                 if wants(args) if callable(wants) else wants:
                     import scipy.sparse.csgraph  # noqa: F401
-                import spot  # noqa: F401
+                # a command may load Spot later, inside the bound (its 32 MiB of address
+                # space then count), so that its first step does not wait for it
+                if getattr(args, "preload_spot", True):
+                    import spot  # noqa: F401
             return run_bounded(lambda: _dispatch(args), time_limit=tl, memory_limit=ml)
         except (ResourceLimitError, TltcheckError) as exc:
             print(f"tltcheck {args.command}: error: {exc}", file=sys.stderr)

@@ -36,7 +36,8 @@ from typing import Callable
 from .errors import EnvironmentSettingError, InvalidArgument, TltcheckError
 
 __all__ = ["SizeLimitError", "ResourceLimitError", "LIMITS", "limit", "check_size", "check_depth", "run_bounded",
-           "limit_memory", "die_with_parent", "DEFAULT_TIME_LIMIT", "DEFAULT_MEMORY_LIMIT", "MAX_SECONDS"]
+           "limit_memory", "die_with_parent", "since_start", "DEFAULT_TIME_LIMIT", "DEFAULT_MEMORY_LIMIT",
+           "MAX_SECONDS"]
 
 #: Default bounds of one command-line computation (``--time-limit``, ``--memory-limit``; 0: none).
 DEFAULT_TIME_LIMIT = 900.0
@@ -190,6 +191,9 @@ def run_bounded(call: Callable[[], int], *, time_limit: float, memory_limit: int
     relay = not (_real_fd(sys.stdout, 1) and _real_fd(sys.stderr, 2))
     spool = tempfile.TemporaryFile("w+", encoding="utf-8") if relay else None
     parent = os.getpid()
+    global _ORIGIN
+    if _ORIGIN[0] is None:  # the command's first process (a nested bound keeps it)
+        _ORIGIN = (parent, time.process_time())
     pid = os.fork()
     if pid == 0:  # the child
         code = 70
@@ -227,6 +231,7 @@ def run_bounded(call: Callable[[], int], *, time_limit: float, memory_limit: int
             finally:
                 os._exit(code)
     deadline = time.monotonic() + time_limit if time_limit else math.inf
+    waiter = _exit_waiter(pid)
     try:
         while True:
             done, status = os.waitpid(pid, os.WNOHANG)
@@ -236,11 +241,12 @@ def run_bounded(call: Callable[[], int], *, time_limit: float, memory_limit: int
                 _kill(pid)
                 raise ResourceLimitError(f"stopped after the time limit of {time_limit:g} s "
                                          "(raise it with --time-limit; docs/limits.md)")
-            time.sleep(0.05)
+            waiter(min(0.25, max(0.0, deadline - time.monotonic())))
     except BaseException:
         _kill(pid)
         raise
     finally:
+        getattr(waiter, "close", lambda: None)()
         if spool is not None:
             import json
 
@@ -257,6 +263,52 @@ def run_bounded(call: Callable[[], int], *, time_limit: float, memory_limit: int
             if memory_limit else ""
         raise ResourceLimitError(f"the computation died of {sig}{mem}")
     return os.WEXITSTATUS(status)
+
+
+#: (pid, CPU seconds) of the command's first process at the fork of :func:`run_bounded`
+#: (``(None, 0.0)`` before any fork): the child's start-up figures count from there.
+_ORIGIN: tuple[int | None, float] = (None, 0.0)
+
+
+def since_start() -> tuple[float, float]:
+    """``(wall, cpu)`` seconds since the command's process started (its first
+    process, across :func:`run_bounded`'s fork: the CPU that process spent
+    before the fork is counted). The wall time has the kernel's clock-tick
+    resolution (10 ms); ``(nan, cpu)`` where ``/proc`` cannot tell.
+
+    >>> wall, cpu = since_start()
+    >>> wall >= 0 and cpu > 0
+    True
+    """
+    pid, cpu_before = _ORIGIN
+    cpu = time.process_time() + cpu_before
+    try:
+        with open(f"/proc/{pid or os.getpid()}/stat") as fh:
+            fields = fh.read().rsplit(")", 1)[1].split()
+        started = int(fields[19]) / os.sysconf("SC_CLK_TCK")  # field 22, counted after the ")"
+        return max(0.0, time.clock_gettime(time.CLOCK_BOOTTIME) - started), cpu
+    except (OSError, ValueError, IndexError, AttributeError):
+        return math.nan, cpu
+
+
+def _exit_waiter(pid: int):
+    """A function ``wait(seconds)`` that returns when the child ``pid`` exits or
+    after ``seconds`` (a pidfd polled, so the parent notices the exit at once
+    rather than at its next poll; a sleep where pidfds do not exist)."""
+    try:
+        import select
+
+        fd = os.pidfd_open(pid)
+    except (AttributeError, OSError):
+        return time.sleep
+    poller = select.poll()
+    poller.register(fd, select.POLLIN)
+
+    def wait(seconds: float) -> None:
+        poller.poll(seconds * 1000)
+
+    wait.close = lambda: os.close(fd)  # type: ignore[attr-defined]
+    return wait
 
 
 def _real_fd(stream, fd: int) -> bool:

@@ -41,7 +41,6 @@ Examples
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import re
@@ -93,6 +92,8 @@ def transition_params(model: Model, grid: Grid, inputs: InputSet, disturbance, m
 
 def params_key(params: Mapping[str, Any]) -> str:
     """Content hash (SHA-256, hex) of a parameter record."""
+    import hashlib  # here: OpenSSL's start-up is not needed before the first abstraction step
+
     return hashlib.sha256(_canonical(params).encode()).hexdigest()
 
 
@@ -125,6 +126,8 @@ def code_version(model: Model | None = None) -> str:
 
 def cache_key(params: Mapping[str, Any], code: str) -> str:
     """Key of a cache entry: the parameters' :func:`params_key` and the :func:`code_version`."""
+    import hashlib
+
     return hashlib.sha256(f"{params_key(params)}/{code}".encode()).hexdigest()
 
 
@@ -445,6 +448,8 @@ class Abstraction:
 
 
 def _checksum(*arrays: np.ndarray) -> str:
+    import hashlib
+
     h = hashlib.sha256()
     h.update("".join(f"{a.dtype}{a.shape}" for a in arrays).encode())
     for a in arrays:
@@ -475,13 +480,14 @@ def cached_transitions(model: Model, grid: Grid, inputs: InputSet, disturbance=N
     """
     from ..errors import OutputError
 
-    params = transition_params(model, grid, inputs, disturbance, measurement_error)
-    key = params_key(params)
-    code = code_version(model)
-    ckey = cache_key(params, code)
-    if use_cache:
+    path = None
+    if use_cache:  # without the cache no key is needed (hashing the code is start-up time)
+        params = transition_params(model, grid, inputs, disturbance, measurement_error)
+        key = params_key(params)
+        code = code_version(model)
+        ckey = cache_key(params, code)
         directory = Path(directory) if directory is not None else cache_dir()
-    path = directory / f"{ckey[:24]}.npz" if use_cache else None
+        path = directory / f"{ckey[:24]}.npz"
     try:
         present = path is not None and (path.exists() or path.with_suffix(".json").exists())
     except OSError as exc:  # e.g. a cache directory that cannot be searched

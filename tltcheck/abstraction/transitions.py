@@ -44,6 +44,7 @@ Examples
 
 from __future__ import annotations
 
+import sys
 from typing import Any
 
 import numpy as np
@@ -216,7 +217,8 @@ def _boxes_into(imager: _Imager, pairs: np.ndarray, first_out: np.ndarray, sizes
 def _progress(total: int, desc: str, enabled: bool | None):
     if enabled is None:
         enabled = total >= 1_000_000
-    if not enabled:
+    # tqdm shows no bar off a terminal: then it is not even imported (0.1 s of start-up)
+    if not enabled or not sys.stderr.isatty():
         return None
     from tqdm import tqdm
 

@@ -108,6 +108,19 @@ def _tlt_run(scenario: Path, cache_dir: str, extra: tuple[str, ...] = ()) -> dic
     return r
 
 
+def _startup_and_work(figures: dict, runs: list[dict]) -> None:
+    """tltcheck's start-up (process start to the first abstraction step, as the
+    solve reports it) and its work (the rest of its CPU: abstraction, index,
+    synthesis, output), medians, into ``figures``; SCOTS's work is its
+    abstraction + synthesis CPU."""
+    recs = [r["record"] if "record" in r else r for r in runs]
+    if all("startup_cpu_seconds" in x for x in recs):
+        figures["startup_seconds"] = float(statistics.median(x["startup_seconds"] for x in recs))
+        figures["startup_cpu"] = float(statistics.median(x["startup_cpu_seconds"] for x in recs))
+        figures["work_cpu"] = float(statistics.median(r["cpu_seconds"] - x["startup_cpu_seconds"]
+                                                      for r, x in zip(runs, recs)))
+
+
 def _load_average() -> float:
     """The 1-minute load average (recorded with every figure: the machine is shared)."""
     return round(os.getloadavg()[0], 2)
@@ -140,7 +153,10 @@ def _table(fig: dict) -> str:
     for prob, p in fig["problems"].items():
         t, s = p["tltcheck"], p.get("scots")
         for label, key in (("total CPU s", "cpu_seconds"), ("abstraction CPU s", "abstraction_cpu"),
-                           ("synthesis CPU s", "synthesis_cpu"), ("wall s", "wall_seconds"), ("peak RSS MiB", "peak_rss_mib")):
+                           ("synthesis CPU s", "synthesis_cpu"), ("work CPU s (start-up excluded)", "work_cpu"),
+                           ("wall s", "wall_seconds"), ("peak RSS MiB", "peak_rss_mib")):
+            if key not in t:
+                continue
             sv = f"{s[key]:.3f}" if s else "–"
             ratio = f"{t[key] / s[key]:.2f}×" if s and s[key] > 0 else "–"
             rows.append(f"| {prob} | {label} | {sv} | {t[key]:.3f} | {ratio} |")
@@ -219,6 +235,7 @@ def _parity(quick: bool, scots_bin: str | None, rounds: int) -> dict:
                                                         for x, i in zip(t, idx)))
         tl["synthesis_cpu"] = float(statistics.median(x["record"]["solve_cpu_seconds"] - i for x, i in zip(t, idx)))
         tl["index_cpu"] = float(statistics.median(idx))
+        _startup_and_work(tl, t)
         p = {"cells": rec["cells"], "inputs": rec["inputs"], "winning_cells": rec["winning_cells"],
              "target_cells": rec["target_cells"], "tltcheck": tl}
         if rr["scots"]:
@@ -226,6 +243,7 @@ def _parity(quick: bool, scots_bin: str | None, rounds: int) -> dict:
             sc = {k: _median(s, k) for k in ("cpu_seconds", "wall_seconds", "peak_rss_mib", "abstraction_cpu", "synthesis_cpu")}
             sc["transitions"] = s[-1]["transitions"]
             sc["winning_size"] = s[-1]["winning_size"]
+            sc["work_cpu"] = float(statistics.median(x["abstraction_cpu"] + x["synthesis_cpu"] for x in s))
             p["scots"] = sc
             p["ratios"] = {k: round(tl[k] / sc[k], 3) if sc.get(k, 0) > 0 else None for k in tl if k in sc}
             from ..abstraction.scenario import load_scenario
@@ -422,7 +440,10 @@ def scots_series(factors: list[float], scots_src: Path | None, rounds: int, out_
                         p["runs"]["scots"].append(run)
                     elif tool == "tltcheck":
                         run = _tlt_run(p["scenario_path"], str(tmp / "cache"), tlt_args)
-                        p["tlt_record"] = run.pop("record")
+                        p["tlt_record"] = run.pop("record")  # only the last is kept, with its start-up
+                        for k in ("startup_seconds", "startup_cpu_seconds"):
+                            if k in p["tlt_record"]:
+                                run[k] = p["tlt_record"][k]
                         p["runs"]["tltcheck"].append(run)
                     load.append(_load_average())
                 if r == rounds - 1:  # compare now and drop the sets: the parent stays small
@@ -453,15 +474,18 @@ def _finish_point(p: dict) -> None:
              target_cells=rec["target_cells"], tltcheck_transitions=rec["transitions"])
     p["tltcheck"] = {k: _median(t, k) for k in ("cpu_seconds", "wall_seconds", "peak_rss_mib")}
     p["tltcheck"]["runs"] = [{k: round(x[k], 3) for k in ("cpu_seconds", "wall_seconds", "peak_rss_mib")} for x in t]
+    _startup_and_work(p["tltcheck"], t)
     p["transitions"] = rec["transitions"]
     s = p["runs"]["scots"]
     if s:
         p["scots"] = {k: _median(s, k) for k in ("cpu_seconds", "wall_seconds", "peak_rss_mib", "abstraction_cpu",
                                                   "synthesis_cpu")}
         p["scots"]["runs"] = [{k: round(x[k], 3) for k in ("cpu_seconds", "wall_seconds", "peak_rss_mib")} for x in s]
+        p["scots"]["work_cpu"] = float(statistics.median(x["abstraction_cpu"] + x["synthesis_cpu"] for x in s))
         p["transitions"] = s[-1]["transitions"]
         p["ratios"] = {k: round(p["tltcheck"][k] / p["scots"][k], 3)
-                       for k in ("cpu_seconds", "wall_seconds", "peak_rss_mib") if p["scots"][k] > 0}
+                       for k in ("cpu_seconds", "wall_seconds", "peak_rss_mib", "work_cpu")
+                       if k in p["tltcheck"] and p["scots"][k] > 0}
         from ..abstraction.scenario import load_scenario
 
         shape = load_scenario(p["scenario_path"]).grid().shape

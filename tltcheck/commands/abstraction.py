@@ -27,7 +27,7 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     # the grid abstraction and the tree engine never import SciPy: the CLI does not load it
     # before the memory bound (0.3 s and 30 MiB of a run), the exact engine does
-    p.set_defaults(func=run_abstract, uses_scipy=False)
+    p.set_defaults(func=run_abstract, uses_scipy=False, preload_spot=False)
 
     p = sub.add_parser("solve-scenario", help="winning set of a scenario's specification on its abstraction")
     p.add_argument("scenario", help=SCENARIO_HELP)
@@ -40,7 +40,9 @@ def register(sub) -> None:
                         "target ends the obligation; safety is the largest controlled invariant subset); tlt engine only")
     p.add_argument("--no-cache", action="store_true", help=NO_CACHE_HELP)
     p.add_argument("--json", action="store_true", help="print a JSON record with the winning cells")
-    p.set_defaults(func=run_solve, uses_scipy=lambda a: a.engine != "tlt")
+    # Spot is first needed after the abstraction (the formula): loading it before the
+    # bound would put 0.1-0.2 s before the first abstraction step
+    p.set_defaults(func=run_solve, uses_scipy=lambda a: a.engine != "tlt", preload_spot=False)
 
     p = sub.add_parser("simulate", help="run the TLT controller of a formula on the true dynamics")
     p.add_argument("scenario", help=SCENARIO_HELP)
@@ -60,10 +62,17 @@ def register(sub) -> None:
     p.set_defaults(func=run_simulate, uses_scipy=False)
 
 
+#: ``(wall, cpu)`` seconds from the process's start to the first abstraction step
+#: (set by :func:`_load`; ``solve-scenario`` reports it as its start-up)
+STARTUP: dict[str, float] = {}
+
+
 def _load(name: str, no_cache: bool):
     from ..abstraction.scenario import load_scenario, resolve_scenario
+    from ..limits import since_start
 
     sc = load_scenario(resolve_scenario(name))
+    STARTUP["wall"], STARTUP["cpu"] = since_start()
     t0, c0 = time.perf_counter(), time.process_time()
     ab, cached = sc.abstraction(use_cache=not no_cache)
     return sc, ab, cached, time.perf_counter() - t0, time.process_time() - c0
@@ -168,6 +177,8 @@ def run_solve(args) -> int:
         "abstraction_seconds": round(t_abs, 3), "cached": cached, "solve_seconds": round(t_solve, 3),
         "abstraction_cpu_seconds": round(c_abs, 3), "solve_cpu_seconds": round(c_solve, 3),
         "index_cpu_seconds": round(c_index, 3),
+        # from the process's start to the first abstraction step (interpreter, imports, the scenario)
+        "startup_seconds": round(STARTUP["wall"], 3), "startup_cpu_seconds": round(STARTUP["cpu"], 3),
         "peak_rss_mib": round(_peak_mib(), 1), "key": ab.key,
     }
     if args.json:
