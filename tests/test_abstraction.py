@@ -170,6 +170,32 @@ def test_csr_is_valid_and_chunking_does_not_matter():
     CTS.from_csr(grid.n_cells + 1, len(inputs), a[0], a[1], check=True)
 
 
+@pytest.mark.parametrize("name", ["unicycle", "scots_vehicle", "boost_converter"])
+def test_boxes_and_index_are_the_same_for_every_number_of_threads(name, monkeypatch):
+    """The fill pass and the predecessor index on 1, 2 and 3 threads (small chunks and
+    index blocks, so that every thread has several): the same arrays, byte for byte."""
+    from tltcheck.abstraction import relation as relmod
+    from tltcheck.abstraction.parallel import set_threads
+    from tltcheck.abstraction.transitions import build_boxes
+
+    model, grid, inputs, dist = CONFIGS[name]
+    monkeypatch.setattr(relmod, "CHUNK_PAIRS", 61)
+    monkeypatch.setattr(relmod.GridRelation, "BLOCK_ALIGN", 61)
+    got = []
+    try:
+        for n in (1, 2, 3):
+            set_threads(n)
+            rel, info = build_boxes(model, grid, inputs, dist, chunk_pairs=97)
+            src = np.arange(rel.n_states) % 3 != 0
+            got.append((rel.first.tobytes(), rel.sizes.tobytes(), rel.leaves.tobytes(), info,
+                        [a.tobytes() for a in rel.push_reverse()], [a.tobytes() for a in rel.reverse()],
+                        [a.tobytes() for a in rel._reverse_csr(False, sources=src)]))
+    finally:
+        set_threads(None)
+    assert got[0] == got[1] == got[2]
+    assert len(got[0][4][1]) > 0
+
+
 def test_representative_table_matches_direct_images():
     """The translation-invariance shortcut gives the same boxes as bounding every cell."""
     from tltcheck.abstraction.transitions import _Imager

@@ -70,6 +70,16 @@ def small_chunks(monkeypatch):
     """Chunks of a few pairs, so that every kernel's chunk loop runs many times
     (the same for every example: resetting it between examples is not needed)."""
     monkeypatch.setattr(relmod, "CHUNK_PAIRS", 3)
+    monkeypatch.setattr(GridRelation, "BLOCK_ALIGN", 2)  # index blocks of a few pairs, one a thread
+
+
+@pytest.fixture
+def two_threads():
+    from tltcheck.abstraction.parallel import set_threads
+
+    set_threads(2)
+    yield
+    set_threads(None)
 
 
 FIXTURE_OK = [HealthCheck.function_scoped_fixture]
@@ -77,7 +87,7 @@ FIXTURE_OK = [HealthCheck.function_scoped_fixture]
 
 @settings(max_examples=examples(150), deadline=None, suppress_health_check=FIXTURE_OK)
 @given(rel=grid_relations(), data=st.data())
-def test_box_kernels_match_the_lists(rel, data, small_chunks):
+def test_box_kernels_match_the_lists(rel, data, small_chunks, two_threads):
     lists = naive_lists(rel)
     # counts, single posts and the forward CSR
     assert rel.post_len.tolist() == [len(ys) for ys in lists]

@@ -125,6 +125,10 @@ class Model:
         box shifted along ``e_k`` is shifted likewise. The abstraction uses
         this to bound one representative cell per class and shift the result,
         instead of bounding every cell.
+    thread_safe : bool
+        :meth:`image_box` may run on several threads at once (it changes no
+        state). The fill pass uses threads only for such a model; the
+        built-in models are, a user's model says so itself (default ``False``).
     """
 
     name: ClassVar[str] = ""
@@ -132,6 +136,7 @@ class Model:
     input_dim: ClassVar[int] = 0
     parameters: ClassVar[tuple[str, ...]] = ()
     invariant_dims: tuple[int, ...] = ()
+    thread_safe: ClassVar[bool] = False
 
     def step(self, x: np.ndarray, u: np.ndarray, w: np.ndarray | None = None) -> np.ndarray:
         """The true map: successors of the rows of ``x`` under the rows of ``u``
@@ -225,6 +230,8 @@ class SingleIntegrator(GrowthBoundModel):
         Sampling time (scales the input).
     """
 
+    thread_safe: ClassVar[bool] = True  # a built-in: pure numpy on its arguments
+
     name = "single_integrator"
     parameters = ("dim", "tau")
 
@@ -267,6 +274,8 @@ class DoubleIntegrator(GrowthBoundModel):
         Sampling time.
     """
 
+    thread_safe: ClassVar[bool] = True  # a built-in: pure numpy on its arguments
+
     name = "double_integrator"
     parameters = ("axes", "tau")
 
@@ -308,6 +317,8 @@ class Unicycle(GrowthBoundModel):
     steps : int
         Samples per abstraction step.
     """
+
+    thread_safe: ClassVar[bool] = True  # a built-in: pure numpy on its arguments
 
     name = "unicycle"
     state_dim = 3
@@ -389,6 +400,8 @@ class ScotsVehicle(GrowthBoundModel):
         RK4 steps over τ (10 in SCOTS).
     """
 
+    thread_safe: ClassVar[bool] = True  # a built-in: pure numpy on its arguments
+
     name = "scots_vehicle"
     state_dim = 3
     input_dim = 2
@@ -463,6 +476,8 @@ class BoostConverter(GrowthBoundModel):
     >>> np.round(x, 4).tolist()
     [[1.356, 5.461], [1.1733, 5.5031]]
     """
+
+    thread_safe: ClassVar[bool] = True  # a built-in: pure numpy on its arguments
 
     name = "boost_converter"
     state_dim = 2

@@ -328,6 +328,9 @@ class GridRelation:
         built once, kept."""
         return self._reverse_csr(False)
 
+    #: The index build's blocks (one a thread) start at multiples of this many pairs.
+    BLOCK_ALIGN = CHUNK_PAIRS
+
     #: :meth:`push_reverse_of` builds an index of its own (not kept) only when its
     #: sources hold at most this fraction of the states; otherwise it is :meth:`push_reverse`.
     RESTRICT_FRACTION = 0.9
@@ -367,18 +370,51 @@ class GridRelation:
 
     def _build_reverse(self, with_leaving: bool, chunk_transitions: int, sources: np.ndarray | None
                        ) -> tuple[np.ndarray, np.ndarray]:
+        # The pairs are cut into one contiguous block per thread. Each block counts
+        # the in-degree its own pairs give every cell; a cell's list then holds the
+        # entries of block 0, then of block 1, ..., each block placing its own from
+        # where the blocks before it end: the lists are those of one thread, whatever
+        # the number of threads.
+        from .parallel import run_blocks, split_range, threads
+
         # the pairs whose state is not a source are left out (kept: every pair of a cell)
         keep_pair = None if sources is None else np.repeat(sources[:self.n_cells], self.n_inputs)
-        n, d = self.n_cells, self.dim
+        n = self.n_cells
         P = n * self.n_inputs
+        blocks = split_range(0, P, threads(), align=self.BLOCK_ALIGN) or [(0, 0)]
+        indegs = run_blocks(lambda a, b: self._block_indegree(a, b, with_leaving, keep_pair), blocks)
+        leaving = np.flatnonzero(self.leaves if keep_pair is None else self.leaves & keep_pair).astype(self.pair_dtype)
+        del keep_pair
+        rindptr = np.zeros(self.n_states + 1, dtype=np.int64)
+        total = indegs[0].copy() if len(indegs) > 1 else indegs[0]
+        for d in indegs[1:]:
+            total += d
+        np.cumsum(total, out=rindptr[1:n + 1])
+        del total
+        rindptr[n + 1] = rindptr[n] + len(leaving)
+        rpair = np.empty(int(rindptr[-1]), dtype=self.pair_dtype)
+        rpair[rindptr[n]:] = leaving  # the outside state's predecessors: the pairs that may leave
+        fills = []
+        fill = rindptr[:n].copy()  # next free position of each cell's list, for the first block
+        for d in indegs:
+            fills.append(fill)
+            fill = fill + d
+        del indegs, fill
+        entries = int(rindptr[n])
+        run_blocks(lambda a, b: self._place_block(a, b, fills[blocks.index((a, b))], rpair, entries, with_leaving,
+                                                  sources, chunk_transitions), blocks)
+        return rindptr, rpair
+
+    def _block_indegree(self, a0: int, a1: int, with_leaving: bool, keep_pair: np.ndarray | None) -> np.ndarray:
+        """How many entries the pairs ``a0..a1-1`` give each cell (int64, one per cell)."""
+        d = self.dim
         ext = tuple(v + 1 for v in self.shape)
-        # in-degree of every cell: +-1 at the 2^d corners of each box in a
-        # (shape+1)-sized difference array, then a prefix sum along every axis;
-        # an excluded pair gets size 0, so that its corners cancel
+        # +-1 at the 2^d corners of each box in a (shape+1)-sized difference array,
+        # then a prefix sum along every axis; an excluded pair gets size 0, so that
+        # its corners cancel
         diff = np.zeros(int(np.prod(ext)), dtype=np.int64)
-        block = CHUNK_PAIRS
-        for a in range(0, P, block):
-            b = min(P, a + block)
+        for a in range(a0, a1, CHUNK_PAIRS):
+            b = min(a1, a + CHUNK_PAIRS)
             f = self.first[a:b]
             sz = self.sizes[a:b].copy()
             drop = None if with_leaving else self.leaves[a:b]
@@ -395,15 +431,14 @@ class GridRelation:
         indeg = diff.reshape(ext)
         for k in range(d):
             np.cumsum(indeg, axis=k, out=indeg)
-        leaving = np.flatnonzero(self.leaves if keep_pair is None else self.leaves & keep_pair).astype(self.pair_dtype)
-        del keep_pair
-        rindptr = np.zeros(self.n_states + 1, dtype=np.int64)
-        np.cumsum(indeg[tuple(slice(0, v) for v in self.shape)].ravel(), out=rindptr[1:n + 1])
-        del diff, indeg
-        rindptr[n + 1] = rindptr[n] + len(leaving)
-        rpair = np.empty(int(rindptr[-1]), dtype=self.pair_dtype)
-        rpair[rindptr[n]:] = leaving  # the outside state's predecessors: the pairs that may leave
-        fill = rindptr[:n].copy()  # next free position of each cell's list
+        return indeg[tuple(slice(0, v) for v in self.shape)].ravel()
+
+    def _place_block(self, a0: int, a1: int, fill: np.ndarray, rpair: np.ndarray, entries: int, with_leaving: bool,
+                     sources: np.ndarray | None, chunk_transitions: int) -> None:
+        """Write the entries of pairs ``a0..a1-1`` into ``rpair``, each cell's from
+        ``fill`` on (updated), in increasing pair order."""
+        n = self.n_cells
+        P = n * self.n_inputs
         # One sort per chunk of pairs puts its entries in (cell, pair) order; chunks
         # come in increasing pair order, so every list is increasing. A 32-bit key
         # (cell above, the pair's offset in its chunk below) sorts fastest.
@@ -416,12 +451,11 @@ class GridRelation:
         span = 1 << min(off_bits, 30)
         # pairs a chunk of about chunk_transitions entries spans, on average (the
         # chunk is cut at chunk_transitions anyway: this only saves reading boxes twice)
-        entries = int(rindptr[n])
         span = min(span, CHUNK_PAIRS, max(1024, int(chunk_transitions * P / max(entries, 1))))
         strides = self.strides
-        a = 0
-        while a < P:
-            b = min(P, a + span)
+        a = a0
+        while a < a1:
+            b = min(a1, a + span)
             rows, f, sz = self._chunk_boxes(a, b, with_leaving, sources)
             vol = _prod_cols(sz)
             # no more than chunk_transitions entries (at least one pair)
@@ -458,7 +492,6 @@ class GridRelation:
                 rpair[pos] = pair
                 fill[ucell] += run
             a = b
-        return rindptr, rpair
 
     def _chunk_boxes(self, a: int, b: int, with_leaving: bool, sources: np.ndarray | None = None):
         """Rows (offsets from ``a``), first indices and sizes (int64, one

@@ -157,7 +157,6 @@ class _Imager:
         cells = pairs // m
         u = pairs - cells * m
         if self.table is None:
-            self.n_model_rows += len(pairs)
             _, _, a, b = self._direct(self.grid.multi_index(cells), u)
             return a, b
         # what depends on the cell only (class, faces) is computed once per cell of
@@ -269,12 +268,23 @@ def build_boxes(model: Model, grid: Grid, inputs: InputSet, disturbance=None,
     box_first = np.empty((n_pairs, d), dtype=idtype)
     box_sizes = np.empty((n_pairs, d), dtype=idtype)
     box_leaves = np.empty(n_pairs, dtype=bool)
-    for s in range(0, n_pairs, chunk_pairs):
-        e = min(n_pairs, s + chunk_pairs)
-        pairs = np.arange(s, e, dtype=np.int64)
-        _boxes_into(imager, pairs, box_first[s:e], box_sizes[s:e], box_leaves[s:e])
+    from .parallel import run_blocks, threads
+
+    def fill(s: int, e: int) -> None:
+        # a chunk's rows are its own, computed as one thread computes them:
+        # the boxes do not depend on the number of threads
+        _boxes_into(imager, np.arange(s, e, dtype=np.int64), box_first[s:e], box_sizes[s:e], box_leaves[s:e])
         if bar is not None:
-            bar.update(len(pairs))
+            bar.update(e - s)
+
+    chunks = [(s, min(n_pairs, s + chunk_pairs)) for s in range(0, n_pairs, chunk_pairs)]
+    n_threads = threads() if getattr(model, "thread_safe", False) else 1
+    # the chunks in rounds of one per thread, so that the bar moves and a failing
+    # chunk (a non-finite image) is reported before the later ones are computed
+    for r in range(0, len(chunks), max(1, n_threads) * 4):
+        run_blocks(fill, chunks[r:r + max(1, n_threads) * 4], n_threads)
+    if imager.table is None:
+        imager.n_model_rows = n_pairs  # every pair evaluated once (counted here: the chunks run on threads)
     if bar is not None:
         bar.close()
     rel = GridRelation(grid.shape, m, box_first, box_sizes, box_leaves)

@@ -16,6 +16,8 @@ SIM_SELECTIONS = ("random", "first", "last")
 SIM_DISTURBANCES = ("uniform", "vertices", "zero")
 UNTIL = ("set", "layered")
 SCENARIO_HELP = "scenario file, or a built-in scenario by name (tltcheck corpus list --kind scenario)"
+THREADS_HELP = ("threads for the abstraction's fill pass and predecessor index (default: the idle cores this process "
+                "may use, or $TLTCHECK_THREADS); the results are the same for every number")
 NO_CACHE_HELP = "rebuild the abstraction instead of loading it from the cache (tltcheck cache info), and do not store it"
 
 
@@ -27,6 +29,7 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     # the grid abstraction and the tree engine never import SciPy: the CLI does not load it
     # before the memory bound (0.3 s and 30 MiB of a run), the exact engine does
+    p.add_argument("--threads", type=int, help=THREADS_HELP)
     p.set_defaults(func=run_abstract, uses_scipy=False, preload_spot=False)
 
     p = sub.add_parser("solve-scenario", help="winning set of a scenario's specification on its abstraction")
@@ -42,6 +45,7 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print a JSON record with the winning cells")
     # Spot is first needed after the abstraction (the formula): loading it before the
     # bound would put 0.1-0.2 s before the first abstraction step
+    p.add_argument("--threads", type=int, help=THREADS_HELP)
     p.set_defaults(func=run_solve, uses_scipy=lambda a: a.engine != "tlt", preload_spot=False)
 
     p = sub.add_parser("simulate", help="run the TLT controller of a formula on the true dynamics")
@@ -59,6 +63,7 @@ def register(sub) -> None:
     p.add_argument("--out", help="write the runs to this JSON file (default: reports/simulations/SCENARIO.json)")
     p.add_argument("--no-cache", action="store_true", help=NO_CACHE_HELP)
     p.add_argument("--json", action="store_true", help="print the summary as a JSON record")
+    p.add_argument("--threads", type=int, help=THREADS_HELP)
     p.set_defaults(func=run_simulate, uses_scipy=False)
 
 
@@ -67,9 +72,12 @@ def register(sub) -> None:
 STARTUP: dict[str, float] = {}
 
 
-def _load(name: str, no_cache: bool):
+def _load(name: str, no_cache: bool, n_threads: int | None = None):
+    from ..abstraction.parallel import set_threads
     from ..abstraction.scenario import load_scenario, resolve_scenario
     from ..limits import since_start
+
+    set_threads(n_threads)
 
     sc = load_scenario(resolve_scenario(name))
     STARTUP["wall"], STARTUP["cpu"] = since_start()
@@ -87,7 +95,7 @@ def run_abstract(args) -> int:
         # the abstraction is an .npz with a .json sidecar: another name would be silently changed
         raise InvalidArgument(f"--out must name a .npz file (its .json sidecar is written beside it), "
                               f"not {args.out!r}")
-    sc, ab, cached, secs, _ = _load(args.scenario, args.no_cache)
+    sc, ab, cached, secs, _ = _load(args.scenario, args.no_cache, args.threads)
     if args.out:
         try:
             ab.save(args.out)
@@ -147,7 +155,7 @@ def run_solve(args) -> int:
     from ..errors import ScenarioError
     from ..records import to_jsonable
 
-    sc, ab, cached, t_abs, c_abs = _load(args.scenario, args.no_cache)
+    sc, ab, cached, t_abs, c_abs = _load(args.scenario, args.no_cache, args.threads)
     text = args.formula or sc.formula
     if not text:
         raise ScenarioError(f"{sc.source}: field 'specification.formula': none given (use --formula)")
@@ -205,7 +213,7 @@ def run_simulate(args) -> int:
 
     if args.realizations < 1 or args.steps < 1 or args.seed < 0:
         raise InvalidArgument("--realizations and --steps must be at least 1, --seed at least 0")
-    sc, ab, cached, _, _ = _load(args.scenario, args.no_cache)
+    sc, ab, cached, _, _ = _load(args.scenario, args.no_cache, args.threads)
     text = args.formula or sc.formula
     if not text:
         raise ScenarioError(f"{sc.source}: field 'specification.formula': none given (use --formula)")
