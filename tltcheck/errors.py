@@ -18,6 +18,7 @@ from __future__ import annotations
 __all__ = [
     "TltcheckError",
     "InvalidArgument",
+    "ArgumentTypeError",
     "EnvironmentSettingError",
     "SystemFormatError",
     "FormulaError",
@@ -26,6 +27,7 @@ __all__ = [
     "WitnessError",
     "OutputError",
     "SizeLimitError",
+    "PluginError",
     "TltcheckWarning",
 ]
 
@@ -36,6 +38,12 @@ class TltcheckError(Exception):
 
 class InvalidArgument(TltcheckError, ValueError):
     """A function was called with an argument it cannot accept."""
+
+
+class ArgumentTypeError(InvalidArgument, TypeError):
+    """A function was called with an argument of the wrong type (``build_tree(None, ...)``,
+    ``n_states=2.5``); the message names the argument. Both ``except TypeError`` and
+    ``except ValueError`` catch it, as Hypothesis's ``InvalidArgument`` is caught."""
 
 
 class EnvironmentSettingError(InvalidArgument):
@@ -94,6 +102,11 @@ class OutputError(TltcheckError, OSError):
 class SizeLimitError(TltcheckError, MemoryError):
     """A computation would need more memory than its limit allows; refused
     before anything large is allocated. The message names the sizes and the limit."""
+
+
+class PluginError(TltcheckError, ImportError):
+    """A plug-in (docs/extending.md) cannot be loaded, claims a name another one
+    holds, or changed since a run started. The message names the plug-in."""
 
 
 class TltcheckWarning(UserWarning):

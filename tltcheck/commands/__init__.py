@@ -44,6 +44,15 @@ def states_text(system: "CTS", states: Iterable[int]) -> str:
     return shown
 
 
+def with_plugins(rec: dict) -> dict:
+    """``rec`` with ``"plugins": {name: version}`` of every plug-in loaded (docs/extending.md),
+    so that a command's JSON record names the plug-ins it was computed with; unchanged when none is."""
+    from ..plugins import fingerprint_records
+
+    used = fingerprint_records()
+    return {**rec, "plugins": dict(used)} if used else rec
+
+
 RULES_HELP = ("the TLT construction (rule set, docs/rules.md): paper (the method under test, default), "
               "guarded (the authors' approximation directions), sound (certified = root), "
               "or MODULE:ATTRIBUTE for one's own")

@@ -6,6 +6,7 @@ import json
 import time
 
 from ..limits import peak_mib as _peak_mib
+from . import with_plugins
 
 
 #: ``--semantics`` values of ``solve-scenario``.
@@ -16,6 +17,8 @@ SIM_SELECTIONS = ("random", "first", "last")
 SIM_DISTURBANCES = ("uniform", "vertices", "zero")
 UNTIL = ("set", "layered")
 SCENARIO_HELP = "scenario file, or a built-in scenario by name (tltcheck corpus list --kind scenario)"
+THREADS_HELP = ("threads for the abstraction's fill pass and predecessor index (default: the idle cores this process "
+                "may use, or $TLTCHECK_THREADS); the results are the same for every number")
 NO_CACHE_HELP = "rebuild the abstraction instead of loading it from the cache (tltcheck cache info), and do not store it"
 
 
@@ -30,7 +33,8 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     # the grid abstraction and the tree engine never import SciPy: the CLI does not load it
     # before the memory bound (0.3 s and 30 MiB of a run), the exact engine does
-    p.set_defaults(func=run_abstract, uses_scipy=False)
+    p.add_argument("--threads", type=int, help=THREADS_HELP)
+    p.set_defaults(func=run_abstract, uses_scipy=False, preload_spot=False)
 
     p = sub.add_parser("solve-scenario", help="winning set of a scenario's specification on its abstraction")
     p.add_argument("scenario", help=SCENARIO_HELP)
@@ -43,7 +47,10 @@ def register(sub) -> None:
                         "target ends the obligation; safety is the largest controlled invariant subset); tlt engine only")
     p.add_argument("--no-cache", action="store_true", help=NO_CACHE_HELP)
     p.add_argument("--json", action="store_true", help="print a JSON record with the winning cells")
-    p.set_defaults(func=run_solve, uses_scipy=lambda a: a.engine != "tlt")
+    # Spot is first needed after the abstraction (the formula): loading it before the
+    # bound would put 0.1-0.2 s before the first abstraction step
+    p.add_argument("--threads", type=int, help=THREADS_HELP)
+    p.set_defaults(func=run_solve, uses_scipy=lambda a: a.engine != "tlt", preload_spot=False)
 
     p = sub.add_parser("simulate", help="run the TLT controller of a formula on the true dynamics")
     p.add_argument("scenario", help=SCENARIO_HELP)
@@ -61,13 +68,24 @@ def register(sub) -> None:
     p.add_argument("--out", help="write the runs to this JSON file (default: reports/simulations/SCENARIO.json)")
     p.add_argument("--no-cache", action="store_true", help=NO_CACHE_HELP)
     p.add_argument("--json", action="store_true", help="print the summary as a JSON record")
+    p.add_argument("--threads", type=int, help=THREADS_HELP)
     p.set_defaults(func=run_simulate, uses_scipy=False)
 
 
-def _load(name: str, no_cache: bool):
+#: ``(wall, cpu)`` seconds from the process's start to the first abstraction step
+#: (set by :func:`_load`; ``solve-scenario`` reports it as its start-up)
+STARTUP: dict[str, float] = {}
+
+
+def _load(name: str, no_cache: bool, n_threads: int | None = None):
+    from ..abstraction.parallel import set_threads
     from ..abstraction.scenario import load_scenario, resolve_scenario
+    from ..limits import since_start
+
+    set_threads(n_threads)
 
     sc = load_scenario(resolve_scenario(name))
+    STARTUP["wall"], STARTUP["cpu"] = since_start()
     t0, c0 = time.perf_counter(), time.process_time()
     ab, cached = sc.abstraction(use_cache=not no_cache)
     return sc, ab, cached, time.perf_counter() - t0, time.process_time() - c0
@@ -82,7 +100,7 @@ def run_abstract(args) -> int:
         # the abstraction is an .npz with a .json sidecar: another name would be silently changed
         raise InvalidArgument(f"--out must name a .npz file (its .json sidecar is written beside it), "
                               f"not {args.out!r}")
-    sc, ab, cached, secs, _ = _load(args.scenario, args.no_cache)
+    sc, ab, cached, secs, _ = _load(args.scenario, args.no_cache, args.threads)
     if args.out:
         try:
             ab.save(args.out)
@@ -92,7 +110,7 @@ def run_abstract(args) -> int:
     rec = {"scenario": sc.name, **ab.summary(), "cached": cached, "seconds": round(secs, 3),
            "peak_rss_mib": round(_peak_mib(), 1)}
     if args.json:
-        print(json.dumps(rec, indent=1))
+        print(json.dumps(with_plugins(rec), indent=1))
     else:
         src = "loaded from the cache" if cached else "built"
         print(f"{sc.name}: {rec['cells']} cells (+ outside), {rec['inputs']} inputs, {rec['transitions']} transitions "
@@ -142,7 +160,7 @@ def run_solve(args) -> int:
     from ..errors import ScenarioError
     from ..records import to_jsonable
 
-    sc, ab, cached, t_abs, c_abs = _load(args.scenario, args.no_cache)
+    sc, ab, cached, t_abs, c_abs = _load(args.scenario, args.no_cache, args.threads)
     text = args.formula or sc.formula
     if not text:
         raise ScenarioError(f"{sc.source}: field 'specification.formula': none given (use --formula)")
@@ -172,11 +190,13 @@ def run_solve(args) -> int:
         "abstraction_seconds": round(t_abs, 3), "cached": cached, "solve_seconds": round(t_solve, 3),
         "abstraction_cpu_seconds": round(c_abs, 3), "solve_cpu_seconds": round(c_solve, 3),
         "index_cpu_seconds": round(c_index, 3),
+        # from the process's start to the first abstraction step (interpreter, imports, the scenario)
+        "startup_seconds": round(STARTUP["wall"], 3), "startup_cpu_seconds": round(STARTUP["cpu"], 3),
         "peak_rss_mib": round(_peak_mib(), 1), "key": ab.key,
     }
     if args.json:
         rec["winning"] = cells
-        print(json.dumps(to_jsonable(rec)))
+        print(json.dumps(with_plugins(to_jsonable(rec))))
     else:
         tc = "" if rec["target_cells"] is None else f", {rec['target_cells']} of them target cells"
         starts = ", ".join(f"{c} {'wins' if w else 'loses'}" for c, w in zip(init, rec["initial_winning"]))
@@ -198,7 +218,7 @@ def run_simulate(args) -> int:
 
     if args.realizations < 1 or args.steps < 1 or args.seed < 0:
         raise InvalidArgument("--realizations and --steps must be at least 1, --seed at least 0")
-    sc, ab, cached, _, _ = _load(args.scenario, args.no_cache)
+    sc, ab, cached, _, _ = _load(args.scenario, args.no_cache, args.threads)
     text = args.formula or sc.formula
     if not text:
         raise ScenarioError(f"{sc.source}: field 'specification.formula': none given (use --formula)")
@@ -228,7 +248,7 @@ def run_simulate(args) -> int:
     }
     write_json_atomic(out, {**head, "runs": [r.to_dict() for r in runs]}, indent=None)
     if args.json:
-        print(json.dumps({**head, "written": str(out)}))
+        print(json.dumps(with_plugins({**head, "written": str(out)})))
     else:
         print(f"{sc.name}: {len(runs)} runs of {text!r} from {x0}: "
               f"{', '.join(f'{k} {v}' for k, v in sorted(stops.items()))}; written {out}")

@@ -22,6 +22,8 @@ import sys
 import time
 from pathlib import Path
 
+from . import with_plugins
+
 
 from . import add_rules_argument
 
@@ -174,7 +176,7 @@ def _run_locked(args, spec, store, done, n, seed, steps, out) -> int:
     else:  # the summary and the figures are one set, replaced as a unit
         _figures(spec, ab, records, out, {out / "summary.json": json.dumps(summary, indent=1) + "\n"})
     if args.json:
-        print(json.dumps(summary))
+        print(json.dumps(with_plugins(summary)))
         return 0
     print(format_run_summary(summary, out, figures=not args.no_figures))
     return 0

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..errors import InvalidArgument
 from . import (FORMULA_HELP, STATE_HELP, SYSTEM_HELP, UNTIL_HELP, add_rules_argument, load_system_arg, resolve_rules,
-               states_text)
+               states_text, with_plugins)
 
 
 def register(sub) -> None:
@@ -149,7 +149,7 @@ def cmd_solve(args) -> int:
     rules = resolve_rules(args) if args.rules else None
     rec = {**solve_record(system, f, args.engine, args.solver, rules), **where}
     if args.json:
-        print(json.dumps(rec))
+        print(json.dumps(with_plugins(rec)))
     else:
         print(f"{rec['engine']} {rec['formula']}: {rec['size']} of {rec['states']} states")
         print(states_text(system, rec["winning"]))

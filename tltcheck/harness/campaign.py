@@ -66,7 +66,8 @@ import spot
 
 from ..errors import InvalidArgument, ScenarioError
 from ..logic import formula_size
-from .properties import PROPERTIES, VIOLATED, CaseContext, PropertyResult, run_property
+from .properties import (PROPERTIES, VIOLATED, CaseContext, PropertyResult, builtin_property_names, get_property,
+                         run_property)
 from ..records import read_data_file, to_jsonable, write_json_atomic
 from .runner import CaseTimeout, ResultsStore, job_fingerprint, read_results, run_and_record
 from .shrinking import shrink_case
@@ -228,10 +229,14 @@ class CampaignConfig:
         """
         if not isinstance(data, Mapping):
             raise ScenarioError(f"{source}: the document must be a table")
-        known = {"campaign", "system", "formula", "check", "shrink"}
+        known = {"campaign", "system", "formula", "check", "shrink", "plugins"}
         for k in data:
             if k not in known:
                 raise _fail(source, k, f"unknown section (known: {', '.join(sorted(known))})")
+        if "plugins" in data:  # before the properties are looked up: a plug-in may register them
+            from ..plugins import load_listed
+
+            load_listed(data["plugins"], source, Path(source).parent if not source.startswith("<") else None)
         camp = data.get("campaign", {})
         if not isinstance(camp, Mapping):
             raise _fail(source, "campaign", "must be a table")
@@ -263,20 +268,27 @@ class CampaignConfig:
             if k not in ("properties", "until", "selection", "rules"):
                 raise _fail(source, f"check.{k}", "unknown field (known: properties, rules, selection, until)")
 
-        def names(key: str, universe: Sequence[str], default: Sequence[str]) -> list[str]:
+        def names(key: str, universe: Callable[[], Sequence[str]], default: Sequence[str]) -> list[str]:
             v = check.get(key, list(default))
             if not isinstance(v, list) or not v or not all(isinstance(s, str) for s in v):
                 raise _fail(source, f"check.{key}", f"must be a non-empty list of names, got {v!r}")
             for s in v:
-                if s not in universe:
-                    raise _fail(source, f"check.{key}", f"unknown name {s!r}; known: {', '.join(universe)}")
+                if key == "properties":
+                    try:  # a property an installed plug-in provides is loaded here
+                        get_property(s)
+                    except InvalidArgument:
+                        pass
+                if s not in universe():
+                    raise _fail(source, f"check.{key}", f"unknown name {s!r}; known: {', '.join(universe())}")
             if len(set(v)) != len(v):
                 raise _fail(source, f"check.{key}", "names must not repeat")
             return list(v)
 
-        properties = names("properties", list(PROPERTIES), list(PROPERTIES))
-        until = names("until", UNTIL_VARIANTS, ("set", "layered"))
-        selection = names("selection", SELECTIONS, ("any", "time-optimal"))
+        # the default is tltcheck's own properties: loading a plug-in never changes what a
+        # campaign that names no properties checks (nor its fingerprint's configuration)
+        properties = names("properties", lambda: list(PROPERTIES), builtin_property_names())
+        until = names("until", lambda: UNTIL_VARIANTS, ("set", "layered"))
+        selection = names("selection", lambda: SELECTIONS, ("any", "time-optimal"))
         rules = _rule_names(source, "check.rules", check.get("rules", [DEFAULT_RULES]))
         sh = data.get("shrink", {})
         if not isinstance(sh, Mapping):
@@ -366,10 +378,16 @@ def load_config(path: str | Path, overrides: Mapping[str, Any] | None = None) ->
 
     path = resolve("campaign", path)  # a path, or a built-in campaign by name (smoke, ...)
     data = read_data_file(path, ScenarioError, kind="toml")
+    given = isinstance(data, Mapping) and "campaign" in data
     if overrides:
         data.setdefault("campaign", {})
         data["campaign"].update({k: v for k, v in overrides.items() if v is not None})
-    return CampaignConfig.from_dict(data, str(path))
+    cfg = CampaignConfig.from_dict(data, str(path))  # the fields' own errors first
+    if not given:
+        # an empty file (or one of other sections only) is no campaign: it would run 100 default cases
+        raise ScenarioError(f"{path}: no [campaign] table: a campaign file names at least its [campaign] "
+                            "(name, cases, seed, ...; docs/campaigns.md)")
+    return cfg
 
 
 # ------------------------------------------------------------------- cases
@@ -539,6 +557,10 @@ def _shrink_and_store(cfg: CampaignConfig, case: Case, rec: dict, deadline: floa
     }
     if r is not None:
         data["rules"] = r
+    from ..plugins import records as plugin_records
+
+    if plugin_records():  # what --replay loads again (a property or rule set of a plug-in)
+        data["plugins"] = plugin_records()
     data.update(_closed_loop_witness(small, result, u, s or "any", r))
     name = _failure_name(int(case.meta.get("index", 0)), p, u, s, r)
     write_json_atomic(cfg.directory / "failures" / name, data)

@@ -50,6 +50,7 @@ from typing import Iterable
 import numpy as np
 import spot
 
+from .. import arguments as A
 from ..errors import InvalidArgument
 from ..logic import canonical_text, parse, to_tree_form
 from .monitor import Monitor
@@ -129,17 +130,29 @@ class TreeController:
         priority: Iterable[str | spot.formula] = (),
         rules: RuleSet | str | None = None,
     ):
+        A.system(system)
+        A.formula(formula)
+        if until is not None and not isinstance(until, str):
+            raise A.type_error("until", until, f"an until variant, one of {UNTIL_VARIANTS}")
         self.rule_set = _resolve_rules(rules, until, builder)
         until = self.rule_set.params.get("until")
         if until is not None and until not in UNTIL_VARIANTS:
             raise InvalidArgument(f"until variant must be one of {UNTIL_VARIANTS}, not {until!r}")
+        if not isinstance(selection, str):
+            raise A.type_error("selection", selection, f"one of {SELECTIONS}")
         if selection not in SELECTIONS:
             raise InvalidArgument(f"selection must be one of {SELECTIONS}, not {selection!r}")
+        if isinstance(monitor_rules, str) or not isinstance(monitor_rules, Iterable):
+            raise A.type_error("monitor_rules", monitor_rules, f"a list of monitor rules from {MONITOR_RULES}")
+        if not isinstance(simplify, str):
+            raise A.type_error("simplify", simplify, "a simplification name ('bdd', 'none', 'spot')")
         if selection not in self.rule_set.SELECTIONS:
             raise InvalidArgument(f"rule set {self.rule_set.name!r} supports the selections "
                                   f"{', '.join(self.rule_set.SELECTIONS)}, not {selection!r}")
         self.rules = tuple(monitor_rules)
         for r in self.rules:
+            if not isinstance(r, str):
+                raise A.type_error("monitor_rules", r, f"a monitor rule from {MONITOR_RULES}")
             if r not in MONITOR_RULES:
                 raise InvalidArgument(f"unknown monitor rule {r!r}; known: {MONITOR_RULES}")
         if self.rules and self.rule_set.own_update:
