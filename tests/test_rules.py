@@ -17,7 +17,7 @@ import pytest
 import spot
 from hypothesis import example, given, strategies as st
 
-from tltcheck.errors import InvalidArgument
+from tltcheck.errors import InvalidArgument, TltcheckError
 from tltcheck.exact.checker import check_closed_loop
 from tltcheck.exact.game import solve_game
 from tltcheck.harness.strategies import formulas, systems
@@ -141,7 +141,7 @@ def test_resolution_and_registration_errors_name_the_problem():
     class Twin(RuleSet):
         name = "paper"
 
-    with pytest.raises(InvalidArgument, match="two rule sets claim the name 'paper'"):
+    with pytest.raises(TltcheckError, match="rule set 'paper' is already registered"):
         register_rules(Twin)
     assert RULE_SETS["paper"].__name__ == "PaperRules"
 
