@@ -206,3 +206,20 @@ def test_campaign_rules_axis_names_rule_sets_and_keeps_papers_fingerprint():
     assert all(r["status"] == "holds" for r in sound), sound
     paper_eq = [r for r in rec["results"] if r["property"] == "certified_equals_root" and "rules" not in r]
     assert paper_eq and all(r["status"] == "skipped" for r in paper_eq)
+
+
+def test_the_tutorial_rule_set_runs_through_compare(tmp_path):
+    """docs/rules.md's own example, as a reader would run it (on the corpus's first pairs)."""
+    import re
+    from pathlib import Path
+
+    doc = (Path(__file__).resolve().parent.parent / "docs" / "rules.md").read_text(encoding="utf-8")
+    code = re.search(r"```python\n# cautious.py\n(.*?)```", doc, re.S).group(1)
+    (tmp_path / "cautious.py").write_text(code)
+    command = re.search(r"```sh\n(tltcheck compare small [^\n]*)\n```", doc).group(1).split()
+    assert command[:3] == ["tltcheck", "compare", "small"]
+    args = [a if a != "reports/cautious" else str(tmp_path / "out") for a in command[1:]]
+    r = _cli(*args, "--max-pairs", "6", "--no-progress", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    md = (tmp_path / "out" / "compare" / "small" / "report.md").read_text()
+    assert "| cautious layered/any |" in md and "| paper set/any |" in md
