@@ -223,3 +223,18 @@ def test_the_tutorial_rule_set_runs_through_compare(tmp_path):
     assert r.returncode == 0, r.stderr
     md = (tmp_path / "out" / "compare" / "small" / "report.md").read_text()
     assert "| cautious layered/any |" in md and "| paper set/any |" in md
+
+
+@given(st.data())
+def test_on_exact_combinations_the_fixpoint_removes_nothing(data):
+    """The sound rules claim a node's own set on exact combinations without the closure;
+    the closure's fixpoint must agree (docs/rules.md)."""
+    from tltcheck.harness.strategies import exact_combinations
+    from tltcheck.tlt.sound import closure
+
+    s = data.draw(systems(max_states=7, max_inputs=3, max_successors=2, ap=("a", "b")))
+    f = to_tree_form(parse(str(data.draw(exact_combinations(ap=("a", "b")))), s.ap))
+    b = TreeBuilder(s, rules="sound")
+    node = b.node(f)
+    assert np.array_equal(closure(b).plan(f).claim, node.set), str(f)
+    assert np.array_equal(b.rules.claim(b, node), node.set)

@@ -54,7 +54,7 @@ from .. import arguments as A
 from ..errors import InvalidArgument
 from ..logic import canonical_text, parse, to_tree_form
 from .monitor import Monitor
-from .operators import PULL_BLOCK, good_pairs, inputs_into
+from .operators import good_pairs, inputs_into, max_successor_layer
 from .rules import DEFAULT_RULES, RuleSet, rule_set, rules_label
 from ..system import CTS
 from .tree import Node, TreeBuilder, state_formula_mask
@@ -310,25 +310,7 @@ class TreeController:
         return self._memo(("layer", id(layer)), layer, self._max_layer_fresh)
 
     def _max_layer_fresh(self, layer: np.ndarray) -> np.ndarray:
-        s = self.system
-        out = np.full(s.n_pairs, _UNREACHED, dtype=np.int32)
-        # layers fit 32 bits; unreachable is the largest int32, as no successor is
-        lay32 = np.where(layer < 0, _UNREACHED, layer).astype(np.int32)
-        post_len = s.post_len
-        cum = np.cumsum(post_len, dtype=np.int64)
-        a = 0
-        while a < s.n_pairs:
-            # whole pairs, about PULL_BLOCK transitions at once, their successors from the
-            # system (a grid abstraction's boxes): no transition-sized list or temporary
-            b = int(np.searchsorted(cum, (cum[a - 1] if a else 0) + PULL_BLOCK, side="right"))
-            b = min(max(b, a + 1), s.n_pairs)
-            nz = np.flatnonzero(post_len[a:b])
-            if len(nz):
-                lens, succ = s.successors_of(a + nz)
-                top = np.maximum.reduceat(lay32[succ], np.cumsum(lens) - lens)
-                out[a + nz] = top
-            a = b
-        return out.reshape(s.n_states, s.n_inputs)
+        return max_successor_layer(self.system, layer)
 
     def _cset_all(self, n: Node) -> np.ndarray:
         """:meth:`_cset` at every state at once (states × inputs)."""

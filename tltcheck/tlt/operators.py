@@ -35,7 +35,7 @@ import numpy as np
 
 from ..system import CTS
 
-__all__ = ["ReachResult", "good_pairs", "pre", "inputs_into", "reach", "rci", "live"]
+__all__ = ["ReachResult", "good_pairs", "pre", "inputs_into", "reach", "rci", "live", "max_successor_layer"]
 
 
 def _as_mask(system: CTS, s: np.ndarray) -> np.ndarray:
@@ -338,3 +338,39 @@ def live(system: CTS) -> np.ndarray:
     """``Live = RCI(all states)``: the states from which the controller can
     keep the system running forever (docs/semantics.md §4)."""
     return rci(system, np.ones(system.n_states, dtype=bool))
+
+
+#: Sentinel of :func:`max_successor_layer`: unreachable, and no successor.
+UNREACHED = np.iinfo(np.int32).max
+
+
+def max_successor_layer(system: CTS, layer: np.ndarray) -> np.ndarray:
+    """The largest layer among the successors of every pair (states × inputs, int32);
+    a pair with an unreachable successor, or with none, gets :data:`UNREACHED`.
+
+    The successors are read a block of whole pairs (about ``PULL_BLOCK``
+    transitions) at a time, from the system (a grid abstraction's boxes): no
+    transition-sized list or temporary.
+
+    Examples
+    --------
+    >>> s = CTS.from_edges(3, 2, [0, 0, 1, 2], [0, 1, 0, 0], [1, 2, 2, 2])
+    >>> max_successor_layer(s, np.array([2, 1, 0], dtype=np.int32)).tolist() == [[1, 0], [0, UNREACHED], [0, UNREACHED]]
+    True
+    """
+    s = system
+    out = np.full(s.n_pairs, UNREACHED, dtype=np.int32)
+    # layers fit 32 bits; unreachable is the largest int32, as no successor is
+    lay32 = np.where(layer < 0, UNREACHED, layer).astype(np.int32)
+    post_len = s.post_len
+    cum = np.cumsum(post_len, dtype=np.int64)
+    a = 0
+    while a < s.n_pairs:
+        b = int(np.searchsorted(cum, (cum[a - 1] if a else 0) + PULL_BLOCK, side="right"))
+        b = min(max(b, a + 1), s.n_pairs)
+        nz = np.flatnonzero(post_len[a:b])
+        if len(nz):
+            lens, succ = s.successors_of(a + nz)
+            out[a + nz] = np.maximum.reduceat(lay32[succ], np.cumsum(lens) - lens)
+        a = b
+    return out.reshape(s.n_states, s.n_inputs)

@@ -45,7 +45,7 @@ import spot
 
 from ..logic import canonical_text, to_tree_form
 from .monitor import Monitor
-from .operators import good_pairs, reach
+from .operators import good_pairs, max_successor_layer, reach
 from .paper import PaperRules, paper_approximation
 from .rules import RuleSet, register_rules
 
@@ -83,6 +83,10 @@ class SoundRules(RuleSet):
         return paper_approximation(node)
 
     def claim(self, builder, node, monitor=None) -> np.ndarray:
+        if exact_combination(node.formula):
+            # the fixpoint removes nothing there (docs/rules.md; a test compares): the
+            # claim is the node's set, without the closure
+            return node.set
         return closure(builder, monitor).plan(node.formula).claim
 
     def claim_approximation(self, builder, node) -> str:
@@ -211,6 +215,31 @@ def _sequenced_node(rules, builder, f: spot.formula):
     # an until node whose formula is the conjunction itself: the controller's committed
     # continuation is ``left & X f``, in the formula's own subformulas
     return builder._new("until", f, r.mask.copy(), [left, right], r)
+
+
+def exact_combination(f: spot.formula) -> bool:
+    """A boolean combination of state formulas and one temporal subformula ``X s``,
+    ``F s``, ``G s`` or ``s U t`` (state ``s``, ``t``): where the sound rules claim the
+    paper's set, every state of it keeping the committed control set non-empty and
+    leading into the next task's set (docs/rules.md).
+
+    >>> [exact_combination(spot.formula(f)) for f in ("a U b", "a & (b | F a)", "F a & F b", "G F a")]
+    [True, True, False, False]
+    """
+    temporal: set[spot.formula] = set()
+
+    def walk(g: spot.formula) -> bool:
+        if g.is_boolean():
+            return True
+        k = g.kind()
+        if k in (spot.op_And, spot.op_Or):
+            return all(walk(h) for h in g)
+        temporal.add(g)
+        if k in (spot.op_X, spot.op_F, spot.op_G):
+            return g[0].is_boolean()
+        return k == spot.op_U and g[0].is_boolean() and g[1].is_boolean()
+
+    return walk(f) and len(temporal) <= 1
 
 
 def _select(ctl, plan: "Plan") -> np.ndarray:
@@ -397,7 +426,7 @@ class Closure:
             qcid, qcset = self.commit(right)
             pcid, pcset = self.commit(left)
             layer = n.reach.layer.astype(np.int64)
-            down = _max_layer(s, n.reach.layer) <= (layer - 1)[:, None]
+            down = max_successor_layer(s, n.reach.layer) <= (layer - 1)[:, None]
             step = pcset & down & (layer >= 1)[:, None]
             cont = self._and([pcid], spot.formula.X(n.formula))
             follow = qcid >= 0
@@ -489,16 +518,3 @@ class Closure:
             p = self.tasks[j]
             p.claim.flags.writeable = False
             p.offered.flags.writeable = False
-
-
-def _max_layer(s, layer: np.ndarray) -> np.ndarray:
-    """The largest layer among the successors of every pair (states × inputs);
-    unreachable and no successor: the largest int32."""
-    big = np.iinfo(np.int32).max
-    lay = np.where(layer < 0, big, layer).astype(np.int32)
-    out = np.full(s.n_pairs, big, dtype=np.int32)
-    nz = np.flatnonzero(s.post_len)
-    if len(nz):
-        lens, succ = s.successors_of(nz)
-        out[nz] = np.maximum.reduceat(lay[succ], np.cumsum(lens) - lens)
-    return out.reshape(s.n_states, s.n_inputs)
