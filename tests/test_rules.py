@@ -238,3 +238,26 @@ def test_on_exact_combinations_the_fixpoint_removes_nothing(data):
     node = b.node(f)
     assert np.array_equal(closure(b).plan(f).claim, node.set), str(f)
     assert np.array_equal(b.rules.claim(b, node), node.set)
+
+
+def test_the_report_has_a_rule_set_section_only_beside_other_rule_sets():
+    from tltcheck.harness.compare import compare_pair
+    from tltcheck.report.aggregate import build_report
+    from tltcheck.report.markdown import render_markdown
+
+    s = load_system("revisit")
+    paper = {"index": 0, "status": "ok", "system": "revisit", **compare_pair(s, "G F a", until=["layered"],
+                                                                           selection=["time-optimal"])}
+    assert "rule_sets" not in paper and all("rules" not in r for r in paper["runs"])
+    assert "rule_sets" not in build_report([paper]) and "## Rule sets" not in render_markdown(build_report([paper]))
+    both = {"index": 0, "status": "ok", "system": "revisit",
+            **compare_pair(s, "G F a", until=["layered"], selection=["time-optimal"], rules=["paper", "sound", "guarded"])}
+    assert both["rule_sets"]["guarded"]["cut"] == ["GFa"]
+    assert [r.get("rules") for r in both["runs"]] == [None, "sound", "guarded"]
+    rep = build_report([both])
+    rows = rep["rule_sets"]["rows"]
+    assert rows["paper layered/time-optimal"]["all"]["over_claims"] == 1
+    assert rows["sound layered/time-optimal"]["all"]["over_claims"] == 0
+    assert rows["guarded layered/time-optimal"]["all"]["cut"] == 1
+    md = render_markdown(rep)
+    assert "## Rule sets" in md and "| sound layered/time-optimal | **all** | 1 | 0 |" in md

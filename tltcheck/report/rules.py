@@ -11,6 +11,8 @@ class:
   stuck, or runs a lasso that violates the formula (comparisons only: a
   campaign's record says only ``not_certified``);
 - ``not_certified``: pairs where ``certified ≠ root``;
+- ``cut``: pairs where the rule set cut a node whose rule lost the
+  under-approximation (the guarded rules; comparisons only);
 - ``root_over_winning``, ``certified_over_winning``: quantiles of
   ``|root|/|W|`` and ``|certified|/|W|`` over the pairs with ``W ≠ ∅``;
 - ``smallest``: the smallest pair of each non-zero count (system, formula);
@@ -42,7 +44,7 @@ from .aggregate import quantiles
 
 __all__ = ["rule_matrix", "rules_markdown", "rules_html"]
 
-_COUNTS = ("over_claims", "stuck", "violating", "not_certified")
+_COUNTS = ("over_claims", "stuck", "violating", "not_certified", "cut")
 
 
 def _row_label(rules: str, until: str | None, selection: str | None) -> str:
@@ -100,6 +102,8 @@ def rule_matrix(records: Iterable[Mapping]) -> dict | None:
                 c["pairs"] += 1
                 if over:
                     mark(c, "over_claims", rec)
+                if name != "paper" and sets[name].get("cut"):
+                    mark(c, "cut", rec)
                 kinds = run.get("witness_kinds") or {}
                 if kinds.get("stuck"):
                     mark(c, "stuck", rec)
@@ -160,13 +164,13 @@ def rules_markdown(m: Mapping | None) -> list[str]:
            "Per rule set and variant: pairs, over-claims (root ⊄ W), stuck and violating pairs "
            "(closed loop from a claimed state), pairs with certified ≠ root, and the mean (median) of "
            "|root|/|W| and |certified|/|W| over the pairs with W ≠ ∅.", "",
-           "| rule set | class | pairs | over-claims | stuck | violating | certified ≠ root | root/W | certified/W |",
-           "|---|---|---:|---:|---:|---:|---:|---|---|"]
+           "| rule set | class | pairs | over-claims | stuck | violating | certified ≠ root | nodes cut | root/W | certified/W |",
+           "|---|---|---:|---:|---:|---:|---:|---:|---|---|"]
     for label in sorted(m["rows"]):
         row = m["rows"][label]
         for cls, c in sorted(row["classes"].items()) + [("**all**", row["all"])]:
             out.append(f"| {label} | {cls} | {c['pairs']} | {c['over_claims']} | {c['stuck']} | {c['violating']} | "
-                       f"{c['not_certified']} | {_q(c['root_over_winning'])} ({_q(c['root_over_winning'], 'median')}) | "
+                       f"{c['not_certified']} | {c['cut']} | {_q(c['root_over_winning'])} ({_q(c['root_over_winning'], 'median')}) | "
                        f"{_q(c['certified_over_winning'])} ({_q(c['certified_over_winning'], 'median')}) |")
     t = m.get("tree_time_over_paper") or {}
     if t:
@@ -185,7 +189,7 @@ def rules_html(m: Mapping | None) -> str:
          "(root ⊄ W), stuck and violating pairs, certified ≠ root, mean (median) |root|/|W| and |certified|/|W| "
          "over the pairs with W ≠ ∅; the smallest pair of each non-zero count.</p>",
          "<table id='rule-sets'><thead><tr><th>rule set</th><th>class</th><th>pairs</th><th>over-claims</th>"
-         "<th>stuck</th><th>violating</th><th>certified ≠ root</th><th>root/W</th><th>certified/W</th>"
+         "<th>stuck</th><th>violating</th><th>certified ≠ root</th><th>nodes cut</th><th>root/W</th><th>certified/W</th>"
          "<th>smallest</th></tr></thead><tbody>"]
     for label in sorted(m["rows"]):
         row = m["rows"][label]
@@ -194,7 +198,7 @@ def rules_html(m: Mapping | None) -> str:
                               for k, s in sorted(c.get("smallest", {}).items()))
             h.append(f"<tr><td>{html.escape(label)}</td><td>{html.escape(cls)}</td><td>{c['pairs']}</td>"
                      f"<td>{c['over_claims']}</td><td>{c['stuck']}</td><td>{c['violating']}</td>"
-                     f"<td>{c['not_certified']}</td><td>{_q(c['root_over_winning'])} "
+                     f"<td>{c['not_certified']}</td><td>{c['cut']}</td><td>{_q(c['root_over_winning'])} "
                      f"({_q(c['root_over_winning'], 'median')})</td><td>{_q(c['certified_over_winning'])} "
                      f"({_q(c['certified_over_winning'], 'median')})</td><td class='small'>{small}</td></tr>")
     h.append("</tbody></table>")
