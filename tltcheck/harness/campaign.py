@@ -468,19 +468,6 @@ def _rule_entry(entry: Any) -> tuple[str, dict]:
     return entry, {}
 
 
-def rule_variants(rules: str, until: Sequence[str], selection: Sequence[str]) -> list[tuple[str | None, str]]:
-    """The (until, selection) pairs a rule set runs: the until variants it has
-    (``None`` for a rule set without one) and the selections it supports.
-
-    >>> rule_variants("sound", ["set", "layered"], ["any", "time-optimal"])
-    [('layered', 'any'), ('layered', 'time-optimal')]
-    """
-    rs = rule_set(rules)
-    allowed = rs.PARAMS.get("until")
-    us: list[str | None] = [u for u in until if u in allowed] if allowed else [None]
-    return [(u, s) for u in us for s in selection if s in rs.SELECTIONS]
-
-
 def _runs(cfg: CampaignConfig) -> list[tuple[str, str | None, str | None, str | None]]:
     out: list[tuple[str, str | None, str | None, str | None]] = []
     for entry in cfg.rules:
@@ -490,7 +477,7 @@ def _runs(cfg: CampaignConfig) -> list[tuple[str, str | None, str | None, str | 
         for p in cfg.properties:
             if PROPERTIES[p].per_controller:
                 pairs = ([(u, s) for u in until for s in selection] if tag is None and not only
-                         else rule_variants(r, until, selection))
+                         else rule_set(r).variants(until, selection))
                 out.extend((p, u, s, tag) for u, s in pairs)
             else:
                 out.append((p, None, None, tag))

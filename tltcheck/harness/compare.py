@@ -335,7 +335,7 @@ def compare_pair(system: CTS, formula: str | spot.formula, *, until: Sequence[st
         if keep_sets:
             entry["root"] = mask_to_list(root_r)
         others[r] = entry
-        pairs = [(u, s) for u, s in _rule_pairs(rs, until, selection)]
+        pairs = rs.variants(until, selection)
         more, _ = _variant_runs(system, text, tree_r.builder, root_r, W, [u for u, _ in pairs], None, keep_sets, r,
                                 pairs=pairs)
         runs.extend(more)
@@ -414,13 +414,6 @@ def _variant_runs(system: CTS, text: str, builder, root: np.ndarray, W: np.ndarr
             first_check = res
         runs.append(run)
     return runs, first_check
-
-
-def _rule_pairs(rs, until: Sequence[str], selection: Sequence[str]) -> list[tuple[str | None, str]]:
-    """The (until, selection) pairs a rule set runs: its own until variants among ``until``, its selections."""
-    allowed = rs.PARAMS.get("until")
-    us = [u for u in until if u in allowed] if allowed else [None]
-    return [(u, s) for u in us for s in selection if s in rs.SELECTIONS]
 
 
 # -------------------------------------------------------------------- jobs

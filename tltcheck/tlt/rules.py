@@ -130,6 +130,18 @@ class RuleSet:
         """What decides the tree's sets: builders are shared only between equal keys."""
         return (self.name, *((k, self.params[k]) for k in self.TREE_PARAMS))
 
+    def variants(self, until, selection) -> list[tuple[str | None, str]]:
+        """The (until, selection) pairs of the axes ``until`` × ``selection`` this rule set
+        runs: its own until variants (``None`` for a rule set without one) and the
+        selections it supports.
+
+        >>> rule_set("sound").variants(["set", "layered"], ["any", "time-optimal"])
+        [('layered', 'any'), ('layered', 'time-optimal')]
+        """
+        allowed = self.PARAMS.get("until")
+        us: list[str | None] = [u for u in until if u in allowed] if allowed else [None]
+        return [(u, s) for u in us for s in selection if s in self.SELECTIONS]
+
     def with_params(self, **params: Any) -> "RuleSet":
         """A copy with some parameters changed."""
         return type(self)(**{**self.params, **params})
