@@ -818,6 +818,11 @@ def test_25_14_control_characters_in_names_are_refused(tmp_path, capsys):
     from tltcheck import load_system
 
     assert load_system(p).name == "odd\\x1bname"
+    # and a record edited by hand (or of an older version) shows them in the report, never sends them
+    from tltcheck.report.fmt import e
+    from tltcheck.report.markdown import _md_text
+
+    assert e("s\x1b[31m\x07") == "s\\x1b[31m\\x07" and _md_text("s\x00") == "s\\\\x00"
 
 
 def test_25_17_a_syntax_error_in_a_long_formula_quotes_an_excerpt(capsys):
@@ -870,3 +875,23 @@ def test_25_9_junit_output_is_valid_xml_whatever_the_names(tmp_path, capsys):
     root = ET.parse(out).getroot()  # a parser accepts it
     assert root.find("testsuite").get("name") == "c\\x1b[31m\\x07"
     capsys.readouterr()
+
+
+def test_25_13_a_full_disk_during_report_leaves_the_old_set_whole(tmp_path, capsys):
+    corpus = load_corpus_data(CORPUS, "<t>")
+    run_compare(corpus, output=tmp_path, progress=False)
+    d = tmp_path / "compare" / "tiny"
+    out = tmp_path / "r"
+    assert main(["report", str(d), "--out", str(out), "--title", "old"]) == 0
+    capsys.readouterr()
+    old = {p.name: p.read_bytes() for p in out.iterdir()}
+    sizes = sorted(len(v) for v in old.values())
+    assert sizes[0] < sizes[-1] // 2  # the HTML is much the largest: a limit between them fails it alone
+    limit = (sizes[-2] + sizes[-1]) // 2  # room for report.json and report.md, not for report.html
+    code = (f"import resource, sys; resource.setrlimit(resource.RLIMIT_FSIZE, ({limit}, resource.RLIM_INFINITY)); "
+            "from tltcheck.cli import main; sys.exit(main(sys.argv[1:]))")
+    r = subprocess.run([PY, "-c", code, "report", str(d), "--out", str(out), "--title", "new"],
+                       capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert "report.html: cannot write file: File too large" in r.stderr
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == old  # not a new report.json beside an old report.html

@@ -97,10 +97,13 @@ def records(path: Path) -> dict[int, dict]:
 
 
 def verdicts(recs: dict[int, dict]) -> dict[int, object]:
-    """What a run found per case: a campaign's statuses per property, a comparison's verdicts per variant."""
+    """What a run found per case: a campaign's statuses per property, a comparison's verdicts per variant,
+    how a realization of ``tltcheck run`` ended."""
     out = {}
     for i, r in recs.items():
-        if "runs" in r:
+        if "realization" in r:  # tltcheck run: how the realization ended
+            out[i] = (r["stop"], r["reached"], sorted(r["visited"].items()))
+        elif "runs" in r:
             out[i] = (r["status"], [(x["until"], x["selection"], x["verdict"]) for x in r["runs"]])
         else:
             out[i] = (r["status"], [(x["property"], x.get("until"), x.get("selection"), x["status"])

@@ -1,15 +1,19 @@
-"""Kill-and-resume soak of ``compare`` and ``campaign`` (issue 16's "Must show"; not collected by pytest).
+"""Kill-and-resume soak of ``compare``, ``campaign`` and ``run`` (issues 16 and 25; not collected by pytest).
 
-    nice python tests/faults/soak.py [--kills 20] [--cases 2000] [--out DIR] [--only compare|campaign]
+    nice python tests/faults/soak.py [--kills 20] [--cases 2000] [--realizations 100] [--out DIR]
+                                     [--only compare|campaign|run]
 
 For each command: a clean run (timed), then the same run into another
 directory killed with SIGKILL ``--kills`` times at random moments (the
-run's process only, not its group: its fork server and case processes must
-go by themselves) and resumed each time; once, while a run is going, a
-concurrent second run into the same directory must be refused at once.
-At the end: every case exactly once, the verdicts (and for ``compare`` the
-whole records, measurements aside) equal to the clean run's, no process of
-any killed run alive, and the wall time of the soak against the clean run.
+run's process only, not its group: its fork server, case processes or
+bounded child must go by themselves) and resumed each time; while a run is
+going, a concurrent second run into the same directory must be refused at
+once (once for ``compare`` and ``campaign``, twice for ``run``). At the
+end: every case (realization) exactly once, the verdicts (and for
+``compare`` and ``run`` the whole records, measurements aside) equal to the
+clean run's, no process of any killed run alive, and the wall time of the
+soak against the clean run. For ``run`` the kills are spread over the whole
+run, the start-up (imports, the abstraction from the cache) included.
 Prints one JSON record; exit 1 if any check fails.
 """
 
@@ -33,7 +37,10 @@ from tests.faults.common import ROOT, lines, records, tagged, verdicts  # noqa: 
 PY = sys.executable
 
 
-def _cmd(kind: str, out: Path, cases: int) -> tuple[list[str], Path, int]:
+def _cmd(kind: str, out: Path, cases: int, realizations: int = 100) -> tuple[list[str], Path, int]:
+    if kind == "run":
+        return (["run", "example4", "--realizations", str(realizations), "--steps", "120", "--seed", "0",
+                 "--out-dir", str(out / "example4"), "--no-figures"], out / "example4" / "runs.jsonl", realizations)
     if kind == "compare":
         return (["compare", "corpus/compare/small.toml", "--output", str(out), "--no-progress", "--no-report"],
                 out / "compare" / "small" / "results.jsonl", 579)
@@ -47,29 +54,49 @@ def _start(args, tag):
                             stderr=subprocess.PIPE, text=True, start_new_session=True)
 
 
-def soak(kind: str, kills: int, cases: int, base: Path, rng: random.Random) -> dict:
-    clean_args, clean_res, n = _cmd(kind, base / f"{kind}-clean", cases)
+def _clean(args, res: Path) -> tuple[float, float]:
+    """Run to the end; (wall seconds, seconds until its first record)."""
     t0 = time.monotonic()
-    r = subprocess.run([PY, "-m", "tltcheck.cli", *clean_args], cwd=ROOT, capture_output=True, text=True)
-    clean_s = time.monotonic() - t0
-    assert r.returncode == 0, r.stderr
-    args, res, _ = _cmd(kind, base / f"{kind}-soak", cases)
-    tags, moments, refused = [], [], None
+    proc = subprocess.Popen([PY, "-m", "tltcheck.cli", *args], cwd=ROOT, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
+    first = None
+    while proc.poll() is None:
+        if first is None and lines(res) > 0:
+            first = time.monotonic() - t0
+        time.sleep(0.02)
+    err = proc.stderr.read()
+    assert proc.returncode == 0, err
+    wall = time.monotonic() - t0
+    return wall, first if first is not None else wall
+
+
+def soak(kind: str, kills: int, cases: int, base: Path, rng: random.Random, realizations: int = 100) -> dict:
+    clean_args, clean_res, n = _cmd(kind, base / f"{kind}-clean", cases, realizations)
+    clean_s, first_s = _clean(clean_args, clean_res)
+    args, res, _ = _cmd(kind, base / f"{kind}-soak", cases, realizations)
+    tags, moments, refused = [], [], []
+    concurrent_at = {kills // 3, 2 * kills // 3} if kind == "run" else {kills // 2}
     t0 = time.monotonic()
-    # random moments spread over about the clean run's length
     for k in range(kills):
         tag = uuid.uuid4().hex
         tags.append(tag)
         proc = _start(args, tag)
-        delay = rng.uniform(0.2, 2 * clean_s / kills)
+        if kind == "run":
+            # a run spends its first seconds starting up (no record yet): the kills land around
+            # and after that moment, so that most runs are killed with some realizations written
+            # (each resume starts up again, so the work after it is spread over about half the kills)
+            delay = rng.uniform(0.6, 1.1) * first_s + rng.uniform(0, 4 * (clean_s - first_s) / kills)
+        else:  # random moments spread over about the clean run's length
+            delay = rng.uniform(0.2, 2 * clean_s / kills)
         deadline = time.monotonic() + delay
-        while proc.poll() is None and time.monotonic() < deadline:
-            time.sleep(0.01)
-        if k == kills // 2 and proc.poll() is None and refused is None:
+        before = lines(res)
+        while proc.poll() is None and (time.monotonic() < deadline or (k in concurrent_at and lines(res) == before)):
+            time.sleep(0.01)  # the concurrent attempt waits for a record: the run then holds the lock
+        if k in concurrent_at and proc.poll() is None:
             t1 = time.monotonic()
             second = subprocess.run([PY, "-m", "tltcheck.cli", *args], cwd=ROOT, capture_output=True, text=True)
-            refused = {"returncode": second.returncode, "stderr": second.stderr.strip(),
-                       "seconds": round(time.monotonic() - t1, 2)}
+            refused.append({"returncode": second.returncode, "stderr": second.stderr.strip(),
+                            "seconds": round(time.monotonic() - t1, 2)})
         if proc.poll() is None:
             proc.send_signal(signal.SIGKILL)
         proc.wait()
@@ -80,20 +107,25 @@ def soak(kind: str, kills: int, cases: int, base: Path, rng: random.Random) -> d
     survivors = [p for t in tags for p in tagged(t)]
     got, want = records(res), records(clean_res)  # records() asserts each index once
     out = {
-        "command": "tltcheck " + " ".join(clean_args[:2] + (clean_args[2:4] if kind == "campaign" else [])),
+        "command": "tltcheck " + " ".join(clean_args[:2] + (clean_args[2:4] if kind == "campaign" else [])
+                                          + (clean_args[2:8] if kind == "run" else [])),
         "cases": n, "kills": kills, "final_returncode": final.returncode,
         "every_case_exactly_once": sorted(got) == list(range(n)) and lines(res) == n,
         "verdicts_equal_clean": verdicts(got) == verdicts(want),
         "records_equal_clean": got == want,
         "orphans": survivors,
-        "concurrent_run": refused,
-        "clean_wall_s": round(clean_s, 1), "soak_wall_s": round(soak_s, 1),
+        "concurrent_runs": refused,
+        "clean_wall_s": round(clean_s, 1), "clean_first_record_s": round(first_s, 1), "soak_wall_s": round(soak_s, 1),
+        "killed_with_new_records": sum(1 for a, b in zip([0] + [m["records"] for m in moments], moments)
+                                       if b["records"] > a),
         "soak_over_clean": round(soak_s / clean_s, 2),
         "kill_moments": moments,
     }
     out["ok"] = bool(out["every_case_exactly_once"] and out["verdicts_equal_clean"] and not survivors
-                     and final.returncode == 0 and refused is not None and refused["returncode"] == 2
-                     and "another tltcheck run is writing" in refused["stderr"])
+                     and (kind != "run" or out["records_equal_clean"])
+                     and final.returncode == 0 and len(refused) == len(concurrent_at)
+                     and all(r["returncode"] == 2 and "another tltcheck run is writing" in r["stderr"]
+                             for r in refused))
     return out
 
 
@@ -102,7 +134,8 @@ def main() -> int:
     ap.add_argument("--kills", type=int, default=20)
     ap.add_argument("--cases", type=int, default=2000)
     ap.add_argument("--out", default="/tmp/tltcheck-soak")
-    ap.add_argument("--only", choices=["compare", "campaign"])
+    ap.add_argument("--realizations", type=int, default=100, help="realizations of the run soak (example4, 120 steps)")
+    ap.add_argument("--only", choices=["compare", "campaign", "run"])
     ap.add_argument("--seed", type=int, default=16)
     a = ap.parse_args()
     base = Path(a.out)
@@ -112,8 +145,8 @@ def main() -> int:
         shutil.rmtree(base)
     rng = random.Random(a.seed)
     result = {"machine": {"cpus": os.cpu_count(), "load_1min_at_start": os.getloadavg()[0]}, "runs": []}
-    for kind in ([a.only] if a.only else ["compare", "campaign"]):
-        result["runs"].append(soak(kind, a.kills, a.cases, base, rng))
+    for kind in ([a.only] if a.only else ["compare", "campaign", "run"]):
+        result["runs"].append(soak(kind, a.kills, a.cases, base, rng, a.realizations))
         print(json.dumps(result["runs"][-1]), file=sys.stderr, flush=True)
     result["ok"] = all(r["ok"] for r in result["runs"])
     print(json.dumps(result, indent=1))

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import html
 import math
+import re
 from typing import Any, Mapping
 
 __all__ = ["e", "num", "pct", "seconds", "speed_words", "counts_text", "OKABE_ITO", "VERDICTS", "VERDICT_COLOUR",
@@ -44,9 +45,24 @@ VERDICT_TEXT = {"violated": "#000", "over-claims": "#fff", "stuck": "#000", "sou
                 "skipped": "#000", "error": "#fff", "timeout": "#fff"}
 
 
+#: Control characters but tab, newline and carriage return (the text's own layout).
+_CONTROL = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\x7f-\x9f]")
+
+
+def visible(s: Any) -> str:
+    r"""``s`` as text with control characters (NUL, BEL, ESC, ...) written as escapes: a record
+    edited by hand or of an older version may hold them, and a report shows, never sends, them.
+
+    >>> visible("a\x1b[31m\x00")
+    'a\\x1b[31m\\x00'
+    """
+    text = str(s)
+    return _CONTROL.sub(lambda m: f"\\x{ord(m.group()):02x}", text) if _CONTROL.search(text) else text
+
+
 def e(s: Any) -> str:
-    """Escape text for HTML content and attributes."""
-    return html.escape(str(s), quote=True)
+    """Escape text for HTML content and attributes (control characters made visible first)."""
+    return html.escape(visible(s), quote=True)
 
 
 def num(x: Any, digits: int = 3) -> str:

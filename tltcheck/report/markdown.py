@@ -16,13 +16,13 @@ from __future__ import annotations
 
 from typing import Mapping
 
-from .fmt import VERDICTS, counts_text, num, pct, seconds, speed_words
+from .fmt import VERDICTS, counts_text, num, pct, seconds, speed_words, visible
 
 __all__ = ["render_markdown"]
 
 
 def _md(s: object) -> str:
-    return str(s).replace("|", "\\|")
+    return visible(s).replace("|", "\\|")
 
 
 def _md_text(text: object) -> str:
@@ -31,7 +31,7 @@ def _md_text(text: object) -> str:
     >>> print(_md_text("<b>*x*</b>\n# y"))
     \<b\>\*x\*\</b\> \# y
     """
-    s = " ".join(str(text).splitlines())
+    s = " ".join(visible(text).splitlines())
     return "".join("\\" + c if c in "\\`*_[]<>#|~&" else c for c in s)
 
 
