@@ -840,8 +840,8 @@ def test_25_11_a_declared_size_is_checked_before_allocation(tmp_path, capsys):
     p.write_text(json.dumps({"format": "tltcheck.cts/1", "states": 9_000_000, "inputs": 200, "ap": [],
                              "transitions": []}))
     line = one_line_error(capsys, ["solve", p, "-f", "true", "--memory-limit", "0"])
-    assert "1800000000 states x inputs" not in line  # the pairs are named as such
-    assert "(state, input) pairs is over the limit of 100000000 (set TLTCHECK_MAX_SYSTEM_PAIRS" in line
+    assert ("field 'states': 1800000000 (state, input) pairs (9000000 states x 200 inputs) is over the limit of "
+            "100000000 (set TLTCHECK_MAX_SYSTEM_PAIRS") in line
     with pytest.raises(InvalidArgument, match="over the limit of 100000000"):
         CTS.from_edges(9_000_000, 200, [], [], [])
 

@@ -110,7 +110,7 @@ def parse_system(data: Any, source: str) -> CTS:
 
     try:  # before the labels and the CSR are allocated
         check_size("states", n, "max_states")
-        check_size(f"{n} states x {m} inputs: (state, input) pairs", n * m, "max_system_pairs")
+        check_size(f"(state, input) pairs ({n} states x {m} inputs)", n * m, "max_system_pairs")
     except SizeLimitError as exc:
         raise SystemFormatError(str(exc), source=source, field="states") from None
     snames = {s: i for i, s in enumerate(state_names)} if state_names is not None else None

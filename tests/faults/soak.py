@@ -54,6 +54,16 @@ def _start(args, tag):
                             stderr=subprocess.PIPE, text=True, start_new_session=True)
 
 
+def _lock_held(lock: Path) -> bool:
+    """Whether some process holds ``lock`` (filelock's flock), from /proc/locks."""
+    try:
+        ino = lock.stat().st_ino
+        return any(line.split()[5].endswith(f":{ino}") for line in Path("/proc/locks").read_text().splitlines()
+                   if len(line.split()) > 5)
+    except OSError:
+        return False
+
+
 def _clean(args, res: Path) -> tuple[float, float]:
     """Run to the end; (wall seconds, seconds until its first record)."""
     t0 = time.monotonic()
@@ -81,26 +91,35 @@ def soak(kind: str, kills: int, cases: int, base: Path, rng: random.Random, real
         tag = uuid.uuid4().hex
         tags.append(tag)
         proc = _start(args, tag)
-        if kind == "run":
-            # a run spends its first seconds starting up (no record yet): the kills land around
-            # and after that moment, so that most runs are killed with some realizations written
-            # (each resume starts up again, so the work after it is spread over about half the kills)
-            delay = rng.uniform(0.6, 1.1) * first_s + rng.uniform(0, 4 * (clean_s - first_s) / kills)
-        else:  # random moments spread over about the clean run's length
-            delay = rng.uniform(0.2, 2 * clean_s / kills)
-        deadline = time.monotonic() + delay
+        if k in concurrent_at:
+            # once the run holds the directory's lock, a second run must be refused at once
+            while proc.poll() is None and not _lock_held(res.parent / ".lock"):
+                time.sleep(0.01)
+            if proc.poll() is None:
+                t1 = time.monotonic()
+                second = subprocess.run([PY, "-m", "tltcheck.cli", *args], cwd=ROOT, capture_output=True, text=True)
+                refused.append({"returncode": second.returncode, "stderr": second.stderr.strip(),
+                                "seconds": round(time.monotonic() - t1, 2)})
         before = lines(res)
-        while proc.poll() is None and (time.monotonic() < deadline or (k in concurrent_at and lines(res) == before)):
-            time.sleep(0.01)  # the concurrent attempt waits for a record: the run then holds the lock
-        if k in concurrent_at and proc.poll() is None:
-            t1 = time.monotonic()
-            second = subprocess.run([PY, "-m", "tltcheck.cli", *args], cwd=ROOT, capture_output=True, text=True)
-            refused.append({"returncode": second.returncode, "stderr": second.stderr.strip(),
-                            "seconds": round(time.monotonic() - t1, 2)})
+        if kind == "run" and rng.random() < 0.7:
+            # most kills land among the realizations: after a random number of new records (the run spends
+            # its first seconds starting up, so kills at random times would mostly land there), then a few
+            # milliseconds more, so that some land in the middle of writing a record
+            step = rng.randint(1, max(1, 2 * (n - before) // max(1, kills - k)))
+            while proc.poll() is None and lines(res) < before + step:
+                time.sleep(0.005)
+            delay, at = rng.uniform(0, 0.3), f"after {step} new record(s)"
+        elif kind == "run":  # during the start-up (imports, the abstraction from the cache)
+            delay, at = rng.uniform(0.1, 1.0) * first_s, "start-up"
+        else:  # random moments spread over about the clean run's length
+            delay, at = rng.uniform(0.2, 2 * clean_s / kills), "time"
+        deadline = time.monotonic() + delay
+        while proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.005)
         if proc.poll() is None:
             proc.send_signal(signal.SIGKILL)
         proc.wait()
-        moments.append({"after_s": round(delay, 2), "records": lines(res)})
+        moments.append({"at": at, "after_s": round(delay, 2), "records": lines(res)})
     final = subprocess.run([PY, "-m", "tltcheck.cli", *args], cwd=ROOT, capture_output=True, text=True)
     soak_s = time.monotonic() - t0
     time.sleep(2)
