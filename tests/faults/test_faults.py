@@ -176,14 +176,42 @@ def test_planted_crashes_hangs_and_memory_blowups_are_recorded(tmp_path):
         'properties = ["root_subset_winning", "certified_subset_root_winning"]',
         'properties = ["t_crash", "t_sleep", "t_memory", "t_raise", "t_block"]').replace(
         "time_limit = 20.0", "time_limit = 1.0\nmemory_limit = 512").replace("enabled = true", "enabled = false"))
-    script = ("import sys; from tltcheck.harness import runner; runner.load_plugin(sys.argv[1]); "
-              "runner.PLUGINS.append(sys.argv[1]); from tltcheck.cli import main; sys.exit(main(sys.argv[2:]))")
     import subprocess
     import sys
 
-    r = subprocess.run([sys.executable, "-c", script, str(plugin), "campaign", str(p), "--no-progress"],
+    # the planted properties come in with --plugin, as a user's own would
+    r = subprocess.run([sys.executable, "-m", "tltcheck", "campaign", str(p), "--no-progress", "--plugin", str(plugin)],
                        cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     got = records(tmp_path / "out" / "planted" / "results.jsonl")
     assert [got[i]["status"] for i in range(8)] == ["ok", "crash", "timeout", "memory", "ok", "timeout", "ok", "ok"]
     assert got[1]["signal"] == "SIGSEGV" and got[5]["killed"] and "formula" in got[1]
+
+
+def test_killed_campaign_with_a_plugin_property_resumes_to_the_uninterrupted_result(tmp_path):
+    # the issue-22 target: a campaign whose property comes from a plug-in file (loaded by the
+    # parent and by every case process), killed twice and resumed, gives the uninterrupted records
+    example = ROOT / "examples" / "plugins"
+    for f in ("deadlocks.py", "bounded.py"):  # a plug-in property and a plug-in rule set
+        (tmp_path / f).write_bytes((example / f).read_bytes())
+    text = (example / "campaign.toml").read_text().replace("cases = 12", "cases = 30")
+    for out in ("killed", "clean"):
+        (tmp_path / f"{out}.toml").write_text(text.replace('name = "plugin-deadlocks"',
+                                                           f'name = "plugin-deadlocks"\noutput = "{tmp_path / out}"'))
+    res = tmp_path / "killed" / "plugin-deadlocks" / "results.jsonl"
+    rng = random.Random(22)
+    for _ in range(2):
+        tag = uuid.uuid4().hex
+        proc = start(["campaign", tmp_path / "killed.toml", "--no-progress"], tag=tag)
+        kill_when(proc, res, lines(res) + rng.randint(2, 8), signal.SIGKILL)
+        assert not wait_gone(tag), "a process of the killed run lives on"
+    assert 0 < lines(res) < 30
+    assert run(["campaign", tmp_path / "killed.toml", "--no-progress"]).returncode == 0
+    assert run(["campaign", tmp_path / "clean.toml", "--no-progress"]).returncode == 0
+    got, want = records(res), records(tmp_path / "clean" / "plugin-deadlocks" / "results.jsonl")
+    assert sorted(got) == list(range(30))
+    assert got == want  # the whole records (fingerprint and plug-in versions too), measurements aside
+    assert all(r["plugins"] == got[0]["plugins"] and sorted(r["plugins"]) == ["bounded", "deadlocks"]
+               for r in got.values())
+    assert {x["property"] for r in got.values() for x in r["results"]} == {"root_excludes_deadlocks",
+                                                                           "root_subset_winning"}

@@ -6,6 +6,7 @@ import json
 import time
 
 from ..limits import peak_mib as _peak_mib
+from . import with_plugins
 
 
 #: ``--semantics`` values of ``solve-scenario``.
@@ -16,7 +17,12 @@ SIM_SELECTIONS = ("random", "first", "last")
 SIM_DISTURBANCES = ("uniform", "vertices", "zero")
 UNTIL = ("set", "layered")
 SCENARIO_HELP = "scenario file, or a built-in scenario by name (tltcheck corpus list --kind scenario)"
+THREADS_HELP = ("threads for the abstraction's fill pass and predecessor index (default: the idle cores this process "
+                "may use, or $TLTCHECK_THREADS); the results are the same for every number")
 NO_CACHE_HELP = "rebuild the abstraction instead of loading it from the cache (tltcheck cache info), and do not store it"
+
+
+from . import UNTIL_HELP, add_rules_argument, resolve_rules
 
 
 def register(sub) -> None:
@@ -27,6 +33,7 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     # the grid abstraction and the tree engine never import SciPy: the CLI does not load it
     # before the memory bound (0.3 s and 30 MiB of a run), the exact engine does
+    p.add_argument("--threads", type=int, help=THREADS_HELP)
     p.set_defaults(func=run_abstract, uses_scipy=False, preload_spot=False)
 
     p = sub.add_parser("solve-scenario", help="winning set of a scenario's specification on its abstraction")
@@ -42,6 +49,7 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print a JSON record with the winning cells")
     # Spot is first needed after the abstraction (the formula): loading it before the
     # bound would put 0.1-0.2 s before the first abstraction step
+    p.add_argument("--threads", type=int, help=THREADS_HELP)
     p.set_defaults(func=run_solve, uses_scipy=lambda a: a.engine != "tlt", preload_spot=False)
 
     p = sub.add_parser("simulate", help="run the TLT controller of a formula on the true dynamics")
@@ -55,10 +63,12 @@ def register(sub) -> None:
                    help="which input of the control set the simulation applies (default: random)")
     p.add_argument("--disturbance", choices=SIM_DISTURBANCES, default="uniform",
                    help="how the disturbance is drawn from its box: uniform, its vertices, or zero (default: uniform)")
-    p.add_argument("--until", choices=UNTIL, default="set", help="TLT until variant (default: set)")
+    p.add_argument("--until", choices=UNTIL, default=None, help=UNTIL_HELP)
+    add_rules_argument(p)
     p.add_argument("--out", help="write the runs to this JSON file (default: reports/simulations/SCENARIO.json)")
     p.add_argument("--no-cache", action="store_true", help=NO_CACHE_HELP)
     p.add_argument("--json", action="store_true", help="print the summary as a JSON record")
+    p.add_argument("--threads", type=int, help=THREADS_HELP)
     p.set_defaults(func=run_simulate, uses_scipy=False)
 
 
@@ -67,9 +77,12 @@ def register(sub) -> None:
 STARTUP: dict[str, float] = {}
 
 
-def _load(name: str, no_cache: bool):
+def _load(name: str, no_cache: bool, n_threads: int | None = None):
+    from ..abstraction.parallel import set_threads
     from ..abstraction.scenario import load_scenario, resolve_scenario
     from ..limits import since_start
+
+    set_threads(n_threads)
 
     sc = load_scenario(resolve_scenario(name))
     STARTUP["wall"], STARTUP["cpu"] = since_start()
@@ -87,7 +100,7 @@ def run_abstract(args) -> int:
         # the abstraction is an .npz with a .json sidecar: another name would be silently changed
         raise InvalidArgument(f"--out must name a .npz file (its .json sidecar is written beside it), "
                               f"not {args.out!r}")
-    sc, ab, cached, secs, _ = _load(args.scenario, args.no_cache)
+    sc, ab, cached, secs, _ = _load(args.scenario, args.no_cache, args.threads)
     if args.out:
         try:
             ab.save(args.out)
@@ -97,7 +110,7 @@ def run_abstract(args) -> int:
     rec = {"scenario": sc.name, **ab.summary(), "cached": cached, "seconds": round(secs, 3),
            "peak_rss_mib": round(_peak_mib(), 1)}
     if args.json:
-        print(json.dumps(rec, indent=1))
+        print(json.dumps(with_plugins(rec), indent=1))
     else:
         src = "loaded from the cache" if cached else "built"
         print(f"{sc.name}: {rec['cells']} cells (+ outside), {rec['inputs']} inputs, {rec['transitions']} transitions "
@@ -147,7 +160,7 @@ def run_solve(args) -> int:
     from ..errors import ScenarioError
     from ..records import to_jsonable
 
-    sc, ab, cached, t_abs, c_abs = _load(args.scenario, args.no_cache)
+    sc, ab, cached, t_abs, c_abs = _load(args.scenario, args.no_cache, args.threads)
     text = args.formula or sc.formula
     if not text:
         raise ScenarioError(f"{sc.source}: field 'specification.formula': none given (use --formula)")
@@ -183,7 +196,7 @@ def run_solve(args) -> int:
     }
     if args.json:
         rec["winning"] = cells
-        print(json.dumps(to_jsonable(rec)))
+        print(json.dumps(with_plugins(to_jsonable(rec))))
     else:
         tc = "" if rec["target_cells"] is None else f", {rec['target_cells']} of them target cells"
         starts = ", ".join(f"{c} {'wins' if w else 'loses'}" for c, w in zip(init, rec["initial_winning"]))
@@ -205,7 +218,7 @@ def run_simulate(args) -> int:
 
     if args.realizations < 1 or args.steps < 1 or args.seed < 0:
         raise InvalidArgument("--realizations and --steps must be at least 1, --seed at least 0")
-    sc, ab, cached, _, _ = _load(args.scenario, args.no_cache)
+    sc, ab, cached, _, _ = _load(args.scenario, args.no_cache, args.threads)
     text = args.formula or sc.formula
     if not text:
         raise ScenarioError(f"{sc.source}: field 'specification.formula': none given (use --formula)")
@@ -219,7 +232,7 @@ def run_simulate(args) -> int:
     else:
         raise ScenarioError(f"{sc.source}: field 'specification.initial': none given (use --x0)")
     f = polarize(text, sc.regions_spec)
-    ctrl = TreeController(ab.system, f, until=args.until)
+    ctrl = TreeController(ab.system, f, rules=resolve_rules(args))
     runs = simulate_many(ab, ctrl, x0, realizations=args.realizations, seed=args.seed, steps=args.steps,
                          selection=args.selection, disturbance=args.disturbance)
     stops: dict[str, int] = {}
@@ -228,13 +241,14 @@ def run_simulate(args) -> int:
     out = Path(args.out) if args.out else Path("reports") / "simulations" / f"{sc.name}.json"
     head = {
         "scenario": sc.name, "formula": text, "polarized": str(f), "x0": x0, "seed": args.seed,
-        "selection": args.selection, "disturbance": args.disturbance, "until": args.until,
+        "selection": args.selection, "disturbance": args.disturbance, "until": ctrl.until,
+        **({"rules": ctrl.rule_set.describe()} if ctrl.rule_set.name != "paper" else {}),
         "in_root": bool(ctrl.root[ab.quantize([x0])[0]]), "stops": stops,
         "abstraction_violations": sum(len(r.abstraction_violations) for r in runs),
     }
     write_json_atomic(out, {**head, "runs": [r.to_dict() for r in runs]}, indent=None)
     if args.json:
-        print(json.dumps({**head, "written": str(out)}))
+        print(json.dumps(with_plugins({**head, "written": str(out)})))
     else:
         print(f"{sc.name}: {len(runs)} runs of {text!r} from {x0}: "
               f"{', '.join(f'{k} {v}' for k, v in sorted(stops.items()))}; written {out}")

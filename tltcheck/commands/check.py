@@ -17,7 +17,7 @@ from __future__ import annotations
 import json
 import sys
 
-from . import UNTIL_HELP, add_rules_argument, resolve_rules, variant_text
+from . import UNTIL_HELP, add_rules_argument, resolve_rules, variant_text, with_plugins
 
 
 def register(sub) -> None:
@@ -114,7 +114,7 @@ def run_check(args) -> int:
         "stats": res.stats,
     }
     if args.json:
-        print(json.dumps(to_jsonable(record)))
+        print(json.dumps(with_plugins(to_jsonable(record))))
     else:
         print(f"formula    {f}  ({variant_text(rules, args.selection)})")
         shown_set = (lambda xs: states_text(system, xs) or "-") if system.state_names else _ranges
