@@ -145,7 +145,7 @@ def test_bulk_build_in_small_blocks_is_the_same_closed_loop(s, data):
     blocks that mix one-input and several-input states, and the runs of
     configurations permuted, the closed loop is the same."""
     import tltcheck.exact.closedloop as cl
-    import tltcheck.tlt.controller as tc
+    import tltcheck.tlt.operators as tc  # the controller's successor-layer table reads its blocks there
 
     f = _formula(data)
     until = data.draw(st.sampled_from(["set", "layered"]))

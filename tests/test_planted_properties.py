@@ -16,6 +16,7 @@ from tltcheck.harness.properties import PROPERTIES, VIOLATED, CaseContext, run_p
 from tltcheck.harness.strategies import Case
 from tltcheck.system import CTS
 from tltcheck.tlt.controller import TreeController
+from tltcheck.tlt.rules import rule_set
 from tltcheck.tlt.tree import Tree, TreeBuilder
 
 TWO = CTS.from_edges(2, 1, [0, 1], [0, 0], [1, 1], {"a": [1]})
@@ -106,6 +107,13 @@ def relabel_matches_fresh_builder(monkeypatch):
         "relabelling": lambda how: how.endswith("counts kept")}
 
 
+def certified_equals_root(monkeypatch):
+    # the sound rules' closed loop certifies less than they claim (a checker that loses state 0)
+    ctx = PlantedContext(TWO, "F a", certified=np.array([False, True]))
+    ctx.rules = rule_set("sound")
+    return run_property("certified_equals_root", ctx, "layered", "any"), {"root_not_certified": [0]}
+
+
 class BulkLeafOffersEveryAdmissible(TreeController):
     """Right per configuration; its bulk path offers every admissible input at a leaf."""
 
@@ -123,7 +131,7 @@ def bulk_matches_per_configuration(monkeypatch):
 PLANTED = {f.__name__: f for f in (bulk_matches_per_configuration, 
     root_subset_winning, certified_subset_root_winning, root_equals_winning_exact, progression_matches_rebuild,
     witnesses_replay, universal_mc_existential, control_sets_match_reference, time_optimal_cost_matches_reference,
-    certified_equals_root_on_exact_fragment, relabel_matches_fresh_builder)}
+    certified_equals_root_on_exact_fragment, relabel_matches_fresh_builder, certified_equals_root)}
 
 
 def test_every_property_has_a_planted_case():
