@@ -21,6 +21,7 @@ class Damped2D(tltcheck.GrowthBoundModel):
     state_dim = 2
     input_dim = 2
     parameters = ("damping", "tau")
+    thread_safe = True  # nominal and growth are pure numpy on their arguments: the fill may use threads
 
     def __init__(self, damping: float = 0.2, tau: float = 0.5):
         if not (damping >= 0 and tau > 0):
