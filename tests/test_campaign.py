@@ -281,6 +281,20 @@ def test_dask_cluster_gives_the_local_results(tmp_path):
                 for fl in rec.get("failures", []):
                     fl.pop("file", None)
             assert d[i] == l[i], i
+        # a property and a rule set from plug-in files (examples/plugins): the Dask worker loads
+        # them before its first chunk, as every case process does, and the records are the local ones
+        ex = ROOT / "examples" / "plugins"
+        for f in ("deadlocks.py", "bounded.py"):
+            (tmp_path / f).write_bytes((ex / f).read_bytes())
+        for out in ("plugdask", "pluglocal"):
+            (tmp_path / f"{out}.toml").write_text((ex / "campaign.toml").read_text().replace(
+                'name = "plugin-deadlocks"', f'name = "plugin-deadlocks"\noutput = "{tmp_path / out}"'))
+        r = cli("campaign", tmp_path / "plugdask.toml", "--scheduler", addr, "--no-progress")
+        assert r.returncode == 0, r.stderr
+        assert cli("campaign", tmp_path / "pluglocal.toml", "--no-progress").returncode == 0
+        d, l = (records(tmp_path / out / "plugin-deadlocks" / "results.jsonl") for out in ("plugdask", "pluglocal"))
+        assert sorted(d) == list(range(12)) and d == l
+        assert all(sorted(r["plugins"]) == ["bounded", "deadlocks"] for r in d.values())
     finally:
         for p in (worker, sched):
             if p is not None:
