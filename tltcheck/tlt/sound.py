@@ -43,9 +43,9 @@ from __future__ import annotations
 import numpy as np
 import spot
 
-from ..logic import canonical_text
+from ..logic import canonical_text, to_tree_form
 from .monitor import Monitor
-from .operators import good_pairs
+from .operators import good_pairs, reach
 from .paper import PaperRules, paper_approximation
 from .rules import RuleSet, register_rules
 
@@ -65,52 +65,152 @@ class SoundRules(RuleSet):
     name = "sound"
     PARAMS = {"until": ("layered",)}
     sound = True
-    SELECTIONS = ("any", "time-optimal", "first")
+    own_update = True
+    SELECTIONS = ("any", "time-optimal", "first", "lexicographic")
 
     _sets = PaperRules(until="layered")
 
     # ------------------------------------------------------------------ tree
     def make_node(self, builder, f: spot.formula):
+        if f.kind() == spot.op_And:
+            n = _sequenced_node(self, builder, f)
+            if n is not None:
+                return n
         return self._sets.make_node(builder, f)
 
     def approximation(self, node) -> str:
         # the node sets are the paper's; the claim (the task level) is the rule set's
         return paper_approximation(node)
 
-    def claim(self, builder, node) -> np.ndarray:
-        return closure(builder).plan(node.formula).claim
+    def claim(self, builder, node, monitor=None) -> np.ndarray:
+        return closure(builder, monitor).plan(node.formula).claim
 
     def claim_approximation(self, builder, node) -> str:
         return "under"
 
     # ------------------------------------------------------------ controller
     def control_all(self, ctl, node) -> np.ndarray:
-        return closure(ctl.builder).commit(node)[1]
+        return closure(ctl.builder, ctl.monitor).commit(node)[1]
 
     def control_at(self, ctl, node, x: int) -> np.ndarray:
-        return closure(ctl.builder).commit(node)[1][x]
+        return closure(ctl.builder, ctl.monitor).commit(node)[1][x]
 
     def control_set_at(self, ctl, task, x: int) -> np.ndarray:
-        return closure(ctl.builder).plan(task).offered[x]
+        return closure(ctl.builder, ctl.monitor).plan(task).offered[x]
 
     def offered_all(self, ctl, task) -> np.ndarray:
-        plan = closure(ctl.builder).plan(task)
+        plan = closure(ctl.builder, ctl.monitor).plan(task)
         return _select(ctl, plan)
 
     def offered_at(self, ctl, task, x: int) -> np.ndarray:
         return self.offered_all(ctl, task)[x]
 
     def next_task(self, ctl, task, x: int, u: int, x_next: int):
-        c = closure(ctl.builder)
+        c = closure(ctl.builder, ctl.monitor)
         plan = c.plan(task)
         j = int(plan.nxt[x])
         # a state the plan does not hold is stuck: no step leaves it under this controller
         return c.tasks[j].formula if j >= 0 else c.monitor.progress(task, ctl.system.label_of(x))
 
+    def shared_monitor(self, builder) -> Monitor:
+        """The monitor of the builder's closure: a controller shares it, so that its tasks
+        are those the tree's claim was computed with."""
+        return closure(builder).monitor
+
     def update_classes(self, ctl, task):
-        plan = closure(ctl.builder).plan(task)
+        plan = closure(ctl.builder, ctl.monitor).plan(task)
         n = ctl.system.n_states
         return plan.nxt.astype(np.int64), np.zeros(n, dtype=np.int64)
+
+
+#: Untils a conjunction sequences at most (the right child has one disjunct per until,
+#: each a conjunction of the others: 2^k nodes); beyond, the paper's intersection
+MAX_SEQUENCED = 4
+
+
+def _is_until(g: spot.formula) -> bool:
+    return g.kind() in (spot.op_U, spot.op_F)
+
+
+def _until_parts(g: spot.formula) -> tuple[spot.formula, spot.formula]:
+    return (_TT, g[0]) if g.kind() == spot.op_F else (g[0], g[1])
+
+
+def sequencing(f: spot.formula) -> tuple[spot.formula, spot.formula] | None:
+    """For a conjunction ``f = G g_1 & … & (p_1 U q_1) & …`` of at least two untils, or of
+    untils and ``G`` conjuncts: ``(left, right)`` with ``f ≡ left U right`` (docs/rules.md,
+    "sequencing"); ``None`` for any other shape.
+
+    ``left = p_1 & … & G g_1 & …`` and ``right = ∨_i (q_i & ∧_{j≠i} (p_j U q_j) & G g_1 & …)``:
+    the untils progress together and whichever is fulfilled first is fulfilled first; the
+    ``G`` conjuncts hold on the way and after. Only the formula's own subformulas appear,
+    so the tasks the controller progresses stay finitely many.
+
+    Examples
+    --------
+    >>> from tltcheck.logic import canonical_text
+    >>> [canonical_text(g) for g in sequencing(spot.formula("F a & F b"))]
+    ['1', '(Fa & b) | (Fb & a)']
+    >>> [canonical_text(g) for g in sequencing(spot.formula("G c & (a U b)"))]
+    ['Gc & a', 'Gc & b']
+    >>> sequencing(spot.formula("F a & G b & c")) is None
+    True
+    """
+    kids = list(f)
+    us = sorted((g for g in kids if not g.is_boolean() and _is_until(g)), key=canonical_text)
+    gs = [g for g in kids if g.kind() == spot.op_G]
+    if len(us) + len(gs) != len(kids) or not us or len(us) + len(gs) < 2 or len(us) > MAX_SEQUENCED:
+        return None
+    if any(not _until_parts(u)[0].is_boolean() for u in us) or any(not g[0].is_boolean() for g in gs):
+        return None
+    parts = [_until_parts(u) for u in us]
+    left = spot.formula.And([p for p, _ in parts] + gs)
+    right = spot.formula.Or([spot.formula.And([q] + us[:i] + us[i + 1:] + gs) for i, (_, q) in enumerate(parts)])
+    return left, right
+
+
+def _sequenced_node(rules, builder, f: spot.formula):
+    """The node of a conjunction with untils that must progress together (``None``: the paper's)."""
+    kids = list(f)
+    xs = [g for g in kids if g.kind() == spot.op_X]
+    gs = [g for g in kids if g.kind() == spot.op_G]
+    if len(xs) > 1 or len(gs) > 1:
+        # X a & X b = X(a & b) and G a & G b = G(a & b): one input serves both
+        merged = [g for g in kids if g.kind() not in (spot.op_X, spot.op_G)]
+        if xs:
+            merged.append(spot.formula.X(spot.formula.And([g[0] for g in xs])))
+        if gs:
+            merged.append(spot.formula.G(spot.formula.And([g[0] for g in gs])))
+        return builder.node(to_tree_form(spot.formula.And(merged)))
+    us = [g for g in kids if not g.is_boolean() and _is_until(g)]
+    ors = sorted((g for g in kids if g.kind() == spot.op_Or and not g.is_boolean()), key=canonical_text)
+    if ors and us and len(ors[0]) <= MAX_SEQUENCED:
+        # (A | B) & C = (A & C) | (B & C): each disjunct's untils can then progress together,
+        # and the disjunction commits to one of them
+        rest = [g for g in kids if g is not ors[0]]
+        return builder.node(to_tree_form(spot.formula.Or([spot.formula.And([d] + rest) for d in ors[0]])))
+    if not us or len(us) + len(gs) < 2 or len(us) > MAX_SEQUENCED:
+        return None
+    if any(not _until_parts(u)[0].is_boolean() for u in us) or any(not g[0].is_boolean() for g in gs):
+        # a conjunct that spawns untils at every step (G over a temporal formula, an until whose
+        # left side is temporal) would join the group again and again and reset its layers:
+        # the untils then progress each on its own (docs/rules.md, "sequencing")
+        return None
+    core = us + gs
+    if len(core) < len(kids):
+        # the state formulas and other conjuncts beside the sequenced core
+        others = [builder.node(g) for g in kids if g not in core]
+        c = builder.node(spot.formula.And(core))
+        acc = c.set.copy()
+        for o in others:
+            acc &= o.set
+        return builder._new("and", f, acc, others + [c])
+    left_f, right_f = sequencing(f)
+    left, right = builder.node(to_tree_form(left_f)), builder.node(to_tree_form(right_f))
+    r = reach(builder.system, left.set, right.set)
+    # an until node whose formula is the conjunction itself: the controller's committed
+    # continuation is ``left & X f``, in the formula's own subformulas
+    return builder._new("until", f, r.mask.copy(), [left, right], r)
 
 
 def _select(ctl, plan: "Plan") -> np.ndarray:
@@ -124,6 +224,11 @@ def _select(ctl, plan: "Plan") -> np.ndarray:
         out = np.zeros_like(offered)
         rows = np.flatnonzero(offered.any(axis=1))
         out[rows, np.argmax(offered[rows], axis=1)] = True
+    elif ctl.selection == "lexicographic":  # the paper's cost of each conjunct in turn
+        out = offered.copy()
+        for c in ctl.conjuncts(ctl.builder.node(plan.formula), ctl._rank):
+            cost = np.where(out, ctl._costs_all(c), np.iinfo(np.int64).max)
+            out &= cost == cost.min(axis=1, keepdims=True)
     else:  # time-optimal: the least worst-case layer of the pending untils (the paper's cost)
         cost = np.where(offered, ctl._costs_all(ctl.builder.node(plan.formula)), np.iinfo(np.int64).max)
         out = offered & (cost == cost.min(axis=1, keepdims=True))
@@ -168,11 +273,19 @@ class Plan:
         return self._into
 
 
-def closure(builder) -> "Closure":
-    """The closure of the sound rules kept on a tree builder (one per builder)."""
-    got = builder.__dict__.get("_sound_closure")
-    if got is None:
-        got = builder.__dict__["_sound_closure"] = Closure(builder)
+def closure(builder, monitor: Monitor | None = None) -> "Closure":
+    """The closure of the sound rules on a tree builder, with the tasks in ``monitor``'s
+    canonical form (default: the builder's own monitor, which a controller of the
+    rule set shares unless it is given another, as the adaptive controller does)."""
+    table = builder.__dict__.setdefault("_sound_closures", {})
+    key = None if monitor is None else id(monitor)
+    got = table.get(key)
+    if got is None or (monitor is not None and got.monitor is not monitor):
+        if monitor is None:
+            monitor = Monitor("bdd")
+        got = table[key] = Closure(builder, monitor)
+        if key is None:
+            table[id(monitor)] = got
     return got
 
 
@@ -184,10 +297,10 @@ class Closure:
     before the fixpoint that settles it ran).
     """
 
-    def __init__(self, builder):
+    def __init__(self, builder, monitor: Monitor):
         self.builder = builder
         self.system = builder.system
-        self.monitor = Monitor("bdd")
+        self.monitor = monitor
         self.tasks: list[Plan] = []
         self._task_of: dict[spot.formula, int] = {}
         self._formulas: list[spot.formula] = []
