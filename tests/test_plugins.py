@@ -192,7 +192,7 @@ def test_entry_points_load_on_first_use_and_list_with_their_version(tmp_path, cl
     rows = {r["name"]: r for k in rec["kinds"].values() for r in k}
     assert rows["fake_prop"]["version"] == "1.2.3" and rows["fake1d"]["plugin"] == "fakemodels"
     assert rows["unicycle"]["builtin"] and not rows["fake1d"]["builtin"]
-    assert {p["spec"] for p in rec["plugins"]} == {"tltcheck.models:fake1d", "tltcheck.properties:fake_prop"}
+    assert {p["spec"] for p in rec["plugins"]} >= {"tltcheck.models:fake1d", "tltcheck.properties:fake_prop"}
 
 
 def test_entry_point_conflicts_and_broken_entry_points(tmp_path, clean, monkeypatch):

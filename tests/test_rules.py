@@ -163,6 +163,15 @@ def test_a_users_rule_set_loads_by_module_attribute(tmp_path, monkeypatch):
     assert rs.name == "nothing-test" and rule_set("nothing-test").name == "nothing-test"
     assert not build_tree(load_system("rooms"), "F out", rules=rs).root.any()
     del RULE_SETS["nothing-test"]
+    # the module came in as a plug-in (versioned, sent to case processes): forget it, since the
+    # directory it came from leaves sys.path with this test
+    from tltcheck import plugins
+    from tltcheck.tlt import rules as rules_module
+
+    assert any(p.name == "myrules" for p in plugins.loaded())
+    plugins._forget(plugins.load("myrules"))
+    rules_module._ORIGINS.pop("nothing-test", None)
+    sys.modules.pop("myrules", None)
 
 
 def _cli(*args, cwd=None):
