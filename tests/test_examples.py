@@ -64,6 +64,9 @@ def test_the_model_from_compare_and_run(tl, tmp_path):
     out = tl("run", f"{EX}/adaptive.toml", "--out-dir", tmp_path / "run", "--no-figures", "--verify")
     assert "target: reached by 3 of 3 realizations" in out and "verified on the abstraction: certified" in out
     assert json.loads((tmp_path / "run" / "run.json").read_text())["plugins"][0]["name"] == "damped2d"
+    out = tl("run", f"{EX}/adaptive.toml", "--rules", "bounded", "--plugin", f"{EX}/bounded.py",
+             "--out-dir", tmp_path / "run-bounded", "--no-figures")
+    assert "target: reached by 3 of 3 realizations" in out
 
 
 def test_the_property_and_the_rule_set_from_campaign(tl, tmp_path):
@@ -88,7 +91,7 @@ def test_plugins_lists_the_examples_by_kind(tl):
 
 def test_the_rule_set_from_solve_and_check(tl):
     out = tl("solve", f"{EX}/damped2d.toml", "--rules", "bounded", "--plugin", f"{EX}/bounded.py")
-    assert out.startswith("tlt !wall_out U goal_in: 229 of 1025 states")  # the paper's: 924 (horizon 8)
+    assert out.startswith("tlt !wall_out U goal_in: 894 of 1025 states")  # the paper's: 924 (horizon 25)
     out = tl("check", "rooms", "--formula", "home U out", "--rules", "bounded", "--plugin", f"{EX}/bounded.py")
     assert "(rules=bounded, until=layered, selection=any)" in out and "no violation" in out
     err = tl("check", "rooms", "--formula", "home U out", "--rules", "bounded", code=2)

@@ -127,6 +127,7 @@ BAD = {
         _set(CORPUS_DOC, [{"kind": "random", "seed": 1, "seeds": [2]}], "systems"),
         _set(CORPUS_DOC, 0, "compare", "workers"), _set(CORPUS_DOC, 1, "compare", "typo"),
         _set(CORPUS_DOC, 1, "extra_section"), _set(CORPUS_DOC, [3], "plugins"),
+        _set(CORPUS_DOC, [], "compare", "rules"), _set(CORPUS_DOC, ["paper", "paper"], "compare", "rules"),
     ],
     "campaign": [
         _set(CAMPAIGN, {}, "unknown_section"), _set(CAMPAIGN, 0, "campaign", "cases"),
@@ -135,13 +136,15 @@ BAD = {
         _set(CAMPAIGN, ["set", "set"], "check", "until"), _set(CAMPAIGN, "yes", "shrink", "enabled"),
         _set(CAMPAIGN, 0.0, "campaign", "time_limit"), _set(CAMPAIGN, "x.py", "plugins"),
         _set(CAMPAIGN, -2.0, "system", "weight"), _set(CAMPAIGN, 1, "check", "typo"),
+        _set(CAMPAIGN, [], "check", "rules"), _set(CAMPAIGN, [{"until": ["set"]}], "check", "rules"),
+        _set(CAMPAIGN, [{"name": "paper", "colour": 1}], "check", "rules"), _set(CAMPAIGN, [3], "check", "rules"),
     ],
     "adaptive": [
         _drop(ADAPTIVE, "scenario"), _set(ADAPTIVE, "tltcheck.adaptive/2", "format"), _set(ADAPTIVE, 1, "typo"),
         _set(ADAPTIVE, "fast", "controller", "until"), _set(ADAPTIVE, {}, "exploration", "regions"),
         _set(ADAPTIVE, 0, "run", "steps"), _set(ADAPTIVE, "gauss", "run", "disturbance"),
         _set(ADAPTIVE, "x.py", "plugins"), _set(ADAPTIVE, {"formula": "a1 U a2", "extra": 1}, "task"),
-        _set(ADAPTIVE, ["commit-all"], "controller", "rules"),
+        _set(ADAPTIVE, ["commit-all"], "controller", "rules"), _set(ADAPTIVE, 3, "controller", "rule_set"),
     ],
 }
 

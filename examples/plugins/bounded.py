@@ -24,7 +24,7 @@ class BoundedRules(PaperRules):
 
     name = "bounded"
     PARAMS = {"until": ("layered", "set"), "cut_to_live": (True, False), "horizon": None}
-    DEFAULTS = {"horizon": 8}
+    DEFAULTS = {"horizon": 25}
     TREE_PARAMS = ("cut_to_live", "horizon")
 
     def __init__(self, **params):
