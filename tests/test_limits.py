@@ -1,4 +1,6 @@
-"""Regression tests of issue 16 (nothing lost, nothing mixed, nothing unbounded), one per item.
+"""Regression tests of issues 16 and 25 (nothing lost, nothing mixed, nothing unbounded; then case-study
+runs, symlinks, the cache and the Python API's bad input), one or more per item: ``test_N_...`` for
+issue 16's item N, ``test_25_N_...`` for issue 25's (its item 19 is ``test_9_sigint_...``).
 
 Each test plants the situation the issue reported and asserts the new
 behaviour; docs/limits.md states the policy. The kill-and-resume soak and
