@@ -498,7 +498,11 @@ def test_25_4_results_files_are_never_opened_through_a_link(tmp_path, capsys, mo
     assert "runs.jsonl: is a symbolic link" in one_line_error(capsys, [*RUN, "--out-dir", out])
     with pytest.raises(OutputError, match="is a symbolic link"):
         append_jsonl(out / "runs.jsonl", {"index": 0})
-    assert victim.read_text() == "user text without a final newline"  # neither cut nor appended to
+    (out / "runs.jsonl").unlink()
+    (out / ".lock").unlink(missing_ok=True)
+    (out / ".lock").symlink_to(victim)  # the lock file is opened with O_TRUNC: never through a link either
+    assert ".lock: is a symbolic link" in one_line_error(capsys, [*RUN, "--out-dir", out])
+    assert victim.read_text() == "user text without a final newline"  # neither cut, emptied nor appended to
 
 
 def test_25_5_run_figures_are_written_atomically_as_a_set_and_never_through_a_link(tmp_path, capsys, monkeypatch):

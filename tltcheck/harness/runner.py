@@ -568,6 +568,7 @@ class ResultsStore:
 
         make_dir(self.directory)
         lock_path = self.directory / self.LOCK
+        refuse_link(lock_path)  # filelock opens its file with O_TRUNC: through a link it would empty the target
         lock = FileLock(str(lock_path), mode=0o644)
         try:
             lock.acquire(timeout=0)
