@@ -58,5 +58,6 @@ def files_hash(root: Path, files: list[Path] | None = None) -> str:
 @lru_cache(maxsize=None)
 def source_hash(subpackage: str | None = None) -> str:
     """Hash of the source of tltcheck (or of one of its subpackages, e.g.
-    ``"abstraction"``), computed once per process (about 5 ms for the whole package)."""
+    ``"abstraction"``), computed once per process (the whole package: 105 files, 3 to 25 ms measured
+    at load 14 on 2 cores, once the files are in the page cache)."""
     return files_hash(PACKAGE_DIR / subpackage if subpackage else PACKAGE_DIR)
