@@ -203,7 +203,8 @@ def load_adaptive_data(data: Any, source: str, base_dir: Path | None = None) -> 
             if not isinstance(v, list) or not all(r in ("commit-fg",) for r in v):
                 raise _err(source, "controller.rules", f"must be a list of rules from ('commit-fg',), got {v!r}")
         elif k == "rule_set":
-            from ..errors import InvalidArgument
+            # (InvalidArgument is the module's: a local import here made it local to the whole
+            # function, an UnboundLocalError for a bad event of a file without a rule set)
             from ..tlt.rules import rule_set
 
             try:
