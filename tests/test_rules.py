@@ -206,3 +206,58 @@ def test_campaign_rules_axis_names_rule_sets_and_keeps_papers_fingerprint():
     assert all(r["status"] == "holds" for r in sound), sound
     paper_eq = [r for r in rec["results"] if r["property"] == "certified_equals_root" and "rules" not in r]
     assert paper_eq and all(r["status"] == "skipped" for r in paper_eq)
+
+
+def test_the_tutorial_rule_set_runs_through_compare(tmp_path):
+    """docs/rules.md's own example, as a reader would run it (on the corpus's first pairs)."""
+    import re
+    from pathlib import Path
+
+    doc = (Path(__file__).resolve().parent.parent / "docs" / "rules.md").read_text(encoding="utf-8")
+    code = re.search(r"```python\n# cautious.py\n(.*?)```", doc, re.S).group(1)
+    (tmp_path / "cautious.py").write_text(code)
+    command = re.search(r"```sh\n(tltcheck compare small [^\n]*)\n```", doc).group(1).split()
+    assert command[:3] == ["tltcheck", "compare", "small"]
+    args = [a if a != "reports/cautious" else str(tmp_path / "out") for a in command[1:]]
+    r = _cli(*args, "--max-pairs", "6", "--no-progress", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    md = (tmp_path / "out" / "compare" / "small" / "report.md").read_text()
+    assert "| cautious layered/any |" in md and "| paper set/any |" in md
+
+
+@given(st.data())
+def test_on_exact_combinations_the_fixpoint_removes_nothing(data):
+    """The sound rules claim a node's own set on exact combinations without the closure;
+    the closure's fixpoint must agree (docs/rules.md)."""
+    from tltcheck.harness.strategies import exact_combinations
+    from tltcheck.tlt.sound import closure
+
+    s = data.draw(systems(max_states=7, max_inputs=3, max_successors=2, ap=("a", "b")))
+    f = to_tree_form(parse(str(data.draw(exact_combinations(ap=("a", "b")))), s.ap))
+    b = TreeBuilder(s, rules="sound")
+    node = b.node(f)
+    assert np.array_equal(closure(b).plan(f).claim, node.set), str(f)
+    assert np.array_equal(b.rules.claim(b, node), node.set)
+
+
+def test_the_report_has_a_rule_set_section_only_beside_other_rule_sets():
+    from tltcheck.harness.compare import compare_pair
+    from tltcheck.report.aggregate import build_report
+    from tltcheck.report.markdown import render_markdown
+
+    s = load_system("revisit")
+    paper = {"index": 0, "status": "ok", "system": "revisit", **compare_pair(s, "G F a", until=["layered"],
+                                                                           selection=["time-optimal"])}
+    assert "rule_sets" not in paper and all("rules" not in r for r in paper["runs"])
+    assert "rule_sets" not in build_report([paper]) and "## Rule sets" not in render_markdown(build_report([paper]))
+    both = {"index": 0, "status": "ok", "system": "revisit",
+            **compare_pair(s, "G F a", until=["layered"], selection=["time-optimal"], rules=["paper", "sound", "guarded"])}
+    assert both["rule_sets"]["guarded"]["cut"] == ["GFa"]
+    assert [r.get("rules") for r in both["runs"]] == [None, "sound", "guarded"]
+    rep = build_report([both])
+    rows = rep["rule_sets"]["rows"]
+    assert rows["paper layered/time-optimal"]["all"]["over_claims"] == 1
+    assert rows["sound layered/time-optimal"]["all"]["over_claims"] == 0
+    assert rows["guarded layered/time-optimal"]["all"]["cut"] == 1
+    md = render_markdown(rep)
+    assert "## Rule sets" in md and "| sound layered/time-optimal | **all** | 1 | 0 |" in md
