@@ -135,16 +135,22 @@ def limit_memory(mib: int) -> None:
     resource.setrlimit(resource.RLIMIT_AS, (lim, hard))
 
 
+_prctl = None
+
+
 def die_with_parent(parent_pid: int | None = None) -> None:
     """Ask the kernel to SIGKILL this process when its parent dies (Linux ``PR_SET_PDEATHSIG``).
 
     A process busy inside Spot cannot notice that its parent is gone; the
     kernel can. If the parent died before the request, exit now.
     """
+    global _prctl
     try:
-        import ctypes
+        if _prctl is None:  # looked up once: a worker's case processes inherit it
+            import ctypes
 
-        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL, 0, 0, 0)  # 1 = PR_SET_PDEATHSIG
+            _prctl = ctypes.CDLL(None, use_errno=True).prctl
+        _prctl(1, signal.SIGKILL, 0, 0, 0)  # 1 = PR_SET_PDEATHSIG
     except (OSError, AttributeError):  # pragma: no cover - not Linux
         pass
     if parent_pid is not None and os.getppid() != parent_pid:

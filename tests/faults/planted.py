@@ -1,4 +1,4 @@
-"""Planted faults: properties that crash, hang, blow memory or block the timer on chosen cases.
+"""Planted faults: properties that crash, hang, blow memory, block the timer or kill their worker on chosen cases.
 
 Loaded as a plug-in (``tltcheck.plugins.load``, or ``--plugin``), so that the
 case processes (forked from the clean fork server, not from the test) load
@@ -13,7 +13,7 @@ import time
 
 from tltcheck.harness.properties import HOLDS, PropertyResult, register_property
 
-KINDS = ("crash", "sleep", "memory", "raise", "block")
+KINDS = ("crash", "sleep", "memory", "raise", "block", "killworker")
 NAMES = [f"t_{k}" for k in KINDS]
 
 
@@ -32,6 +32,10 @@ def _bad(kind):
         if i == 5 and kind == "block":
             # the timer cannot fire: only the parent's hard deadline ends this
             signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGALRM})
+            time.sleep(60)
+        if i == 6 and kind == "killworker":
+            # the worker that forked this case dies (and the case with it): the run must go on
+            os.kill(os.getppid(), signal.SIGKILL)
             time.sleep(60)
         return PropertyResult(f"t_{kind}", HOLDS)
     return check

@@ -174,7 +174,7 @@ def test_planted_crashes_hangs_and_memory_blowups_are_recorded(tmp_path):
     p = tmp_path / "planted.toml"
     p.write_text(CAMPAIGN.format(name="planted", cases=8, output=tmp_path / "out").replace(
         'properties = ["root_subset_winning", "certified_subset_root_winning"]',
-        'properties = ["t_crash", "t_sleep", "t_memory", "t_raise", "t_block"]').replace(
+        'properties = ["t_crash", "t_sleep", "t_memory", "t_raise", "t_block", "t_killworker"]').replace(
         "time_limit = 20.0", "time_limit = 1.0\nmemory_limit = 512").replace("enabled = true", "enabled = false"))
     import subprocess
     import sys
@@ -184,8 +184,10 @@ def test_planted_crashes_hangs_and_memory_blowups_are_recorded(tmp_path):
                        cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     got = records(tmp_path / "out" / "planted" / "results.jsonl")
-    assert [got[i]["status"] for i in range(8)] == ["ok", "crash", "timeout", "memory", "ok", "timeout", "ok", "ok"]
+    # records() asserts that every case is there once: case 7, queued behind the case whose worker died, ran
+    assert [got[i]["status"] for i in range(8)] == ["ok", "crash", "timeout", "memory", "ok", "timeout", "crash", "ok"]
     assert got[1]["signal"] == "SIGSEGV" and got[5]["killed"] and "formula" in got[1]
+    assert got[6]["worker_died"] and got[6]["signal"] == "SIGKILL" and "formula" in got[6]
 
 
 def test_killed_campaign_with_a_plugin_property_resumes_to_the_uninterrupted_result(tmp_path):

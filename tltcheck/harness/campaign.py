@@ -15,15 +15,15 @@ it is the same case on every run, every worker and every machine, whatever
 order cases run in.
 
 *Isolation.* Every case runs in a process of its own forked from a clean
-fork server, with an address-space limit and a time limit
+worker process (itself forked once from a clean fork server), with an address-space limit and a time limit
 (:mod:`tltcheck.harness.runner`). A case that raises, times out, runs out
 of memory or dies is recorded as ``error``, ``timeout``, ``memory`` or
 ``crash`` and the campaign goes on. Since every case starts from the same
 Spot state, its record is the same on every run.
 
 *Resumable.* Every finished case is appended to
-``reports/<campaign>/results.jsonl`` as one line, flushed and fsynced, and
-stamped with the campaign's fingerprint (its configuration, the tltcheck
+``reports/<campaign>/results.jsonl`` as one line the moment it arrives
+(synced at most once a second), and stamped with the campaign's fingerprint (its configuration, the tltcheck
 and Spot versions). On start the directory is locked against a second
 run, the file is read (only a torn last line is cut off; a corrupt line
 elsewhere is an error), records of another fingerprint are refused, and

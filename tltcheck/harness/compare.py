@@ -33,7 +33,7 @@ automaton the game used — so that no play satisfies ``φ``
 witness from ``x`` (a lasso or a stuck path, replayable).
 
 Runs are jobs of the runner (:mod:`tltcheck.harness.runner`): every pair
-runs in a process of its own, forked from a clean fork server, with a time
+runs in a process of its own, forked from a clean worker, with a time
 and memory limit; records are appended to
 ``<output>/compare/<corpus>/results.jsonl`` as pairs finish, and a killed
 run resumes where it stopped. Every pair starts from the same Spot state,

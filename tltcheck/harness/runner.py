@@ -1,6 +1,6 @@
 """Running jobs of cases in isolated, bounded processes, and keeping their records (docs/limits.md).
 
-(Why one module of about 610 lines: the workers, their limits, Dask and the
+(Why one module of about 800 lines: the workers, their limits, Dask and the
 results store are one runner by design — the store's lock and fingerprint
 and the workers' resume protocol must change together.)
 
@@ -9,18 +9,25 @@ Campaigns (:mod:`tltcheck.harness.campaign`) and comparisons
 into one JSON record.
 
 *Isolation and reproducibility.* Every case runs in a process of its own,
-forked from a clean fork server (:mod:`multiprocessing`'s ``forkserver``: a
-fresh interpreter that imported tltcheck and Spot, with a fixed
-``PYTHONHASHSEED``, and made no formula of any job). Spot's translation
-depends on the formulas a process made before, so every case starting from
-the same state is what makes its record a function of the case alone.
+forked from a clean *worker*: a process forked once per worker slot from
+:mod:`multiprocessing`'s ``forkserver`` (a fresh interpreter that imported
+tltcheck and Spot and warmed up, with a fixed ``PYTHONHASHSEED``), which
+builds the job and then only forks, one case process per case, and never
+makes a formula of a case itself. Spot's translation depends on the formulas
+a process made before (and on BuDDy's node numbering and on heap
+addresses), so every case starting from a copy of the same process image
+is what makes its record a function of the case alone. A worker costs one
+process start per run; a case costs one ``os.fork`` (docs/campaigns.md
+measures the alternatives).
 
 *Bounds.* A case has an address-space limit, a timer that raises
 :class:`CaseTimeout` between Python steps, and a hard deadline after which
-the parent kills it (a call into Spot cannot be interrupted from inside).
-It is recorded as ``error``, ``timeout``, ``memory`` or ``crash``; the parent
-never works on a case itself. Case processes die with the fork server
-(``PR_SET_PDEATHSIG``), which exits with the run's process.
+its worker kills it (a call into Spot cannot be interrupted from inside);
+the run's process kills a worker that overstays a case's deadline. A case
+is recorded as ``error``, ``timeout``, ``memory`` or ``crash``; neither the
+worker nor the run's process ever works on a case. A case process dies with
+its worker, a worker with the fork server (``PR_SET_PDEATHSIG``), and the
+fork server exits with the run's process.
 
 *The store.* :class:`ResultsStore` locks the output directory, stamps every
 record with the job's fingerprint (configuration, tltcheck and Spot
@@ -30,10 +37,12 @@ only a torn last line.
 *The job protocol.* Attributes ``name``, ``time_limit``, ``memory_limit``,
 ``workers``, ``chunk`` (cases per Dask task), optionally ``hard_limit`` or
 ``shrink``; methods ``to_dict()`` / class method ``from_snapshot(d)`` (the
-job as plain data, sent to every case process), ``case_payload(index)``
+job as plain data, sent to every worker), ``case_payload(index)``
 (in the parent: cheap, no Spot, picklable), ``describe_case(index,
 payload)`` (in the case process, before the work: the fields kept if the
 case is lost) and ``evaluate_case(index, payload, arm_shrink)`` (the record).
+The runner never looks inside a case: what a case is (a system, a formula,
+a rule set, ...) is the job's business.
 
 Examples
 --------
@@ -47,6 +56,7 @@ import hashlib
 import importlib
 import json
 import os
+import pickle
 import signal
 import sys
 import threading
@@ -60,8 +70,8 @@ from ..errors import EnvironmentSettingError, InvalidArgument, OutputError, Scen
 from ..limits import die_with_parent, limit_memory
 from ..plugins import fingerprint_records, load_recorded
 from ..plugins import records as plugin_records
-from ..records import (MEASURED_FIELDS, append_jsonl, make_dir, open_no_follow, read_data_file, refuse_link,
-                       strip_measurements, write_json_atomic)
+from ..records import (MEASURED_FIELDS, _cannot_write, make_dir, open_no_follow, read_data_file, refuse_link,
+                       strip_measurements, to_jsonable, write_json_atomic)
 
 __all__ = [
     "CaseTimeout",
@@ -196,21 +206,115 @@ def superseded(rec: Mapping) -> bool:
     return rec.get("cause") == "environment"
 
 
-def _case_main(conn, snapshot: dict, index: int, payload: Any, server_pid: int) -> None:
-    """A case process: build the job, send ``("start", description)``, then ``("done", record)``."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides when to stop
+def _send_frame(conn, kind: str, index: int, body: Any) -> None:
+    conn.send_bytes(pickle.dumps((kind, index, body), protocol=pickle.HIGHEST_PROTOCOL))
+
+
+def _case_child(job: Any, index: int, payload: Any, conn, worker_pid: int) -> None:
+    """The case process (forked from its worker): send ``start`` with the description, then ``done`` with the record."""
+    code = 0
+    try:
+        die_with_parent(worker_pid)
+        limit_memory(job.memory_limit)
+        rec = run_guarded(job, index, payload, lambda d: _send_frame(conn, "start", index, d))
+        _send_frame(conn, "done", index, rec)
+    except BaseException:  # the worker records a case that dies without its record
+        code = 70
+    finally:
+        try:
+            sys.stdout.flush()
+            sys.stderr.flush()
+        finally:
+            os._exit(code)
+
+
+def _worker_main(commands, out, snapshot: dict, server_pid: int) -> None:
+    """A worker: a clean process (forked from the fork server, it has built the job and made no formula
+    of any case) that forks one case process per case it is sent, relays that process's messages, and
+    kills it at the hard deadline. It never works on a case itself, so every case process it forks
+    starts from the same state."""
+    import gc
+    from multiprocessing.connection import Pipe, wait
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the run's process decides when to stop
     die_with_parent(server_pid)
     try:
         job = job_from_snapshot(snapshot)
-    except TltcheckError as exc:  # a plug-in changed since the run started: a record naming it
-        conn.send(("done", {"index": int(index), "status": "error", "error": f"{type(exc).__name__}: {exc}"}))
-        return
-    limit_memory(job.memory_limit)
-    rec = run_guarded(job, index, payload, lambda d: conn.send(("start", d)))
+    except TltcheckError as exc:  # a plug-in changed since the run started: every case records it
+        _refuse_cases(commands, out, f"{type(exc).__name__}: {exc}")
+    limit = hard_limit(job)
+    me = os.getpid()
+    gc.collect()
+    gc.freeze()
+    while True:
+        try:
+            msg = commands.recv()
+        except (EOFError, OSError):
+            os._exit(0)
+        if msg is None:
+            os._exit(0)
+        index, payload = msg
+        # the collector's counts the same at every fork: a case process collects at the same moments
+        gc.collect()
+        reader, writer = Pipe(duplex=False)
+        pid = os.fork()
+        if pid == 0:
+            reader.close()
+            commands.close()
+            _case_child(job, index, payload, writer, me)
+        writer.close()
+        del msg, payload
+        info = _watch_case(pid, reader, out, time.monotonic() + limit, wait)
+        reader.close()
+        _send_frame(out, "end", index, info)
+
+
+def _refuse_cases(commands, out, error: str) -> None:
+    """A worker that cannot build its job answers each case it is sent with an error record naming why."""
+    while True:
+        try:
+            msg = commands.recv()
+        except (EOFError, OSError):
+            os._exit(0)
+        if msg is None:
+            os._exit(0)
+        index = int(msg[0])
+        _send_frame(out, "done", index, {"index": index, "status": "error", "error": error})
+        _send_frame(out, "end", index, {"exitcode": 0, "signal": None, "killed": False})
+
+
+def _watch_case(pid: int, reader, out, deadline: float, wait) -> dict:
+    """Relay the case's complete messages until it exits or its deadline passes; how it ended."""
+    pidfd = os.pidfd_open(pid)
+    killed = False
     try:
-        conn.send(("done", rec))
-    except OSError:  # the parent is gone
-        pass
+        while True:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                os.kill(pid, signal.SIGKILL)
+                killed = True
+                break
+            ready = wait([reader, pidfd], timeout=remaining)
+            if reader in ready:
+                try:
+                    out.send_bytes(reader.recv_bytes())
+                    continue
+                except (EOFError, OSError):  # closed, or a message cut short by the case's death
+                    pass
+            if pidfd in ready or reader in ready:
+                break
+        _, status = os.waitpid(pid, 0)
+        if not killed:  # messages sent just before the exit
+            try:
+                while reader.poll():
+                    out.send_bytes(reader.recv_bytes())
+            except (EOFError, OSError):
+                pass
+    finally:
+        os.close(pidfd)
+    sig = os.WTERMSIG(status) if os.WIFSIGNALED(status) else None
+    return {"exitcode": -sig if sig else os.WEXITSTATUS(status), "signal": signal.Signals(sig).name if sig else None,
+            "killed": killed}
 
 
 def hard_limit(job: Any) -> float:
@@ -228,8 +332,8 @@ _daemon = {"lock": threading.Lock(), "depth": 0, "was": None}
 
 @contextmanager
 def _daemonless():
-    """Let a daemonic process (a Dask worker under its nanny) start case processes while a
-    runner runs: the runner kills its cases before returning. Dask runs chunks in threads,
+    """Let a daemonic process (a Dask worker under its nanny) start worker processes while a
+    runner runs: the runner kills its workers before returning. Dask runs chunks in threads,
     so a count, not a saved value, decides when the flag comes back."""
     import multiprocessing.process as mpp
 
@@ -248,63 +352,73 @@ def _daemonless():
                 cfg["daemon"] = _daemon["was"]
 
 
-class _Running:
-    """One case in its own process, seen from the parent."""
+#: Seconds past a case's hard deadline after which the run's process gives up on its worker
+#: (the worker kills the case at the deadline itself; this only catches a worker that is stuck).
+WORKER_GRACE = 10.0
 
-    def __init__(self, ctx, server_pid: int, snapshot: dict, job: Any, index: int, limit: float):
-        self.index = int(index)
-        payload = job.case_payload(self.index)
-        parent, child = ctx.Pipe(duplex=False)
-        self.conn = parent
-        self.proc = ctx.Process(target=_case_main, args=(child, snapshot, self.index, payload, server_pid),
-                                daemon=True)
+
+class _Worker:
+    """One worker process, seen from the run's process: the cases sent to it, in order."""
+
+    def __init__(self, ctx, server_pid: int, snapshot: dict, limit: float):
+        cmd_r, cmd_w = ctx.Pipe(duplex=False)
+        out_r, out_w = ctx.Pipe(duplex=False)
+        self.proc = ctx.Process(target=_worker_main, args=(cmd_r, out_w, snapshot, server_pid), daemon=True)
         self.proc.start()
-        child.close()
-        self.deadline = time.monotonic() + limit
-        self.desc: dict = {}
-        self.job = job
+        cmd_r.close()
+        out_w.close()
+        self.commands, self.out = cmd_w, out_r
+        self.limit = limit
+        self.queue: list[int] = []  # cases sent, the first one running
+        self.desc: dict[int, dict] = {}
+        self.started = time.monotonic()
 
-    def _drain(self) -> dict | None:
+    def send(self, index: int, payload: Any) -> None:
+        if not self.queue:
+            self.started = time.monotonic()
+        self.queue.append(index)
+        self.commands.send((index, payload))
+
+    @property
+    def deadline(self) -> float:
+        return self.started + self.limit + WORKER_GRACE
+
+    def records(self, job: Any) -> list[dict]:
+        """The final records of the cases that ended since the last call."""
+        out = []
         try:
-            while self.conn.poll():
-                kind, body = self.conn.recv()
+            while self.out.poll():
+                kind, index, body = pickle.loads(self.out.recv_bytes())
+                if not self.queue or index != self.queue[0]:
+                    continue  # a case this run already gave up on
                 if kind == "start":
-                    self.desc = body
-                elif kind == "done":
-                    return body
+                    self.desc[index] = body
+                    continue
+                if kind == "done":
+                    rec = body
+                else:  # "end" without "done": the case died or was killed
+                    rec = self._lost(job, index, body)
+                self.queue.pop(0)
+                self.desc.pop(index, None)
+                self.started = time.monotonic()
+                out.append(rec)
         except (EOFError, OSError):
             pass
-        return None
+        return out
 
-    def poll(self) -> dict | None:
-        """The case's record once it is final (done, dead or past its deadline), else None."""
-        rec = self._drain()
-        if rec is not None:
-            # everything the case writes (failure files) is written before its record is sent:
-            # no need to wait for the process to wind down
-            self.kill()
-            return rec
-        if not self.proc.is_alive():
-            rec = self._drain()  # a record sent just before exit
-            if rec is not None:
-                self.kill()
-                return rec
-            code = self.proc.exitcode
-            sig = -code if code is not None and code < 0 else None
-            self.kill()
-            return {"index": self.index, "status": "crash", **self.desc, "exitcode": code,
-                    "signal": signal.Signals(sig).name if sig else None}
-        if time.monotonic() > self.deadline:
-            self.kill()
-            return {"index": self.index, "status": "timeout", **self.desc, "limit_s": self.job.time_limit,
-                    "killed": True}
-        return None
+    def _lost(self, job: Any, index: int, info: dict) -> dict:
+        desc = self.desc.get(index, {})
+        if info.get("killed"):
+            return {"index": index, "status": "timeout", **desc, "limit_s": job.time_limit, "killed": True}
+        return {"index": index, "status": "crash", **desc, "exitcode": info.get("exitcode"),
+                "signal": info.get("signal")}
 
     def kill(self) -> None:
         if self.proc.is_alive():
             self.proc.kill()
         self.proc.join()
-        self.conn.close()
+        self.commands.close()
+        self.out.close()
 
 
 def _restart_server():
@@ -323,51 +437,93 @@ def _server_pid() -> int:
     return int(forkserver._forkserver._forkserver_pid)
 
 
+#: Cases sent to a worker ahead of the one it runs, so that it forks the next case the moment the
+#: last one ends, without waiting for the run's process to be scheduled.
+AHEAD = 1
+
+
 def run_local(job: Any, indices: Iterable[int], on_result: Callable[[dict], None], workers: int | None = None) -> None:
-    """Run the cases ``indices`` of ``job``, each in a fresh process forked from the clean
-    fork server, at most ``workers`` at once, calling ``on_result`` as each finishes."""
+    """Run the cases ``indices`` of ``job``, each in a fresh process forked from a clean worker,
+    with ``workers`` workers at once, calling ``on_result`` as each finishes."""
     from multiprocessing.connection import wait
 
     ctx = _context()
     server = _server_pid()
     snapshot = snapshot_of(job)
     pending = iter(int(i) for i in indices)
+    retry: list[int] = []  # sent to a worker that died before starting them
     n_workers = max(1, int(workers or job.workers))
     limit = hard_limit(job)
-    running: list[_Running] = []
+    pool: list[_Worker] = []
     exhausted = False
+
+    def start_worker() -> _Worker:
+        nonlocal ctx, server
+        for attempt in range(4):
+            try:
+                return _Worker(ctx, server, snapshot, limit)
+            except (EOFError, ConnectionError, BrokenPipeError) as exc:
+                # the fork server is gone (killed from outside, or a fork failed):
+                # start a fresh one, as clean as the first
+                if attempt == 3:
+                    raise TltcheckError(f"cannot start a worker process: the fork server failed "
+                                        f"({type(exc).__name__}: {exc})") from None
+                time.sleep(0.2 * (attempt + 1))
+                ctx, server = _restart_server()
+        raise AssertionError("unreachable")
+
+    def next_index() -> int | None:
+        nonlocal exhausted
+        if retry:
+            return retry.pop(0)
+        if exhausted:
+            return None
+        i = next(pending, None)
+        exhausted = i is None
+        return i
+
+    def lose(w: _Worker, status: str) -> None:
+        """The worker is dead or stuck: its running case is lost, the cases queued behind it go to another."""
+        running = w.queue[0] if w.queue else None
+        if running is not None and (status == "timeout" or running in w.desc):
+            code = w.proc.exitcode
+            info = {"killed": True} if status == "timeout" else {
+                "exitcode": code, "signal": signal.Signals(-code).name if code is not None and code < 0 else None}
+            on_result({**w._lost(job, running, info), "worker_died": True})
+            retry.extend(w.queue[1:])
+        else:
+            retry.extend(w.queue)
+        w.kill()
+        pool.remove(w)
+
     with _daemonless():
         try:
             while True:
-                while not exhausted and len(running) < n_workers:
-                    i = next(pending, None)
-                    if i is None:
-                        exhausted = True
-                        break
-                    for attempt in range(4):
-                        try:
-                            running.append(_Running(ctx, server, snapshot, job, i, limit))
+                while len(pool) < n_workers and (retry or not exhausted):
+                    pool.append(start_worker())
+                for w in pool:
+                    while len(w.queue) <= AHEAD:
+                        i = next_index()
+                        if i is None:
                             break
-                        except (EOFError, ConnectionError, BrokenPipeError) as exc:
-                            # the fork server is gone (killed from outside, or a fork failed):
-                            # start a fresh one, as clean as the first
-                            if attempt == 3:
-                                raise TltcheckError(f"cannot start a case process: the fork server failed "
-                                                    f"({type(exc).__name__}: {exc})") from None
-                            time.sleep(0.2 * (attempt + 1))
-                            ctx, server = _restart_server()
-                if not running:
+                        w.send(i, job.case_payload(i))
+                busy = [w for w in pool if w.queue]
+                if not busy:
                     break
-                timeout = max(0.0, min(min(r.deadline for r in running) - time.monotonic(), 0.5))
-                wait([r.conn for r in running] + [r.proc.sentinel for r in running], timeout=timeout)
-                for r in list(running):
-                    rec = r.poll()
-                    if rec is not None:
-                        running.remove(r)
+                timeout = max(0.0, min(min(w.deadline for w in busy) - time.monotonic(), 0.5))
+                wait([w.out for w in busy] + [w.proc.sentinel for w in busy], timeout=timeout)
+                for w in busy:
+                    for rec in w.records(job):
                         on_result(rec)
+                    if not w.proc.is_alive():
+                        for rec in w.records(job):  # sent just before it died
+                            on_result(rec)
+                        lose(w, "crash")
+                    elif w.queue and time.monotonic() > w.deadline:
+                        lose(w, "timeout")
         finally:
-            for r in running:
-                r.kill()
+            for w in pool:
+                w.kill()
 
 
 def _dask_chunk(snapshot: dict, items: list[tuple[int, Any]]) -> list[dict]:
@@ -551,6 +707,8 @@ class ResultsStore:
 
     RESULTS = "results.jsonl"
     LOCK = ".lock"
+    #: Seconds between two syncs of the results file (see :meth:`append`).
+    SYNC_EVERY = 1.0
 
     def __init__(self, directory: str | Path, meta_name: str, fingerprint: str, source: str,
                  owned: Sequence[str] = (), results_name: str | None = None):
@@ -561,6 +719,8 @@ class ResultsStore:
         self.source = source
         self.owned = tuple(owned)
         self._lock = None
+        self._fd: int | None = None
+        self._synced = time.monotonic()
 
     # ------------------------------------------------------------ locking
     def __enter__(self) -> "ResultsStore":
@@ -581,6 +741,12 @@ class ResultsStore:
         return self
 
     def __exit__(self, *exc) -> None:
+        try:
+            self.close()
+        finally:
+            self._release()
+
+    def _release(self) -> None:
         if self._lock is not None:
             self._lock.release()
             self._lock = None
@@ -624,15 +790,49 @@ class ResultsStore:
         return done
 
     def append(self, rec: dict) -> dict:
-        """Append ``rec`` (stamped with the fingerprint) as one synced line; returns the stored record."""
+        """Append ``rec`` (stamped with the fingerprint) as one line; returns the stored record.
+
+        The line is written to the file at once (a run killed a moment later
+        keeps it: the kernel holds it), and the file is synced at most every
+        :attr:`SYNC_EVERY` seconds and when the store closes: one fsync per
+        record (about 4 ms here) would cap a run at a few hundred records a
+        second. A machine that loses power loses at most the last second of
+        records, and resume cuts a torn last line and runs those cases again.
+        """
         if self._lock is None:
             raise RuntimeError("ResultsStore.append outside its `with` block")
         rec = {**rec, "fingerprint": self.fingerprint}
         used = fingerprint_records()
         if used:  # a record names the plug-ins it was computed with
             rec["plugins"] = dict(used)
-        append_jsonl(self.results_path, rec)
+        line = (json.dumps(to_jsonable(rec), separators=(",", ":")) + "\n").encode("utf-8")
+        if self._fd is None:  # opened once for the run, never through a symbolic link
+            make_dir(self.directory)
+            self._fd = open_no_follow(self.results_path, os.O_WRONLY | os.O_APPEND | os.O_CREAT)
+        try:
+            view = memoryview(line)
+            while view:
+                view = view[os.write(self._fd, view):]
+            if time.monotonic() - self._synced >= self.SYNC_EVERY:
+                self._sync()
+        except OSError as exc:
+            raise _cannot_write(self.results_path, exc) from None
         return rec
+
+    def _sync(self) -> None:
+        os.fsync(self._fd)
+        self._synced = time.monotonic()
+
+    def close(self) -> None:
+        """Sync and close the results file (the store stays locked until its ``with`` block ends)."""
+        if self._fd is not None:
+            try:
+                self._sync()
+            except OSError as exc:
+                raise _cannot_write(self.results_path, exc) from None
+            finally:
+                os.close(self._fd)
+                self._fd = None
 
 
 # ------------------------------------------------------------------ running

@@ -6,7 +6,7 @@ translations are paid once in the server, not once per case. The work is
 the same in every server, so every case still starts from the same state
 (the records stay a function of the case alone), only a warmer one. The
 server's objects are then frozen out of the garbage collector
-(:func:`gc.freeze`), so that a case process does not copy them.
+(:func:`gc.freeze`), so that a worker and its case processes do not copy them.
 """
 
 from __future__ import annotations
