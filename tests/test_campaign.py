@@ -153,7 +153,8 @@ def test_resume_refuses_another_configuration(tmp_path):
 # -------------------------------------------------------------- isolation
 @pytest.fixture
 def misbehaving_properties():
-    """Properties that crash, hang, blow memory or block the timer on chosen cases (tests/faults/planted.py)."""
+    """Properties that crash, hang, blow memory, block the timer or kill their worker on chosen cases
+    (tests/faults/planted.py)."""
     import sys
 
     from tltcheck import plugins
@@ -164,7 +165,7 @@ def misbehaving_properties():
             for d in (PROPERTIES, properties._ORIGINS, properties._BY_FUNCTION):
                 d.pop(n, None)
 
-    unregister([f"t_{k}" for k in ("crash", "sleep", "memory", "raise", "block")])
+    unregister([f"t_{k}" for k in ("crash", "sleep", "memory", "raise", "block", "killworker")])
     plugin = plugins.load(str(ROOT / "tests" / "faults" / "planted.py"))
 
     planted = sys.modules[plugin.module]
@@ -186,7 +187,9 @@ def test_bad_cases_are_recorded_and_the_campaign_goes_on(tmp_path, misbehaving_p
     assert got[4]["status"] == "ok"
     assert [r["status"] for r in got[4]["results"] if r["property"] == "t_raise"] == ["error"]
     assert got[5]["status"] == "timeout" and got[5]["killed"]
-    for i in (0, 6, 7):
+    # case 6 kills its worker: it is lost with it, and case 7, queued behind it, runs on a fresh worker
+    assert got[6]["status"] == "crash" and got[6]["worker_died"] and got[6]["signal"] == "SIGKILL"
+    for i in (0, 7):
         assert got[i]["status"] == "ok" and all(r["status"] == HOLDS for r in got[i]["results"])
     # lost cases still say what they were
     assert "formula" in got[1] and got[1]["system"]["states"] >= 1

@@ -352,10 +352,15 @@ class CampaignConfig:
 
     def describe_case(self, index: int, payload: Any = None) -> dict:
         case = generate_case(self, index)
+        # the case process evaluates the case it has just described: drawn once, not twice
+        # (drawing costs 1-2 ms, a tenth of a small case)
+        self._described = (int(index), case)
         return {"formula": formula_text(case.formula), "system": _system_summary(case.system)}
 
     def evaluate_case(self, index: int, payload: Any = None, arm_shrink: Callable[[], float] | None = None) -> dict:
-        return evaluate_case(self, index, arm_shrink)
+        described = self.__dict__.pop("_described", None)
+        case = described[1] if described is not None and described[0] == int(index) else None
+        return evaluate_case(self, index, arm_shrink, case)
 
 
 def load_config(path: str | Path, overrides: Mapping[str, Any] | None = None) -> CampaignConfig:
@@ -580,14 +585,17 @@ def _closed_loop_witness(case: Case, result: PropertyResult, until: str | None, 
         return {}
 
 
-def evaluate_case(cfg: CampaignConfig, index: int, arm_shrink: Callable[[], float] | None = None) -> dict:
+def evaluate_case(cfg: CampaignConfig, index: int, arm_shrink: Callable[[], float] | None = None,
+                  case: Case | None = None) -> dict:
     """Generate, check and (on a violation) shrink case ``index``; the record of ``results.jsonl``.
 
     ``arm_shrink`` is called once before the first shrink and returns the
     deadline (:func:`time.monotonic`) shared by all shrinks of the case;
-    by default ``shrink.time_limit`` seconds from then.
+    by default ``shrink.time_limit`` seconds from then. ``case``, if given,
+    is :func:`generate_case` of ``index``, drawn already.
     """
-    case = generate_case(cfg, index)
+    if case is None:
+        case = generate_case(cfg, index)
     results = _evaluate(case, _runs(cfg))
     rec = {"index": int(index), "status": "ok", "formula": formula_text(case.formula), "system": _system_summary(case.system),
            "generators": [case.meta["system_generator"], case.meta["formula_generator"]], "results": results}
