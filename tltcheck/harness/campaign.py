@@ -15,15 +15,15 @@ it is the same case on every run, every worker and every machine, whatever
 order cases run in.
 
 *Isolation.* Every case runs in a process of its own forked from a clean
-fork server, with an address-space limit and a time limit
+worker process (itself forked once from a clean fork server), with an address-space limit and a time limit
 (:mod:`tltcheck.harness.runner`). A case that raises, times out, runs out
 of memory or dies is recorded as ``error``, ``timeout``, ``memory`` or
 ``crash`` and the campaign goes on. Since every case starts from the same
 Spot state, its record is the same on every run.
 
 *Resumable.* Every finished case is appended to
-``reports/<campaign>/results.jsonl`` as one line, flushed and fsynced, and
-stamped with the campaign's fingerprint (its configuration, the tltcheck
+``reports/<campaign>/results.jsonl`` as one line the moment it arrives
+(synced at most once a second), and stamped with the campaign's fingerprint (its configuration, the tltcheck
 and Spot versions). On start the directory is locked against a second
 run, the file is read (only a torn last line is cut off; a corrupt line
 elsewhere is an error), records of another fingerprint are refused, and
@@ -352,10 +352,15 @@ class CampaignConfig:
 
     def describe_case(self, index: int, payload: Any = None) -> dict:
         case = generate_case(self, index)
+        # the case process evaluates the case it has just described: drawn once, not twice
+        # (drawing costs 1-2 ms, a tenth of a small case)
+        self._described = (int(index), case)
         return {"formula": formula_text(case.formula), "system": _system_summary(case.system)}
 
     def evaluate_case(self, index: int, payload: Any = None, arm_shrink: Callable[[], float] | None = None) -> dict:
-        return evaluate_case(self, index, arm_shrink)
+        described = self.__dict__.pop("_described", None)
+        case = described[1] if described is not None and described[0] == int(index) else None
+        return evaluate_case(self, index, arm_shrink, case)
 
 
 def load_config(path: str | Path, overrides: Mapping[str, Any] | None = None) -> CampaignConfig:
@@ -468,19 +473,6 @@ def _rule_entry(entry: Any) -> tuple[str, dict]:
     return entry, {}
 
 
-def rule_variants(rules: str, until: Sequence[str], selection: Sequence[str]) -> list[tuple[str | None, str]]:
-    """The (until, selection) pairs a rule set runs: the until variants it has
-    (``None`` for a rule set without one) and the selections it supports.
-
-    >>> rule_variants("sound", ["set", "layered"], ["any", "time-optimal"])
-    [('layered', 'any'), ('layered', 'time-optimal')]
-    """
-    rs = rule_set(rules)
-    allowed = rs.PARAMS.get("until")
-    us: list[str | None] = [u for u in until if u in allowed] if allowed else [None]
-    return [(u, s) for u in us for s in selection if s in rs.SELECTIONS]
-
-
 def _runs(cfg: CampaignConfig) -> list[tuple[str, str | None, str | None, str | None]]:
     out: list[tuple[str, str | None, str | None, str | None]] = []
     for entry in cfg.rules:
@@ -490,7 +482,7 @@ def _runs(cfg: CampaignConfig) -> list[tuple[str, str | None, str | None, str | 
         for p in cfg.properties:
             if PROPERTIES[p].per_controller:
                 pairs = ([(u, s) for u in until for s in selection] if tag is None and not only
-                         else rule_variants(r, until, selection))
+                         else rule_set(r).variants(until, selection))
                 out.extend((p, u, s, tag) for u, s in pairs)
             else:
                 out.append((p, None, None, tag))
@@ -593,14 +585,17 @@ def _closed_loop_witness(case: Case, result: PropertyResult, until: str | None, 
         return {}
 
 
-def evaluate_case(cfg: CampaignConfig, index: int, arm_shrink: Callable[[], float] | None = None) -> dict:
+def evaluate_case(cfg: CampaignConfig, index: int, arm_shrink: Callable[[], float] | None = None,
+                  case: Case | None = None) -> dict:
     """Generate, check and (on a violation) shrink case ``index``; the record of ``results.jsonl``.
 
     ``arm_shrink`` is called once before the first shrink and returns the
     deadline (:func:`time.monotonic`) shared by all shrinks of the case;
-    by default ``shrink.time_limit`` seconds from then.
+    by default ``shrink.time_limit`` seconds from then. ``case``, if given,
+    is :func:`generate_case` of ``index``, drawn already.
     """
-    case = generate_case(cfg, index)
+    if case is None:
+        case = generate_case(cfg, index)
     results = _evaluate(case, _runs(cfg))
     rec = {"index": int(index), "status": "ok", "formula": formula_text(case.formula), "system": _system_summary(case.system),
            "generators": [case.meta["system_generator"], case.meta["formula_generator"]], "results": results}
