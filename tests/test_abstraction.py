@@ -196,6 +196,26 @@ def test_boxes_and_index_are_the_same_for_every_number_of_threads(name, monkeypa
     assert len(got[0][4][1]) > 0
 
 
+@pytest.mark.parametrize("name", ["unicycle", "scots_vehicle"])
+def test_no_symmetry_evaluates_every_pair_to_the_same_boxes(name):
+    from tltcheck.abstraction.transitions import build_boxes
+
+    model, grid, inputs, dist = CONFIGS[name]
+    assert model.invariant_dims
+    sym, info_s = build_boxes(model, grid, inputs, dist)
+    per_pair, info_p = build_boxes(model, grid, inputs, dist, symmetry=False)
+    assert info_p["model_evaluations"] == grid.n_cells * len(inputs) > info_s["model_evaluations"]
+    assert np.array_equal(sym.first, per_pair.first) and np.array_equal(sym.sizes, per_pair.sizes)
+    assert np.array_equal(sym.leaves, per_pair.leaves)
+
+
+def test_no_symmetry_needs_no_cache(capsys):
+    from tltcheck.cli import main
+
+    assert main(["solve-scenario", "lane_change", "--no-symmetry"]) == 2
+    assert "--no-cache" in capsys.readouterr().err
+
+
 def test_representative_table_matches_direct_images():
     """The translation-invariance shortcut gives the same boxes as bounding every cell."""
     from tltcheck.abstraction.transitions import _Imager

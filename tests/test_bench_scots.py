@@ -124,3 +124,12 @@ def test_a_refined_point_is_the_scenario_with_that_eta(tmp_path):
     assert g.shape == (101, 101, 71) and g.n_cells == 724271
     sc = load_scenario(_point_scenario(pts[("vehicle_inputs", 0.5)], tmp_path))
     assert sc.grid().n_cells == 91035 and len(sc.inputs()) == 169
+
+
+def test_exact_scale_refined_case_is_the_vehicle_at_eta_015(tmp_path):
+    from tltcheck.abstraction.scenario import load_scenario
+    from tltcheck.benchmarks.exact_scale import CASES, _refined_scenario
+
+    assert any(c[0] == "vehicle_maze@eta=0.15" for c in CASES)
+    sc = load_scenario(_refined_scenario("vehicle_maze@eta=0.15", str(tmp_path)))
+    assert sc.grid().n_cells == 210983 and len(sc.inputs()) == 49

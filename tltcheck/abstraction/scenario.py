@@ -153,8 +153,9 @@ class Scenario:
         return out
 
     def abstraction(self, use_cache: bool = True, directory: str | Path | None = None,
-                    progress: bool | None = None) -> tuple[Abstraction, bool]:
-        """Build (or load from the cache) the abstraction; ``(abstraction, cached)``."""
+                    progress: bool | None = None, symmetry: bool = True) -> tuple[Abstraction, bool]:
+        """Build (or load from the cache) the abstraction; ``(abstraction, cached)``
+        (``symmetry=False``: without the model's translation invariance, and without the cache)."""
         model, grid, inputs = self.model(), self.grid(), self.inputs()
         if model.state_dim != grid.dim:
             raise _err(self.source, "states", f"the grid has {grid.dim} dimensions, model {self.model_name!r} {model.state_dim}")
@@ -170,7 +171,7 @@ class Scenario:
             raise _err(self.source, "disturbance", f"must have {grid.dim} components")
         try:
             return cached_transitions(model, grid, inputs, self.disturbance, self.measurement_error, regions,
-                                      self.label_tolerance, self.name, directory, use_cache, progress)
+                                      self.label_tolerance, self.name, directory, use_cache, progress, symmetry)
         except InvalidArgument as exc:
             raise _err(self.source, None, str(exc)) from None
 

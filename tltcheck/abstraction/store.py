@@ -467,7 +467,7 @@ def cached_transitions(model: Model, grid: Grid, inputs: InputSet, disturbance=N
                        measurement_error: Any = "scots", regions: Mapping[str, Region] | None = None,
                        label_tolerance: float = 1e-10, name: str = "abstraction",
                        directory: str | Path | None = None, use_cache: bool = True,
-                       progress: bool | None = None) -> tuple[Abstraction, bool]:
+                       progress: bool | None = None, symmetry: bool = True) -> tuple[Abstraction, bool]:
     """Load the abstraction with these parameters from the cache, or build
     and store it. Returns ``(abstraction, loaded_from_cache)``.
 
@@ -478,8 +478,10 @@ def cached_transitions(model: Model, grid: Grid, inputs: InputSet, disturbance=N
     cache that cannot be read or written is skipped, each with a
     :class:`CacheWarning` naming the file or directory.
     """
-    from ..errors import OutputError
+    from ..errors import InvalidArgument, OutputError
 
+    if not symmetry and use_cache:  # the cache holds (and its key names) the build with the symmetry
+        raise InvalidArgument("an abstraction without the symmetry is built for the run only: use it without the cache")
     path = None
     if use_cache:  # without the cache no key is needed (hashing the code is start-up time)
         params = transition_params(model, grid, inputs, disturbance, measurement_error)
@@ -510,7 +512,7 @@ def cached_transitions(model: Model, grid: Grid, inputs: InputSet, disturbance=N
             ab.name = name
             return ab, True
     ab = Abstraction.build(model, grid, inputs, disturbance, measurement_error, regions, label_tolerance,
-                           name, progress=progress)
+                           name, progress=progress, **({} if symmetry else {"symmetry": False}))
     if path is not None:
         try:
             ab.save(path, cache_key=ckey)

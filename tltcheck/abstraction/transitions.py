@@ -226,7 +226,7 @@ def _progress(total: int, desc: str, enabled: bool | None):
 
 def build_boxes(model: Model, grid: Grid, inputs: InputSet, disturbance=None,
                 measurement_error: Any = "scots", chunk_pairs: int = 1 << 18,
-                progress: bool | None = None) -> tuple[GridRelation, dict]:
+                progress: bool | None = None, symmetry: bool = True) -> tuple[GridRelation, dict]:
     """The relation of the abstraction as index boxes (the fill pass).
 
     One pass over the (cell, input) pairs in chunks evaluates the model and
@@ -243,6 +243,10 @@ def build_boxes(model: Model, grid: Grid, inputs: InputSet, disturbance=None,
         As :func:`build_transitions`.
     chunk_pairs : int
         Pairs given to the model at once.
+    symmetry : bool
+        Use the model's translation invariance (one evaluation per class and
+        input, shifted per pair); ``False`` evaluates the model for every
+        pair, as a tool without the symmetry does (for comparisons).
 
     Returns
     -------
@@ -262,7 +266,7 @@ def build_boxes(model: Model, grid: Grid, inputs: InputSet, disturbance=None,
     z = _measurement_error(measurement_error, grid)
     n, m = grid.n_cells, len(inputs)
     n_pairs = n * m
-    imager = _Imager(model, grid, inputs, w_lo, w_hi, z)
+    imager = _Imager(model, grid, inputs, w_lo, w_hi, z, **({} if symmetry else {"table_limit": 0}))
     bar = _progress(n_pairs, "abstraction", progress)
     idtype = box_dtype(grid.shape)
     box_first = np.empty((n_pairs, d), dtype=idtype)

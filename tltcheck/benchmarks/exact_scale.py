@@ -26,15 +26,21 @@ from . import benchmark
 from .measure import run_measured
 from ..limits import peak_mib as _peak_mib
 
-#: (scenario, formula, check variant (until, selection))
+#: (scenario, formula, check variant (until, selection)); a scenario ``NAME@eta=E`` is
+#: the corpus scenario with its state grid at η = E (written for the run, as
+#: ``bench scots --refine`` does)
 CASES = [
     ("vehicle_maze", "!obstacle U target", ("layered", "time-optimal")),
+    ("vehicle_maze@eta=0.15", "!obstacle U target", ("layered", "time-optimal")),
     ("lane_change_fine", "G !a3 & F a2", ("set", "any")),
     ("dcdc", "G safe", ("layered", "time-optimal")),
     ("dcdc", "G F safe", ("layered", "time-optimal")),
 ]
 QUICK_CASES = [("lane_change", "G !a3 & F a2", ("set", "any")), ("lane_change", "a1 U a2", ("layered", "time-optimal"))]
 STAGES = ("tree", "ours", "spot", "check", "check_per_configuration")
+#: Stages left out of a refined case: the *before* engines, which at η 0.2
+#: already took 105 s and 4.6 GiB (per-configuration check) or were refused (Spot)
+REFINED_STAGES = ("tree", "ours", "check")
 #: Seconds a *before* stage (per-configuration check) may take.
 BEFORE_LIMIT_S = 300
 
@@ -58,6 +64,8 @@ def _stage(stage: str, scenario: str, formula: str, until: str, selection: str) 
     out = {"stage": stage, "cells": ab.n_cells, "states": s.n_states, "inputs": s.n_inputs,
            "transitions": s.n_transitions, "formula": canonical_text(f), "cached": cached,
            "rss_after_load_mib": _peak_mib()}
+    if stage == "warm":
+        return out
     t0 = time.perf_counter()
     if stage == "tree":
         from ..tlt.tree import build_tree
@@ -107,12 +115,18 @@ def _run_stage(stage: str, scenario: str, formula: str, until: str, selection: s
 @benchmark("exact-scale")
 def exact_scale(quick: bool = False) -> dict:
     """Tree, baseline (our solver, Spot's) and closed-loop check on the vehicle maze, lane_change_fine and dcdc."""
+    import tempfile
+
     cases = QUICK_CASES if quick else CASES
     rows = []
     load = [os.getloadavg()[0]]
-    for scenario, formula, (until, selection) in cases:
+    tmp = tempfile.TemporaryDirectory(prefix="tltcheck-exact-scale-")
+    for case, formula, (until, selection) in cases:
+        scenario = _refined_scenario(case, tmp.name) if "@" in case else case
         stages = {}
-        for stage in STAGES:
+        # the abstraction built (and cached) first, so that no stage's peak is a build's
+        _run_stage("warm", scenario, formula, until, selection, 3600)
+        for stage in (REFINED_STAGES if "@" in case else STAGES):
             limit = BEFORE_LIMIT_S if stage == "check_per_configuration" else 3600
             if quick and stage == "check_per_configuration":
                 limit = 120
@@ -120,17 +134,18 @@ def exact_scale(quick: bool = False) -> dict:
         load.append(os.getloadavg()[0])
         tree = stages["tree"]
         sets = {k: v.pop("set", None) for k, v in stages.items()}
-        row = {"scenario": scenario, "formula": formula, "check_variant": f"{until}/{selection}", "stages": stages}
+        row = {"scenario": case, "formula": formula, "check_variant": f"{until}/{selection}", "stages": stages}
         for k, v in stages.items():
             if k != "tree" and "seconds" in v and tree.get("seconds"):
                 v["time_over_tree"] = round(v["seconds"] / tree["seconds"], 2)
                 v["peak_rss_over_tree"] = round(v["peak_rss_mib"] / tree["peak_rss_mib"], 2)
-        row["w_ours_equals_spot"] = (sets["ours"] == sets["spot"]) if sets["ours"] is not None and sets["spot"] is not None else None
+        row["w_ours_equals_spot"] = (sets["ours"] == sets.get("spot")) if sets["ours"] is not None and sets.get("spot") is not None else None
         row["w_ours_equals_tree_root"] = sets["ours"] == sets["tree"] if sets["ours"] is not None else None
         row["certified_subset_root"] = (set(sets["check"]) <= set(sets["tree"])) if sets["check"] is not None else None
-        if sets["check"] is not None and sets["check_per_configuration"] is not None:
+        if sets["check"] is not None and sets.get("check_per_configuration") is not None:
             row["bulk_equals_per_configuration"] = sets["check"] == sets["check_per_configuration"]
         rows.append(row)
+    tmp.cleanup()
     return {
         "cases": rows,
         "note": ("each stage in its own process after loading the cached abstraction; peak RSS includes the "
@@ -138,6 +153,27 @@ def exact_scale(quick: bool = False) -> dict:
                  "--solver spot and closed_loop='per-configuration'); ratios are to the tree engine in the same run"),
         "load_average_1min": [round(v, 2) for v in load],
     }
+
+
+def _refined_scenario(case: str, directory: str) -> str:
+    """``NAME@eta=E``: the corpus scenario NAME with its state grid at η = E, as a
+    JSON scenario in ``directory`` (its path)."""
+    import tomllib
+    from pathlib import Path
+
+    from ..errors import InvalidArgument
+    from ..abstraction.scenario import resolve_scenario
+
+    name, _, opt = case.partition("@")
+    key, _, value = opt.partition("=")
+    if key != "eta":
+        raise InvalidArgument(f"exact-scale case {case!r}: expected NAME@eta=E")
+    spec = tomllib.loads(Path(resolve_scenario(name)).read_text())
+    spec["states"]["eta"] = [float(value)] * len(spec["states"]["eta"])
+    spec["name"] = f"{spec['name']}_eta{value}"
+    path = Path(directory) / f"{spec['name']}.json"
+    path.write_text(json.dumps(spec))
+    return str(path)
 
 
 if __name__ == "__main__":

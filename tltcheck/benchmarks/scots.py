@@ -171,7 +171,7 @@ def _table(fig: dict) -> str:
 
 @benchmark("scots")
 def scots_bench(quick: bool = False, scots_bin: str | None = None, rounds: int | None = None,
-                scots_src: str | None = None, refine: str | None = None,
+                scots_src: str | None = None, refine: str | None = None, no_symmetry: bool = False,
                 out_dir: str | Path = "reports/benchmarks") -> dict:
     """SCOTS v0.2 vs tltcheck on SCOTS's vehicle and dcdc (--scots-bin DIR or --scots-src DIR): CPU, wall, peak RSS, winning sets; --refine F1,F2,...: the scaling series."""
     rounds = rounds if rounds is not None else (1 if quick else 3)
@@ -181,23 +181,25 @@ def scots_bench(quick: bool = False, scots_bin: str | None = None, rounds: int |
         raise InvalidArgument("give --scots-bin (built binaries) or --scots-src (SCOTS's sources), not both")
     if scots_src is not None and not Path(scots_src).is_dir():
         raise InvalidArgument(f"--scots-src {scots_src}: not a directory")
+    # --no-symmetry: tltcheck evaluates its model for every pair (a record of its own)
+    extra = ("--no-symmetry",) if no_symmetry else ()
     if refine is not None:
         if scots_bin:
             raise InvalidArgument("--refine builds SCOTS at every point: give --scots-src DIR, not --scots-bin")
         problems = SERIES[2:] if quick else SERIES
         return scots_series(_parse_factors(refine), Path(scots_src) if scots_src else None, rounds, Path(out_dir),
-                            problems=problems)
+                            tlt_args=extra, problems=problems)
     if scots_src is not None:  # build SCOTS's two examples as they are, for this run
         with tempfile.TemporaryDirectory(prefix="tltcheck-scots-") as built:
             for _, b in PROBLEMS.values():
                 build_scots(scots_src, b, built)
-            fig = _parity(quick, built, rounds)
+            fig = _parity(quick, built, rounds, extra)
         fig["scots_bin"] = "built from --scots-src"
         return fig
-    return _parity(quick, scots_bin, rounds)
+    return _parity(quick, scots_bin, rounds, extra)
 
 
-def _parity(quick: bool, scots_bin: str | None, rounds: int) -> dict:
+def _parity(quick: bool, scots_bin: str | None, rounds: int, extra: tuple[str, ...] = ()) -> dict:
     """SCOTS's two examples as they are, against tltcheck (see the module text)."""
     bindir = Path(scots_bin) if scots_bin else None
     if bindir is not None:
@@ -215,9 +217,10 @@ def _parity(quick: bool, scots_bin: str | None, rounds: int) -> dict:
                     if tool == "scots" and bindir is not None:
                         runs[prob]["scots"].append(_scots_run(bindir / binary))
                     elif tool == "tltcheck":
-                        runs[prob]["tltcheck"].append(_tlt_run(_CORPUS / f"{stem}.toml", cache))
+                        runs[prob]["tltcheck"].append(_tlt_run(_CORPUS / f"{stem}.toml", cache, extra))
             load.append(_load_average())
-    fig: dict = {"rounds": rounds, "scots_bin": str(bindir) if bindir else None,
+    fig: dict = {"rounds": rounds, "scots_bin": str(bindir) if bindir else None, "tltcheck_options": list(extra),
+                 **({"record_name": "scots-no-symmetry"} if extra else {}),
                  "load_average_1min": load,
                  "rss_measurement": "each run through a fresh launcher (tltcheck.benchmarks.measure): "
                                     "no run inherits the benchmark process's peak RSS",
@@ -451,10 +454,11 @@ def scots_series(factors: list[float], scots_src: Path | None, rounds: int, out_
     out = []
     for p in points:
         out.append({k: v for k, v in p.items() if k not in ("spec", "runs", "scenario_path", "binary")})
-    plot = out_dir / "scots-refine.svg"
+    name = "scots-refine" + ("-no-symmetry" if "--no-symmetry" in tlt_args else "")
+    plot = out_dir / f"{name}.svg"
     out_dir.mkdir(parents=True, exist_ok=True)
     _plot_series(out, plot)
-    fig = {"record_name": "scots-refine", "factors": factors, "rounds": rounds,
+    fig = {"record_name": name, "factors": factors, "rounds": rounds,
            "scots_src": "given (--scots-src)" if scots_src is not None else None,
            "tltcheck_options": list(tlt_args),
            "note": ("each point: SCOTS v0.2's example built with the point's η and tltcheck's scenario with the "

@@ -47,9 +47,12 @@ def register(sub) -> None:
                         "target ends the obligation; safety is the largest controlled invariant subset); tlt engine only")
     p.add_argument("--no-cache", action="store_true", help=NO_CACHE_HELP)
     p.add_argument("--json", action="store_true", help="print a JSON record with the winning cells")
+    p.add_argument("--threads", type=int, help=THREADS_HELP)
+    p.add_argument("--no-symmetry", action="store_true",
+                   help="evaluate the model for every (cell, input) pair, not once per class of its translation "
+                        "invariance (for comparisons with tools without it; needs --no-cache)")
     # Spot is first needed after the abstraction (the formula): loading it before the
     # bound would put 0.1-0.2 s before the first abstraction step
-    p.add_argument("--threads", type=int, help=THREADS_HELP)
     p.set_defaults(func=run_solve, uses_scipy=lambda a: a.engine != "tlt", preload_spot=False)
 
     p = sub.add_parser("simulate", help="run the TLT controller of a formula on the true dynamics")
@@ -77,7 +80,7 @@ def register(sub) -> None:
 STARTUP: dict[str, float] = {}
 
 
-def _load(name: str, no_cache: bool, n_threads: int | None = None):
+def _load(name: str, no_cache: bool, n_threads: int | None = None, symmetry: bool = True):
     from ..abstraction.parallel import set_threads
     from ..abstraction.scenario import load_scenario, resolve_scenario
     from ..limits import since_start
@@ -87,7 +90,11 @@ def _load(name: str, no_cache: bool, n_threads: int | None = None):
     sc = load_scenario(resolve_scenario(name))
     STARTUP["wall"], STARTUP["cpu"] = since_start()
     t0, c0 = time.perf_counter(), time.process_time()
-    ab, cached = sc.abstraction(use_cache=not no_cache)
+    if not symmetry and not no_cache:
+        from ..errors import InvalidArgument
+
+        raise InvalidArgument("--no-symmetry builds the abstraction for this run only: add --no-cache")
+    ab, cached = sc.abstraction(use_cache=not no_cache, symmetry=symmetry)
     return sc, ab, cached, time.perf_counter() - t0, time.process_time() - c0
 
 
@@ -160,7 +167,7 @@ def run_solve(args) -> int:
     from ..errors import ScenarioError
     from ..records import to_jsonable
 
-    sc, ab, cached, t_abs, c_abs = _load(args.scenario, args.no_cache, args.threads)
+    sc, ab, cached, t_abs, c_abs = _load(args.scenario, args.no_cache, args.threads, not args.no_symmetry)
     text = args.formula or sc.formula
     if not text:
         raise ScenarioError(f"{sc.source}: field 'specification.formula': none given (use --formula)")
@@ -180,7 +187,7 @@ def run_solve(args) -> int:
     target = target_mask(ab.system, f)
     rec = {
         "scenario": sc.name, "formula": text, "polarized": str(f), "engine": args.engine,
-        "semantics": args.semantics,
+        "semantics": args.semantics, "symmetry": not args.no_symmetry,
         "cells": ab.n_cells, "inputs": len(ab.inputs), "transitions": ab.n_transitions,
         "winning_cells": int(len(cells)),
         # reachability: how many winning cells are target cells (SCOTS does not count those)

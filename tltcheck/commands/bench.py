@@ -20,6 +20,8 @@ def register(sub) -> None:
                                     "grid and input grid and dcdc's grid at η·F (record scots-refine.json, "
                                     "plot scots-refine.svg); SCOTS is built at every point from --scots-src")
     p.add_argument("--rounds", type=int, help="scots: interleaved rounds (default 3)")
+    p.add_argument("--no-symmetry", action="store_true", default=None,
+                   help="scots: tltcheck without its model's translation invariance (record scots-no-symmetry.json)")
     p.add_argument("--json", action="store_true", help="print the figures (or the list) as JSON")
     p.set_defaults(func=run)
 
@@ -38,7 +40,7 @@ def run(args) -> int:
     if args.name not in registry():
         raise InvalidArgument(f"unknown benchmark {args.name!r} (see tltcheck bench --list)")
     record = run_benchmark(args.name, args.out_dir, quick=args.quick, scots_bin=args.scots_bin, rounds=args.rounds,
-                           scots_src=args.scots_src, refine=args.refine)
+                           scots_src=args.scots_src, refine=args.refine, no_symmetry=args.no_symmetry)
     if args.json:
         print(json.dumps(record["figures"]))
         return 0
