@@ -270,3 +270,16 @@ def test_the_report_has_a_rule_set_section_only_beside_other_rule_sets():
     assert rows["guarded layered/time-optimal"]["all"]["cut"] == 1
     md = render_markdown(rep)
     assert "## Rule sets" in md and "| sound layered/time-optimal | **all** | 1 | 0 |" in md
+
+
+def test_the_consistency_fixpoint_prunes_what_every_node_allows():
+    """``G(b -> X X a)`` on two states: every node's committed control set is non-empty at both,
+    yet the next tasks cannot be met (W = ∅); only the fixpoint over the tasks sees it."""
+    from tltcheck.tlt.sound import closure
+
+    s = _sys(2, 2, [(0, 0, 1), (1, 0, 1), (1, 1, 0)], {"a": [0], "b": [0, 1]})
+    f = "G(b -> X X a)"
+    plan = closure(TreeBuilder(s, rules="sound")).plan(to_tree_form(parse(f, s.ap)))
+    assert plan.holds.all() and not plan.claim.any()
+    r = _judge(s, f, "sound")
+    assert not r["W"].any() and not r["root"].any()
