@@ -58,6 +58,7 @@ import json
 import os
 import pickle
 import signal
+import struct
 import sys
 import threading
 import time
@@ -206,16 +207,21 @@ def superseded(rec: Mapping) -> bool:
     return rec.get("cause") == "environment"
 
 
+#: A command to a worker: the case's index, then its pickled payload.
+_INDEX = struct.Struct("<q")
+
+
 def _send_frame(conn, kind: str, index: int, body: Any) -> None:
     conn.send_bytes(pickle.dumps((kind, index, body), protocol=pickle.HIGHEST_PROTOCOL))
 
 
-def _case_child(job: Any, index: int, payload: Any, conn, worker_pid: int) -> None:
+def _case_child(job: Any, index: int, msg: bytes, conn, worker_pid: int) -> None:
     """The case process (forked from its worker): send ``start`` with the description, then ``done`` with the record."""
     code = 0
     try:
         die_with_parent(worker_pid)
         limit_memory(job.memory_limit)
+        payload = pickle.loads(memoryview(msg)[_INDEX.size:])
         rec = run_guarded(job, index, payload, lambda d: _send_frame(conn, "start", index, d))
         _send_frame(conn, "done", index, rec)
     except BaseException:  # the worker records a case that dies without its record
@@ -248,12 +254,13 @@ def _worker_main(commands, out, snapshot: dict, server_pid: int) -> None:
     gc.freeze()
     while True:
         try:
-            msg = commands.recv()
+            msg = commands.recv_bytes()
         except (EOFError, OSError):
             os._exit(0)
-        if msg is None:
+        if not msg:
             os._exit(0)
-        index, payload = msg
+        # the payload is unpickled by the case process, not here: the worker's heap stays as it was
+        (index,) = _INDEX.unpack_from(msg)
         # the collector's counts the same at every fork: a case process collects at the same moments
         gc.collect()
         reader, writer = Pipe(duplex=False)
@@ -261,9 +268,9 @@ def _worker_main(commands, out, snapshot: dict, server_pid: int) -> None:
         if pid == 0:
             reader.close()
             commands.close()
-            _case_child(job, index, payload, writer, me)
+            _case_child(job, index, msg, writer, me)
         writer.close()
-        del msg, payload
+        del msg
         info = _watch_case(pid, reader, out, time.monotonic() + limit, wait)
         reader.close()
         _send_frame(out, "end", index, info)
@@ -377,7 +384,7 @@ class _Worker:
         if not self.queue:
             self.started = time.monotonic()
         self.queue.append(index)
-        self.commands.send((index, payload))
+        self.commands.send_bytes(_INDEX.pack(index) + pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL))
 
     @property
     def deadline(self) -> float:
@@ -442,9 +449,17 @@ def _server_pid() -> int:
 AHEAD = 1
 
 
-def run_local(job: Any, indices: Iterable[int], on_result: Callable[[dict], None], workers: int | None = None) -> None:
+#: Workers kept between runs of the same job in one process (the chunks of a Dask worker), by the
+#: job's snapshot: a worker is as clean after a run as before, since it never works on a case.
+_IDLE: dict[str, list[_Worker]] = {}
+_IDLE_LOCK = threading.Lock()
+
+
+def run_local(job: Any, indices: Iterable[int], on_result: Callable[[dict], None], workers: int | None = None,
+              keep: bool = False) -> None:
     """Run the cases ``indices`` of ``job``, each in a fresh process forked from a clean worker,
-    with ``workers`` workers at once, calling ``on_result`` as each finishes."""
+    with ``workers`` workers at once, calling ``on_result`` as each finishes. With ``keep``,
+    the workers outlive the run, for the next run of the same job in this process."""
     from multiprocessing.connection import wait
 
     ctx = _context()
@@ -456,9 +471,18 @@ def run_local(job: Any, indices: Iterable[int], on_result: Callable[[dict], None
     limit = hard_limit(job)
     pool: list[_Worker] = []
     exhausted = False
+    key = json.dumps(snapshot, sort_keys=True, default=str) if keep else None
+    finished = False
 
     def start_worker() -> _Worker:
         nonlocal ctx, server
+        with _IDLE_LOCK:
+            idle = _IDLE.get(key, []) if key is not None else []
+            while idle:
+                w = idle.pop()
+                if w.proc.is_alive():
+                    return w
+                w.kill()
         for attempt in range(4):
             try:
                 return _Worker(ctx, server, snapshot, limit)
@@ -521,9 +545,14 @@ def run_local(job: Any, indices: Iterable[int], on_result: Callable[[dict], None
                         lose(w, "crash")
                     elif w.queue and time.monotonic() > w.deadline:
                         lose(w, "timeout")
+            finished = True
         finally:
             for w in pool:
-                w.kill()
+                if finished and key is not None and w.proc.is_alive():
+                    with _IDLE_LOCK:
+                        _IDLE.setdefault(key, []).append(w)
+                else:
+                    w.kill()
 
 
 def _dask_chunk(snapshot: dict, items: list[tuple[int, Any]]) -> list[dict]:
@@ -532,7 +561,8 @@ def _dask_chunk(snapshot: dict, items: list[tuple[int, Any]]) -> list[dict]:
     payloads = dict(items)
     job.case_payload = payloads.__getitem__  # the payloads came with the task
     out: list[dict] = []
-    run_local(job, [i for i, _ in items], out.append, workers=1)
+    # the worker stays for the next chunk of this job: one process start per Dask worker, not per chunk
+    run_local(job, [i for i, _ in items], out.append, workers=1, keep=True)
     return out
 
 
