@@ -21,7 +21,7 @@ from typing import Callable
 from ..errors import InvalidArgument
 from ..records import machine_info, write_json_atomic
 
-__all__ = ["benchmark", "registry", "run_benchmark"]
+__all__ = ["benchmark", "registry", "run_benchmark", "compare_ratios"]
 
 _REGISTRY: dict[str, tuple[Callable[..., dict], str]] = {}
 
@@ -78,3 +78,30 @@ def run_benchmark(name: str, out_dir: str | Path = "reports/benchmarks", quick: 
     write_json_atomic(Path(out_dir) / f"{record_name}.json", record)
     record["written"] = str(Path(out_dir) / f"{record_name}.json")
     return record
+
+
+def compare_ratios(fresh: dict, committed: dict, floor: float = 0.5) -> list[str]:
+    """The ratios of ``fresh`` that fell below ``floor`` times the committed record's, one line each.
+
+    A benchmark that wants this check puts the figures it guards in
+    ``figures["ratios"]`` (higher is better; each a ratio measured within one
+    run, such as the runner's rate over the raw work's, so that the check
+    holds on a loaded machine as on a quiet one). A ratio missing from the
+    fresh record is a failure too.
+
+    Examples
+    --------
+    >>> old = {"figures": {"ratios": {"a": 0.8, "b": 0.4}}}
+    >>> compare_ratios({"figures": {"ratios": {"a": 0.5, "b": 0.1}}}, old)
+    ['b: 0.1 is under half of the committed 0.4']
+    >>> compare_ratios({"figures": {"ratios": {"a": 0.8}}}, old)
+    ['b: missing from the fresh record (committed 0.4)']
+    """
+    out = []
+    now = fresh.get("figures", {}).get("ratios", {})
+    for key, was in sorted(committed.get("figures", {}).get("ratios", {}).items()):
+        if key not in now:
+            out.append(f"{key}: missing from the fresh record (committed {was})")
+        elif now[key] < floor * was:
+            out.append(f"{key}: {now[key]} is under {'half' if floor == 0.5 else floor} of the committed {was}")
+    return out

@@ -1,58 +1,110 @@
-"""``tltcheck bench campaign``: campaign throughput on small cases.
+"""``tltcheck bench campaign``: campaign throughput through the runner, against the raw work.
 
-Cases as in a campaign (systems of at most 10 states, formulas of size at
-most 15), each run through the tree, the exact game and the closed-loop
-check of the TLT controller (until ``set``, selection ``any``). Reported:
-cases per second in one process, and with one worker process per core
-(the way ``tltcheck campaign`` runs them, without the isolation overhead
-of the runner's pipes and timers).
+Two profiles, each a built-in campaign run the way ``tltcheck campaign``
+runs it (:func:`~tltcheck.harness.campaign.run_campaign`: the same runner,
+the same isolation, a results store in a temporary directory):
+
+* ``smoke``: the CI campaign, the default property set (five properties,
+  both until variants, both selections) on systems of at most 5 states;
+* ``tree-game-check``: the tree, the exact game and one closed-loop check
+  per case (systems of at most 10 states, formulas of size at most 12).
+
+For each, in the same run and on the same cases: the runner's rate with 1
+and 2 workers, and the *raw work* — :meth:`CampaignConfig.evaluate_case`
+in 1 and 2 long-lived processes, no runner and no isolation. Reported:
+cases per second, the runner's rate over the raw rate (``runner_vs_raw``),
+two workers over one, and the runner's cost per case and worker
+(``overhead_ms``). ``ratios`` holds the figures that
+``tltcheck bench campaign --against RECORD`` compares with a committed
+record (docs/campaigns.md, "Throughput").
 """
 
 from __future__ import annotations
 
 import os
+import tempfile
 import time
 
 from . import benchmark
 
+#: The profiles: a built-in campaign and the number of cases (full, quick).
+PROFILES = {"smoke": ("smoke", 600, 200), "tree-game-check": ("tree-game-check", 1200, 300)}
+#: Cases each raw process runs before its clock starts (imports, Spot's first translations).
+WARM_CASES = 20
 
-def _work(args: tuple[int, int, int]) -> int:
-    seed, lo, hi = args
-    from ..exact.checker import check_closed_loop
-    from ..tlt.controller import TreeController
-    from ..exact.game import solve_game
-    from ..harness.strategies import RandomSource, draw_formula, draw_system
-    from ..tlt.tree import build_tree
-    import spot
 
+def _raw_chunk(args: tuple) -> int:
+    cfg_data, lo, hi = args
+    from ..harness.campaign import CampaignConfig
+
+    cfg = CampaignConfig.from_snapshot(cfg_data)
     for i in range(lo, hi):
-        s = draw_system(RandomSource.for_case(seed, i, 0), max_states=10, max_inputs=3, max_successors=2)
-        f = draw_formula(RandomSource.for_case(seed, i, 1), ap=s.ap, max_size=15)
-        build_tree(s, spot.formula(str(f))).root
-        solve_game(s, spot.formula(str(f))).winning
-        check_closed_loop(s, spot.formula(str(f)), TreeController(s, spot.formula(str(f))))
+        cfg.evaluate_case(i)
     return hi - lo
+
+
+def _raw_rate(cfg, n: int, processes: int) -> float:
+    """Cases/s of the raw work on cases ``0..n-1`` in ``processes`` long-lived processes."""
+    import multiprocessing as mp
+
+    data = cfg.to_dict()
+    warm = (data, 10**6, 10**6 + WARM_CASES)  # other cases: the same work, not the measured ones
+    if processes == 1:
+        _raw_chunk(warm)
+        t0 = time.perf_counter()
+        _raw_chunk((data, 0, n))
+        return n / (time.perf_counter() - t0)
+    chunks = [(data, lo, min(n, lo + 25)) for lo in range(0, n, 25)]
+    with mp.get_context("fork").Pool(processes) as pool:
+        pool.map(_raw_chunk, [warm] * processes, chunksize=1)
+        t0 = time.perf_counter()
+        done = sum(pool.map(_raw_chunk, chunks, chunksize=1))
+        return done / (time.perf_counter() - t0)
+
+
+def _runner_rate(name: str, n: int, workers: int, out: str) -> float:
+    """Cases/s of ``tltcheck campaign NAME --cases n --workers W --fresh`` (the fork server already up)."""
+    from ..harness.campaign import load_config, run_campaign
+
+    cfg = load_config(name, {"cases": n, "workers": workers, "output": out})
+    t0 = time.perf_counter()
+    summary = run_campaign(cfg, progress=False, fresh=True)
+    elapsed = time.perf_counter() - t0
+    assert summary["cases_done"] == n, summary
+    return n / elapsed
+
+
+def _profile(name: str, n: int, out: str) -> dict:
+    from ..harness.campaign import load_config
+
+    cfg = load_config(name, {"cases": n, "output": os.path.join(out, "raw")})
+    # interleaved, so that a change of load hits both sides alike
+    raw2 = _raw_rate(cfg, n, 2)
+    run2 = _runner_rate(name, n, 2, out)
+    run1 = _runner_rate(name, n, 1, out)
+    raw1 = _raw_rate(cfg, n, 1)
+    return {"cases": n, "raw_cases_per_s": {"1": round(raw1, 1), "2": round(raw2, 1)},
+            "runner_cases_per_s": {"1": round(run1, 1), "2": round(run2, 1)},
+            "runner_vs_raw": {"1": round(run1 / raw1, 3), "2": round(run2 / raw2, 3)},
+            "two_over_one": {"runner": round(run2 / run1, 2), "raw": round(raw2 / raw1, 2)},
+            # what the runner adds to a case, per worker: the time a worker spends on it beyond the raw work
+            "overhead_ms": {"1": round(1000 * (1 / run1 - 1 / raw1), 2), "2": round(2000 * (1 / run2 - 1 / raw2), 2)}}
 
 
 @benchmark("campaign")
 def campaign_throughput(quick: bool = False) -> dict:
-    """Cases/s for tree + exact game + closed-loop check (≤10 states, formulas ≤15)."""
-    import multiprocessing as mp
+    """Campaign cases/s through the runner (1 and 2 workers) against the raw work of the same cases."""
+    from ..harness import runner
 
-    n = 200 if quick else 2000
-    seed = 99
-    _work((seed, 0, 20))  # warm-up: imports and Spot's first translation
-    t0 = time.perf_counter()
-    _work((seed, 0, n // 4))
-    single = (n // 4) / (time.perf_counter() - t0)
-    cores = os.cpu_count() or 1
-    chunks = [(seed, lo, min(n, lo + 50)) for lo in range(0, n, 50)]
-    ctx = mp.get_context("fork")
-    with ctx.Pool(cores) as pool:
-        pool.map(_work, [(seed, 0, 5)] * cores)  # warm the workers
-        t0 = time.perf_counter()
-        done = sum(pool.map(_work, chunks))
-        elapsed = time.perf_counter() - t0
-    return {"cases": done, "workers": cores, "cases_per_s": round(done / elapsed, 1),
-            "cases_per_s_one_process": round(single, 1), "seconds": round(elapsed, 2),
-            "max_states": 10, "max_formula_size": 15, "target_cases_per_s": 100}
+    runner._context()  # the fork server's start (imports, warm-up) is paid once per run, not per case
+    load = [os.getloadavg()[0]]
+    out: dict = {"profiles": {}}
+    with tempfile.TemporaryDirectory(prefix="tltcheck-bench-campaign-") as tmp:
+        for key, (name, full, small) in PROFILES.items():
+            out["profiles"][key] = _profile(name, small if quick else full, os.path.join(tmp, key))
+            load.append(os.getloadavg()[0])
+    out["load_1min"] = [round(x, 2) for x in load]
+    # higher is better; --against fails when one falls below half of the committed record's
+    out["ratios"] = {f"{k}/runner_vs_raw": v["runner_vs_raw"]["2"] for k, v in out["profiles"].items()}
+    out["targets"] = {"runner_vs_raw": 0.9, "two_over_one": 1.7, "tree-game-check_cases_per_s": 250}
+    return out

@@ -23,6 +23,9 @@ def register(sub) -> None:
     p.add_argument("--no-symmetry", action="store_true", default=None,
                    help="scots: tltcheck without its model's translation invariance (record scots-no-symmetry.json)")
     p.add_argument("--json", action="store_true", help="print the figures (or the list) as JSON")
+    p.add_argument("--against", metavar="RECORD",
+                   help="a committed record of the same benchmark: exit 1 if a ratio it guards fell below half "
+                        "(read before the run; use --out-dir elsewhere to keep it)")
     p.set_defaults(func=run)
 
 
@@ -39,12 +42,40 @@ def run(args) -> int:
         return 0
     if args.name not in registry():
         raise InvalidArgument(f"unknown benchmark {args.name!r} (see tltcheck bench --list)")
+    committed = _committed(args.against, args.name) if args.against else None
     record = run_benchmark(args.name, args.out_dir, quick=args.quick, scots_bin=args.scots_bin, rounds=args.rounds,
                            scots_src=args.scots_src, refine=args.refine, no_symmetry=args.no_symmetry)
     if args.json:
         print(json.dumps(record["figures"]))
-        return 0
+        return _check(record, committed, args.against) if committed is not None else 0
     for key, value in record["figures"].items():
         print(f"{key:32s} {json.dumps(value) if isinstance(value, (dict, list)) else value}")
     print(f"written {record['written']}")
-    return 0
+    return _check(record, committed, args.against) if committed is not None else 0
+
+
+def _committed(path: str, name: str) -> dict:
+    from ..errors import InvalidArgument, ScenarioError
+    from ..records import read_data_file
+
+    data = read_data_file(path, ScenarioError, kind="json")
+    if not isinstance(data, dict) or data.get("benchmark") != name:
+        raise InvalidArgument(f"{path}: not a record of benchmark {name!r}")
+    if not data.get("figures", {}).get("ratios"):
+        raise InvalidArgument(f"{path}: the record guards no ratios (figures.ratios)")
+    return data
+
+
+def _check(record: dict, committed: dict, path: str) -> int:
+    import sys
+
+    from ..benchmarks import compare_ratios
+
+    if record["machine"] != committed.get("machine"):
+        print(f"note: {path} was measured on another machine ({committed.get('machine')})", file=sys.stderr)
+    bad = compare_ratios(record, committed)
+    for line in bad:
+        print(f"tltcheck bench: SLOWER THAN THE COMMITTED RECORD: {line} ({path})", file=sys.stderr)
+    if not bad:
+        print(f"every ratio of {path} holds at least half its value")
+    return 1 if bad else 0

@@ -1,0 +1,94 @@
+"""The runner's costs by count, not by clock (issue 20): what a run starts per case, and the bench check.
+
+A campaign through ``tltcheck campaign`` once became 2.6 times slower without
+any test noticing: every case started a process of its own through
+``multiprocessing``. These tests pin the structure that keeps it cheap — a
+run starts one worker per slot, whatever its number of cases, and every case
+is one ``os.fork`` of a worker — without timing anything. The timing check is
+``tltcheck bench campaign --quick --against reports/benchmarks/campaign.json``
+(``.ci/run``), which compares ratios measured within one run.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+
+import pytest
+
+from tltcheck.benchmarks import compare_ratios
+from tltcheck.cli import main
+from tltcheck.harness import campaign as cp
+from tltcheck.harness import runner
+
+from test_campaign import ROOT, write_config
+
+
+def test_a_run_starts_one_worker_per_slot_and_forks_each_case(tmp_path, monkeypatch):
+    started = []
+    real = runner._Worker
+
+    class Counting(real):
+        def __init__(self, *a, **kw):
+            super().__init__(*a, **kw)
+            started.append(self.proc.pid)
+
+    monkeypatch.setattr(runner, "_Worker", Counting)
+    cfg = cp.load_config(write_config(tmp_path, cases=12, workers=2, shrink=False))
+    summary = cp.run_campaign(cfg, progress=False)
+    assert summary["cases_done"] == 12 and summary["statuses"] == {"ok": 12}
+    assert len(started) == 2  # not one per case
+    recs = [json.loads(line) for line in cfg.results_path.read_text().splitlines()]
+    assert sorted(r["index"] for r in recs) == list(range(12))
+
+
+def test_every_case_is_a_fresh_fork_of_its_worker(tmp_path):
+    """A property that leaves a mark in its process sees no mark of an earlier case, and every
+    case has a process of its own with the same parent: its worker."""
+    plugin = tmp_path / "marks.py"
+    plugin.write_text(
+        "import os\n"
+        "from tltcheck.harness.properties import HOLDS, PROPERTIES, PropertyResult, PropertySpec\n"
+        "SEEN = []\n"
+        "def check(ctx, until=None, selection=None):\n"
+        "    SEEN.append(ctx.system.name)\n"
+        "    return PropertyResult('t_fresh', HOLDS, detail={'seen': list(SEEN), 'pid': os.getpid(), 'ppid': os.getppid()})\n"
+        "PROPERTIES['t_fresh'] = PropertySpec('t_fresh', check, False, 'fresh')\n")
+    from tltcheck import plugins
+    from tltcheck.harness import properties
+
+    loaded = plugins.load(str(plugin))  # the workers load it too: the job's snapshot names it
+    try:
+        cfg = cp.load_config(write_config(tmp_path, cases=6, workers=1, properties=["t_fresh"], shrink=False))
+        cp.run_campaign(cfg, progress=False)
+        recs = [json.loads(line) for line in cfg.results_path.read_text().splitlines()]
+        details = [r["results"][0]["detail"] for r in recs]
+        assert len(details) == 6
+        assert all(len(d["seen"]) == 1 for d in details), details
+        assert len({d["pid"] for d in details}) == 6
+        assert len({d["ppid"] for d in details}) == 1 and details[0]["ppid"] != os.getpid()
+    finally:
+        plugins._forget(loaded)
+        for d in (cp.PROPERTIES, properties._ORIGINS, properties._BY_FUNCTION):
+            d.pop("t_fresh", None)
+        sys.modules.pop(loaded.module, None)
+
+
+def test_the_bench_check_fails_loudly_below_half(tmp_path, capsys):
+    committed = {"benchmark": "campaign", "figures": {"ratios": {"smoke/runner_vs_raw": 0.6}}}
+    assert compare_ratios({"figures": {"ratios": {"smoke/runner_vs_raw": 0.31}}}, committed) == []
+    assert compare_ratios({"figures": {"ratios": {"smoke/runner_vs_raw": 0.29}}}, committed) == [
+        "smoke/runner_vs_raw: 0.29 is under half of the committed 0.6"]
+    bad = tmp_path / "game.json"
+    bad.write_text(json.dumps({"benchmark": "game", "figures": {}}))
+    assert main(["bench", "campaign", "--quick", "--against", str(bad), "--out-dir", str(tmp_path)]) == 2
+    assert "not a record of benchmark 'campaign'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name", ["campaign.json"])
+def test_the_committed_campaign_record_guards_its_ratios(name):
+    rec = json.loads((ROOT / "reports" / "benchmarks" / name).read_text())
+    ratios = rec["figures"]["ratios"]
+    assert set(ratios) == {"smoke/runner_vs_raw", "tree-game-check/runner_vs_raw"}
+    assert all(0 < v for v in ratios.values())
