@@ -467,6 +467,7 @@ def run_local(job: Any, indices: Iterable[int], on_result: Callable[[dict], None
     snapshot = snapshot_of(job)
     pending = iter(int(i) for i in indices)
     retry: list[int] = []  # sent to a worker that died before starting them
+    tries: dict[int, int] = {}  # how often a case's worker died before the case started
     n_workers = max(1, int(workers or job.workers))
     limit = hard_limit(job)
     pool: list[_Worker] = []
@@ -516,7 +517,17 @@ def run_local(job: Any, indices: Iterable[int], on_result: Callable[[dict], None
             on_result({**w._lost(job, running, info), "worker_died": True})
             retry.extend(w.queue[1:])
         else:
-            retry.extend(w.queue)
+            # a worker that dies before its case starts (it could not build the job): the case
+            # goes to a fresh worker once, and is a crash the second time, so that a run always ends
+            code = w.proc.exitcode
+            for i in w.queue[:1]:
+                tries[i] = tries.get(i, 0) + 1
+                if tries[i] > 1:
+                    on_result({"index": i, "status": "crash", "exitcode": code, "worker_died": True,
+                               "signal": signal.Signals(-code).name if code is not None and code < 0 else None})
+                else:
+                    retry.append(i)
+            retry.extend(w.queue[1:])
         w.kill()
         pool.remove(w)
 
