@@ -280,12 +280,12 @@ def _refuse_cases(commands, out, error: str) -> None:
     """A worker that cannot build its job answers each case it is sent with an error record naming why."""
     while True:
         try:
-            msg = commands.recv()
+            msg = commands.recv_bytes()
         except (EOFError, OSError):
             os._exit(0)
-        if msg is None:
+        if not msg:
             os._exit(0)
-        index = int(msg[0])
+        (index,) = _INDEX.unpack_from(msg)
         _send_frame(out, "done", index, {"index": index, "status": "error", "error": error})
         _send_frame(out, "end", index, {"exitcode": 0, "signal": None, "killed": False})
 
