@@ -253,14 +253,8 @@ def _worker_main(commands, out, snapshot: dict, server_pid: int) -> None:
     gc.collect()
     gc.freeze()
     while True:
-        try:
-            msg = commands.recv_bytes()
-        except (EOFError, OSError):
-            os._exit(0)
-        if not msg:
-            os._exit(0)
         # the payload is unpickled by the case process, not here: the worker's heap stays as it was
-        (index,) = _INDEX.unpack_from(msg)
+        msg, index = _next_command(commands)
         # the collector's counts the same at every fork: a case process collects at the same moments
         gc.collect()
         reader, writer = Pipe(duplex=False)
@@ -276,16 +270,22 @@ def _worker_main(commands, out, snapshot: dict, server_pid: int) -> None:
         _send_frame(out, "end", index, info)
 
 
+def _next_command(commands) -> tuple[bytes, int]:
+    """The next case a worker is sent (its message and index); the worker exits when the run closes the pipe."""
+    try:
+        msg = commands.recv_bytes()
+    except (EOFError, OSError):
+        os._exit(0)
+    if not msg:
+        os._exit(0)
+    (index,) = _INDEX.unpack_from(msg)
+    return msg, index
+
+
 def _refuse_cases(commands, out, error: str) -> None:
     """A worker that cannot build its job answers each case it is sent with an error record naming why."""
     while True:
-        try:
-            msg = commands.recv_bytes()
-        except (EOFError, OSError):
-            os._exit(0)
-        if not msg:
-            os._exit(0)
-        (index,) = _INDEX.unpack_from(msg)
+        _, index = _next_command(commands)
         _send_frame(out, "done", index, {"index": index, "status": "error", "error": error})
         _send_frame(out, "end", index, {"exitcode": 0, "signal": None, "killed": False})
 
