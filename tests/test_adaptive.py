@@ -132,6 +132,47 @@ def test_a_proposition_of_two_regions_is_read_once_both_are_known():
     _fresh_equal(ctl, m, None)
 
 
+# ------------------------------------------------------- nothing lazy online
+def _derived(ctl: AdaptiveController, m) -> dict:
+    """Every structure built on first use that a control query could build: the derived
+    arrays of the true and the environment's system, the relation's indices (forward and
+    reverse), the environment's subtrees and its whole-array results. (Not counted: the
+    relation's one-entry cache of the last state's successors, and the query caches.)"""
+    env = ctl._ctl(m)
+    rel = ctl.system.relation
+    return {"system": sorted(ctl.system.__dict__), "env system": sorted(env.system.__dict__),
+            "forward": rel.materialised, "reverse": sorted(rel._reverse), "nodes": len(env.builder.nodes),
+            "built": dict(env.builder.stats), "bulk": sorted(map(str, env.builder.__dict__.get("_bulk_arrays", {})))}
+
+
+def test_the_first_control_query_builds_nothing():
+    """Issue 26: the first query of the online loop cost 1.6 s at 3·10^5 cells (it built the
+    forward CSR, 934 M transitions at 10^6). After the controller, its initial memory and the
+    sensing update, the queries build nothing more: the first costs what the tenth does,
+    state-local work only (counted here as structures, not timed)."""
+    from tltcheck.benchmarks.adaptive import _lane_abstraction, _lane_controller
+
+    ab = _lane_abstraction(2.0, 0.5, (1.0, 0.5))
+    ctl, masks = _lane_controller(ab)
+    x0 = int(ab.quantize(np.array([[0.5, -2.5]]))[0])
+    m = ctl.initial_memory(x0)
+    cells = np.flatnonzero(ctl.tree_of(m).root[: ab.n_cells])
+    sensing = int(np.flatnonzero(masks["a3"] & ~masks["a4"])[0])
+    for phase in ("before sensing", "after sensing"):
+        before = _derived(ctl, m)
+        assert not before["forward"], phase
+        for x in cells[:10].tolist():
+            ctl.control(int(x), m)
+            ctl.control_set(int(x), m)
+            assert _derived(ctl, m) == before, phase
+        if phase == "before sensing":
+            # the sensing step builds the new conjunct's subtrees in the update, not in the next query
+            m = ctl.update(m, sensing, 0, sensing)
+            assert m.task in ctl._ctl(m).builder._memo
+            cells = np.flatnonzero(ctl.tree_of(m).root[: ab.n_cells])
+    assert "a3" in m.known
+
+
 # ------------------------------------------------------------ verification
 def test_verification_finds_the_livelock_of_the_plain_conjunct():
     """With the paper's φ' = φ ∧ G !o the until's layers ignore the obstacle: the

@@ -62,6 +62,17 @@ def test_campaign_bad_options(tmp_path, capsys):
     assert "cannot reach the Dask scheduler at garbage" in line
 
 
+def test_period_and_series_options(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert "--period must be a positive number" in _err(capsys, ["run", "lane_change", "--period", "0", "--out-dir", out])
+    assert "--period must be a positive number" in _err(capsys, ["bench", "adaptive-update", "--period", "-5",
+                                                                 "--out-dir", out])
+    line = _err(capsys, ["bench", "adaptive-update", "--cells", "1e5,2e6", "--out-dir", out])
+    assert "--cells takes a list of small, 1e5, 3e5, 1e6" in line
+    assert "takes no option --cells" in _err(capsys, ["bench", "game", "--cells", "1e5", "--out-dir", out])
+    assert not out.exists()
+
+
 def test_compare_bad_options_and_empty_corpus(tmp_path, capsys):
     corpus = tmp_path / "c.toml"
     corpus.write_text(f'format = "tltcheck.corpus/1"\n[[systems]]\nkind = "file"\npath = "{SYSTEM}"\n')
@@ -147,7 +158,12 @@ def test_run_resumes_after_an_interruption(tmp_path, capsys, monkeypatch):
     (out / "runs.jsonl").write_bytes(lines[0] + lines[1][:40])
     t0 = time.perf_counter()
     assert main([str(a) for a in argv]) == 0
-    assert (out / "runs.jsonl").read_bytes().splitlines(keepends=True) == lines
+    again = (out / "runs.jsonl").read_bytes().splitlines(keepends=True)
+    # the finished realization is kept byte for byte; the one run again is the same but for its timings
+    from tltcheck.records import strip_measurements
+
+    assert len(again) == 2 and again[0] == lines[0]
+    assert strip_measurements(json.loads(again[1])) == strip_measurements(json.loads(lines[1]))
     summary = json.loads((out / "summary.json").read_text())
     assert summary["realizations"] == 2 and time.perf_counter() - t0 < 120
     capsys.readouterr()

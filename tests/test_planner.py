@@ -177,6 +177,18 @@ def test_cli_run_writes_records_and_figures(tmp_path):
     assert len(lines) == 2 and json.loads(lines[1])["realization"] == 1
     summ = json.loads((out / "summary.json").read_text())
     assert summ["all_reached"] and summ["none_visited"] == {"a3": True, "a4": True}
+    # every step's controller time, per part, and its worst case against the period (issue 26)
+    recs = [json.loads(line) for line in lines]
+    for rec in recs:
+        t = rec["timings"]
+        assert all(len(t[f"{k}_ms"]) == rec["steps"] for k in ("query", "planner", "tree", "step"))
+        assert t["latency"]["step"]["max_ms"] == max(t["step_ms"])
+        assert t["latency"]["deadline_misses"] == sum(s > 50 for s in t["step_ms"])
+    lat = summ["timings"]["latency"]
+    assert lat["steps"] == sum(r["steps"] for r in recs) and lat["period_ms"] == 50
+    assert lat["step"]["max_ms"] == max(max(r["timings"]["step_ms"]) for r in recs)
+    assert summ["timings"]["latency_realization0"]["steps"] == recs[0]["steps"]
+    assert lat["query"]["median_ms"] <= lat["query"]["p99_ms"] <= lat["query"]["max_ms"]
     for f in ("trajectories.png", "realization0.png", "tasks.png"):
         assert (out / f).stat().st_size > 1000
 

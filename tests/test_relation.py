@@ -199,3 +199,24 @@ def test_successors_of_given_pairs_are_their_lists(rel, data):
     assert not rel.materialised and lens.tolist() == want_lens and succ.tolist() == want
     lens, succ = explicit(rel, lists).successors_of(pairs)
     assert lens.tolist() == want_lens and succ.tolist() == want
+
+
+@settings(max_examples=examples(150), deadline=None)
+@given(rel=grid_relations(), data=st.data())
+def test_the_successors_of_one_state_are_its_lists(rel, data):
+    """What the online controller reads at one state, from the boxes (issue 26): each
+    input's list in input order, the input of every entry, equal to what the explicit
+    CTS gives and without building the forward CSR; asked twice in a row (the cached
+    answer) and after another state."""
+    lists = naive_lists(rel)
+    s = CTS.from_relation(rel, np.zeros((rel.n_states, 0), dtype=bool), ())
+    ref = explicit(rel, lists)
+    m = rel.n_inputs
+    for x in data.draw(st.lists(st.integers(0, rel.n_states - 1), min_size=1, max_size=6)):
+        want = [y for u in range(m) for y in lists[x * m + u]]
+        want_in = [u for u in range(m) for _ in lists[x * m + u]]
+        for _ in range(2):
+            inputs, succ = s.state_successors(x)
+            assert succ.tolist() == want and inputs.tolist() == want_in and succ.dtype == np.int32
+        assert [a.tolist() for a in ref.state_successors(x)] == [want_in, want]
+    assert not rel.materialised

@@ -16,8 +16,10 @@ without them. A relation source has the attributes ``n_states``,
 ``outside`` (a state without successors, or None), ``materialised`` (the
 forward CSR is built) and the methods ``forward() -> (indptr, succ)``,
 ``reverse()``, ``push_reverse()`` and ``push_reverse_of(sources) ->
-(rindptr, rpair)``, ``post(p)`` and ``hits_per_pair(mask)``; the meaning of
-every public attribute of the CTS is the same either way.
+(rindptr, rpair)``, ``post(p)`` and ``hits_per_pair(mask)``, optionally
+``successors(pairs)`` and ``state_successors(x)`` (what the online controller
+reads at one state, without the forward CSR); the meaning of every public
+attribute of the CTS is the same either way.
 
 The explicit JSON format ``tltcheck.cts/1`` is read by :func:`load_system`
 and written by :meth:`CTS.to_dict`; every mistake in a file is reported with
@@ -338,6 +340,8 @@ class CTS:
         [[0, 1], [0, 0]]
         """
         m = self.n_inputs
+        if self._lazy and callable(getattr(self.relation, "state_successors", None)):
+            return self.relation.state_successors(int(x))
         if self._lazy:
             posts = [self.relation.post(int(x) * m + u) for u in range(m)]
             lens = [len(p) for p in posts]

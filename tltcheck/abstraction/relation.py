@@ -191,6 +191,8 @@ class GridRelation:
         self.leaves = np.ascontiguousarray(leaves, dtype=bool).reshape(cell_pairs)
         self._reverse: dict[bool, tuple[np.ndarray, np.ndarray]] = {}
         self._forward: tuple[np.ndarray, np.ndarray] | None = None
+        self._last_state: tuple | None = None  # state_successors of the last state asked
+        self._bounding_cache: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray]] = {}
         #: CPU seconds spent building predecessor indices so far (SCOTS builds its
         #: predecessor lists in its abstraction phase; ``solve-scenario`` reports this)
         self.index_cpu_seconds = 0.0
@@ -278,6 +280,60 @@ class GridRelation:
                 out[pos] = base_cell[sel, None] + offs[None, :]
         out[(base + inside)[leaves]] = self.outside
         return lens, out
+
+    def state_successors(self, x: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(inputs, succ)``: every transition of state ``x``, ``succ[i]`` reached under
+        ``inputs[i]`` (in input order, each pair's successors sorted, the outside state
+        last), as :meth:`tltcheck.system.CTS.state_successors` gives them; from the
+        boxes, in a fixed number of array operations (the online controller asks this
+        at every step: it must neither build the forward CSR nor loop over the inputs).
+
+        Every pair's box is cut out of the smallest box holding all of them: the
+        cells of the bounding shape in C order, masked by the pair's size, stay
+        in increasing order.
+
+        Examples
+        --------
+        >>> rel = GridRelation((3, 3), 2, first=np.array([[0, 0], [1, 1]] * 9), sizes=np.array([[1, 2], [2, 1]] * 9),
+        ...                    leaves=np.array([False, True] * 9))
+        >>> [a.tolist() for a in rel.state_successors(4)]
+        [[0, 0, 1, 1, 1], [0, 1, 4, 7, 9]]
+        """
+        x = int(x)
+        last = self._last_state
+        if last is not None and last[0] == x:  # one query reads it for several nodes of the tree
+            return last[1]
+        m = self.n_inputs
+        if x >= self.n_cells:  # the outside state has no successors
+            out = np.zeros(0, dtype=np.int64), np.zeros(0, dtype=self.succ_dtype)
+        else:
+            sl = slice(x * m, x * m + m)
+            sizes = self.sizes[sl]
+            grids, offs = self._bounding(tuple(sizes.max(axis=0).tolist()))
+            keep = np.empty((m, offs.size), dtype=bool)
+            keep[:, -1] = self.leaves[sl]  # the last column: the outside state, after every cell of its row
+            inner = keep[:, :-1]
+            inner[:] = True
+            for k in range(self.dim):
+                inner &= grids[k][None, :] < sizes[:, k, None]
+            cells = (self.first[sl].astype(np.int64) @ self.strides)[:, None] + offs[None, :]
+            cells[:, -1] = self.outside
+            rows = np.broadcast_to(np.arange(m, dtype=np.int64)[:, None], keep.shape)
+            out = rows[keep], cells[keep].astype(self.succ_dtype)
+        for a in out:
+            a.flags.writeable = False  # cached: shared by the callers
+        self._last_state = (x, out)
+        return out
+
+    def _bounding(self, top: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+        """For a box shape: the index of every cell per dimension (C order) and its flat
+        offset, with one more column for the outside state (few shapes per grid: kept)."""
+        got = self._bounding_cache.get(top)
+        if got is None:
+            grids = np.indices(top, dtype=np.int64).reshape(self.dim, -1)
+            offs = np.append(self.strides @ grids, 0)
+            got = self._bounding_cache[top] = (grids, offs)
+        return got
 
     # ------------------------------------------------------------ forward CSR
     def forward(self, chunk_transitions: int = CHUNK_TRANSITIONS, chunk_pairs: int = CHUNK_PAIRS

@@ -24,6 +24,7 @@ Examples
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
 
@@ -62,6 +63,10 @@ class Run:
     stop: str = "steps"
     abstraction_violations: list[int] = field(default_factory=list)
     memories: list[str] = field(default_factory=list)
+    #: with ``record_timing``: per step, the seconds of the control query (``query``) and of
+    #: the controller's update (``update``; an adaptive controller's split into its planner
+    #: step and its tree update, ``planner`` and ``tree``); the dynamics are not timed
+    timings: list[dict] = field(default_factory=list)
 
     def to_dict(self) -> dict:
         return {k: getattr(self, k) for k in self.__dataclass_fields__}
@@ -94,7 +99,8 @@ def _disturbance(rule: str, lo: np.ndarray, hi: np.ndarray, rng: np.random.Gener
 
 def simulate(abstraction: Abstraction, controller: Any, x0: Sequence[float], steps: int = 100,
              seed: int | None = 0, selection: str | Callable = "random", disturbance: str = "uniform",
-             until: Callable[[int], bool] | None = None, record_memory: bool = False) -> Run:
+             until: Callable[[int], bool] | None = None, record_memory: bool = False,
+             record_timing: bool = False) -> Run:
     """Run the concrete closed loop from the continuous state ``x0``.
 
     Parameters
@@ -115,6 +121,9 @@ def simulate(abstraction: Abstraction, controller: Any, x0: Sequence[float], ste
         Stop with ``"goal"`` once ``until(cell)`` holds (checked before acting).
     record_memory : bool
         Keep ``str(memory)`` of every step.
+    record_timing : bool
+        Time the controller at every step (:attr:`Run.timings`; wall clock, for the
+        latency report of ``tltcheck run`` and ``bench adaptive-update``).
     """
     # every argument is checked before the first step: a run that happens to get
     # stuck at once must not hide a misspelt rule
@@ -132,6 +141,8 @@ def simulate(abstraction: Abstraction, controller: Any, x0: Sequence[float], ste
     if until is not None and not callable(until):
         raise A.type_error("until", until, "a callable of a cell, or None")
     A.flag("record_memory", record_memory)
+    A.flag("record_timing", record_timing)
+    clock = time.perf_counter
     rng = np.random.default_rng(seed)
     ab = abstraction
     d = ab.grid.dim
@@ -165,9 +176,13 @@ def simulate(abstraction: Abstraction, controller: Any, x0: Sequence[float], ste
             return run
         if k == steps:
             break
+        t0 = clock() if record_timing else 0.0
         cset = np.asarray(controller.control(cell, memory), dtype=np.int64)
+        t_query = clock() - t0 if record_timing else 0.0
         run.control_sets.append(cset.tolist())
         if len(cset) == 0:
+            if record_timing:
+                run.timings.append({"query": t_query, "update": 0.0})
             run.stop = "stuck"
             return run
         u = _select(selection, cset, rng)
@@ -180,7 +195,14 @@ def simulate(abstraction: Abstraction, controller: Any, x0: Sequence[float], ste
         run.inputs.append(u)
         run.input_values.append(ab.inputs.points[u].tolist())
         run.disturbances.append(w.tolist())
+        t0 = clock() if record_timing else 0.0
         memory = controller.update(memory, cell, u, nxt)
+        if record_timing:
+            t = {"query": t_query, "update": clock() - t0}
+            split = getattr(controller, "last_update_seconds", None)
+            if isinstance(split, dict):
+                t.update({k: float(split[k]) for k in ("planner", "tree") if k in split})
+            run.timings.append(t)
         x, cell = x_next, nxt
     run.stop = "steps"
     return run

@@ -42,6 +42,10 @@ def register(sub) -> None:
                    help="rebuild the abstraction instead of loading it from the cache (tltcheck cache info)")
     p.add_argument("--json", action="store_true", help="print the summary record (summary.json) instead of text")
     p.add_argument("--fresh", action="store_true", help="discard the realizations of an earlier, interrupted run")
+    p.add_argument("--period", type=float, default=50.0, metavar="MS",
+                   help="the sampling period in milliseconds (default 50, the paper's Δ): every step's controller "
+                        "time (query, planner step, tree update) is reported with its maximum, p99 and median, "
+                        "and the steps longer than the period as deadline misses")
     add_rules_argument(p)
     p.set_defaults(func=run)
 
@@ -85,6 +89,8 @@ def run(args) -> int:
     steps = args.steps if args.steps is not None else spec.run.get("steps", 200)
     if n < 1 or steps < 1 or seed < 0:
         raise InvalidArgument("--realizations and --steps must be at least 1, --seed at least 0")
+    if not args.period > 0 or args.period == float("inf"):
+        raise InvalidArgument(f"--period must be a positive number of milliseconds, not {args.period}")
     tag = spec.controller.get("rule_set")
     # another rule set's run goes to its own directory: the store refuses to mix them anyway
     out = Path(args.out_dir) if args.out_dir else Path("reports") / (
@@ -122,15 +128,17 @@ def _run_locked(args, spec, store, done, n, seed, steps, out) -> int:
     avoid = list(explored)
     stop_when = spec.run.get("stop_when")
     summary_runs = []
+    summary_timings = []
     records = []
     for i in tqdm(range(n), desc=f"run {spec.name}", unit="run", disable=None, file=sys.stderr):
         if i in done:  # finished by an earlier, interrupted run
             rec = done[i]
         else:
             rec = realization(ab, ctl, spec.x0, steps, seed + i, stop_when, spec.run.get("nominal_input"),
-                              spec.run.get("disturbance", "uniform"))
+                              spec.run.get("disturbance", "uniform"), period_ms=args.period)
             rec["visited"] = regions_visited(ab, rec, avoid)
             store.append({"index": i, "realization": i, **rec})
+        summary_timings.append(rec.get("timings"))
         summary_runs.append({k: rec[k] for k in ("seed", "stop", "steps", "reached", "visited", "deviations")}
                             | {"events": [{k: e[k] for k in e if k != "task"} for e in rec["events"]]})
         if i < 100:  # the figures draw at most 100 realizations (the paper's Fig. 10)
@@ -157,6 +165,7 @@ def _run_locked(args, spec, store, done, n, seed, steps, out) -> int:
         "task_sequence_realization0": task_sequence,
         "events_realization0": first["events"], "deviations_realization0": first["deviations"],
         "sensed_first": {}, "notes": spec.notes,
+        "timings": _latency(summary_timings, args.period),
     }
     for r in explored:
         pts = [e["state"] for s in summary_runs for e in s["events"] if e["kind"] == "sensed" and e["region"] == r]
@@ -180,6 +189,21 @@ def _run_locked(args, spec, store, done, n, seed, steps, out) -> int:
         return 0
     print(format_run_summary(summary, out, figures=not args.no_figures))
     return 0
+
+
+def _latency(timings: list, period_ms: float) -> dict:
+    """The worst case over every timed step of the realizations (a realization resumed
+    from an earlier run keeps the timings it was measured with, if any), and realization
+    0's own: the first, which builds what the others find cached."""
+    from ..harness.casestudy import LATENCY_PARTS, latency_record
+
+    per = [[{k: t[f"{k}_ms"][j] / 1e3 for k in LATENCY_PARTS} for j in range(len(t["step_ms"]))] if t else None
+           for t in timings]
+    out = {"latency": latency_record([s for p in per if p for s in p], period_ms),
+           "not_timed": sum(1 for p in per if p is None)}
+    if per and per[0] is not None:
+        out["latency_realization0"] = latency_record(per[0], period_ms)
+    return out
 
 
 def _region_descriptions(source: str) -> dict[str, str]:
@@ -211,6 +235,14 @@ def format_run_summary(summary: dict, out: Path, figures: bool = True) -> str:
         v = summary["verification"]
         lines.append(f"  verified on the abstraction: {'certified' if v['certified'] else 'NOT certified'} "
                      f"({v['formula']}, {v['seconds']} s)")
+    lat = (summary.get("timings") or {}).get("latency")
+    if lat and lat["steps"]:
+        parts = ", ".join(f"{k} {lat[k]['max_ms']:.3g}/{lat[k]['p99_ms']:.3g}/{lat[k]['median_ms']:.3g}"
+                          for k in ("query", "planner", "tree", "step"))
+        lines.append(f"  step latency in ms, max/p99/median over {lat['steps']} steps: {parts}; "
+                     f"{lat['deadline_misses']} deadline miss{'es' if lat['deadline_misses'] != 1 else ''} "
+                     f"of the {lat['period_ms']:g} ms period" + (f" ({summary['timings']['not_timed']} resumed "
+                     f"realization(s) not timed)" if summary["timings"].get("not_timed") else ""))
     lines.append(f"  written {out}/ (summary.json, runs.jsonl{', figures' if figures else ''})")
     return "\n".join(lines)
 

@@ -22,6 +22,11 @@ def register(sub) -> None:
     p.add_argument("--rounds", type=int, help="scots: interleaved rounds (default 3)")
     p.add_argument("--no-symmetry", action="store_true", default=None,
                    help="scots: tltcheck without its model's translation invariance (record scots-no-symmetry.json)")
+    p.add_argument("--period", type=float, metavar="MS",
+                   help="adaptive-update: the sampling period the closed loop's steps are held to, in "
+                        "milliseconds (default 50)")
+    p.add_argument("--cells", help="adaptive-update: the points of the series, from small, 1e5, 3e5, 1e6 "
+                                   "(default: all; --quick: small)")
     p.add_argument("--json", action="store_true", help="print the figures (or the list) as JSON")
     p.add_argument("--against", metavar="RECORD",
                    help="a committed record of the same benchmark: exit 1 if a ratio it guards fell below half "
@@ -44,7 +49,8 @@ def run(args) -> int:
         raise InvalidArgument(f"unknown benchmark {args.name!r} (see tltcheck bench --list)")
     committed = _committed(args.against, args.name) if args.against else None
     record = run_benchmark(args.name, args.out_dir, quick=args.quick, scots_bin=args.scots_bin, rounds=args.rounds,
-                           scots_src=args.scots_src, refine=args.refine, no_symmetry=args.no_symmetry)
+                           scots_src=args.scots_src, refine=args.refine, no_symmetry=args.no_symmetry,
+                           period=args.period, cells=args.cells)
     if args.json:
         print(json.dumps(record["figures"]))
         return _check(record, committed, args.against) if committed is not None else 0

@@ -38,7 +38,7 @@ from ..tlt.planner import Event, Exploration, Planner, PlanState, sensing_masks
 from ..tlt.tree import state_formula_mask
 
 __all__ = ["verify", "AdaptiveSpec", "load_adaptive", "load_adaptive_data", "resolve_adaptive", "ADAPTIVE_FORMAT",
-           "ADAPTIVE_DIR", "nearest_input", "realization", "regions_visited"]
+           "ADAPTIVE_DIR", "nearest_input", "realization", "regions_visited", "latency_record", "LATENCY_PARTS"]
 
 
 def verify(controller: AdaptiveController, formula: str | spot.formula | None = None, starts=None, **kw):
@@ -346,7 +346,7 @@ def nearest_input(points: np.ndarray, nominal: Sequence[float]):
 
 def realization(ab, ctl: AdaptiveController, x0: Sequence[float], steps: int, seed: int,
                 stop_when: str | None = None, nominal_input: Sequence[float] | None = None,
-                disturbance: str = "uniform") -> dict:
+                disturbance: str = "uniform", period_ms: float | None = None) -> dict:
     """One concrete closed-loop run with its tasks and events, as a JSON-ready record.
 
     The disturbance is sampled in ``W`` (seeded); the input is the offered one
@@ -356,7 +356,9 @@ def realization(ab, ctl: AdaptiveController, x0: Sequence[float], steps: int, se
     ``events`` lists every planner change with the step and the concrete
     state at which it happened, and ``deviations`` the first step at or
     after each sensing event whose applied input differs from the nominal
-    one (where the manoeuvre starts).
+    one (where the manoeuvre starts). With ``period_ms``, ``timings`` holds each
+    step's controller time (``query_ms``, ``planner_ms``, ``tree_ms``, ``step_ms``)
+    and their worst case against the period (``latency``: :func:`latency_record`).
     """
     from ..abstraction.transitions import polarize
     from ..abstraction.simulation import simulate
@@ -366,7 +368,8 @@ def realization(ab, ctl: AdaptiveController, x0: Sequence[float], steps: int, se
         mask = state_formula_mask(ab.system, spot.negative_normal_form(polarize(stop_when, list(ab.regions))))
         until = lambda c: bool(mask[c])  # noqa: E731
     selection = nearest_input(ab.inputs.points, nominal_input) if nominal_input is not None else "random"
-    run = simulate(ab, ctl, x0, steps=steps, seed=seed, selection=selection, disturbance=disturbance, until=until)
+    run = simulate(ab, ctl, x0, steps=steps, seed=seed, selection=selection, disturbance=disturbance, until=until,
+                   record_timing=period_ms is not None)
     mem = ctl.trace(run.cells, run.inputs)
     # the synthesised control set U(x_k) before any selection (the paper's Fig. 9 draws it)
     synthesised = [np.flatnonzero(ctl.control_set(run.cells[k], mem[k])).tolist() for k in range(len(run.control_sets))]
@@ -390,13 +393,55 @@ def realization(ab, ctl: AdaptiveController, x0: Sequence[float], steps: int, se
             deviations.append({"after": e["region"], "step": k, "state": None if k is None else run.states[k],
                                "input": None if k is None else run.input_values[k]})
     reached = bool(until(run.cells[-1])) if until is not None else None
+    steps = [{**t, "step": t["query"] + t["update"]} for t in run.timings]
     return {
         "seed": seed, "stop": run.stop, "steps": len(run.inputs), "reached": reached,
         "states": run.states, "cells": run.cells, "inputs": run.inputs, "input_values": run.input_values,
         "control_sets": run.control_sets, "synthesised_control_sets": synthesised, "disturbances": run.disturbances,
         "tasks": [canonical_text(m.task) for m in mem], "known": [sorted(m.known) for m in mem],
         "events": events, "deviations": deviations, "abstraction_violations": run.abstraction_violations,
+        # one measured field (records.MEASURED_FIELDS: what differs between runs of the same job)
+        **({"timings": {**{f"{k}_ms": [round(t.get(k, 0.0) * 1e3, 4) for t in steps] for k in LATENCY_PARTS},
+                        "latency": latency_record(steps, period_ms)}} if period_ms is not None else {}),
     }
+
+
+#: The parts of a closed-loop step that are timed: the control query, the planner step
+#: and the tree update (the two halves of the controller's update), and the whole step.
+LATENCY_PARTS = ("query", "planner", "tree", "step")
+
+
+def latency_record(timings: Sequence[Mapping[str, float]], period_ms: float = 50.0) -> dict:
+    """The worst case of a closed loop's step times against the sampling period.
+
+    ``timings`` are :attr:`~tltcheck.abstraction.simulation.Run.timings` (seconds per
+    step: ``query``, ``update`` and, for an adaptive controller, its ``planner`` and
+    ``tree`` parts; or the whole ``step``). A step is the query plus the update, what must fit in one period;
+    a *deadline miss* is a step longer than ``period_ms``. Every part gets its maximum,
+    99th percentile and median (in ms): the maximum is the figure the period bounds.
+
+    Examples
+    --------
+    >>> r = latency_record([{"query": 0.001, "update": 0.002, "planner": 0.001, "tree": 0.001},
+    ...                     {"query": 0.06, "update": 0.0, "planner": 0.0, "tree": 0.0}], period_ms=50)
+    >>> r["step"]["max_ms"], r["deadline_misses"], r["worst_step"], r["steps"]
+    (60.0, 1, 1, 2)
+    """
+    period_ms = float(period_ms)
+    if not period_ms > 0:
+        raise InvalidArgument(f"the period must be a positive number of milliseconds, not {period_ms!r}")
+    per = {k: np.asarray([float(t.get(k, 0.0)) for t in timings]) * 1e3 for k in ("query", "planner", "tree")}
+    per["step"] = np.asarray([float(t["step"]) if "step" in t else float(t.get("query", 0.0)) + float(t.get("update", 0.0))
+                              for t in timings]) * 1e3
+    out: dict[str, Any] = {"period_ms": period_ms, "steps": len(timings)}
+    for k in LATENCY_PARTS:
+        a = per[k]
+        out[k] = ({"max_ms": round(float(a.max()), 4), "p99_ms": round(float(np.quantile(a, 0.99)), 4),
+                   "median_ms": round(float(np.median(a)), 4)} if len(a) else
+                  {"max_ms": None, "p99_ms": None, "median_ms": None})
+    out["deadline_misses"] = int(np.count_nonzero(per["step"] > period_ms))
+    out["worst_step"] = int(np.argmax(per["step"])) if len(timings) else None
+    return out
 
 
 def regions_visited(ab, record: Mapping, regions: Iterable[str]) -> dict[str, bool]:

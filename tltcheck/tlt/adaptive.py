@@ -101,13 +101,21 @@ class AdaptiveController:
         self._upd: dict[tuple, PlanState] = {}
         #: per environment: how many subtrees were taken over, and seconds to derive it
         self.env_stats: dict[frozenset, dict] = {}
+        #: the last :meth:`update`'s seconds: the planner step (progress, sense, operate) and
+        #: the tree update (derive the environment's builder, build the new task's tree);
+        #: zero for an update answered from the cache
+        self.last_update_seconds: dict[str, float] = {"planner": 0.0, "tree": 0.0}
         hidden = self.planner.exploration.hidden_props(frozenset())
         unknown = hidden - set(system.ap)
         if unknown:
             raise InvalidArgument(f"explored propositions not in the system: {sorted(unknown)}")
-        # derived transition arrays (reverse CSR, pair index) are computed once on the
-        # true system and shared by every environment's system (CTS.with_labels)
-        system.reverse  # noqa: B018
+        # derived transition arrays (the fixpoints' predecessor index, the admissible pairs)
+        # are computed once on the true system and shared by every environment's system
+        # (CTS.with_labels). The push index, not the full reverse CSR: on a grid abstraction
+        # the two are distinct arrays of a transition each, and no fixpoint of these trees
+        # reads the full one (its target never holds the outside state)
+        system.push_reverse  # noqa: B018
+        system.pair_nonempty  # noqa: B018
         self._root_env = self.env(frozenset(system.ap) - hidden, None)
 
     # --------------------------------------------------------- environments
@@ -157,7 +165,9 @@ class AdaptiveController:
         m = self.planner.initial(self.system, self.formula, int(x0))
         ctl = self.env(m.known, self._root_env_known())
         # the commit rule needs the tree; it is a no-op without rules
-        return m._replace(task=ctl.apply_rules(m.task, int(x0)))
+        m = m._replace(task=ctl.apply_rules(m.task, int(x0)))
+        ctl.builder.node(m.task)  # the tree now, not in the first control query (issue 26)
+        return m
 
     def _root_env_known(self) -> frozenset:
         return frozenset(self.system.ap) - self.planner.exploration.hidden_props(frozenset())
@@ -178,16 +188,24 @@ class AdaptiveController:
         if got is None:
             got = self._update(m, int(x), int(x_next))
             self._upd[key] = got
+        else:
+            self.last_update_seconds = {"planner": 0.0, "tree": 0.0}
         return got
 
     def _update(self, m: PlanState, x: int, x_next: int) -> PlanState:
+        t0 = time.perf_counter()
         ctl = self._ctl(m)
         letter = ctl.system.label_of(int(x))  # the label in the known environment
         # a rule set with its own update (the sound rules' committed progression) progresses the task
         progressed = ctl.rule_set.next_task(ctl, m.task, int(x), 0, int(x_next)) if ctl.rule_set.own_update else None
         nxt = self.planner.step(self.system, m, int(x), int(x_next), letter, progressed=progressed)
+        t1 = time.perf_counter()
         ctl2 = self.env(nxt.known, m.known)
-        return nxt._replace(task=ctl2.apply_rules(nxt.task, int(x_next)))
+        nxt = nxt._replace(task=ctl2.apply_rules(nxt.task, int(x_next)))
+        # the new task's tree belongs to the update, not to the next control query (issue 26)
+        ctl2.builder.node(nxt.task)
+        self.last_update_seconds = {"planner": t1 - t0, "tree": time.perf_counter() - t1}
+        return nxt
 
     # ----------------------------------------------------------------- bulk
     def offered_mask(self, m: PlanState) -> np.ndarray:

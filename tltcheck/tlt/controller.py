@@ -424,11 +424,13 @@ class TreeController:
         left, right = n.children
         if right.set[x]:
             return self.input_costs(right, x)
-        lo, hi, inputs = s.edges_of_state(x)
-        lay = n.reach.layer[s.succ[lo:hi]].astype(np.int64)
+        # from the relation's boxes on a grid abstraction: the first query must not build
+        # the forward CSR (seconds and gigabytes at 10^6 cells, issue 26)
+        inputs, succ = s.state_successors(x)
+        lay = n.reach.layer[succ].astype(np.int64)
         lay[lay < 0] = _INF
         out = np.full(m, _INF, dtype=np.int64)
-        if hi > lo:
+        if len(succ):
             out[inputs] = 0
             np.maximum.at(out, inputs, lay)
         return out
