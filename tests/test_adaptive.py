@@ -6,12 +6,13 @@ import json
 import numpy as np
 import pytest
 import spot
-from hypothesis import given, settings, strategies as st
+from hypothesis import HealthCheck, given, settings, strategies as st
 
 from conftest import examples
 
 import brute
 from brute import masks, systems
+from test_relation import explicit, grid_relations, naive_lists
 from test_tree import FORMULAS
 from tltcheck.harness.casestudy import load_adaptive, realization, regions_visited, verify
 from tltcheck.tlt.adaptive import AdaptiveController
@@ -34,6 +35,37 @@ def test_rci_below_live_is_definition_7(data):
     got = rci_below_invariant(s, z, good_pairs(s, z), om)
     assert got.tolist() == brute.rci(s, om & z).tolist()
     assert got.tolist() == rci(s, om).tolist()  # RCI(Ω) ⊆ Live already
+
+
+@pytest.fixture(params=[1.0, 0.0], ids=["boxes", "index"])
+def hitting_fraction(request, monkeypatch):
+    """The removal worklist reads the predecessors from the boxes (every region
+    qualifies) or from the push index (none does)."""
+    from tltcheck.abstraction.relation import GridRelation
+
+    monkeypatch.setattr(GridRelation, "HITTING_FRACTION", request.param)
+    return request.param
+
+
+@settings(max_examples=examples(150), deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_rci_below_live_on_the_boxes_is_definition_7(data, hitting_fraction):
+    """On a relation-backed system (a grid abstraction's storage) the removal reads the
+    pairs hit by the removed states from the boxes (issue 26): Definition 7 on the
+    explicit lists, and the shared table of Live's good pairs is left as it was."""
+    from tltcheck.system import CTS
+
+    rel = data.draw(grid_relations())
+    s = CTS.from_relation(rel, np.zeros((rel.n_states, 0), dtype=bool), ())
+    ref = explicit(rel, naive_lists(rel))
+    om = data.draw(masks(s.n_states))
+    z = live(s)
+    good = good_pairs(s, z)
+    kept = good.copy()
+    got = rci_below_invariant(s, z, good, om)
+    assert got.tolist() == brute.rci(ref, om & z).tolist()
+    assert good.tolist() == kept.tolist()
+    assert not rel.materialised
 
 
 @given(systems(ap=AP[:2]), st.sampled_from(FORMULAS))
@@ -101,6 +133,70 @@ def test_incremental_update_equals_rebuild_after_every_planner_step(data):
         m = ctl.update(m, x, 0, y)
         _fresh_equal(ctl, m, None)
         x = y
+
+
+@st.composite
+def grid_scenes(draw):
+    """A small grid abstraction of a 2-d single integrator (random grid, inputs and
+    disturbance) with a target region and two obstacles at random boxes, each sensed
+    within a random range."""
+    from tltcheck.abstraction.dynamics import get_model
+    from tltcheck.abstraction.transitions import Abstraction, Grid, InputSet, Region
+
+    w, h = draw(st.integers(2, 7)), draw(st.integers(1, 5))
+    ux, uy = draw(st.sampled_from([0.5, 1.0, 2.0])), draw(st.sampled_from([0.5, 1.0]))
+    dist = draw(st.sampled_from([0.0, 0.1, 0.3]))
+
+    def box():
+        x0, y0 = draw(st.integers(0, w - 1)), draw(st.integers(0, h - 1))
+        return [x0, x0 + draw(st.integers(1, w - x0)), y0, y0 + draw(st.integers(1, h - y0))]
+
+    regions = {"a": Region.boxes([box()]), "b": Region.boxes([[0, w, 0, h]]),
+               "o1": Region.boxes([box()]), "o2": Region.boxes([box()])}
+    ab = Abstraction.build(get_model("single_integrator", dim=2, tau=1.0), Grid.from_bounds([0, 0], [w, h], [1, 1]),
+                           InputSet.from_grid([-ux, -uy], [ux, uy], [ux, uy]), ([-dist] * 2, [dist] * 2),
+                           regions=regions, progress=False)
+    return ab, {r: draw(st.sampled_from([0.0, 1.0, 2.5])) for r in ("o1", "o2")}
+
+
+@given(st.data())
+@settings(max_examples=examples(60), deadline=None)
+def test_incremental_update_on_random_grids_with_random_obstacles(data):
+    """Issue 26: the updates after sensing an obstacle read the grid abstraction's boxes
+    (the removal worklist of G !o from the cells around the obstacle); the tree after every
+    planner step equals the tree rebuilt from scratch on the same labels, with the
+    paper's conjunct and with strengthened untils, on random grids and obstacles."""
+    from tltcheck.abstraction.relation import GridRelation
+    from tltcheck.abstraction.transitions import polarize, region_props
+    from tltcheck.tlt.planner import sensing_masks
+
+    ab, ranges = data.draw(grid_scenes(), label="scene")
+    f = data.draw(st.sampled_from(["F a", "b U a", "G F a", "F a & G b", "X (b U a)", "G b", "F G a"]), label="formula")
+    sensed = {r: sensing_masks(ab, {r: ab.regions[r]}, ranges[r])[r] for r in ("o1", "o2")}
+    strengthen = data.draw(st.booleans(), label="strengthen")
+    until = data.draw(st.sampled_from(["set", "layered"]), label="until")
+    frac = data.draw(st.sampled_from([1.0, 0.0]), label="hitting fraction")
+    old = GridRelation.HITTING_FRACTION
+    GridRelation.HITTING_FRACTION = frac  # the boxes, or the push index
+    try:
+        names = list(ab.regions)
+        expl = Exploration(sensed, {r: region_props(r) for r in ("o1", "o2")},
+                           {r: polarize(f"G !{r}", names) for r in ("o1", "o2")}, strengthen=strengthen)
+        ctl = AdaptiveController(ab.system, polarize(f, names), Planner(expl), until=until)
+        s = ab.system
+        x = data.draw(st.integers(0, ab.n_cells - 1), label="x0")
+        m = ctl.initial_memory(x)
+        _fresh_equal(ctl, m, None)
+        for _ in range(8):
+            succ = [int(y) for u in range(s.n_inputs) for y in s.post(x, u) if y < ab.n_cells]
+            if not succ:
+                break
+            y = data.draw(st.sampled_from(succ))
+            m = ctl.update(m, x, 0, y)
+            _fresh_equal(ctl, m, None)
+            x = y
+    finally:
+        GridRelation.HITTING_FRACTION = old
 
 
 def test_unknown_regions_read_false_until_sensed():

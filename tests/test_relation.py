@@ -220,3 +220,26 @@ def test_the_successors_of_one_state_are_its_lists(rel, data):
             assert succ.tolist() == want and inputs.tolist() == want_in and succ.dtype == np.int32
         assert [a.tolist() for a in ref.state_successors(x)] == [want_in, want]
     assert not rel.materialised
+
+
+@settings(max_examples=examples(200), deadline=None, suppress_health_check=FIXTURE_OK)
+@given(rel=grid_relations(), data=st.data())
+def test_pairs_hitting_a_region_are_its_predecessors(rel, data, monkeypatch_fraction):
+    """The pairs with a successor in a set of states (issue 26's removal worklist), from the
+    boxes: exactly those whose list meets the set, increasing; the outside state's
+    predecessors are the pairs that may leave. Declining (None) only above the fraction."""
+    lists = naive_lists(rel)
+    states = data.draw(st.lists(st.integers(0, rel.n_states - 1), max_size=6))
+    got = rel.pairs_hitting(np.array(states, dtype=np.int64))
+    want = [p for p, ys in enumerate(lists) if set(ys) & set(states)]
+    if monkeypatch_fraction == 1.0:
+        assert got is not None
+    if got is not None:
+        assert got.tolist() == want
+    assert not rel.materialised
+
+
+@pytest.fixture(params=[1.0, 0.3])
+def monkeypatch_fraction(request, monkeypatch):
+    monkeypatch.setattr(GridRelation, "HITTING_FRACTION", request.param)
+    return request.param

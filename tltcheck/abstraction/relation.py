@@ -335,6 +335,133 @@ class GridRelation:
             got = self._bounding_cache[top] = (grids, offs)
         return got
 
+    # ------------------------------------------------------------ predecessors of a region
+    @cached_property
+    def box_reach(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(below, above)`` per dimension: every pair's box lies within
+        ``[x_k - below_k, x_k + above_k]`` of its cell ``x`` (over the non-empty boxes;
+        computed once, over every pair, and kept: two small vectors)."""
+        below = np.full(self.dim, np.iinfo(np.int64).min, dtype=np.int64)
+        above = np.full(self.dim, np.iinfo(np.int64).min, dtype=np.int64)
+        P = self.n_cells * self.n_inputs
+        for a in range(0, P, CHUNK_PAIRS):
+            b = min(P, a + CHUNK_PAIRS)
+            sizes = self.sizes[a:b].astype(np.int64)
+            nz = np.flatnonzero(_prod_cols(sizes))
+            if not len(nz):
+                continue
+            cells = (a + nz) // self.n_inputs
+            first = self.first[a:b][nz].astype(np.int64)
+            for k in range(self.dim):
+                xk = (cells // self.strides[k]) % self.shape[k]
+                below[k] = max(below[k], int((xk - first[:, k]).max()))
+                above[k] = max(above[k], int((first[:, k] + sizes[nz, k] - 1 - xk).max()))
+        return below, above
+
+    #: :meth:`pairs_hitting` declines (returns None) when the cells whose boxes can reach
+    #: the region are more than this fraction of the grid: the caller's predecessor index is then as good.
+    HITTING_FRACTION = 0.25
+
+    def pairs_hitting(self, states: np.ndarray) -> np.ndarray | None:
+        """The pairs with a successor in ``states`` (state indices), increasing: from the
+        boxes, in work proportional to the region's neighbourhood, not to the in-degree of
+        its states (a grid abstraction's cell has hundreds of predecessor pairs, and most
+        of them are listed under many cells of the region).
+
+        Only the cells within :attr:`box_reach` of the region's bounding box can have a
+        box meeting it; each of their boxes is counted against the region's summed-area
+        table over that bounding box. ``None`` when those cells are more than
+        :attr:`HITTING_FRACTION` of the grid (the caller then reads its predecessor index).
+
+        Examples
+        --------
+        >>> rel = GridRelation((4,), 1, first=np.array([[0], [0], [1], [3]]), sizes=np.array([[2], [3], [3], [1]]),
+        ...                    leaves=np.array([False, False, False, True]))
+        >>> rel.HITTING_FRACTION = 1.0
+        >>> rel.pairs_hitting(np.array([3])).tolist(), rel.pairs_hitting(np.array([0, 4])).tolist()
+        ([2, 3], [0, 1, 3])
+        """
+        states = np.asarray(states, dtype=np.int64).reshape(-1)
+        m, d = self.n_inputs, self.dim
+        cells = states[states < self.n_cells]
+        parts = []
+        if len(cells):
+            below, above = self.box_reach
+            if below[0] == np.iinfo(np.int64).min:  # no pair has a cell successor
+                cells = cells[:0]
+        if len(cells):
+            idx = [(cells // self.strides[k]) % self.shape[k] for k in range(d)]
+            lo = np.array([int(v.min()) for v in idx], dtype=np.int64)
+            hi = np.array([int(v.max()) for v in idx], dtype=np.int64)
+            shape = np.asarray(self.shape, dtype=np.int64)
+            src_lo = np.maximum(lo - above, 0)
+            src_hi = np.minimum(hi + below, shape - 1)
+            if np.any(src_hi < src_lo):
+                src_count = 0
+            else:
+                src_count = int(np.prod(src_hi - src_lo + 1))
+            if src_count > self.HITTING_FRACTION * self.n_cells:
+                return None
+            if src_count:
+                # the candidate source cells: a sub-box of the grid, in C order; their pairs
+                src = np.zeros(1, dtype=np.int64)
+                for k in range(d):
+                    src = (src[:, None] + np.arange(src_lo[k], src_hi[k] + 1, dtype=np.int64)[None, :]
+                           * self.strides[k]).ravel()
+                pairs = (src[:, None] * m + np.arange(m, dtype=np.int64)[None, :]).ravel()
+                # each box clipped to the region's bounding box, in its coordinates, column by column
+                # (32 bits: every coordinate is below the grid's shape); an empty clip: no hit
+                a, b = [], []
+                ok = np.ones(len(pairs), dtype=bool)
+                for k in range(d):
+                    f = self.first[pairs, k].astype(np.int32)
+                    last = f + self.sizes[pairs, k].astype(np.int32) - 1  # an empty box: last < first
+                    ak = np.maximum(f, np.int32(lo[k])) - np.int32(lo[k])
+                    bk = np.minimum(last, np.int32(hi[k])) - np.int32(lo[k])
+                    ok &= bk >= ak
+                    a.append(ak)
+                    b.append(bk)
+                if len(np.unique(cells)) == int(np.prod(hi - lo + 1)):
+                    parts.append(pairs[ok])  # the region fills its bounding box: meeting it is a hit
+                else:
+                    parts.append(self._hits_in_box(pairs, ok, a, b, idx, lo, hi))
+        if np.any(states == self.outside):
+            parts.append(np.flatnonzero(self.leaves).astype(np.int64))
+        if not parts:
+            return np.zeros(0, dtype=np.int64)
+        return np.unique(np.concatenate(parts)) if len(parts) > 1 else parts[0]
+
+    def _hits_in_box(self, pairs, ok, a, b, idx, lo, hi) -> np.ndarray:
+        """The pairs of ``pairs[ok]`` whose clipped box ``[a, b]`` holds a cell of the region
+        (cells ``idx`` per dimension, bounding box ``[lo, hi]``), by inclusion–exclusion on
+        the region's summed-area table over its bounding box."""
+        d = self.dim
+        ext = tuple(int(v) + 1 for v in hi - lo + 1)  # one more row/column of zeros
+        table = np.zeros(ext, dtype=np.int32)
+        table[tuple(idx[k] - lo[k] + 1 for k in range(d))] = 1
+        for k in range(d):
+            np.cumsum(table, axis=k, out=table)
+        table = table.ravel()
+        ext_strides = _strides(ext)
+        a = [v[ok].astype(np.int64) for v in a]
+        b = [v[ok].astype(np.int64) for v in b]
+        pairs = pairs[ok]
+        hits = np.zeros(len(pairs), dtype=np.int64)
+        for corner in range(1 << d):  # inclusion-exclusion over the 2**d corners
+            flat = np.zeros(len(pairs), dtype=np.int64)
+            lower = 0
+            for k in range(d):
+                if corner >> k & 1:
+                    flat += (b[k] + 1) * ext_strides[k]
+                else:
+                    flat += a[k] * ext_strides[k]
+                    lower += 1
+            if lower % 2:
+                hits -= table[flat]
+            else:
+                hits += table[flat]
+        return pairs[hits > 0]
+
     # ------------------------------------------------------------ forward CSR
     def forward(self, chunk_transitions: int = CHUNK_TRANSITIONS, chunk_pairs: int = CHUNK_PAIRS
                 ) -> tuple[np.ndarray, np.ndarray]:

@@ -404,7 +404,8 @@ def rci_below_invariant(system: CTS, inv: np.ndarray, good_inv: np.ndarray, omeg
     inv : bool mask
         ``Z``; must be controlled invariant (``Z ⊆ Pre(Z)``), e.g. ``Live``.
     good_inv : bool mask over pairs
-        ``good_pairs(system, Z)``, computed once and shared (not modified).
+        ``good_pairs(system, Z)``, computed once and shared: changed during the call
+        and restored before it returns.
     omega : bool mask
 
     Returns
@@ -418,7 +419,10 @@ def rci_below_invariant(system: CTS, inv: np.ndarray, good_inv: np.ndarray, omeg
     greatest-fixpoint iteration ``Y ↦ Ω ∩ Pre(Y)`` started at ``Z`` (an
     upper bound, since ``Z ⊆ Pre(Z)``) converges to it. The counters are
     those of :func:`~tltcheck.tlt.operators.rci`, initialised from ``Z``'s
-    table; only the reverse transitions of removed states are read.
+    table; only the predecessor pairs of removed states are read (on a grid
+    abstraction from the boxes, :meth:`~tltcheck.abstraction.relation.GridRelation.pairs_hitting`:
+    the cells around the removed ones, not their in-degree), so the work
+    follows the region removed, not the system (docs/adaptive.md, issue 26).
 
     Examples
     --------
@@ -433,26 +437,45 @@ def rci_below_invariant(system: CTS, inv: np.ndarray, good_inv: np.ndarray, omeg
     frontier = np.flatnonzero(inv & ~omega)
     if len(frontier) == 0:
         return inset
-    # Z holds no sink (it has no admissible input), so no pair into it is good:
-    # the push index, which may list those pairs under the sink only, suffices
-    rindptr, rpair = system.push_reverse
-    good = good_inv.copy()
-    pair_scratch = np.empty(system.n_pairs, dtype=np.int64)
-    state_scratch = np.empty(n, dtype=np.int64)
-    while len(frontier):
-        pairs = _gather(rindptr, rpair, frontier)
-        pairs = _unique(pairs[good[pairs]], pair_scratch)
-        good[pairs] = False
-        states = pairs // m
-        states = states[inset[states]]
-        if len(states) == 0:
-            break
-        st = _unique(states, state_scratch)
-        # a state leaves when none of its inputs stays good: only the touched ones are looked at
-        alive = good.reshape(n, m)[st].any(axis=1)
-        frontier = st[~alive]
-        inset[frontier] = False
+    # good_inv is shared: the pairs this removal turns bad are put back at the end (an
+    # undo log, not a copy: the work stays proportional to the states removed)
+    good = good_inv
+    undo: list[np.ndarray] = []
+    try:
+        while len(frontier):
+            pairs = _pairs_into(system, frontier)
+            pairs = pairs[good[pairs]]
+            good[pairs] = False
+            undo.append(pairs)
+            states = np.unique(pairs // m)  # a sort: proportional to the pairs touched
+            states = states[inset[states]]
+            if len(states) == 0:
+                break
+            # a state leaves when none of its inputs stays good: only the touched ones are looked at
+            alive = good.reshape(n, m)[states].any(axis=1)
+            frontier = states[~alive]
+            inset[frontier] = False
+    finally:
+        for pairs in undo:
+            good[pairs] = True
     return inset
+
+
+def _pairs_into(system: CTS, states: np.ndarray) -> np.ndarray:
+    """The distinct pairs with a successor among ``states`` that can be good for a
+    controlled invariant (one without the sink): from a grid abstraction's boxes where
+    the relation offers it (work bounded by the region's neighbourhood), else from the
+    push index.
+
+    Z holds no sink (it has no admissible input), so no pair into it is good: the push
+    index, which may list those pairs under the sink only, suffices."""
+    rel = system.relation
+    if rel is not None and callable(getattr(rel, "pairs_hitting", None)):
+        got = rel.pairs_hitting(states)
+        if got is not None:
+            return got
+    rindptr, rpair = system.push_reverse
+    return np.unique(_gather(rindptr, rpair, states))
 
 
 class IncrementalTreeBuilder(TreeBuilder):
@@ -472,6 +495,8 @@ class IncrementalTreeBuilder(TreeBuilder):
     def __init__(self, system: CTS, cut_to_live: bool = True, rules: "RuleSet | str | None" = None):
         super().__init__(system, cut_to_live, rules=rules)
         self._good_live = good_pairs(system, self.live)
+        if system.relation is not None and hasattr(system.relation, "box_reach"):
+            system.relation.box_reach  # noqa: B018 - with the tree, not in the first sensing step
 
     def relabel(self, system: CTS) -> "IncrementalTreeBuilder":
         out = super().relabel(system)
