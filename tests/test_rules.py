@@ -283,3 +283,74 @@ def test_the_consistency_fixpoint_prunes_what_every_node_allows():
     assert plan.holds.all() and not plan.claim.any()
     r = _judge(s, f, "sound")
     assert not r["W"].any() and not r["root"].any()
+
+
+# G over a temporal child (docs/rules.md, "recurrence"): the eventualities' layers inside the
+# invariant's own set, generalised Büchi conditions met in turn, and lazy invariants.
+DETOUR = _sys(5, 2, [(0, 0, 3), (0, 1, 1), (1, 0, 2), (2, 0, 0), (3, 0, 4), (4, 0, 4)], {"a": [2, 3], "b": [0, 4]})
+# 0 -u-> 3(a) -> 4 -> 4 is the short way to a, a dead end; 0 -v-> 1 -> 2(a) -> 0 the way round
+EITHER_WAY = _sys(3, 2, [(0, 0, 1), (0, 1, 2), (1, 0, 0), (2, 0, 0)], {"a": [1], "b": [2]})
+# from 0 one of a, b at a time: no input brings both nearer
+RND10 = CTS.from_dict({"format": "tltcheck.cts/1", "name": "rnd-10", "states": 7, "inputs": 3, "ap": ["a", "b"],
+                       "labels": {"a": [1, 4], "b": [2, 6]},
+                       "transitions": [[0, 0, [3]], [0, 1, [1, 2]], [0, 2, [5]], [1, 0, [5, 6]], [2, 0, [2]],
+                                       [2, 2, [0]], [3, 0, [1]], [3, 1, [1, 3]], [4, 0, [2]], [4, 1, [1, 4]],
+                                       [4, 2, [5]], [5, 0, [3, 5]], [5, 1, [4]], [6, 0, [2, 5]]]})
+# the whole corpus's rnd-10: G(F a & F b) is won everywhere, by visiting a and b in turn
+
+
+@pytest.mark.parametrize("formula, system, claimed", [
+    ("G F a", DETOUR, [0, 1, 2]),
+    ("G(b -> F a)", DETOUR, [0, 1, 2]),
+    ("G F a & G F b", EITHER_WAY, [0, 1, 2]),
+    ("G(F a & F b)", EITHER_WAY, [0, 1, 2]),
+    ("G F a & F b", EITHER_WAY, [0, 1, 2]),
+    ("G(F a & F b)", RND10, list(range(7))),
+], ids=["GFa-detour", "response-detour", "GFa&GFb", "G(Fa&Fb)", "GFa&Fb", "G(Fa&Fb)-rnd10"])
+def test_recurrence_is_claimed_where_it_can_be_met_again_and_again(formula, system, claimed):
+    r = _judge(system, formula, "sound")
+    assert np.flatnonzero(r["W"]).tolist() == claimed
+    assert np.array_equal(r["root"], r["W"]) and np.array_equal(r["certified"], r["root"])
+
+
+def test_a_disjunction_commits_to_a_child_whose_own_claim_holds_the_state():
+    """On this system ``GFb & FG!a`` holds at state 5 before the fixpoint but cannot be kept; the
+    other disjunct can. The disjunction must pick the one its task can keep."""
+    s = CTS.from_dict({"format": "tltcheck.cts/1", "name": "rnd-5", "states": 6, "inputs": 3, "ap": ["a", "b"],
+                       "labels": {"a": [1, 3, 4], "b": [0, 4]},
+                       "transitions": [[0, 0, [3]], [0, 1, [0, 1]], [0, 2, [0]], [1, 0, [1, 5]], [2, 0, [3]],
+                                       [2, 1, [4]], [2, 2, [1]], [3, 0, [0]], [3, 1, [5]], [3, 2, [5]],
+                                       [5, 0, [5]], [5, 1, [1]], [5, 2, [2, 3]]]})
+    r = _judge(s, "!(GFa <-> GFb)", "sound")
+    assert r["W"][5] and np.array_equal(r["root"], r["W"]) and np.array_equal(r["certified"], r["root"])
+
+
+RECURRENT = ["G(A)", "GF(A) & GF(B)", "G(A) & (B)", "G(F(A) & F(B) & (C))", "G((A) | F(B))", "G(A) | GF(B)",
+             "FG(A) | GF(B)", "G(A) & F(B) & F(C)", "GF(A) & FG(B)", "(GF(A)) U (B)", "G((A) -> F(B))",
+             "G(F(A) & ((B) | F(C)))", "G((C) & F(A)) & ((B) U (C))", "G((C) | F(A)) & F(B)"]
+
+
+@given(st.data())
+def test_sound_recurrent_shapes_root_inside_W_and_certified_equals_root(data):
+    """G over temporal formulas, the shapes the recurrence rules rewrite or relativise, on small systems."""
+    s = data.draw(systems(max_states=8, max_inputs=3, max_successors=3, ap=("a", "b", "c")))
+    parts = [str(data.draw(formulas(ap=("a", "b", "c"), max_size=5))) for _ in range(3)]
+    f = data.draw(st.sampled_from(RECURRENT))
+    for name, part in zip("ABC", parts):
+        f = f.replace(name, part)
+    r = _judge(s, f, "sound", selection=data.draw(st.sampled_from(["any", "time-optimal"])))
+    assert not (r["root"] & ~r["W"]).any(), f
+    assert np.array_equal(r["certified"], r["root"]), f
+
+
+@given(st.lists(formulas(ap=("a", "b", "c"), max_size=6), min_size=2, max_size=4), st.booleans())
+def test_the_recurrence_chain_is_an_equivalence(parts, with_state):
+    from tltcheck.tlt.sound import recurrence_chain
+
+    kids = [spot.formula.F(p) for p in parts] + ([spot.formula("a | !c")] if with_state else [])
+    f = spot.formula.G(spot.formula.And(kids))
+    g = recurrence_chain(f)
+    if len({str(k) for k in kids if k.kind() == spot.op_F}) >= 2 and f.kind() == spot.op_G:
+        assert g is not None
+    if g is not None:
+        assert spot.are_equivalent(f, g), (str(f), str(g))

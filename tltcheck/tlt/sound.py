@@ -21,8 +21,14 @@ needs (the argument, operator by operator, is in docs/rules.md):
    greatest fixpoint over the tasks, each step a ``Pre`` on the system.
    From a claimed state the controller is never stuck.
 
+4. **Recurrence.** ``G ψ`` over a temporal ``ψ`` is the greatest ``Y = RCI(ψ_Y ∩ Y)``
+   with ``ψ``'s until layers inside ``Y`` (a Büchi game's ``νY.μZ``); generalised
+   Büchi conditions are met in turn (:func:`recurrence_chain`), and an invariant
+   whose eventualities hold from the next step need not spawn them beside other
+   obligations (:func:`lazy_invariant`).
+
 The node sets themselves are built by the reachability operators (``Pre``,
-``R``, ``RCI``); the automaton and the game are never used.
+``R``, ``RCI``, fixpoints over them); the automaton and the game are never used.
 
 Examples
 --------
@@ -45,7 +51,7 @@ import spot
 
 from ..logic import canonical_text, to_tree_form
 from .monitor import Monitor
-from .operators import good_pairs, max_successor_layer, reach
+from .operators import good_pairs, max_successor_layer, pre, rci, reach
 from .paper import PaperRules, paper_approximation
 from .rules import RuleSet, register_rules
 
@@ -72,10 +78,18 @@ class SoundRules(RuleSet):
 
     # ------------------------------------------------------------------ tree
     def make_node(self, builder, f: spot.formula):
-        if f.kind() == spot.op_And:
+        k = f.kind()
+        if k == spot.op_And:
             n = _sequenced_node(self, builder, f)
+            if n is None:
+                n = _invariant_and(builder, f)
             if n is not None:
                 return n
+        elif k == spot.op_G and not f[0].is_boolean():
+            chained = recurrence_chain(f)
+            if chained is not None:
+                return builder.node(to_tree_form(chained))
+            return _recurrent_node(builder, f)
         return self._sets.make_node(builder, f)
 
     def approximation(self, node) -> str:
@@ -217,6 +231,138 @@ def _sequenced_node(rules, builder, f: spot.formula):
     return builder._new("until", f, r.mask.copy(), [left, right], r)
 
 
+def recurrence_chain(f: spot.formula) -> spot.formula | None:
+    """``G(s & F φ_1 & … & F φ_k)`` (state ``s``, ``k ≥ 2``, in canonical order) as
+    ``G(s & F(φ_1 & F(φ_2 & … F φ_k)))``, an LTL equivalence (``GF φ_1 & GF φ_2 ≡ GF(φ_1 & F φ_2)``):
+    one eventuality at a time, met in turn (a generalised Büchi game's counter, as the
+    formula's own subformulas); ``None`` for any other shape.
+
+    Examples
+    --------
+    >>> str(recurrence_chain(spot.formula("G(F a & F b)")))
+    'GF(a & Fb)'
+    >>> str(recurrence_chain(spot.formula("G(c & F a & F b & F d)")))
+    'G(c & F(a & F(b & Fd)))'
+    >>> recurrence_chain(spot.formula("G(F a & (b | F c))")) is None
+    True
+    """
+    if f.kind() != spot.op_G:
+        return None
+    kids = list(f[0]) if f[0].kind() == spot.op_And else [f[0]]
+    fs = sorted((g for g in kids if g.kind() == spot.op_F), key=canonical_text)
+    state = [g for g in kids if g.is_boolean()]
+    if len(fs) < 2 or len(fs) + len(state) != len(kids):
+        return None
+    chain = fs[-1]
+    for g in reversed(fs[:-1]):
+        chain = spot.formula.F(spot.formula.And([g[0], chain]))
+    return spot.formula.G(spot.formula.And(state + [chain]))
+
+
+def lazy_invariant(f: spot.formula) -> bool:
+    """``G ψ`` with ``ψ`` a conjunction of state formulas and at least one ``F``: then
+    ``s & X G ψ`` implies ``G ψ`` (an eventuality holds now if it holds from the next step on), so
+    beside other obligations the invariant need not spawn its eventualities (docs/rules.md).
+
+    >>> [lazy_invariant(spot.formula(g)) for g in ("GFa", "G(b & F(a & Fc))", "G(!a | Fb)", "Gb")]
+    [True, True, False, False]
+    """
+    if f.kind() != spot.op_G or f[0].is_boolean():
+        return False
+    kids = list(f[0]) if f[0].kind() == spot.op_And else [f[0]]
+    return all(g.is_boolean() or g.kind() == spot.op_F for g in kids)
+
+
+def _relativized(builder, n, inv: np.ndarray, key: spot.formula):
+    """The subtree ``n`` with every until's layers computed inside ``inv`` (the set of the
+    invariant ``key = G ψ`` the subtree lives under): ``R(Y_p ∩ inv, Y_q ∩ inv)``.
+
+    Leaves and ``G`` nodes are shared (a ``G`` node has its own invariant); the copies are
+    memoised by ``(formula, key)``, so that a pending until is the same node whether the
+    invariant's child spawned it or a task holds it beside the invariant (docs/rules.md,
+    "recurrence").
+    """
+    if n.kind in ("leaf", "always"):
+        return n
+    table = builder.__dict__.setdefault("_sound_relativized", {})
+    got = table.get((n.formula, key))
+    if got is None:
+        kids = [_relativized(builder, c, inv, key) for c in n.children]
+        if n.kind != "until" and all(a is b for a, b in zip(kids, n.children)):
+            got = n
+        else:
+            mask, r = _relativized_step(builder.system, n.kind, [c.set for c in kids], inv)
+            got = builder._new(n.kind, n.formula, mask, kids, r)
+        table[(n.formula, key)] = got
+    return got
+
+
+def _relativized_set(builder, n, inv: np.ndarray, memo: dict) -> np.ndarray:
+    """The set of :func:`_relativized` ``(n, inv)`` without building nodes (the fixpoint's step)."""
+    if n.kind in ("leaf", "always"):
+        return n.set
+    if n.id not in memo:
+        kids = [_relativized_set(builder, c, inv, memo) for c in n.children]
+        memo[n.id] = _relativized_step(builder.system, n.kind, kids, inv)[0]
+    return memo[n.id]
+
+
+def _relativized_step(s, kind: str, kids: list[np.ndarray], inv: np.ndarray):
+    """``(set, reach result or None)`` of a node of ``kind`` over its children's sets, its
+    until layers inside ``inv``."""
+    if kind == "until":
+        r = reach(s, kids[0] & inv, kids[1] & inv)
+        return r.mask.copy(), r
+    if kind == "next":
+        return pre(s, kids[0]), None
+    acc = kids[0].copy()
+    for c in kids[1:]:
+        if kind == "and":
+            acc &= c
+        else:
+            acc |= c
+    return acc, None
+
+
+def _recurrent_node(builder, f: spot.formula):
+    """``G ψ`` with a temporal ``ψ``: the greatest ``Y = RCI(ψ_Y ∩ Y)``, where ``ψ_Y`` is ``ψ``
+    with the layers of its untils inside ``Y`` (a Büchi game's ``νY.μZ``: the states from which
+    ``ψ``'s eventualities can be met again and again without leaving ``Y``). The child is the
+    relativized ``ψ``, so that its until instances progress on layers inside ``Y``."""
+    s = builder.system
+    child = builder.node(f[0])
+    inv = rci(s, child.set)
+    while inv.any():
+        nxt = rci(s, _relativized_set(builder, child, inv, {}) & inv)
+        if np.array_equal(nxt, inv):
+            break
+        inv = nxt
+    return builder._new("always", f, inv, [_relativized(builder, child, inv, f)])
+
+
+def _invariant_and(builder, f: spot.formula):
+    """A conjunction beside an invariant ``G ψ`` over a temporal ``ψ`` (after the merge of the
+    ``G`` conjuncts, at most one): its other conjuncts with their untils' layers inside the
+    invariant's set, where every run from the conjunction stays (``None``: no such ``G``)."""
+    kids = list(f)
+    gs = [g for g in kids if g.kind() == spot.op_G and not g[0].is_boolean()]
+    if len(gs) != 1:
+        return None
+    g = builder.node(gs[0])
+    parts = [g if h is gs[0] else _relativized(builder, builder.node(h), g.set, g.formula) for h in kids]
+    acc = g.set.copy()
+    for c in parts:
+        acc &= c.set
+    return builder._new("and", f, acc, parts)
+
+
+def _lazy_child(n):
+    """The lazy invariant of an ``and`` node that has other temporal conjuncts (``None``: none)."""
+    lazy = [c for c in n.children if c.kind == "always" and lazy_invariant(c.formula)]
+    others = [c for c in n.children if c.kind != "always" and not c.formula.is_boolean()]
+    return lazy[0] if len(lazy) == 1 and others else None
+
+
 def exact_combination(f: spot.formula) -> bool:
     """A boolean combination of state formulas and one temporal subformula ``X s``,
     ``F s``, ``G s`` or ``s U t`` (state ``s``, ``t``): where the sound rules claim the
@@ -335,6 +481,7 @@ class Closure:
         self._formulas: list[spot.formula] = []
         self._fid: dict[spot.formula, int] = {}
         self._commit: dict[int, tuple] = {}
+        self._or_busy: set[int] = set()
         s = self.system
         self._labels = s.label_rows[1] if s.n_states and s.labels.shape[1] else np.zeros(s.n_states, dtype=np.int64)
         self._label_rep: dict[int, int] = {}
@@ -399,21 +546,27 @@ class Closure:
             cset = self._into_all(b.live) & holds[:, None]
             cid = np.where(holds & cset.any(axis=1), self._id(_TT), -1)
         elif k == "and":
-            parts = [self.commit(c) for c in n.children]
+            lazy = _lazy_child(n)
+            parts = [self._lazy_commit(c) if c is lazy else self.commit(c) for c in n.children]
             cset = np.ones((nS, m), dtype=bool)
             for _, c in parts:
                 cset &= c
             cid = self._and([p[0] for p in parts])
         elif k == "or":
-            # one child: the first in canonical order (process-independent) that holds the state
+            # one child: the first in canonical order (process-independent) whose own task claims
+            # the state, else the first that holds it (a heuristic: any choice keeps the argument)
             kids = sorted(n.children, key=lambda c: canonical_text(c.formula))
             cid = np.full(nS, -1, dtype=np.int64)
             cset = np.zeros((nS, m), dtype=bool)
-            for c in kids:
-                ccid, ccset = self.commit(c)
-                take = (cid < 0) & (ccid >= 0)
-                cid[take] = ccid[take]
-                cset[take] = ccset[take]
+            commits = [self.commit(c) for c in kids]
+            claims = self._child_claims(n, kids)
+            for claim in (claims, None):
+                for (ccid, ccset), good in zip(commits, claims if claim is not None else [None] * len(kids)):
+                    take = (cid < 0) & (ccid >= 0)
+                    if good is not None:
+                        take &= good
+                    cid[take] = ccid[take]
+                    cset[take] = ccset[take]
         elif k == "next":
             cset = self._into_all(n.children[0].set) & n.set[:, None]
             cid = np.where(n.set, self._id(n.formula), -1)
@@ -436,6 +589,30 @@ class Closure:
             raise AssertionError(f"unknown node kind {k}")
         cset = cset & (cid >= 0)[:, None]
         cid = np.where(cset.any(axis=1), cid, -1)
+        return cid, cset
+
+    def _child_claims(self, n, kids) -> list[np.ndarray] | None:
+        """The claim of each child's own task (``None`` when ``n``'s are being computed already:
+        a task reached from a child holds the disjunction again)."""
+        if n.id in self._or_busy:
+            return None
+        self._or_busy.add(n.id)
+        try:
+            return [self.commit(c)[0] >= 0 if c.formula.is_boolean() else self.plan(c.formula).claim
+                    for c in kids]
+        finally:
+            self._or_busy.discard(n.id)
+
+    def _lazy_commit(self, g) -> tuple[np.ndarray, np.ndarray]:
+        """A lazy invariant ``G(s & F χ …)`` beside other obligations: ``s & X G(…)``, with the
+        inputs that keep its set and ``s``'s (no eventuality spawned)."""
+        child = g.children[0]
+        leaves = [c for c in child.children if c.kind == "leaf"] if child.kind == "and" else []
+        parts = [self.commit(c) for c in leaves]
+        cset = self._into_all(g.set) & g.set[:, None]
+        for _, c in parts:
+            cset = cset & c
+        cid = self._and([p[0] for p in parts], spot.formula.X(g.formula))
         return cid, cset
 
     # ------------------------------------------------------------- closure
