@@ -18,6 +18,9 @@ def register(sub) -> None:
     p.add_argument("--connect-timeout", type=float, default=30.0, metavar="SECONDS",
                    help="how long to wait for the Dask scheduler (default 30)")
     p.add_argument("--workers", type=int, help="override campaign.workers")
+    p.add_argument("--one-case-per-process", action="store_true",
+                   help="fork a fresh process for every case (by default a case process back in its clean "
+                        "state runs the next one; the records are the same: docs/campaigns.md)")
     p.add_argument("--cases", type=int, help="override campaign.cases")
     p.add_argument("--seed", type=int, help="override campaign.seed")
     p.add_argument("--output", help="override campaign.output (default reports)")
@@ -37,6 +40,10 @@ def run(args) -> int:
     from ..harness.replay import replay_failure
     from ..errors import InvalidArgument
 
+    if getattr(args, "one_case_per_process", False):
+        from ..harness import runner
+
+        runner.REUSE = False
     if args.replay:
         rec = replay_failure(args.replay)
         if args.json:

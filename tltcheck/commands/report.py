@@ -15,6 +15,9 @@ def register(sub) -> None:
     p.add_argument("corpus", help="corpus file, or a built-in corpus by name: small, whole (tltcheck corpus list)")
     p.add_argument("--output", help="override compare.output (default reports)")
     p.add_argument("--workers", type=int, help="override compare.workers")
+    p.add_argument("--one-case-per-process", action="store_true",
+                   help="fork a fresh process for every case (by default a case process back in its clean "
+                        "state runs the next one; the records are the same: docs/campaigns.md)")
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on a Dask distributed cluster")
     p.add_argument("--fresh", action="store_true", help="discard earlier results of this corpus")
     p.add_argument("--max-pairs", type=int, help="stop after this many new pairs")
@@ -55,6 +58,11 @@ def run_compare_cmd(args) -> int:
         raise InvalidArgument(f"--max-pairs must be at least 1, not {args.max_pairs}")
     corpus = load_corpus(args.corpus)
     from ..limits import mib_flag, seconds_flag
+
+    if getattr(args, "one_case_per_process", False):
+        from ..harness import runner
+
+        runner.REUSE = False
 
     if args.rules:
         corpus.compare["rules"] = checked_rule_names(args.rules)

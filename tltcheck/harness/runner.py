@@ -52,6 +52,7 @@ Examples
 
 from __future__ import annotations
 
+import gc
 import hashlib
 import importlib
 import json
@@ -91,9 +92,11 @@ __all__ = [
 
 #: Modules the fork server imports before it forks any case (so that every
 #: case starts from the same, already-imported state).
-PRELOAD = ("numpy", "scipy.sparse", "spot", "tltcheck.harness.campaign", "tltcheck.harness.compare",
+PRELOAD = ("resource", "tltcheck.harness.bddstart", "numpy", "scipy.sparse", "spot", "tltcheck.harness.campaign", "tltcheck.harness.compare",
            "tltcheck.harness.properties", "tltcheck.exact.checker", "tltcheck.exact.game", "tltcheck.tlt.tree",
-           "tltcheck.tlt.controller", "tltcheck.harness.warmup")
+           "tltcheck.tlt.controller", "tltcheck.gridworld", "tltcheck.abstraction.dynamics",
+           "tltcheck.abstraction.grid", "tltcheck.abstraction.regions", "tltcheck.abstraction.relation",
+           "tltcheck.abstraction.transitions", "tltcheck.harness.clean", "tltcheck.harness.warmup")
 
 
 class CaseTimeout(BaseException):
@@ -215,15 +218,26 @@ def _send_frame(conn, kind: str, index: int, body: Any) -> None:
     conn.send_bytes(pickle.dumps((kind, index, body), protocol=pickle.HIGHEST_PROTOCOL))
 
 
-def _case_child(job: Any, index: int, msg: bytes, conn, worker_pid: int) -> None:
-    """The case process (forked from its worker): send ``start`` with the description, then ``done`` with the record."""
+def _host_main(job: Any, clean: "CleanState", msg: bytes, commands, conn, worker_pid: int) -> None:
+    """A case process (forked from its worker): run the case in ``msg``, send ``start`` with its
+    description and ``done`` with its record; then bring the process back to the clean state and,
+    if it is (:meth:`~tltcheck.harness.clean.CleanState.restore`), say ``ready`` and run the next case
+    its worker sends, else say ``retire`` with the reason and exit."""
     code = 0
     try:
         die_with_parent(worker_pid)
-        limit_memory(job.memory_limit)
-        payload = pickle.loads(memoryview(msg)[_INDEX.size:])
-        rec = run_guarded(job, index, payload, lambda d: _send_frame(conn, "start", index, d))
-        _send_frame(conn, "done", index, rec)
+        clean.fork_started()
+        while True:
+            status = _host_case(job, clean, msg, conn)
+            why = clean.restore() if status == "ok" else f"the case ended {status}"
+            if why is not None:
+                _send_frame(conn, "retire", -1, why)
+                break
+            _send_frame(conn, "ready", -1, None)
+            try:
+                msg = commands.recv_bytes()
+            except (EOFError, OSError):
+                break
     except BaseException:  # the worker records a case that dies without its record
         code = 70
     finally:
@@ -234,13 +248,62 @@ def _case_child(job: Any, index: int, msg: bytes, conn, worker_pid: int) -> None
             os._exit(code)
 
 
+def _host_case(job: Any, clean: "CleanState", msg: bytes, conn) -> str:
+    """One case in a case process: its record sent, its status returned (nothing of it kept)."""
+    (index,) = _INDEX.unpack_from(msg)
+    limit_memory(job.memory_limit)  # this case's growth, from what the process holds now
+    payload = pickle.loads(memoryview(msg)[_INDEX.size:])
+    clean.prepare()
+    rec = run_guarded(job, index, payload, lambda d: _send_frame(conn, "start", index, d))
+    _send_frame(conn, "done", index, rec)
+    return str(rec.get("status"))
+
+
+class _Host:
+    """A case process seen from its worker: its pid, its command pipe and its messages."""
+
+    def __init__(self, pid: int, commands, reader) -> None:
+        self.pid, self.commands, self.reader = pid, commands, reader
+        self.pidfd = os.pidfd_open(pid)
+
+    def close(self) -> dict:
+        """Reap the process (it has exited or been killed); how it ended."""
+        _, status = os.waitpid(self.pid, 0)
+        os.close(self.pidfd)
+        self.commands.close()
+        self.reader.close()
+        sig = os.WTERMSIG(status) if os.WIFSIGNALED(status) else None
+        return {"exitcode": -sig if sig else os.WEXITSTATUS(status),
+                "signal": signal.Signals(sig).name if sig else None}
+
+
+def _fork_host(job: Any, clean: Any, msg: bytes, commands, me: int) -> _Host:
+    from multiprocessing.connection import Pipe
+
+    reader, writer = Pipe(duplex=False)
+    host_r, host_w = Pipe(duplex=False)
+    # the collector's counts the same at every fork: a case process collects at the same moments
+    gc.collect()
+    pid = os.fork()
+    if pid == 0:
+        reader.close()
+        commands.close()
+        host_w.close()
+        _host_main(job, clean, msg, host_r, writer, me)
+    writer.close()
+    host_r.close()
+    return _Host(pid, host_w, reader)
+
+
 def _worker_main(commands, out, snapshot: dict, server_pid: int) -> None:
     """A worker: a clean process (forked from the fork server, it has built the job and made no formula
-    of any case) that forks one case process per case it is sent, relays that process's messages, and
-    kills it at the hard deadline. It never works on a case itself, so every case process it forks
-    starts from the same state."""
-    import gc
-    from multiprocessing.connection import Pipe, wait
+    of any case) that forks case processes, sends each case to one, relays that process's messages,
+    and kills it at the case's hard deadline. It never works on a case itself, so every case process
+    it forks starts from the same state, and one that has run cases runs another only once it is back
+    in that state (:mod:`tltcheck.harness.clean`)."""
+    from multiprocessing.connection import wait
+
+    from .clean import CleanState
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the run's process decides when to stop
     die_with_parent(server_pid)
@@ -250,23 +313,31 @@ def _worker_main(commands, out, snapshot: dict, server_pid: int) -> None:
         _refuse_cases(commands, out, f"{type(exc).__name__}: {exc}")
     limit = hard_limit(job)
     me = os.getpid()
+    clean = CleanState.take()
+    if not snapshot.get("reuse", True):
+        clean.reusable, clean.reason = False, "one case per process (asked for)"
     gc.collect()
     gc.freeze()
+    host: _Host | None = None
     while True:
         # the payload is unpickled by the case process, not here: the worker's heap stays as it was
         msg, index = _next_command(commands)
-        # the collector's counts the same at every fork: a case process collects at the same moments
-        gc.collect()
-        reader, writer = Pipe(duplex=False)
-        pid = os.fork()
-        if pid == 0:
-            reader.close()
-            commands.close()
-            _case_child(job, index, msg, writer, me)
-        writer.close()
+        if host is not None:
+            try:
+                host.commands.send_bytes(msg)
+            except OSError:  # it died between cases
+                host.close()
+                host = None
+        fresh = host is None
+        if host is None:
+            host = _fork_host(job, clean, msg, commands, me)
         del msg
-        info = _watch_case(pid, reader, out, time.monotonic() + limit, wait)
-        reader.close()
+        info = _watch_case(host, out, time.monotonic() + limit, wait)
+        info["fresh"] = fresh
+        if "retire" in info or "exitcode" in info:
+            if "exitcode" not in info:
+                info.update(host.close())
+            host = None
         _send_frame(out, "end", index, info)
 
 
@@ -290,38 +361,35 @@ def _refuse_cases(commands, out, error: str) -> None:
         _send_frame(out, "end", index, {"exitcode": 0, "signal": None, "killed": False})
 
 
-def _watch_case(pid: int, reader, out, deadline: float, wait) -> dict:
-    """Relay the case's complete messages until it exits or its deadline passes; how it ended."""
-    pidfd = os.pidfd_open(pid)
-    killed = False
-    try:
-        while True:
-            remaining = deadline - time.monotonic()
-            if remaining <= 0:
-                os.kill(pid, signal.SIGKILL)
-                killed = True
-                break
-            ready = wait([reader, pidfd], timeout=remaining)
-            if reader in ready:
-                try:
-                    out.send_bytes(reader.recv_bytes())
-                    continue
-                except (EOFError, OSError):  # closed, or a message cut short by the case's death
-                    pass
-            if pidfd in ready or reader in ready:
-                break
-        _, status = os.waitpid(pid, 0)
-        if not killed:  # messages sent just before the exit
+def _watch_case(host: _Host, out, deadline: float, wait) -> dict:
+    """Relay the case's messages until its process says ``ready`` or ``retire``, exits, or the
+    case's deadline passes; how the case ended (``exitcode`` and ``signal`` when the process is gone)."""
+    while True:
+        remaining = deadline - time.monotonic()
+        if remaining <= 0:
+            os.kill(host.pid, signal.SIGKILL)
+            return {**host.close(), "killed": True}
+        ready = wait([host.reader, host.pidfd], timeout=remaining)
+        if host.reader in ready:
             try:
-                while reader.poll():
-                    out.send_bytes(reader.recv_bytes())
+                data = host.reader.recv_bytes()
+            except (EOFError, OSError):  # closed, or a message cut short by the process's death
+                return {**host.close(), "killed": False}
+            kind, _, body = pickle.loads(data)
+            if kind == "ready":
+                return {"killed": False}
+            if kind == "retire":
+                return {"retire": body, "killed": False}
+            out.send_bytes(data)
+        elif host.pidfd in ready:
+            try:  # messages sent just before the exit
+                while host.reader.poll():
+                    data = host.reader.recv_bytes()
+                    if pickle.loads(data)[0] in ("start", "done"):
+                        out.send_bytes(data)
             except (EOFError, OSError):
                 pass
-    finally:
-        os.close(pidfd)
-    sig = os.WTERMSIG(status) if os.WIFSIGNALED(status) else None
-    return {"exitcode": -sig if sig else os.WEXITSTATUS(status), "signal": signal.Signals(sig).name if sig else None,
-            "killed": killed}
+            return {**host.close(), "killed": False}
 
 
 def hard_limit(job: Any) -> float:
@@ -379,6 +447,8 @@ class _Worker:
         self.queue: list[int] = []  # cases sent, the first one running
         self.desc: dict[int, dict] = {}
         self.started = time.monotonic()
+        self.processes = 0  # case processes this worker forked
+        self.retired: dict[str, int] = {}  # why case processes were not given another case
 
     def send(self, index: int, payload: Any) -> None:
         if not self.queue:
@@ -396,6 +466,10 @@ class _Worker:
         try:
             while self.out.poll():
                 kind, index, body = pickle.loads(self.out.recv_bytes())
+                if kind == "end":
+                    self.processes += bool(body.get("fresh"))
+                    if body.get("retire"):
+                        self.retired[body["retire"]] = self.retired.get(body["retire"], 0) + 1
                 if not self.queue or index != self.queue[0]:
                     continue  # a case this run already gave up on
                 if kind == "start":
@@ -455,16 +529,39 @@ _IDLE: dict[str, list[_Worker]] = {}
 _IDLE_LOCK = threading.Lock()
 
 
+#: Whether a case process that is back in the clean state after a case runs the next one
+#: (:mod:`tltcheck.harness.clean`); False forks a fresh process for every case, as does the
+#: environment variable ``TLTCHECK_ONE_CASE_PER_PROCESS=1`` (``--one-case-per-process``).
+REUSE = True
+
+
+def _reuse(asked: bool | None) -> bool:
+    if asked is not None:
+        return bool(asked)
+    return REUSE and os.environ.get("TLTCHECK_ONE_CASE_PER_PROCESS", "") not in ("1", "true", "yes")
+
+
 def run_local(job: Any, indices: Iterable[int], on_result: Callable[[dict], None], workers: int | None = None,
-              keep: bool = False) -> None:
-    """Run the cases ``indices`` of ``job``, each in a fresh process forked from a clean worker,
-    with ``workers`` workers at once, calling ``on_result`` as each finishes. With ``keep``,
-    the workers outlive the run, for the next run of the same job in this process."""
+              keep: bool = False, reuse: bool | None = None, stats: dict | None = None) -> None:
+    """Run the cases ``indices`` of ``job`` in case processes forked from clean workers, with
+    ``workers`` workers at once, calling ``on_result`` as each finishes.
+
+    A case process that is back in the clean state after its case runs the
+    worker's next case (unless ``reuse`` is False, default :data:`REUSE`);
+    one that is not is replaced by a fresh fork. With ``keep``, the workers
+    outlive the run, for the next run of the same job in this process.
+    ``stats``, if given, receives ``cases``, ``processes`` (case processes
+    forked) and ``retired`` (why processes were not reused, with counts).
+    """
     from multiprocessing.connection import wait
 
     ctx = _context()
     server = _server_pid()
-    snapshot = snapshot_of(job)
+    snapshot = {**snapshot_of(job), "reuse": _reuse(reuse)}
+    tally = stats if stats is not None else {}
+    tally.setdefault("cases", 0)
+    tally.setdefault("processes", 0)
+    tally.setdefault("retired", {})
     pending = iter(int(i) for i in indices)
     retry: list[int] = []  # sent to a worker that died before starting them
     tries: dict[int, int] = {}  # how often a case's worker died before the case started
@@ -514,7 +611,7 @@ def run_local(job: Any, indices: Iterable[int], on_result: Callable[[dict], None
             code = w.proc.exitcode
             info = {"killed": True} if status == "timeout" else {
                 "exitcode": code, "signal": signal.Signals(-code).name if code is not None and code < 0 else None}
-            on_result({**w._lost(job, running, info), "worker_died": True})
+            result({**w._lost(job, running, info), "worker_died": True})
             retry.extend(w.queue[1:])
         else:
             # a worker that dies before its case starts (it could not build the job): the case
@@ -523,13 +620,24 @@ def run_local(job: Any, indices: Iterable[int], on_result: Callable[[dict], None
             for i in w.queue[:1]:
                 tries[i] = tries.get(i, 0) + 1
                 if tries[i] > 1:
-                    on_result({"index": i, "status": "crash", "exitcode": code, "worker_died": True,
+                    result({"index": i, "status": "crash", "exitcode": code, "worker_died": True,
                                "signal": signal.Signals(-code).name if code is not None and code < 0 else None})
                 else:
                     retry.append(i)
             retry.extend(w.queue[1:])
         w.kill()
+        count(w)
         pool.remove(w)
+
+    def count(w: _Worker) -> None:
+        tally["processes"] += w.processes
+        for why, n in w.retired.items():
+            tally["retired"][why] = tally["retired"].get(why, 0) + n
+        w.processes, w.retired = 0, {}
+
+    def result(rec: dict) -> None:
+        tally["cases"] += 1
+        on_result(rec)
 
     with _daemonless():
         try:
@@ -549,16 +657,19 @@ def run_local(job: Any, indices: Iterable[int], on_result: Callable[[dict], None
                 wait([w.out for w in busy] + [w.proc.sentinel for w in busy], timeout=timeout)
                 for w in busy:
                     for rec in w.records(job):
-                        on_result(rec)
+                        result(rec)
                     if not w.proc.is_alive():
                         for rec in w.records(job):  # sent just before it died
-                            on_result(rec)
+                            result(rec)
                         lose(w, "crash")
                     elif w.queue and time.monotonic() > w.deadline:
                         lose(w, "timeout")
             finished = True
         finally:
             for w in pool:
+                if finished and w.proc.is_alive():
+                    w.records(job)  # the end frames that have arrived (the counts only)
+                count(w)
                 if finished and key is not None and w.proc.is_alive():
                     with _IDLE_LOCK:
                         _IDLE.setdefault(key, []).append(w)
