@@ -43,9 +43,10 @@ def test_a_run_starts_one_worker_per_slot_and_forks_each_case(tmp_path, monkeypa
     assert sorted(r["index"] for r in recs) == list(range(12))
 
 
-def test_every_case_is_a_fresh_fork_of_its_worker(tmp_path):
-    """A property that leaves a mark in its process sees no mark of an earlier case, and every
-    case has a process of its own with the same parent: its worker."""
+def test_a_case_that_leaves_a_mark_gets_a_fresh_process(tmp_path):
+    """A property that leaves a mark in its process (a module list that grows) sees no mark of an
+    earlier case: its process is not back in the clean state, so every case gets a fresh fork of
+    the same parent, its worker (tltcheck/harness/clean.py)."""
     plugin = tmp_path / "marks.py"
     plugin.write_text(
         "import os\n"
@@ -72,6 +73,42 @@ def test_every_case_is_a_fresh_fork_of_its_worker(tmp_path):
         plugins._forget(loaded)
         for d in (cp.PROPERTIES, properties._ORIGINS, properties._BY_FUNCTION):
             d.pop("t_fresh", None)
+        sys.modules.pop(loaded.module, None)
+
+
+def test_a_clean_case_process_runs_the_next_case(tmp_path):
+    """Cases that leave nothing behind share a process; with --one-case-per-process each has its own."""
+    plugin = tmp_path / "pids.py"
+    plugin.write_text(
+        "import os\n"
+        "from tltcheck.harness.properties import HOLDS, PROPERTIES, PropertyResult, PropertySpec\n"
+        "def check(ctx, until=None, selection=None):\n"
+        "    return PropertyResult('t_pid', HOLDS, detail={'pid': os.getpid()})\n"
+        "PROPERTIES['t_pid'] = PropertySpec('t_pid', check, False, 'pid')\n")
+    from tltcheck import plugins
+    from tltcheck.harness import properties, runner
+
+    loaded = plugins.load(str(plugin))
+    try:
+        pids = {}
+        for reuse in (True, False):
+            default = runner.REUSE
+            runner.REUSE = reuse
+            try:
+                (tmp_path / str(reuse)).mkdir()
+                cfg = cp.load_config(write_config(tmp_path / str(reuse), cases=6, workers=1, properties=["t_pid"],
+                                                  shrink=False))
+                cp.run_campaign(cfg, progress=False)
+            finally:
+                runner.REUSE = default
+            recs = [json.loads(line) for line in cfg.results_path.read_text().splitlines()]
+            pids[reuse] = {r["results"][0]["detail"]["pid"] for r in recs}
+        assert len(pids[True]) == 1
+        assert len(pids[False]) == 6
+    finally:
+        plugins._forget(loaded)
+        for d in (cp.PROPERTIES, properties._ORIGINS, properties._BY_FUNCTION):
+            d.pop("t_pid", None)
         sys.modules.pop(loaded.module, None)
 
 
