@@ -68,6 +68,32 @@ def test_rci_below_live_on_the_boxes_is_definition_7(data, hitting_fraction):
     assert not rel.materialised
 
 
+@settings(max_examples=examples(200), deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.data(), on_boxes=st.booleans())
+def test_reach_after_removal_is_definition_6(data, on_boxes):
+    """The least fixpoint after a removal from Ω1 (issue 26: a new obstacle strengthens an
+    until's left operand), from the layers already held: the sets and layers of Definition 6
+    on the smaller Ω1, on explicit and on relation-backed systems."""
+    from tltcheck.system import CTS
+    from tltcheck.tlt.operators import reach
+    from tltcheck.tlt.tree import reach_after_removal
+
+    if on_boxes:
+        rel = data.draw(grid_relations())
+        s = CTS.from_relation(rel, np.zeros((rel.n_states, 0), dtype=bool), ())
+        ref = explicit(rel, naive_lists(rel))
+    else:
+        s = ref = data.draw(systems(ap=()))
+    om1 = data.draw(masks(s.n_states), label="omega1")
+    om2 = data.draw(masks(s.n_states), label="omega2")
+    om1b = om1 & data.draw(masks(s.n_states), label="kept of omega1")
+    old = reach(s, om1, om2)
+    got = reach_after_removal(s, old, om1, om1b, om2)
+    assert got.layer.tolist() == brute.reach_layers(ref, om1b, om2)
+    assert got.mask.tolist() == (got.layer >= 0).tolist()
+    assert old.layer.tolist() == brute.reach_layers(ref, om1, om2)  # the old result is not changed
+
+
 @given(systems(ap=AP[:2]), st.sampled_from(FORMULAS))
 @settings(max_examples=examples(80))
 def test_incremental_builder_builds_the_plain_trees(s, f):

@@ -43,11 +43,11 @@ import spot
 from .. import arguments as A
 from ..errors import InvalidArgument
 from ..logic import canonical_text, parse, to_tree_form
-from .operators import ReachResult, _gather, _unique, good_pairs, live
+from .operators import ReachResult, _Frontiers, _gather, _hits_per_pair, _unique, good_pairs, live
 from .rules import DEFAULT_RULES, RuleSet, rule_set
 from ..system import CTS
 
-__all__ = ["Node", "TreeBuilder", "IncrementalTreeBuilder", "rci_below_invariant", "Tree", "build_tree",
+__all__ = ["Node", "TreeBuilder", "IncrementalTreeBuilder", "rci_below_invariant", "reach_after_removal", "Tree", "build_tree",
            "state_formula_mask", "OPERATOR_SYMBOL"]
 
 OPERATOR_SYMBOL = {"leaf": "", "and": "∧", "or": "∨", "next": "○", "until": "U", "always": "□"}
@@ -478,6 +478,90 @@ def _pairs_into(system: CTS, states: np.ndarray) -> np.ndarray:
     return np.unique(_gather(rindptr, rpair, states))
 
 
+def reach_after_removal(system: CTS, old: ReachResult, omega1_old: np.ndarray, omega1: np.ndarray,
+                        omega2: np.ndarray) -> ReachResult:
+    """``R(Ω1', Ω2)`` with its layers, from ``R(Ω1, Ω2)`` and ``Ω1' ⊆ Ω1``: only the layers
+    the removal touches are computed again.
+
+    Parameters
+    ----------
+    system : CTS
+    old : ReachResult
+        ``R(Ω1, Ω2)`` (:func:`~tltcheck.tlt.operators.reach` of ``omega1_old``, ``omega2``).
+    omega1_old, omega1 : bool mask
+        ``Ω1`` and ``Ω1' ⊆ Ω1``.
+    omega2 : bool mask
+        ``Ω2``, the same for both.
+
+    Returns
+    -------
+    ReachResult
+        Equal, sets and layers, to ``reach(system, omega1, omega2)``; ``old`` itself when
+        no state of ``R(Ω1, Ω2)`` left ``Ω1`` outside ``Ω2``.
+
+    Notes
+    -----
+    Let ``D = (Ω1 \\ Ω1') \\ Ω2`` and ``k* = min k(D ∩ R)``. The layered sets satisfy
+    ``R'_{j+1} = R'_j ∪ (Ω1' ∩ Pre(R'_j))``; by induction ``R'_j = R_j`` for ``j < k*``
+    (a state joining ``R_{j+1}`` for ``j + 1 < k*`` is not in ``D``), and
+    ``R'_{k*} = R_{k*} \\ D``. From there the iteration is the usual one, started from
+    ``R'_{k*}``: each pair's counter of successors outside it (one pull over the pairs),
+    then pushes from each new layer, as :func:`~tltcheck.tlt.operators.reach` does. The
+    layers below ``k*`` are never visited (docs/adaptive.md).
+
+    Examples
+    --------
+    >>> from tltcheck.tlt.operators import reach
+    >>> s = CTS.from_edges(4, 2, [0, 0, 1, 2, 3], [0, 1, 0, 0, 0], [1, 2, 3, 3, 3])
+    >>> om1, om2 = np.array([True, True, True, False]), np.array([False, False, False, True])
+    >>> r = reach(s, om1, om2); r.layer.tolist()
+    [2, 1, 1, 0]
+    >>> om1b = np.array([True, False, True, False])    # an obstacle at 1: the detour through 2
+    >>> reach_after_removal(s, r, om1, om1b, om2).layer.tolist() == reach(s, om1b, om2).layer.tolist()
+    True
+    """
+    n, m = system.n_states, system.n_inputs
+    removed = old.mask & omega1_old & ~omega1 & ~omega2
+    if not removed.any():
+        return old
+    kmin = int(old.layer[removed].min())
+    inset = (old.layer >= 0) & (old.layer <= kmin) & ~removed  # R'_{k*}: kept as it is
+    layer = np.where(inset, old.layer, -1).astype(np.int32)
+    blocked = inset | ~omega1  # a state in the set, or outside Ω1', never joins
+    sink = system.push_sink
+    fr = _Frontiers(system, ~blocked, full=sink is not None and bool(inset[sink]))
+    # each pair's successors outside R'_{k*} (one pull over the pairs)
+    remaining = system.post_len - _hits_per_pair(system, inset)
+    ready = (remaining == 0) & system.pair_nonempty
+    frontier = np.flatnonzero(ready.reshape(n, m).any(axis=1) & ~blocked)
+    del ready
+    k = kmin
+    while len(frontier):
+        k += 1
+        blocked[frontier] = True
+        inset[frontier] = True
+        layer[frontier] = k
+        deg = fr.degrees(frontier)
+        if fr.pull(frontier, deg):
+            fmask = np.zeros(n, dtype=bool)
+            fmask[frontier] = True
+            hits = _hits_per_pair(system, fmask)
+            newly = (hits > 0) & (remaining == hits)
+            remaining -= hits
+            frontier = np.flatnonzero(newly.reshape(n, m).any(axis=1) & ~blocked)
+            continue
+        found = []
+        for part in fr.blocks(frontier, deg):
+            pairs = _gather(fr.rindptr, fr.rpair, part)
+            pairs = np.compress(~np.take(blocked, pairs // m), pairs)
+            hit, cnt = np.unique(pairs, return_counts=True)
+            remaining[hit] -= cnt.astype(remaining.dtype)
+            # a pair reaches 0 in exactly one piece: its last successor is in that piece
+            found.append(hit[remaining[hit] == 0] // m)
+        frontier = np.unique(np.concatenate(found)) if found else np.zeros(0, dtype=np.int64)
+    return ReachResult(inset, layer)
+
+
 class IncrementalTreeBuilder(TreeBuilder):
     """A :class:`~tltcheck.tlt.tree.TreeBuilder` whose ``G s`` nodes (``s`` a state
     formula) are computed by :func:`rci_below_invariant` from ``Live``.
@@ -509,4 +593,36 @@ class IncrementalTreeBuilder(TreeBuilder):
         if self.cut_to_live and self.rules.rci_of_state_formula and f.kind() == spot.op_G and f[0].is_boolean():
             c = self.node(f[0])  # the leaf ⟦s⟧ ∩ Live
             return self._new("always", f, rci_below_invariant(self.system, self.live, self._good_live, c.set), [c])
+        if f.kind() in (spot.op_U, spot.op_F) and _paper_nodes(self.rules):
+            left = self.node(spot.formula.tt() if f.kind() == spot.op_F else f[0])
+            right = self.node(f[0] if f.kind() == spot.op_F else f[1])
+            donor = self._reach_donor(left.set, right.set)
+            if donor is not None:
+                r = reach_after_removal(self.system, donor.reach, donor.children[0].set, left.set, right.set)
+                self.stats["incremental_reach"] = self.stats.get("incremental_reach", 0) + 1
+                return self._new("until", f, r.mask.copy(), [left, right], r)
         return super()._make(f)
+
+    def _reach_donor(self, left: np.ndarray, right: np.ndarray) -> Node | None:
+        """A subtree already held whose until has this right set and a left set holding
+        ``left`` (a new obstacle strengthened the left operand: ``(p ∧ ¬o) U q`` after
+        ``p U q``); of those, the one with the fewest states to remove."""
+        best, best_removed = None, None
+        for node in self._memo.values():
+            if node.kind != "until" or node.reach is None:
+                continue
+            l_old, r_old = node.children[0].set, node.children[1].set
+            if not np.array_equal(r_old, right) or (left & ~l_old).any():
+                continue
+            removed = int(np.count_nonzero(l_old & ~left))
+            if best is None or removed < best_removed:
+                best, best_removed = node, removed
+        return best
+
+
+def _paper_nodes(rules: RuleSet) -> bool:
+    """The rule set builds its nodes as the paper's rules do (``p U q`` is ``R(Y_p, Y_q)``
+    with its layers): the incremental until applies."""
+    from .paper import PaperRules
+
+    return isinstance(rules, PaperRules) and type(rules).make_node is PaperRules.make_node
