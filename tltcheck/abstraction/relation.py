@@ -421,7 +421,8 @@ class GridRelation:
                     ok &= bk >= ak
                     a.append(ak)
                     b.append(bk)
-                if len(np.unique(cells)) == int(np.prod(hi - lo + 1)):
+                distinct = len(cells) if np.all(cells[1:] > cells[:-1]) else len(np.unique(cells))
+                if distinct == int(np.prod(hi - lo + 1)):
                     parts.append(pairs[ok])  # the region fills its bounding box: meeting it is a hit
                 else:
                     parts.append(self._hits_in_box(pairs, ok, a, b, idx, lo, hi))

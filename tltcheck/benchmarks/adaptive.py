@@ -188,12 +188,23 @@ def _in_child(name: str, period_ms: float, repeat: int) -> dict:
     high-water mark, which is recorded beside it (``launcher_peak_rss_mib``, small: the
     launcher builds nothing)."""
     launcher = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
+    load = _loadavg()
     code = "from tltcheck.benchmarks.adaptive import _point_main; _point_main()"
     proc = subprocess.run([sys.executable, "-c", code, json.dumps([name, period_ms, repeat])],
                           capture_output=True, text=True)
     if proc.returncode != 0:
         raise RuntimeError(f"adaptive-update point {name} failed:\n{proc.stderr[-4000:]}")
-    return {**json.loads(proc.stdout.strip().splitlines()[-1]), "launcher_peak_rss_mib": launcher}
+    return {**json.loads(proc.stdout.strip().splitlines()[-1]), "launcher_peak_rss_mib": launcher,
+            "loadavg_before": load, "loadavg_after": _loadavg()}
+
+
+def _loadavg() -> str | None:
+    """``/proc/loadavg`` (the machine's 1, 5 and 15 minute load; shared with other work)."""
+    try:
+        with open("/proc/loadavg") as fh:
+            return " ".join(fh.read().split()[:3])
+    except OSError:
+        return None
 
 
 def _targets(point: dict, step_ms: float) -> dict:

@@ -186,10 +186,15 @@ class TreeBuilder:
         """
         if not system.same_transitions(self.system):
             raise InvalidArgument("relabel needs a system with the same transitions")
-        old = {a: self.system.labels[:, i] for i, a in enumerate(self.system.ap)}
-        new = {a: system.labels[:, i] for i, a in enumerate(system.ap)}
-        changed = {a for a in set(old) | set(new)
-                   if a not in old or a not in new or not np.array_equal(old[a], new[a])}
+        if tuple(system.ap) == tuple(self.system.ap):
+            # one pass over both label matrices (a column of a row-major matrix is a strided read)
+            diff = (self.system.labels != system.labels).any(axis=0) if system.n_states else np.zeros(len(system.ap), bool)
+            changed = {a for a, d in zip(system.ap, diff.tolist()) if d}
+        else:
+            old = {a: self.system.labels[:, i] for i, a in enumerate(self.system.ap)}
+            new = {a: system.labels[:, i] for i, a in enumerate(system.ap)}
+            changed = {a for a in set(old) | set(new)
+                       if a not in old or a not in new or not np.array_equal(old[a], new[a])}
         out = type(self).__new__(type(self))  # a subclass keeps its class and its extra tables (copied below)
         out.system = system
         out.rules = self.rules
@@ -447,7 +452,9 @@ def rci_below_invariant(system: CTS, inv: np.ndarray, good_inv: np.ndarray, omeg
             pairs = pairs[good[pairs]]
             good[pairs] = False
             undo.append(pairs)
-            states = np.unique(pairs // m)  # a sort: proportional to the pairs touched
+            states = pairs // m  # increasing pairs (both sources give them sorted): the distinct states in one pass
+            if len(states) > 1:
+                states = states[np.concatenate(([True], states[1:] != states[:-1]))]
             states = states[inset[states]]
             if len(states) == 0:
                 break
