@@ -94,11 +94,50 @@ def test_reach_after_removal_is_definition_6(data, on_boxes):
     assert old.layer.tolist() == brute.reach_layers(ref, om1, om2)  # the old result is not changed
 
 
+def test_reach_after_removal_recomputes_from_the_nearest_removed_layer():
+    """Removed states at two layers (1 at layer 1, 5 at layer 2): the layers are kept only
+    below the nearer one. State 2 (layer 2) reached the target through 1 only, so it must
+    leave although its layer is not above the farther removed state's."""
+    from tltcheck.system import CTS
+    from tltcheck.tlt.operators import reach
+    from tltcheck.tlt.tree import reach_after_removal
+
+    # 3 -> 2 -> 1 -> 0 (target), 5 -> 4 -> 0; every state loops on itself under input 1
+    s = CTS.from_edges(6, 2, [3, 2, 1, 5, 4, 0, 0, 1, 2, 3, 4, 5], [0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 1, 1],
+                       [2, 1, 0, 4, 0, 0, 0, 1, 2, 3, 4, 5])
+    om1 = np.ones(6, dtype=bool)
+    om2 = np.array([True, False, False, False, False, False])
+    old = reach(s, om1, om2)
+    assert old.layer.tolist() == [0, 1, 2, 3, 1, 2]
+    om1b = np.array([True, False, True, True, True, False])
+    got = reach_after_removal(s, old, om1, om1b, om2)
+    assert got.layer.tolist() == reach(s, om1b, om2).layer.tolist() == [0, -1, -1, -1, 1, -1]
+
+
 @given(systems(ap=AP[:2]), st.sampled_from(FORMULAS))
 @settings(max_examples=examples(80))
 def test_incremental_builder_builds_the_plain_trees(s, f):
     a, b = IncrementalTreeBuilder(s).tree(f), TreeBuilder(s).tree(f)
     assert {str(n.formula): n.set.tolist() for n in a.subtrees()} == {str(n.formula): n.set.tolist() for n in b.subtrees()}
+
+
+UNTILS = ["a U b", "F b", "(a & !b) U b", "!a U b", "F a", "b U a", "(b & !a) U a", "X (a U b)", "G a & F b"]
+
+
+@given(systems(ap=AP[:2]), st.lists(st.sampled_from(UNTILS), min_size=2, max_size=4))
+@settings(max_examples=examples(150))
+def test_incremental_builder_after_other_trees(s, fs):
+    """Trees built one after the other in one incremental builder (untils then find
+    donors among the subtrees already held: only those with the same right set and a
+    larger left set qualify) have the sets and layers of a plain builder's."""
+    inc = IncrementalTreeBuilder(s)
+    for f in fs:
+        a, b = inc.tree(f), TreeBuilder(s).tree(f)
+        want = {str(n.formula): n for n in b.subtrees()}
+        for n in a.subtrees():
+            assert n.set.tolist() == want[str(n.formula)].set.tolist(), (f, str(n.formula))
+            if n.reach is not None:
+                assert n.reach.layer.tolist() == want[str(n.formula)].reach.layer.tolist(), (f, str(n.formula))
 
 
 def test_incremental_builder_without_the_cut():
