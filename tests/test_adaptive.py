@@ -187,11 +187,17 @@ def test_incremental_update_equals_rebuild_after_every_planner_step(data):
     until = data.draw(st.sampled_from(["set", "layered"]))
     strengthen = data.draw(st.booleans())
     ctl = AdaptiveController(s, f, Planner(Exploration(sensed, strengthen=strengthen), events), until=until)
-    x = data.draw(st.integers(0, s.n_states - 1), label="x0")
+    _walk_and_compare(ctl, data, data.draw(st.integers(0, s.n_states - 1), label="x0"), 6, s.n_states)
+
+
+def _walk_and_compare(ctl: AdaptiveController, data, x: int, steps: int, inside: int) -> None:
+    """From ``x``, up to ``steps`` planner steps to drawn successors below ``inside``,
+    the tree compared with a rebuild after each."""
+    s = ctl.system
     m = ctl.initial_memory(x)
     _fresh_equal(ctl, m, None)
-    for _ in range(6):
-        succ = [int(y) for u in range(s.n_inputs) for y in s.post(x, u)]
+    for _ in range(steps):
+        succ = [int(y) for u in range(s.n_inputs) for y in s.post(x, u) if y < inside]
         if not succ:
             break
         y = data.draw(st.sampled_from(succ))
@@ -248,18 +254,7 @@ def test_incremental_update_on_random_grids_with_random_obstacles(data):
         expl = Exploration(sensed, {r: region_props(r) for r in ("o1", "o2")},
                            {r: polarize(f"G !{r}", names) for r in ("o1", "o2")}, strengthen=strengthen)
         ctl = AdaptiveController(ab.system, polarize(f, names), Planner(expl), until=until)
-        s = ab.system
-        x = data.draw(st.integers(0, ab.n_cells - 1), label="x0")
-        m = ctl.initial_memory(x)
-        _fresh_equal(ctl, m, None)
-        for _ in range(8):
-            succ = [int(y) for u in range(s.n_inputs) for y in s.post(x, u) if y < ab.n_cells]
-            if not succ:
-                break
-            y = data.draw(st.sampled_from(succ))
-            m = ctl.update(m, x, 0, y)
-            _fresh_equal(ctl, m, None)
-            x = y
+        _walk_and_compare(ctl, data, data.draw(st.integers(0, ab.n_cells - 1), label="x0"), 8, ab.n_cells)
     finally:
         GridRelation.HITTING_FRACTION = old
 
