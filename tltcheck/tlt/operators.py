@@ -254,31 +254,41 @@ def reach(system: CTS, omega1: np.ndarray, omega2: np.ndarray) -> ReachResult:
     k = 0
     while len(frontier):
         k += 1
-        deg = fr.degrees(frontier)
-        if fr.pull(frontier, deg):
-            fmask = np.zeros(n, dtype=bool)
-            fmask[frontier] = True
-            hits = _hits_per_pair(system, fmask)
-            newly = (hits > 0) & (remaining == hits)
-            remaining -= hits
-            cand = np.flatnonzero(newly.reshape(n, m).any(axis=1) & ~blocked)
-        else:
-            found = []
-            for part in fr.blocks(frontier, deg):
-                pairs = _gather(fr.rindptr, fr.rpair, part)
-                # np.take and np.compress: three times faster than fancy and boolean indexing here
-                pairs = np.compress(~np.take(blocked, pairs // m), pairs)
-                # distinct pairs and multiplicities by a sort (no pair-sized scratch array)
-                hit, cnt = np.unique(pairs, return_counts=True)
-                remaining[hit] -= cnt.astype(remaining.dtype)
-                # a pair reaches 0 in exactly one piece: its last successor is in that piece
-                found.append(hit[remaining[hit] == 0] // m)
-            cand = _unique(np.concatenate(found), fr.state_scratch)
+        cand = _next_layer(system, fr, frontier, remaining, blocked)
         blocked[cand] = True
         inset[cand] = True
         layer[cand] = k
         frontier = cand
     return ReachResult(inset, layer)
+
+
+def _next_layer(system: CTS, fr: "_Frontiers", frontier: np.ndarray, remaining: np.ndarray,
+                blocked: np.ndarray) -> np.ndarray:
+    """One step of the least fixpoint: the frontier (the last layer, already in the set)
+    takes one missing successor from every pair into it (``remaining``, updated in place);
+    returns the states not ``blocked`` with a pair that reached zero, the next layer.
+    Pushed along the frontier's predecessor lists, or pulled over all transitions when
+    those are long (:class:`_Frontiers`)."""
+    n, m = system.n_states, system.n_inputs
+    deg = fr.degrees(frontier)
+    if fr.pull(frontier, deg):
+        fmask = np.zeros(n, dtype=bool)
+        fmask[frontier] = True
+        hits = _hits_per_pair(system, fmask)
+        newly = (hits > 0) & (remaining == hits)
+        remaining -= hits
+        return np.flatnonzero(newly.reshape(n, m).any(axis=1) & ~blocked)
+    found = []
+    for part in fr.blocks(frontier, deg):
+        pairs = _gather(fr.rindptr, fr.rpair, part)
+        # np.take and np.compress: three times faster than fancy and boolean indexing here
+        pairs = np.compress(~np.take(blocked, pairs // m), pairs)
+        # distinct pairs and multiplicities by a sort (no pair-sized scratch array)
+        hit, cnt = np.unique(pairs, return_counts=True)
+        remaining[hit] -= cnt.astype(remaining.dtype)
+        # a pair reaches 0 in exactly one piece: its last successor is in that piece
+        found.append(hit[remaining[hit] == 0] // m)
+    return _unique(np.concatenate(found), fr.state_scratch)
 
 
 def _counts(values: np.ndarray, scratch: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

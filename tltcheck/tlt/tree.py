@@ -43,7 +43,7 @@ import spot
 from .. import arguments as A
 from ..errors import InvalidArgument
 from ..logic import canonical_text, parse, to_tree_form
-from .operators import ReachResult, _Frontiers, _gather, _hits_per_pair, _unique, good_pairs, live
+from .operators import ReachResult, _Frontiers, _gather, _hits_per_pair, _next_layer, good_pairs, live
 from .rules import DEFAULT_RULES, RuleSet, rule_set
 from ..system import CTS
 
@@ -548,24 +548,7 @@ def reach_after_removal(system: CTS, old: ReachResult, omega1_old: np.ndarray, o
         blocked[frontier] = True
         inset[frontier] = True
         layer[frontier] = k
-        deg = fr.degrees(frontier)
-        if fr.pull(frontier, deg):
-            fmask = np.zeros(n, dtype=bool)
-            fmask[frontier] = True
-            hits = _hits_per_pair(system, fmask)
-            newly = (hits > 0) & (remaining == hits)
-            remaining -= hits
-            frontier = np.flatnonzero(newly.reshape(n, m).any(axis=1) & ~blocked)
-            continue
-        found = []
-        for part in fr.blocks(frontier, deg):
-            pairs = _gather(fr.rindptr, fr.rpair, part)
-            pairs = np.compress(~np.take(blocked, pairs // m), pairs)
-            hit, cnt = np.unique(pairs, return_counts=True)
-            remaining[hit] -= cnt.astype(remaining.dtype)
-            # a pair reaches 0 in exactly one piece: its last successor is in that piece
-            found.append(hit[remaining[hit] == 0] // m)
-        frontier = np.unique(np.concatenate(found)) if found else np.zeros(0, dtype=np.int64)
+        frontier = _next_layer(system, fr, frontier, remaining, blocked)
     return ReachResult(inset, layer)
 
 
