@@ -350,7 +350,34 @@ def test_the_recurrence_chain_is_an_equivalence(parts, with_state):
     kids = [spot.formula.F(p) for p in parts] + ([spot.formula("a | !c")] if with_state else [])
     f = spot.formula.G(spot.formula.And(kids))
     g = recurrence_chain(f)
-    if len({str(k) for k in kids if k.kind() == spot.op_F}) >= 2 and f.kind() == spot.op_G:
+    fs = [k for k in (f[0] if f[0].kind() == spot.op_And else [f[0]]) if k.kind() == spot.op_F]
+    if len(fs) >= 2 and all(k[0].is_boolean() for k in fs) and f.kind() == spot.op_G:
         assert g is not None
     if g is not None:
         assert spot.are_equivalent(f, g), (str(f), str(g))
+    # also over temporal eventualities, where the rule does not apply (see the test below)
+    chain = kids[-1] if kids[-1].kind() == spot.op_F else spot.formula.F(parts[-1])
+    for p in reversed(parts[:-1]):
+        chain = spot.formula.F(spot.formula.And([p, chain]))
+    assert spot.are_equivalent(spot.formula.G(spot.formula.And([spot.formula.F(p) for p in parts])),
+                               spot.formula.G(chain))
+
+
+def test_the_tasks_stay_finitely_many_under_a_recurrence_over_temporal_eventualities():
+    """Campaign case 9948 of corpus/campaigns/rules.toml: chaining ``G(F !a & F(!a & …))`` again
+    and again (its G merges with the G's it spawns) built ever longer chains; the chain is now
+    over state eventualities only."""
+    s = CTS.from_dict({"format": "tltcheck.cts/1", "name": "rules-9948", "states": 17, "inputs": 1,
+                       "ap": ["a", "b", "c"],
+                       "labels": {"a": [2, 7, 8, 10, 12, 15], "b": [2, 6, 7, 14, 16], "c": [0, 4, 7, 10, 13]},
+                       "transitions": [[0, 0, [4]], [1, 0, [0, 9]], [2, 0, [5]], [3, 0, [6]], [4, 0, [12]],
+                                       [5, 0, [15]], [6, 0, [5, 7]], [7, 0, [13]], [8, 0, [0]], [9, 0, [3]],
+                                       [10, 0, [1, 2]], [11, 0, [16]], [12, 0, [0, 1]], [13, 0, [7]],
+                                       [14, 0, [15]], [16, 0, [4]]]})
+    from tltcheck.tlt.sound import closure
+
+    f = "GFG!G(c U Ga)"
+    ctl = TreeController(s, f, rules="sound")
+    assert len(closure(ctl.builder, ctl.monitor).tasks) < 100
+    r = _judge(s, f, "sound")
+    assert not (r["root"] & ~r["W"]).any() and np.array_equal(r["certified"], r["root"])

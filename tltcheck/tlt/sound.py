@@ -232,7 +232,7 @@ def _sequenced_node(rules, builder, f: spot.formula):
 
 
 def recurrence_chain(f: spot.formula) -> spot.formula | None:
-    """``G(s & F φ_1 & … & F φ_k)`` (state ``s``, ``k ≥ 2``, in canonical order) as
+    """``G(s & F φ_1 & … & F φ_k)`` (state ``s`` and ``φ_i``, ``k ≥ 2``, in canonical order) as
     ``G(s & F(φ_1 & F(φ_2 & … F φ_k)))``, an LTL equivalence (``GF φ_1 & GF φ_2 ≡ GF(φ_1 & F φ_2)``):
     one eventuality at a time, met in turn (a generalised Büchi game's counter, as the
     formula's own subformulas); ``None`` for any other shape.
@@ -243,15 +243,17 @@ def recurrence_chain(f: spot.formula) -> spot.formula | None:
     'GF(a & Fb)'
     >>> str(recurrence_chain(spot.formula("G(c & F a & F b & F d)")))
     'G(c & F(a & F(b & Fd)))'
-    >>> recurrence_chain(spot.formula("G(F a & (b | F c))")) is None
-    True
+    >>> recurrence_chain(spot.formula("G(F a & (b | F c))")) is None, recurrence_chain(spot.formula("G(F a & F X b)")) is None
+    (True, True)
     """
     if f.kind() != spot.op_G:
         return None
     kids = list(f[0]) if f[0].kind() == spot.op_And else [f[0]]
     fs = sorted((g for g in kids if g.kind() == spot.op_F), key=canonical_text)
     state = [g for g in kids if g.is_boolean()]
-    if len(fs) < 2 or len(fs) + len(state) != len(kids):
+    if len(fs) < 2 or len(fs) + len(state) != len(kids) or not all(g[0].is_boolean() for g in fs):
+        # state eventualities only: a chain over temporal ones would merge with the G's it
+        # spawns into ever larger chains, and the tasks would no longer be finitely many
         return None
     chain = fs[-1]
     for g in reversed(fs[:-1]):
