@@ -15,7 +15,7 @@ import textwrap
 import numpy as np
 import pytest
 import spot
-from hypothesis import example, given, strategies as st
+from hypothesis import assume, example, given, strategies as st
 
 from tltcheck.errors import InvalidArgument, TltcheckError
 from tltcheck.exact.checker import check_closed_loop
@@ -349,9 +349,10 @@ def test_the_recurrence_chain_is_an_equivalence(parts, with_state):
 
     kids = [spot.formula.F(p) for p in parts] + ([spot.formula("a | !c")] if with_state else [])
     f = spot.formula.G(spot.formula.And(kids))
+    assume(f.kind() == spot.op_G)  # Spot folds G(F 1 & …) and the like
     g = recurrence_chain(f)
     fs = [k for k in (f[0] if f[0].kind() == spot.op_And else [f[0]]) if k.kind() == spot.op_F]
-    if len(fs) >= 2 and all(k[0].is_boolean() for k in fs) and f.kind() == spot.op_G:
+    if len(fs) >= 2 and all(k[0].is_boolean() for k in fs):
         assert g is not None
     if g is not None:
         assert spot.are_equivalent(f, g), (str(f), str(g))
