@@ -187,9 +187,10 @@ class TreeBuilder:
         if not system.same_transitions(self.system):
             raise InvalidArgument("relabel needs a system with the same transitions")
         if tuple(system.ap) == tuple(self.system.ap):
-            # one pass over both label matrices (a column of a row-major matrix is a strided read)
-            diff = (self.system.labels != system.labels).any(axis=0) if system.n_states else np.zeros(len(system.ap), bool)
-            changed = {a for a, d in zip(system.ap, diff.tolist()) if d}
+            # one pass over both label matrices: the column of every differing entry (a column of
+            # a row-major matrix is a strided read, and numpy reduces slowly along the long axis)
+            moved = np.flatnonzero((self.system.labels != system.labels).ravel())
+            changed = {system.ap[i] for i in np.unique(moved % max(len(system.ap), 1)).tolist()}
         else:
             old = {a: self.system.labels[:, i] for i, a in enumerate(self.system.ap)}
             new = {a: system.labels[:, i] for i, a in enumerate(system.ap)}
