@@ -197,10 +197,10 @@ def test_witness_steps_carry_names(tmp_path, capsys):
     steps = rec["violations"][0]["prefix"] + rec["violations"][0]["cycle"]
     assert steps and all(s["state_name"] == NAMED["states"][s["state"]] for s in steps)
     assert all(s["input_name"] == NAMED["inputs"][s["input"]] for s in steps)
-    w = json.loads((tmp_path / "w" / "witness-0.json").read_text())
+    w = json.loads((tmp_path / "w" / "witness-hall.json").read_text())
     assert w["cycle"][0]["state_name"] == "hall"
-    assert main(["replay", str(tmp_path / "w" / "witness-0.json")]) == 0  # names do not disturb the replay
+    assert main(["replay", str(tmp_path / "w" / "witness-hall.json")]) == 0  # names do not disturb the replay
     assert "lasso witness from state hall (0) replays" in capsys.readouterr().out
     assert main(["check", path, "--formula", "home U out"]) == 1
     out = capsys.readouterr().out
-    assert "violation from hall: lasso: (hall)^w" in out and "root       hall kitchen garden" in out
+    assert "violation from hall: lasso: (hall)^w" in out and "root       3 of 4 states: hall kitchen garden" in out

@@ -44,6 +44,29 @@ def states_text(system: "CTS", states: Iterable[int]) -> str:
     return shown
 
 
+def state_label(system: "CTS", abstraction=None):
+    """How a command shows one state: its name, or for a grid abstraction's cell its centre
+    ``(0.5,-4.5)`` (``outside`` for the state beyond the grid), or else its index.
+
+    >>> from tltcheck.system import CTS
+    >>> state_label(CTS.from_dict({"format": "tltcheck.cts/1", "states": ["a", "b"], "inputs": ["u"],
+    ...                            "transitions": [["a", "u", ["b"]], ["b", "u", ["b"]]]}))(1)
+    'b'
+    """
+    if system.state_names or abstraction is None:
+        return system.state_name
+    import numpy as np
+
+    centres = abstraction.grid.centers(np.arange(abstraction.n_cells))
+
+    def label(x: int) -> str:
+        x = int(x)
+        if x >= abstraction.n_cells:
+            return "outside"
+        return "(" + ",".join(f"{c:.6g}" for c in centres[x]) + ")"
+    return label
+
+
 def with_plugins(rec: dict) -> dict:
     """``rec`` with ``"plugins": {name: version}`` of every plug-in loaded (docs/extending.md),
     so that a command's JSON record names the plug-ins it was computed with; unchanged when none is."""

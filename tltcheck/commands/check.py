@@ -14,10 +14,11 @@ malformed.
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 
-from . import UNTIL_HELP, add_rules_argument, resolve_rules, variant_text, with_plugins
+from . import UNTIL_HELP, add_rules_argument, resolve_rules, states_text, variant_text, with_plugins
 
 
 def register(sub) -> None:
@@ -30,8 +31,16 @@ def register(sub) -> None:
     p.add_argument("--selection", choices=["any", "time-optimal", "first", "lexicographic"], default="any",
                    help="which inputs of the control set the closed loop may use (default: any: all of them)")
     add_rules_argument(p)
-    p.add_argument("--json", action="store_true", help="print one JSON record")
-    p.add_argument("--witness-dir", metavar="DIR", help="write one witness-<state>.json per violation into DIR")
+    p.add_argument("--json", action="store_true", help="print one JSON record (every state and violation)")
+    p.add_argument("--max-violations", type=_count("--max-violations"), default=DEFAULT_MAX_VIOLATIONS,
+                   metavar="N", help=f"text output: show the first N violations (default {DEFAULT_MAX_VIOLATIONS})")
+    p.add_argument("--all", action="store_true", dest="show_all",
+                   help="text output: list every state of each set and every violation")
+    p.add_argument("--witness-dir", metavar="DIR",
+                   help="write a witness file per violation into DIR (at most --max-witnesses), named by state")
+    p.add_argument("--max-witnesses", type=_count("--max-witnesses"), default=DEFAULT_MAX_WITNESSES, metavar="N",
+                   help=f"with --witness-dir: write the witnesses of the first N violations "
+                        f"(default {DEFAULT_MAX_WITNESSES}; 0: all of them)")
     p.set_defaults(func=run_check)
 
     r = sub.add_parser("replay", help="replay witness files and check that each shows a violation",
@@ -40,6 +49,30 @@ def register(sub) -> None:
     r.add_argument("witness", nargs="+", help="witness files (tltcheck.witness/1 JSON), e.g. witness/witness-*.json")
     r.add_argument("--json", action="store_true", help="print each verdict as one JSON record per line")
     r.set_defaults(func=run_replay)
+
+
+#: violations the text output shows unless --max-violations or --all says otherwise
+DEFAULT_MAX_VIOLATIONS = 5
+#: witness files --witness-dir writes unless --max-witnesses says otherwise
+DEFAULT_MAX_WITNESSES = 10
+#: a set of at most this many states is listed in the summary; a larger one is counted
+LISTED_SET = 12
+#: states of a violation's path shown in the summary before the middle is elided
+SHOWN_PATH = 8
+
+
+def _count(option: str):
+    """An argparse type: a whole number at least 0, the error naming ``option``."""
+    def parse(text: str) -> int:
+        try:
+            n = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        if n < 0:
+            raise argparse.ArgumentTypeError(f"must be at least 0, got {n}")
+        return n
+    parse.__name__ = option  # argparse names the type in its message
+    return parse
 
 
 def _ranges(states: list[int]) -> str:
@@ -75,6 +108,65 @@ def _refuse_foreign_witnesses(directory: str, res) -> None:
                               "use an empty directory (witnesses of different runs would mix)")
 
 
+def _path_text(label, states: list[int], full: bool) -> str:
+    """A path of states, its middle elided in the summary so that a line stays a line."""
+    if full or len(states) <= SHOWN_PATH:
+        return " ".join(label(x) for x in states)
+    head, tail = states[: SHOWN_PATH - 2], states[-2:]
+    return (" ".join(label(x) for x in head) + f" ... ({len(states) - len(head) - len(tail)} more) ... "
+            + " ".join(label(x) for x in tail))
+
+
+def _violation_text(label, v: dict, full: bool) -> str:
+    path = _path_text(label, [s["state"] for s in v["prefix"]], full)
+    if v["kind"] == "lasso":
+        cyc = _path_text(label, [s["state"] for s in v["cycle"]], full)
+        return f"{path} ({cyc})^w".strip()
+    return f"{path} stuck: {v['reason']}"
+
+
+def witness_filenames(system, ab, states: list[int]) -> dict[int, str]:
+    """File names of the witnesses of ``states``, by state: ``witness-<name>.json`` for a named
+    state, ``witness-cell-<centre>.json`` for a grid cell, ``witness-<index>.json`` otherwise.
+    A name that is not a safe file name, or that two states would share, gets its index too."""
+    import re
+
+    from . import state_label
+
+    label = state_label(system, ab)
+    out, seen = {}, set()
+    for x in states:
+        if system.state_names:
+            stem = system.state_name(x)
+        elif ab is not None:
+            stem = "cell-" + label(x).strip("()").replace(",", "_") if x < ab.n_cells else "outside"
+        else:
+            stem = str(x)
+        safe = re.sub(r"[^A-Za-z0-9._+-]", "_", stem)
+        if safe != stem or safe.lower() in seen or safe.startswith("."):
+            safe = f"{x}-{safe}"
+        seen.add(safe.lower())
+        out[x] = f"witness-{safe}.json"
+    return out
+
+
+def _write_witness_files(args, res, system, ab, violating: list[int]) -> dict:
+    """The witness files of the first --max-witnesses violations, with a progress bar on a terminal."""
+    _refuse_foreign_witnesses(args.witness_dir, res)
+    chosen = violating if args.max_witnesses == 0 else violating[: args.max_witnesses]
+    bar = None
+    if sys.stderr.isatty() and len(chosen) > 1:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(chosen), desc="witnesses", unit="file", leave=False)
+    try:
+        return res.write_witnesses(args.witness_dir, chosen, filenames=witness_filenames(system, ab, chosen),
+                                   progress=bar.update if bar is not None else None)
+    finally:
+        if bar is not None:
+            bar.close()
+
+
 def run_check(args) -> int:
     import numpy as np
 
@@ -82,11 +174,12 @@ def run_check(args) -> int:
     from ..tlt.controller import TreeController
     from ..exact.game import solve_game
     from ..records import mask_to_list, to_jsonable
-    from .core import load_target
+    from .core import load_target_with_abstraction
 
-    from . import states_text
+    from . import state_label
 
-    system, f, where = load_target(args.system, args.formula)  # a system file warns about its deadlocks
+    # a system file warns about its deadlocks
+    system, f, where, ab = load_target_with_abstraction(args.system, args.formula)
     rules = resolve_rules(args)
     ctrl = TreeController(system, f, selection=args.selection, rules=rules)
     root = np.asarray(ctrl.root, dtype=bool)
@@ -94,9 +187,7 @@ def run_check(args) -> int:
     # every state is checked (so certified ⊆ root is itself tested); witnesses only for the root
     res = check_closed_loop(system, f, ctrl, witness_starts=root)
     violating = np.flatnonzero(root & ~res.certified).tolist()
-    if args.witness_dir:
-        _refuse_foreign_witnesses(args.witness_dir, res)
-    paths = res.write_witnesses(args.witness_dir, violating) if args.witness_dir else {}
+    paths = _write_witness_files(args, res, system, ab, violating) if args.witness_dir else {}
     violations = []
     for x in violating:
         v = res.witness_for(x).to_dict()
@@ -115,26 +206,45 @@ def run_check(args) -> int:
     }
     if args.json:
         print(json.dumps(with_plugins(to_jsonable(record))))
-    else:
-        print(f"formula    {f}  ({variant_text(rules, args.selection)})")
-        shown_set = (lambda xs: states_text(system, xs) or "-") if system.state_names else _ranges
-        print(f"root       {shown_set(record['root'])}")
-        print(f"certified  {shown_set(record['certified'])}")
-        print(f"exact      {shown_set(record['exact'])}")
-        print(f"closed loop: {res.stats['configurations']} configurations, "
-              f"{res.stats['product_nodes']} product nodes")
-        for v in violations:
-            path = states_text(system, [s["state"] for s in v["prefix"]])
-            if v["kind"] == "lasso":
-                cyc = states_text(system, [s["state"] for s in v["cycle"]])
-                shown = f"{path} ({cyc})^w".strip()
-            else:
-                shown = f"{path} stuck: {v['reason']}"
-            where = f"  -> {v['witness']}" if "witness" in v else ""
-            print(f"violation from {system.state_name(v['initial'])}: {v['kind']}: {shown}{where}")
-        if not violations:
-            print("no violation: every root state is certified")
-    return 1 if violations else 0
+        return 1 if violations else 0
+    full = args.show_all
+    label = state_label(system, ab)
+    n = system.n_states
+
+    def shown_set(xs: list[int]) -> str:
+        counted = f"{len(xs)} of {n} states"
+        if not xs:
+            return counted
+        if full or len(xs) <= LISTED_SET:
+            listed = (states_text(system, xs) if system.state_names
+                      else " ".join(label(x) for x in xs) if ab is not None else _ranges(xs))
+            return f"{counted}: {listed}"
+        return f"{counted} (--all lists them)"
+
+    print(f"formula    {f}  ({variant_text(rules, args.selection)})")
+    print(f"root       {shown_set(record['root'])}")
+    print(f"certified  {shown_set(record['certified'])}")
+    print(f"exact      {shown_set(record['exact'])}")
+    print(f"closed loop: {res.stats['configurations']} configurations, "
+          f"{res.stats['product_nodes']} product nodes")
+    if not violations:
+        print("no violation: every root state is certified")
+        return 0
+    kinds = {k: sum(v["kind"] == k for v in violations) for k in ("lasso", "stuck")}
+    print(f"violations: {len(violations)} of the {len(record['root'])} root states {'is' if len(violations) == 1 else 'are'} not certified "
+          f"({kinds['lasso']} lasso, {kinds['stuck']} stuck)")
+    limit = len(violations) if full else args.max_violations
+    for v in violations[:limit]:
+        at = f"  -> {v['witness']}" if "witness" in v else ""
+        print(f"violation from {label(v['initial'])}: {v['kind']}: {_violation_text(label, v, full)}{at}")
+    if limit < len(violations):
+        print(f"... and {len(violations) - limit} more violations (--max-violations N or --all shows them, "
+              "--json lists all)")
+    if paths:
+        print(f"witnesses: {len(paths)} files in {args.witness_dir}"
+              + (f" (--max-witnesses {args.max_witnesses} of {len(violations)})" if len(paths) < len(violations)
+                 else ""))
+    return 1
 
 
 def run_replay(args) -> int:

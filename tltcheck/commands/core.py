@@ -80,6 +80,13 @@ def _is_system_file(path) -> bool:
 
 
 def load_target(spec: str, formula: str | None, no_cache: bool = False):
+    """The system, the parsed formula and the scenario record of a command that takes a system
+    *or* a scenario: :func:`load_target_with_abstraction` without the abstraction."""
+    system, f, where, _ab = load_target_with_abstraction(spec, formula, no_cache)
+    return system, f, where
+
+
+def load_target_with_abstraction(spec: str, formula: str | None, no_cache: bool = False):
     """The system and the parsed formula of a command that takes a system *or* a scenario.
 
     A system file is loaded as it is and ``formula`` is required. Anything
@@ -91,8 +98,10 @@ def load_target(spec: str, formula: str | None, no_cache: bool = False):
 
     Returns
     -------
-    (CTS, spot.formula, dict)
-        The dict names the scenario and the polarised formula (empty for a system file).
+    (CTS, spot.formula, dict, Abstraction or None)
+        The dict names the scenario and the polarised formula (empty for a system file);
+        the abstraction is the scenario's (None for a system file), so that a command can
+        show a cell by its centre.
     """
     from ..errors import InvalidArgument, ScenarioError
     from ..logic import parse
@@ -101,7 +110,7 @@ def load_target(spec: str, formula: str | None, no_cache: bool = False):
         if not formula:
             raise InvalidArgument("--formula is required with a system file")
         system = _load(spec)
-        return system, parse(formula, system.ap), {}
+        return system, parse(formula, system.ap), {}, None
     from ..abstraction.scenario import load_scenario, resolve_scenario
     from ..abstraction.transitions import polarize
 
@@ -111,7 +120,7 @@ def load_target(spec: str, formula: str | None, no_cache: bool = False):
         raise ScenarioError(f"{sc.source}: field 'specification.formula': none given (use --formula)")
     ab, _cached = sc.abstraction(use_cache=not no_cache)
     f = polarize(text, sc.regions_spec)
-    return ab.system, parse(f, ab.system.ap), {"scenario": sc.name, "formula_as_given": text}
+    return ab.system, parse(f, ab.system.ap), {"scenario": sc.name, "formula_as_given": text}, ab
 
 
 def solve_record(system, formula, engine: str, solver: str = "ours", rules=None) -> dict:

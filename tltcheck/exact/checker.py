@@ -59,11 +59,12 @@ True
 
 from __future__ import annotations
 
+import json
 import time
 from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any, Callable, Iterable, Mapping
 
 import numpy as np
 import spot
@@ -162,14 +163,20 @@ class CheckResult:
     def witness_for(self, x0: int) -> Witness | None:
         return next((w for w in self.witnesses if w.initial == int(x0)), None)
 
-    def witness_record(self, x0: int | Witness) -> dict:
+    def witness_record(self, x0: int | Witness, _header: dict | None = None) -> dict:
         """The self-contained witness file for start ``x0``."""
-        from .. import __version__
-
         w = x0 if isinstance(x0, Witness) else self.witness_for(x0)
         if w is None:
             raise InvalidArgument(f"state {x0} has no witness (certified or not checked)")
-        rec = {
+        rec = dict(_header or self._witness_header())
+        rec.update(w.to_dict())
+        return rec
+
+    def _witness_header(self) -> dict:
+        """What every witness file of this result shares (the system is serialised once, not per file)."""
+        from .. import __version__
+
+        return {
             "format": WITNESS_FORMAT,
             "tool": f"tltcheck {__version__}",
             "spot": spot.version(),
@@ -177,21 +184,47 @@ class CheckResult:
             "controller": self.controller,
             "system": self.system.to_dict(),
         }
-        rec.update(w.to_dict())
-        return rec
 
-    def write_witnesses(self, directory: str | Path, states: Iterable[int] | None = None) -> dict[int, Path]:
-        """Write one ``witness-<x0>.json`` per witness (or per state of ``states``)."""
-        from ..records import write_json_atomic
+    def write_witnesses(self, directory: str | Path, states: Iterable[int] | None = None, *,
+                        filenames: Mapping[int, str] | None = None,
+                        progress: Callable[[int], None] | None = None) -> dict[int, Path]:
+        """Write one witness file per witness (or per state of ``states``).
+
+        Parameters
+        ----------
+        directory : path
+            Where the files go.
+        states : iterable of int, optional
+            The start states whose witnesses are written (default: every witness).
+        filenames : mapping of int to str, optional
+            The file name of each start state (default ``witness-<x0>.json``).
+        progress : callable, optional
+            Called with 1 after each file (e.g. a progress bar's ``update``).
+
+        Returns
+        -------
+        dict of int to Path
+            The file written for each start state.
+        """
+        from ..records import write_text_atomic
 
         directory = Path(directory)
         wanted = None if states is None else {int(s) for s in states}
-        out = {}
+        out: dict[int, Path] = {}
+        head = None
         for w in self.witnesses:
             if wanted is None or w.initial in wanted:
-                p = directory / f"witness-{w.initial}.json"
-                write_json_atomic(p, self.witness_record(w))
+                if head is None:
+                    # the header (the system above all) is made JSON once: serialising the whole
+                    # system again for every file made a 400-cell check take minutes
+                    head = json.dumps(to_jsonable(self._witness_header()))[:-1]
+                name = (filenames or {}).get(w.initial, f"witness-{w.initial}.json")
+                p = directory / name
+                body = json.dumps(to_jsonable(w.to_dict()))
+                write_text_atomic(p, f"{head}, {body[1:]}\n" if body != "{}" else head + "}\n")
                 out[w.initial] = p
+                if progress is not None:
+                    progress(1)
         return out
 
     def to_dict(self) -> dict:

@@ -1,0 +1,150 @@
+"""Issue 24, usable beyond the toy: ``check`` prints a summary that scales (counts, violations
+by kind, the first few violations by name or cell centre), ``--witness-dir`` writes at most
+``--max-witnesses`` files named by state."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from tltcheck.cli import main
+
+#: a 8 x 8 reach-avoid grid whose paper tree (until=set) over-claims 36 of its 40 root cells
+SCENARIO = """format = "tltcheck.scenario/1"
+name = "usability_demo"
+[model]
+name = "single_integrator"
+params = { dim = 2, tau = 1.0 }
+[states]
+lower = [0, 0]
+upper = [8, 8]
+eta = 1
+[inputs]
+lower = [-2, -2]
+upper = [2, 2]
+eta = 0.5
+[disturbance]
+lower = [-0.1, -0.1]
+upper = [0.1, 0.1]
+[regions.goal]
+boxes = [[6, 8, 6, 8]]
+[regions.wall]
+boxes = [[3, 5, 0, 5]]
+[specification]
+formula = "!wall U goal"
+initial = [[0.5, 0.5]]
+"""
+
+
+@pytest.fixture
+def scenario(tmp_path, monkeypatch):
+    monkeypatch.setenv("TLTCHECK_CACHE_DIR", str(tmp_path / "cache"))
+    p = tmp_path / "sc.toml"
+    p.write_text(SCENARIO)
+    return str(p)
+
+
+def _run(capsys, argv) -> tuple[int, list[str]]:
+    code = main([str(a) for a in argv])
+    return code, capsys.readouterr().out.splitlines()
+
+
+def test_check_summarises_a_grid_by_counts_kinds_and_cell_centres(scenario, capsys):
+    code, rec = main(["check", scenario, "--json"]), json.loads(capsys.readouterr().out)
+    assert code == 1
+    n_viol = len(rec["violations"])
+    assert n_viol > 10  # the summary below must cut
+    code, lines = _run(capsys, ["check", scenario])
+    assert code == 1
+    text = "\n".join(lines)
+    assert f"root       {len(rec['root'])} of 65 states (--all lists them)" in text
+    assert "certified  4 of 65 states: (6.5,6.5) (6.5,7.5) (7.5,6.5) (7.5,7.5)" in text
+    lasso = sum(v["kind"] == "lasso" for v in rec["violations"])
+    assert (f"violations: {n_viol} of the {len(rec['root'])} root states are not certified "
+            f"({lasso} lasso, {n_viol - lasso} stuck)") in text
+    shown = [ln for ln in lines if ln.startswith("violation from ")]
+    assert len(shown) == 5 and shown[0].startswith("violation from (0.5,0.5): lasso: ")
+    assert f"... and {n_viol - 5} more violations" in text
+    # --max-violations and --all show more; --all lists every state
+    assert sum(ln.startswith("violation from ") for ln in _run(capsys, ["check", scenario, "--max-violations", 2])[1]) == 2
+    code, lines = _run(capsys, ["check", scenario, "--all"])
+    assert sum(ln.startswith("violation from ") for ln in lines) == n_viol
+    assert not any("more violations" in ln or "--all lists" in ln for ln in lines)
+    root_line = next(ln for ln in lines if ln.startswith("root "))
+    assert root_line.count("(") == len(rec["root"])
+
+
+def test_check_json_keeps_its_content(scenario, capsys):
+    main(["check", scenario, "--json", "--max-violations", "1"])
+    rec = json.loads(capsys.readouterr().out)
+    assert set(rec) == {"scenario", "formula_as_given", "formula", "controller", "root", "certified", "exact",
+                        "violations", "stats"}
+    assert len(rec["violations"]) == len(set(rec["root"]) - set(rec["certified"]))  # every one, not the first
+
+
+def test_lane_change_prints_at_most_30_lines(capsys):
+    code, lines = _run(capsys, ["check", "lane_change"])
+    assert code == 1 and len(lines) <= 30
+    assert max(len(ln) for ln in lines) < 300  # no line of index ranges
+    assert any(ln.startswith("violation from (0.5,-4.5): lasso") for ln in lines)
+
+
+def test_a_small_named_system_lists_its_states(capsys):
+    code, lines = _run(capsys, ["check", "rooms", "-f", "home U out"])
+    assert code == 1
+    assert "root       3 of 4 states: hall kitchen garden" in lines
+    assert "violations: 1 of the 3 root states is not certified (1 lasso, 0 stuck)" in lines
+
+
+@pytest.mark.parametrize("option", ["--max-violations", "--max-witnesses"])
+@pytest.mark.parametrize("value, message", [("-1", "must be at least 0, got -1"), ("x", "expected a whole number")])
+def test_counts_are_checked(option, value, message, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["check", "rooms", "-f", "home U out", option, value])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert f"argument {option}: {message}" in err and err.count("\n") == 1
+
+
+def test_witness_dir_writes_at_most_max_witnesses_files_named_by_cell(scenario, tmp_path, capsys):
+    d = tmp_path / "w"
+    code, lines = _run(capsys, ["check", scenario, "--witness-dir", d, "--max-witnesses", 3])
+    assert code == 1
+    files = sorted(p.name for p in d.iterdir())
+    assert files == ["witness-cell-0.5_0.5.json", "witness-cell-0.5_1.5.json", "witness-cell-0.5_2.5.json"]
+    assert any(ln.startswith("witnesses: 3 files in ") and "--max-witnesses 3 of" in ln for ln in lines)
+    assert main(["replay", *(str(d / f) for f in files)]) == 0
+    out = capsys.readouterr().out
+    assert out.count("replays and violates the formula") == 3
+    # the default is 10 files; 0 writes every one
+    d2 = tmp_path / "w2"
+    main(["check", scenario, "--witness-dir", str(d2)])
+    capsys.readouterr()
+    assert len(list(d2.iterdir())) == 10
+    d3 = tmp_path / "w3"
+    main(["check", scenario, "--witness-dir", str(d3), "--max-witnesses", "0", "--json"])
+    rec = json.loads(capsys.readouterr().out)
+    assert len(list(d3.iterdir())) == len(rec["violations"]) == sum("witness" in v for v in rec["violations"])
+
+
+def test_witness_files_are_named_by_state_name(tmp_path, capsys):
+    d = tmp_path / "w"
+    assert main(["check", "rooms", "-f", "home U out", "--witness-dir", str(d)]) == 1
+    assert [p.name for p in d.iterdir()] == ["witness-hall.json"]
+    assert "-> " + str(d / "witness-hall.json") in capsys.readouterr().out
+
+
+def test_witness_filenames_keep_unsafe_and_clashing_names_apart():
+    from tltcheck.commands.check import witness_filenames
+    from tltcheck.system import CTS
+
+    s = CTS.from_dict({"format": "tltcheck.cts/1", "states": ["a b", "A", "a", "../x", ".hidden"],
+                       "inputs": ["u"], "transitions": [[x, "u", [x]] for x in ["a b", "A", "a", "../x", ".hidden"]]})
+    names = witness_filenames(s, None, [0, 1, 2, 3, 4])
+    assert names == {0: "witness-0-a_b.json", 1: "witness-A.json", 2: "witness-2-a.json",
+                     3: "witness-3-.._x.json", 4: "witness-4-.hidden.json"}
+    assert len(set(names.values())) == 5 and not any("/" in n for n in names.values())
+    unnamed = CTS.from_dict({"format": "tltcheck.cts/1", "states": 2, "inputs": 1,
+                             "transitions": [[0, 0, [1]], [1, 0, [1]]]})
+    assert witness_filenames(unnamed, None, [1]) == {1: "witness-1.json"}
