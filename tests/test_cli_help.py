@@ -51,8 +51,10 @@ def test_variant_and_selection_choices_match_the_controller():
             if "--until" in a.option_strings:
                 assert tuple(a.choices) == UNTIL_VARIANTS, name
             if "--selection" in a.option_strings:
-                # simulate picks one input of the set to apply; the others choose which inputs may be used
-                assert tuple(a.choices) == (SELECTION_RULES if name == "tltcheck simulate" else SELECTIONS), name
+                # one vocabulary: every command's --selection chooses which inputs the controller offers
+                assert tuple(a.choices) == SELECTIONS, name
+            if "--pick" in a.option_strings:  # simulate's pick of the one input it applies
+                assert tuple(a.choices) == SELECTION_RULES, name
             if "--disturbance" in a.option_strings:
                 assert tuple(a.choices) == DISTURBANCE_RULES, name
             if "--rule" in a.option_strings:

@@ -148,3 +148,91 @@ def test_witness_filenames_keep_unsafe_and_clashing_names_apart():
     unnamed = CTS.from_dict({"format": "tltcheck.cts/1", "states": 2, "inputs": 1,
                              "transitions": [[0, 0, [1]], [1, 0, [1]]]})
     assert witness_filenames(unnamed, None, [1]) == {1: "witness-1.json"}
+
+
+# ------------------------------------------------------------------ simulate: task verdicts
+def _until_verdict(system, cells, stop):
+    """``!wall U goal`` by its definition on the visited cells (the step at which it is decided)."""
+    wall, goal = system.label_set("wall_out"), system.label_set("goal_in")
+    for k, c in enumerate(cells):
+        if goal[c]:
+            return "met", k
+        if wall[c]:
+            return "violated", k
+    return ("violated", len(cells) - 1) if stop in ("stuck", "left the working space") else ("open", None)
+
+
+@pytest.mark.parametrize("selection", ["any", "time-optimal"])
+def test_simulate_says_whether_each_task_was_met(scenario, tmp_path, capsys, selection):
+    from tltcheck.abstraction.scenario import load_scenario
+
+    out = tmp_path / "sim.json"
+    code, lines = _run(capsys, ["simulate", scenario, "--realizations", 4, "--steps", 30, "--selection", selection,
+                                "--until", "layered", "--out", out])
+    assert code == 0
+    data = json.loads(out.read_text())
+    system = load_scenario(scenario).abstraction()[0].system
+    want = [_until_verdict(system, r["cells"], r["stop"]) for r in data["runs"]]
+    assert [(r["task"], r["step"]) for r in data["runs"]] == want
+    assert [(v["task"], v["step"]) for v in data["verdicts"]] == want
+    totals = {k: sum(w[0] == k for w in want) for k in ("met", "violated", "open")}
+    assert data["tasks"] == totals and data["selection"] == selection and data["pick"] == "random"
+    assert (f"task met {totals['met']}, violated {totals['violated']}, open {totals['open']} within 30 steps"
+            in lines[0])
+    assert [ln.split(":")[1].split(";")[0] for ln in lines[1:]] == [
+        f" task {t}" + (f" at step {k}" if k is not None else "") for t, k in want]
+    if selection == "time-optimal":  # layered and time-optimal: every run from the root reaches the goal
+        assert totals["met"] == 4
+
+
+def test_simulate_stop_when_done_ends_each_run_at_its_verdict(scenario, tmp_path, capsys):
+    out = tmp_path / "sim.json"
+    main(["simulate", scenario, "--realizations", "3", "--steps", "30", "--selection", "time-optimal",
+          "--until", "layered", "--stop-when-done", "--out", str(out)])
+    data = json.loads(out.read_text())
+    for r in data["runs"]:
+        assert r["task"] == "met" and len(r["cells"]) - 1 == r["step"] and r["stop"] == "task met"
+    assert data["stops"] == {"task met": 3} and data["stop_when_done"] is True
+
+
+def test_simulate_old_selection_spelling_warns_and_sets_the_pick(scenario, tmp_path, capsys):
+    out = tmp_path / "sim.json"
+    assert main(["simulate", scenario, "--steps", "5", "--selection", "last", "--out", str(out), "--json"]) == 0
+    cap = capsys.readouterr()
+    assert cap.err.count("--selection last is now --pick last") == 1 and cap.err.count("\n") == 1
+    rec = json.loads(cap.out)
+    assert (rec["selection"], rec["pick"]) == ("any", "last")
+    # the new spellings do not warn; a value of neither kind is refused as before
+    assert main(["simulate", scenario, "--steps", "5", "--selection", "first", "--pick", "last",
+                 "--out", str(out), "--json"]) == 0
+    cap = capsys.readouterr()
+    assert cap.err == "" and (json.loads(cap.out)["selection"], json.loads(cap.out)["pick"]) == ("first", "last")
+    with pytest.raises(SystemExit):
+        main(["simulate", scenario, "--selection", "foo", "--out", str(out)])
+    assert "--selection: invalid choice: 'foo'" in capsys.readouterr().err
+    helptext = " ".join(build_help("simulate").split())
+    assert "{any,time-optimal,first,lexicographic}" in helptext and "random,last" not in helptext
+
+
+def build_help(command: str) -> str:
+    from tltcheck.cli import build_parser
+
+    sub = next(a for a in build_parser()._actions if a.dest == "command")
+    return sub.choices[command].format_help()
+
+
+def test_task_verdict_by_definition():
+    from tltcheck.abstraction.simulation import Run
+    from tltcheck.commands.abstraction import task_verdict
+    from tltcheck.logic import parse
+    from tltcheck.system import CTS
+
+    s = CTS.from_dict({"format": "tltcheck.cts/1", "states": ["p", "q", "r"], "inputs": ["u"], "ap": ["a", "b"],
+                       "labels": {"a": ["p", "q"], "b": ["q"]},
+                       "transitions": [["p", "u", ["q"]], ["q", "u", ["r"]], ["r", "u", ["r"]]]})
+    f = parse("a U (a & b)", s.ap)
+    assert task_verdict(s, f, Run(cells=[0, 1], stop="steps")) == {"task": "met", "step": 1}
+    assert task_verdict(s, f, Run(cells=[0, 2], stop="steps")) == {"task": "violated", "step": 1}
+    assert task_verdict(s, f, Run(cells=[0, 0], stop="steps")) == {"task": "open", "step": None}
+    assert task_verdict(s, f, Run(cells=[0], stop="stuck")) == {"task": "violated", "step": 0}
+    assert task_verdict(s, parse("G a", s.ap), Run(cells=[0, 1, 0], stop="steps"))["task"] == "open"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import time
 
@@ -62,8 +63,14 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the first realization; realization i uses seed+i (default 0)")
     p.add_argument("--steps", type=int, default=200, help="step budget of each realization (default 200)")
     p.add_argument("--x0", help="start point, comma-separated (default: the scenario's first initial point)")
-    p.add_argument("--selection", choices=SIM_SELECTIONS, default="random",
-                   help="which input of the control set the simulation applies (default: random)")
+    p.add_argument("--selection", choices=_Selections(), default="any", action=_SelectionAction,
+                   help="which inputs of the control set the controller offers, as in check and control "
+                        "(default: any: all of them)")
+    p.add_argument("--pick", choices=SIM_SELECTIONS, default="random",
+                   help="which one of the offered inputs the simulation applies: random (seeded), first "
+                        "(smallest index) or last (default: random)")
+    p.add_argument("--stop-when-done", action="store_true",
+                   help="end a realization as soon as its task is met or violated")
     p.add_argument("--disturbance", choices=SIM_DISTURBANCES, default="uniform",
                    help="how the disturbance is drawn from its box: uniform, its vertices, or zero (default: uniform)")
     p.add_argument("--until", choices=UNTIL, default=None, help=UNTIL_HELP)
@@ -73,6 +80,42 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the summary as a JSON record")
     p.add_argument("--threads", type=int, help=THREADS_HELP)
     p.set_defaults(func=run_simulate, uses_scipy=False)
+
+
+class _Selections(tuple):
+    """The choices of ``simulate --selection``: the controller's selections (what --help lists and
+    the tests compare), and also accepting the old spelling ``--selection random|last``, which
+    picked one offered input and is now ``--pick`` (a hidden alias, :class:`_SelectionAction`)."""
+
+    def __new__(cls):
+        from ..tlt.controller import SELECTIONS
+
+        return super().__new__(cls, SELECTIONS)
+
+    def __contains__(self, value) -> bool:
+        return tuple.__contains__(self, value) or value in _OLD_PICKS
+
+
+#: ``simulate --selection`` values that meant the input pick before ``--pick`` existed
+#: (``first`` is a controller selection too: it offers the smallest input, the input the old pick applied)
+_OLD_PICKS = ("random", "last")
+
+
+class _SelectionAction(argparse.Action):
+    """``--selection``; the old ``--selection random|last`` warns once and sets ``--pick``."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        if values in _OLD_PICKS:
+            import warnings
+
+            from ..errors import TltcheckWarning
+
+            warnings.warn(f"--selection {values} is now --pick {values} (--selection chooses the controller's "
+                          "selection, as in check and control: any, time-optimal, first, lexicographic)",
+                          TltcheckWarning, stacklevel=2)
+            namespace.pick = values
+            values = "any"
+        setattr(namespace, self.dest, values)
 
 
 #: ``(wall, cpu)`` seconds from the process's start to the first abstraction step
@@ -221,7 +264,8 @@ def run_simulate(args) -> int:
     from ..tlt.controller import TreeController
     from ..errors import InvalidArgument, ScenarioError
     from ..records import write_json_atomic
-    from ..abstraction.simulation import simulate_many
+    from ..abstraction.simulation import simulate
+    from ..logic import parse
 
     if args.realizations < 1 or args.steps < 1 or args.seed < 0:
         raise InvalidArgument("--realizations and --steps must be at least 1, --seed at least 0")
@@ -239,24 +283,95 @@ def run_simulate(args) -> int:
     else:
         raise ScenarioError(f"{sc.source}: field 'specification.initial': none given (use --x0)")
     f = polarize(text, sc.regions_spec)
-    ctrl = TreeController(ab.system, f, rules=resolve_rules(args))
-    runs = simulate_many(ab, ctrl, x0, realizations=args.realizations, seed=args.seed, steps=args.steps,
-                         selection=args.selection, disturbance=args.disturbance)
+    ctrl = TreeController(ab.system, f, selection=args.selection, rules=resolve_rules(args))
+    task = parse(f, ab.system.ap)
+    stop = _DoneWatch(ab.system, task) if args.stop_when_done else None
+    runs = []
+    for i in range(args.realizations):
+        if stop is not None:
+            stop.reset()
+        runs.append(simulate(ab, ctrl, x0, seed=args.seed + i, steps=args.steps, selection=args.pick,
+                             disturbance=args.disturbance, until=stop))
+    verdicts = [task_verdict(ab.system, task, r) for r in runs]
+    for r, v in zip(runs, verdicts):
+        if r.stop == "goal":  # the only until given is --stop-when-done's
+            r.stop = f"task {v['task']}"
     stops: dict[str, int] = {}
     for r in runs:
         stops[r.stop] = stops.get(r.stop, 0) + 1
+    tasks = {k: sum(v["task"] == k for v in verdicts) for k in ("met", "violated", "open")}
     out = Path(args.out) if args.out else Path("reports") / "simulations" / f"{sc.name}.json"
     head = {
         "scenario": sc.name, "formula": text, "polarized": str(f), "x0": x0, "seed": args.seed,
-        "selection": args.selection, "disturbance": args.disturbance, "until": ctrl.until,
+        "selection": args.selection, "pick": args.pick, "disturbance": args.disturbance, "until": ctrl.until,
+        "steps": args.steps, "stop_when_done": args.stop_when_done,
         **({"rules": ctrl.rule_set.describe()} if ctrl.rule_set.name != "paper" else {}),
-        "in_root": bool(ctrl.root[ab.quantize([x0])[0]]), "stops": stops,
+        "in_root": bool(ctrl.root[ab.quantize([x0])[0]]), "stops": stops, "tasks": tasks,
+        "verdicts": [{"seed": args.seed + i, **v} for i, v in enumerate(verdicts)],
         "abstraction_violations": sum(len(r.abstraction_violations) for r in runs),
     }
-    write_json_atomic(out, {**head, "runs": [r.to_dict() for r in runs]}, indent=None)
+    write_json_atomic(out, {**head, "runs": [{**r.to_dict(), **v} for r, v in zip(runs, verdicts)]}, indent=None)
     if args.json:
         print(json.dumps(with_plugins({**head, "written": str(out)})))
     else:
-        print(f"{sc.name}: {len(runs)} runs of {text!r} from {x0}: "
-              f"{', '.join(f'{k} {v}' for k, v in sorted(stops.items()))}; written {out}")
+        print(f"{sc.name}: {len(runs)} run{'s' if len(runs) != 1 else ''} of {text!r} from {x0} "
+              f"(selection {args.selection}, pick {args.pick}): task met {tasks['met']}, violated "
+              f"{tasks['violated']}, open {tasks['open']} within {args.steps} steps; written {out}")
+        for i, (r, v) in enumerate(zip(runs[:MAX_RUN_LINES], verdicts)):
+            when = f" at step {v['step']}" if v["step"] is not None else ""
+            print(f"  run {i} (seed {args.seed + i}): task {v['task']}{when}; "
+                  f"{len(r.inputs)} steps, stop: {r.stop}")
+        if len(runs) > MAX_RUN_LINES:
+            print(f"  ... and {len(runs) - MAX_RUN_LINES} more runs (--json, or the written file, lists all)")
     return 0
+
+
+#: realizations the text output of ``simulate`` lists one by one
+MAX_RUN_LINES = 10
+
+
+def _task_steps(system, task, cells):
+    """The progressed task after each cell of ``cells`` (plain LTL progression through the labels)."""
+    from ..tlt.monitor import progress
+
+    for c in cells:
+        task = progress(task, system.label_of(int(c)))
+        yield task
+
+
+def task_verdict(system, task, run) -> dict:
+    """Whether ``run`` met its task within its steps: ``{"task": "met"|"violated"|"open", "step": k}``.
+
+    The task is progressed through the label of every cell the run visits (its
+    state beyond the grid included): *met* when the progressed task becomes
+    ``true`` (every continuation satisfies it), *violated* when it becomes
+    ``false`` or the run ends before its step budget without a verdict (stuck:
+    no input offered; or it left the working space); else *open*. ``step`` is
+    the step at which the verdict was reached (None for open).
+    """
+    for k, t in enumerate(_task_steps(system, task, run.cells)):
+        if t.is_tt():
+            return {"task": "met", "step": k}
+        if t.is_ff():
+            return {"task": "violated", "step": k}
+    if run.stop in ("stuck", "left the working space"):
+        return {"task": "violated", "step": len(run.cells) - 1}
+    return {"task": "open", "step": None}
+
+
+class _DoneWatch:
+    """``until`` of :func:`~tltcheck.abstraction.simulation.simulate` for --stop-when-done: asked
+    once per visited cell in order, it progresses the task and says when it is true or false."""
+
+    def __init__(self, system, task):
+        self.system, self.task0 = system, task
+        self.reset()
+
+    def reset(self) -> None:
+        self.task = self.task0
+
+    def __call__(self, cell: int) -> bool:
+        from ..tlt.monitor import progress
+
+        self.task = progress(self.task, self.system.label_of(int(cell)))
+        return self.task.is_tt() or self.task.is_ff()
