@@ -236,3 +236,74 @@ def test_task_verdict_by_definition():
     assert task_verdict(s, f, Run(cells=[0, 0], stop="steps")) == {"task": "open", "step": None}
     assert task_verdict(s, f, Run(cells=[0], stop="stuck")) == {"task": "violated", "step": 0}
     assert task_verdict(s, parse("G a", s.ap), Run(cells=[0, 1, 0], stop="steps"))["task"] == "open"
+
+
+# ------------------------------------------------------------------ did you mean; true/false
+def _error_line(capsys, argv) -> str:
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1, err
+    return err
+
+
+@pytest.mark.parametrize("argv, hint", [
+    (["check", "room", "-f", "home U out"], "did you mean the built-in system 'rooms'?"),
+    (["check", "lane_chang"], "did you mean the built-in scenario 'lane_change'?"),
+    (["solve", "room", "-f", "true"], "did you mean the built-in system 'rooms'?"),
+    (["tlt", "room", "-f", "true"], "did you mean the built-in system 'rooms'?"),
+    (["compare", "smal"], "did you mean the built-in corpus 'small'?"),
+    (["campaign", "smoek"], "did you mean the built-in campaign 'smoke'?"),
+    (["compare", "rooms"], "rooms is a built-in system, not a corpus"),
+    (["tlt", "lane_change", "-f", "true"], "lane_change is a built-in scenario, not a system"),
+    (["abstract", "room"], "did you mean the built-in system 'rooms'?"),
+])
+def test_unknown_builtin_names_get_a_hint_saying_what_they_are(argv, hint, capsys):
+    assert hint in _error_line(capsys, argv)
+
+
+def test_a_name_check_takes_is_reported_as_a_system_or_scenario(capsys):
+    err = _error_line(capsys, ["check", "room", "-f", "home U out"])
+    assert "no such scenario or system file, nor a built-in scenario or system of that name" in err
+    assert "systems: either, example" in err and "built-in scenarios: dcdc" in err
+
+
+def test_unknown_properties_and_models_get_a_hint():
+    from tltcheck.abstraction.dynamics import get_model
+    from tltcheck.errors import InvalidArgument
+    from tltcheck.harness.properties import get_property
+
+    with pytest.raises(InvalidArgument, match=r"unknown property 'root_subset_winnin' \(did you mean 'root_subset_winning'\?\)"):
+        get_property("root_subset_winnin")
+    with pytest.raises(InvalidArgument, match=r"unknown model 'single_integratr' \(did you mean 'single_integrator'\?\)"):
+        get_model("single_integratr")
+    with pytest.raises(InvalidArgument, match=r"unknown property 'zzzz'; known"):
+        get_property("zzzz")
+
+
+def test_printed_trees_and_tasks_say_true_and_false(capsys):
+    assert main(["solve", "rooms", "-f", "true"]) == 0
+    assert capsys.readouterr().out.startswith("tlt true: 4 of 4 states")
+    assert main(["tlt", "rooms", "-f", "true U out"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].endswith("U  true U out") and lines[1].endswith("leaf  true")
+    assert main(["control", "rooms", "-f", "F out", "-x", "garden"]) == 0
+    assert "progressed task: true" in capsys.readouterr().out.splitlines()
+    assert main(["control", "rooms", "-f", "G home", "-x", "garden"]) == 0
+    assert "progressed task: false" in capsys.readouterr().out.splitlines()
+    # records keep Spot's text
+    assert main(["solve", "rooms", "-f", "true", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["formula"] == "1"
+
+
+def test_display_text_changes_only_constants():
+    import spot
+
+    from tltcheck.logic import display_text, parse
+
+    for text in ["a1 U b0", "G(x10 -> X x01)", '"1" | "0"', "F(a & X[!]b)"]:
+        f = spot.formula(text)
+        assert display_text(f) == str(f)  # no constant: unchanged
+    f = spot.formula("X(1) & G(a | X 0)")
+    shown = display_text(f)
+    assert "1" not in shown.replace("true", "") and "0" not in shown
+    assert parse(shown.replace("true", "1").replace("false", "0")) == f

@@ -39,8 +39,22 @@ import numpy as np
 
 from .errors import ArgumentTypeError, InvalidArgument
 
-__all__ = ["type_error", "count", "indices", "system", "formula", "choice", "path", "names", "check_printable",
+__all__ = ["did_you_mean", "type_error", "count", "indices", "system", "formula", "choice", "path", "names", "check_printable",
            "controller", "flag", "CONTROL"]
+
+
+def did_you_mean(word: str, known: Sequence[str]) -> str:
+    """`` (did you mean 'x'?)`` for the closest of ``known`` to a misspelt ``word`` (difflib), or ``""``.
+
+    >>> did_you_mean("room", ["rooms", "fork"])
+    " (did you mean 'rooms'?)"
+    >>> did_you_mean("zzz", ["rooms"])
+    ''
+    """
+    import difflib
+
+    near = difflib.get_close_matches(str(word), list(known), n=1, cutoff=0.6)
+    return f" (did you mean {near[0]!r}?)" if near else ""
 
 
 def _shown(value: Any) -> str:

@@ -24,7 +24,7 @@ tltcheck.errors.UnknownPropositionError: unknown atomic proposition 'd' (the sys
 
 from __future__ import annotations
 
-
+import re
 from functools import lru_cache
 from typing import Iterable
 
@@ -42,6 +42,7 @@ __all__ = [
     "rename_literals",
     "formula_size",
     "canonical_text",
+    "display_text",
     "translate",
     "TEMPORAL_KINDS",
 ]
@@ -286,6 +287,35 @@ def canonical_text(f: spot.formula) -> str:
     if child.kind() in (spot.op_tt, spot.op_ff):
         return f"{prefix}({child})"  # "X0" would read as a proposition named X0
     return prefix + _operand(child)  # atoms print themselves quoted where needed (G"X1")
+
+
+#: a quoted atom (Spot quotes an atom that is not an identifier, such as "1"), or a bare
+#: constant 1 / 0 that no letter, digit, quote or bracket touches (so "a1", "X[1]" stay)
+_CONSTANT = re.compile(r'"(?:[^"\\]|\\.)*"|(?<![\w.\[\]"*:])([01])(?![\w.\[\]"])')
+
+
+def display_text(f: spot.formula | str) -> str:
+    """A formula as the CLI prints it to a person: Spot's text with its constants spelt
+    ``true`` and ``false`` (Spot prints ``1`` and ``0``); records keep Spot's text.
+
+    Examples
+    --------
+    >>> display_text(spot.formula("1 U out"))
+    'true U out'
+    >>> display_text(spot.formula("X(0) | G a1"))
+    'X(false) | Ga1'
+    >>> display_text(spot.formula('"1" & F"0"'))
+    '"1" & F"0"'
+    >>> display_text(spot.formula("1")), display_text(spot.formula("0"))
+    ('true', 'false')
+    """
+    text = f if isinstance(f, str) else str(f)
+
+    def word(m: re.Match) -> str:
+        if m.group(1) is None:
+            return m.group(0)  # a quoted atom stays as it is
+        return "true" if m.group(1) == "1" else "false"
+    return _CONSTANT.sub(word, text)
 
 
 def _operand(g: spot.formula) -> str:

@@ -67,9 +67,23 @@ def builtin(kind: str) -> dict[str, Path]:
     return out
 
 
-def resolve(kind: str, name_or_path: str | Path) -> Path:
+def resolve(kind: str, name_or_path: str | Path, also: tuple[str, ...] = ()) -> Path:
     """A path as given if that file exists or it names a folder, else the
     built-in file of that name (``lane_change``, ``small.toml``).
+
+    ``also`` names further kinds the caller accepts (``check`` takes a system or
+    a scenario): a name of any of them resolves, and the error lists them all.
+    A name that is unknown gets the closest built-in name as a hint, of any
+    kind, each reported as what it is:
+
+    >>> resolve("scenario", "room", also=("system",))
+    Traceback (most recent call last):
+    ...
+    tltcheck.errors.ScenarioError: room: no such scenario or system file, nor a built-in scenario or system of that name (did you mean the built-in system 'rooms'?) (built-in scenarios: dcdc, example1_workspace, lane_change, lane_change_fine, vehicle_maze; systems: either, example, example1_grid, fork, revisit, rooms, split; see tltcheck corpus list)
+    >>> resolve("corpus", "rooms")
+    Traceback (most recent call last):
+    ...
+    tltcheck.errors.ScenarioError: rooms: no such corpus file, nor a built-in corpus of that name (rooms is a built-in system, not a corpus) (built in: small, whole; see tltcheck corpus list)
 
     Raises
     ------
@@ -79,13 +93,49 @@ def resolve(kind: str, name_or_path: str | Path) -> Path:
     p = Path(name_or_path)
     if p.is_file() or p.parent != Path("."):
         return p  # a path (one with a folder is never a name): the reader reports a missing file
-    known = builtin(kind)
+    kinds = (kind, *[k for k in also if k != kind])
     stem = p.name[: -len(p.suffix)] if p.suffix in _SUFFIXES else p.name
-    if stem in known:
-        return known[stem]
-    what, err = kind, KINDS[kind][2]
-    hint = f"built in: {', '.join(known)}; " if known else ""
-    raise err(f"{name_or_path}: no such {what} file, nor a built-in {what} of that name ({hint}see tltcheck corpus list)")
+    for k in kinds:
+        known = builtin(k)
+        if stem in known:
+            return known[stem]
+    what, err = " or ".join(kinds), KINDS[kind][2]
+    raise err(f"{name_or_path}: no such {what} file, nor a built-in {what} of that name"
+              f"{_hint(stem, kinds)} ({_builtin_text(kinds)}see tltcheck corpus list)")
+
+
+#: how each kind is named in a sentence, in the plural
+_PLURAL = {"system": "systems", "scenario": "scenarios", "adaptive": "adaptive case studies",
+           "corpus": "corpora", "campaign": "campaigns"}
+
+
+_SINGULAR = {"adaptive": "adaptive case study"}
+
+
+def _builtin_text(kinds: tuple[str, ...]) -> str:
+    if len(kinds) == 1:
+        known = builtin(kinds[0])
+        return f"built in: {', '.join(known)}; " if known else ""
+    parts = [f"{_PLURAL[k]}: {', '.join(builtin(k))}" for k in kinds if builtin(k)]
+    return f"built-in {'; '.join(parts)}; " if parts else ""
+
+
+def _hint(stem: str, kinds: tuple[str, ...]) -> str:
+    """The same name as a built-in of another kind, or else the closest built-in name of
+    any kind (those the caller accepts first), each said as what it is."""
+    import difflib
+
+    for k in KINDS:
+        if k not in kinds and stem in builtin(k):
+            want = _SINGULAR.get(kinds[0], kinds[0])
+            return f" ({stem} is a built-in {_SINGULAR.get(k, k)}, not a{'n' if want[0] in 'aeiou' else ''} {want})"
+    ordered = list(kinds) + [k for k in KINDS if k not in kinds]
+    names = [(n, k) for k in ordered for n in builtin(k)]
+    near = difflib.get_close_matches(stem, [n for n, _ in names], n=1, cutoff=0.6)
+    if not near:
+        return ""
+    k = next(k for n, k in names if n == near[0])
+    return f" (did you mean the built-in {_SINGULAR.get(k, k)} {near[0]!r}?)"
 
 
 def listing() -> dict[str, dict]:

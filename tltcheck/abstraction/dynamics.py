@@ -106,7 +106,10 @@ def model_class(name: str) -> type["Model"]:
             raise PluginError(f"plug-in {p.name} ({p.origin}) provides model {name!r} but did not register it "
                               "(decorate the class with tltcheck.register_model)")
     if name not in _MODELS:
-        raise InvalidArgument(f"unknown model {name!r}; known: {', '.join(model_names())}")
+        from ..arguments import did_you_mean
+
+        raise InvalidArgument(f"unknown model {name!r}{did_you_mean(name, model_names())}; "
+                              f"known: {', '.join(model_names())}")
     return _MODELS[name]
 
 

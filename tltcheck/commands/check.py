@@ -173,6 +173,7 @@ def run_check(args) -> int:
     from ..exact.checker import check_closed_loop
     from ..tlt.controller import TreeController
     from ..exact.game import solve_game
+    from ..logic import display_text
     from ..records import mask_to_list, to_jsonable
     from .core import load_target_with_abstraction
 
@@ -221,7 +222,7 @@ def run_check(args) -> int:
             return f"{counted}: {listed}"
         return f"{counted} (--all lists them)"
 
-    print(f"formula    {f}  ({variant_text(rules, args.selection)})")
+    print(f"formula    {display_text(f)}  ({variant_text(rules, args.selection)})")
     print(f"root       {shown_set(record['root'])}")
     print(f"certified  {shown_set(record['certified'])}")
     print(f"exact      {shown_set(record['exact'])}")

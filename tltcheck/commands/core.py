@@ -8,6 +8,7 @@ import time
 import numpy as np
 
 from ..errors import InvalidArgument
+from ..logic import display_text
 from . import (FORMULA_HELP, STATE_HELP, SYSTEM_HELP, UNTIL_HELP, add_rules_argument, load_system_arg, resolve_rules,
                states_text, with_plugins)
 
@@ -111,10 +112,13 @@ def load_target_with_abstraction(spec: str, formula: str | None, no_cache: bool 
             raise InvalidArgument("--formula is required with a system file")
         system = _load(spec)
         return system, parse(formula, system.ap), {}, None
-    from ..abstraction.scenario import load_scenario, resolve_scenario
+    from ..abstraction.scenario import load_scenario
     from ..abstraction.transitions import polarize
 
-    sc = load_scenario(resolve_scenario(spec))
+    from ..resources import resolve
+
+    # a bare name that is neither is reported as neither, with the closest built-in name of any kind
+    sc = load_scenario(resolve("scenario", spec, also=("system",)))
     text = formula or sc.formula
     if not text:
         raise ScenarioError(f"{sc.source}: field 'specification.formula': none given (use --formula)")
@@ -160,7 +164,7 @@ def cmd_solve(args) -> int:
     if args.json:
         print(json.dumps(with_plugins(rec)))
     else:
-        print(f"{rec['engine']} {rec['formula']}: {rec['size']} of {rec['states']} states")
+        print(f"{rec['engine']} {display_text(rec['formula'])}: {rec['size']} of {rec['states']} states")
         print(states_text(system, rec["winning"]))
     return 0
 
@@ -219,8 +223,8 @@ def cmd_control(args) -> int:
     else:
         status = f"stuck ({d.reason})" if d.stuck else "ok"
         names = lambda us: "{" + ", ".join(system.input_name(u) for u in us) + "}"  # noqa: E731
-        print(f"state {system.state_name(x)} task {d.task}: {status}")
+        print(f"state {system.state_name(x)} task {display_text(d.task)}: {status}")
         print(f"control set: {names(d.control_set)}")
         print(f"selected ({args.selection}): {names(d.inputs)}")
-        print(f"progressed task: {nxt}")
+        print(f"progressed task: {display_text(nxt)}")
     return 0

@@ -406,7 +406,9 @@ def get_property(name: str) -> PropertySpec:
                               "(decorate the check with tltcheck.register_property)")
     if name not in PROPERTIES:
         known = list(PROPERTIES) + [n for n in entry_point_names("properties") if n not in PROPERTIES]
-        raise InvalidArgument(f"unknown property {name!r}; known: {', '.join(known)}")
+        from ..arguments import did_you_mean
+
+        raise InvalidArgument(f"unknown property {name!r}{did_you_mean(name, known)}; known: {', '.join(known)}")
     return PROPERTIES[name]
 
 

@@ -264,7 +264,10 @@ class Tree:
         return list(seen.values())
 
     def render(self, max_states: int = 12) -> str:
-        """An indented text picture: each line is a set node and its operator."""
+        """An indented text picture: each line is a set node and its operator (constants
+        spelt ``true``/``false``)."""
+        from ..logic import display_text
+
         lines = []
         system = self.builder.system
         for d, n in self.walk():
@@ -275,7 +278,7 @@ class Tree:
                 ys = f"|{len(idx)}| states"
             op = {"leaf": "leaf"}.get(n.kind, OPERATOR_SYMBOL[n.kind])
             note = "  [cut: the rule loses the under-approximation]" if n.cut else ""
-            lines.append(f"{'  ' * d}Y={ys}  {op}  {n.formula}{note}")
+            lines.append(f"{'  ' * d}Y={ys}  {op}  {display_text(n.formula)}{note}")
         return "\n".join(lines)
 
     def to_networkx(self):
