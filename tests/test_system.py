@@ -118,6 +118,7 @@ def test_networkx_roundtrip(s):
     assert post_sets(t) == post_sets(s)
     assert t.labels.tolist() == s.labels.tolist() and t.ap == s.ap
     assert sum(1 for _ in g.edges) == s.n_transitions
+    assert (t.state_names, t.input_names) == (s.state_names, s.input_names)  # the names survive too
 
 
 @given(systems())

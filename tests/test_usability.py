@@ -307,3 +307,69 @@ def test_display_text_changes_only_constants():
     shown = display_text(f)
     assert "1" not in shown.replace("true", "") and "0" not in shown
     assert parse(shown.replace("true", "1").replace("false", "0")) == f
+
+
+# ------------------------------------------------------------------ networkx
+def test_networkx_round_trip_keeps_state_and_input_names():
+    from tltcheck.system import CTS, load_system
+
+    rooms = load_system("rooms")
+    g = rooms.to_networkx()
+    assert g.nodes[0]["name"] == "hall" and g.graph["input_names"] == list(rooms.input_names)
+    assert all(d["input_name"] == rooms.input_names[d["input"]] for _, _, d in g.edges(data=True))
+    back = CTS.from_networkx(g)
+    assert back.to_dict() == rooms.to_dict()
+    # an unnamed system stays unnamed
+    plain = CTS.from_edges(2, 2, [0, 1], [1, 0], [1, 1], {"a": [1]})
+    assert "name" not in plain.to_networkx().nodes[0]
+    again = CTS.from_networkx(plain.to_networkx())
+    assert again.state_names is None and again.input_names is None and again.to_dict() == plain.to_dict()
+
+
+def test_networkx_string_inputs_become_input_names():
+    import networkx as nx
+
+    from tltcheck.system import CTS
+
+    g = nx.MultiDiGraph()
+    g.add_node("home", labels=["h"])
+    g.add_node("out", labels=[])
+    g.add_edge("home", "out", input="go")
+    g.add_edge("home", "home", input="stay")
+    g.add_edge("out", "out", input="stay")
+    s = CTS.from_networkx(g)
+    assert s.state_names == ("home", "out") and s.input_names == ("go", "stay")
+    assert s.post(0, 0).tolist() == [1] and s.post(0, 1).tolist() == [0] and s.post(1, 1).tolist() == [1]
+    # input_names fixes the order
+    g.graph["input_names"] = ["stay", "go"]
+    t = CTS.from_networkx(g)
+    assert t.input_names == ("stay", "go") and t.post(0, 1).tolist() == [1]
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda g: g.add_edge("a", "b"), "edge 'a' -> 'b' has no 'input' attribute"),
+    (lambda g: g.add_edge("a", "b", input=1.5), "edge 'a' -> 'b': 'input' must be an input index"),
+    (lambda g: g.add_edge("a", "b", input=-1), "edge 'a' -> 'b': 'input' must be an input index"),
+    (lambda g: g.add_edge("a", "b", input=True), "edge 'a' -> 'b': 'input' must be an input index"),
+    (lambda g: g.add_edge("b", "a", input=0), "edge 'b' -> 'a': inputs are given both as names and as indices"),
+    (lambda g: g.graph.update(input_names=["stay"]), "edge 'a' -> 'b': input 'go' is not in the graph's input_names"),
+    (lambda g: g.nodes["a"].update(labels="h"), "node 'a': attribute 'labels' must be a list"),
+    (lambda g: g.nodes["a"].update(name=3), "node 'a': attribute 'name' must be a string"),
+    (lambda g: (g.graph.update(ap=["h"]), g.nodes["b"].update(labels=["q"])), "node 'b' has label 'q', not a known"),
+])
+def test_networkx_errors_name_the_node_or_edge(edit, message):
+    import networkx as nx
+
+    from tltcheck.errors import SystemFormatError
+    from tltcheck.system import CTS
+
+    g = nx.MultiDiGraph()
+    g.add_node("a", labels=["h"])
+    g.add_node("b", labels=[])
+    g.add_edge("a", "b", input="go")
+    g.add_edge("b", "b", input="go")
+    edit(g)
+    with pytest.raises(SystemFormatError) as exc:
+        CTS.from_networkx(g)
+    assert message in str(exc.value) and "networkx graph" in str(exc.value)
+    assert isinstance(exc.value, ValueError)

@@ -713,56 +713,134 @@ class CTS:
 
     # ------------------------------------------------------------- networkx
     def to_networkx(self):
-        """A ``networkx.MultiDiGraph``: one edge per transition with attribute
-        ``input``, nodes with attribute ``labels`` (a sorted list of names).
+        """A ``networkx.MultiDiGraph``: nodes ``0..n-1`` with attributes ``labels``
+        (a sorted list of names), ``initial`` and, where the system names its
+        states, ``name``; one edge per transition with attribute ``input`` (the
+        input's index) and, where the system names its inputs, ``input_name``
+        (the graph's ``input_names`` lists them). :meth:`from_networkx` reads it
+        back with its names.
 
         Examples
         --------
         >>> s = CTS.from_edges(2, 1, [0, 1], [0, 0], [1, 1], {"a": [1]})
         >>> g = s.to_networkx(); CTS.from_networkx(g).post(0, 0).tolist()
         [1]
+        >>> rooms = load_system("rooms")
+        >>> back = CTS.from_networkx(rooms.to_networkx())
+        >>> back.state_names == rooms.state_names and back.input_names == rooms.input_names
+        True
         """
         import networkx as nx
 
         g = nx.MultiDiGraph(name=self.name, ap=list(self.ap), inputs=self.n_inputs)
+        if self.input_names:
+            g.graph["input_names"] = list(self.input_names)
         init = set(self.initial.tolist())
         for x in range(self.n_states):
-            g.add_node(x, labels=sorted(self.label_of(x)), initial=x in init, name=self.state_name(x))
+            g.add_node(x, labels=sorted(self.label_of(x)), initial=x in init,
+                       **({"name": self.state_names[x]} if self.state_names else {}))
         src = (self.pair_of_edge // max(self.n_inputs, 1)).tolist()
         inp = (self.pair_of_edge % max(self.n_inputs, 1)).tolist()
-        g.add_edges_from((s, d, {"input": u}) for s, u, d in zip(src, inp, self.succ.tolist()))
+        names = self.input_names
+        g.add_edges_from((s, d, {"input": u, **({"input_name": names[u]} if names else {})})
+                         for s, u, d in zip(src, inp, self.succ.tolist()))
         return g
 
     @classmethod
     def from_networkx(cls, g, ap: Sequence[str] | None = None, n_inputs: int | None = None) -> "CTS":
-        """Build from a ``networkx.MultiDiGraph`` (edge attribute ``input``,
-        node attribute ``labels``). Nodes are numbered in ``g.nodes`` order
-        unless they are exactly ``0..n-1``."""
+        """Build from a ``networkx.MultiDiGraph`` (or any graph whose edges have an
+        ``input`` attribute; node attribute ``labels``, optional ``initial``).
+
+        States are numbered in ``g.nodes`` order unless the nodes are exactly
+        ``0..n-1``. A state's name is its node attribute ``name`` when every node
+        has one, else the node itself when the nodes are not ``0..n-1``. An
+        edge's ``input`` is an input index (an integer) or an input name (a
+        string; the graph attribute ``input_names`` fixes their order, else the
+        order in which they first occur).
+
+        Raises
+        ------
+        SystemFormatError
+            naming the node or edge that is malformed (source ``networkx graph``).
+        """
+        src_name = "networkx graph"
+
+        def bad(msg: str) -> SystemFormatError:
+            return SystemFormatError(msg, source=src_name)
+
         nodes = list(g.nodes)
-        if sorted(nodes, key=str) == list(range(len(nodes))) or set(nodes) == set(range(len(nodes))):
-            index = {v: v for v in nodes}
-            names = None
+        int_nodes = all(_is_int(v) for v in nodes) and set(nodes) == set(range(len(nodes)))
+        index = {v: (int(v) if int_nodes else i) for i, v in enumerate(nodes)}
+        given = [d.get("name") for _, d in g.nodes(data=True)]
+        if all(isinstance(nm, str) for nm in given) and given:
+            names: list[str] | None = [""] * len(nodes)
+            for v, nm in zip(nodes, given):
+                names[index[v]] = nm
+        elif any(nm is not None for nm in given):
+            v = next(v for v, nm in zip(nodes, given) if not isinstance(nm, str))
+            raise bad(f"node {v!r}: attribute 'name' must be a string on every node, got {g.nodes[v].get('name')!r}")
         else:
-            index = {v: i for i, v in enumerate(nodes)}
-            names = [str(v) for v in nodes]
-        src, inp, dst = [], [], []
+            names = None if int_nodes else [str(v) for v in nodes]
+        input_names = g.graph.get("input_names")
+        if input_names is not None and (not isinstance(input_names, (list, tuple))
+                                        or not all(isinstance(u, str) for u in input_names)):
+            raise bad(f"graph attribute 'input_names' must be a list of strings, got {input_names!r}")
+        named_inputs = {u: i for i, u in enumerate(input_names)} if input_names is not None else {}
+        fixed_names = input_names is not None
+        src, inp, dst, ends = [], [], [], []
+        kinds = set()
         for s, d, data in g.edges(data=True):
+            where = f"edge {s!r} -> {d!r}"
             if "input" not in data:
-                raise SystemFormatError(f"edge {s!r} -> {d!r} has no 'input' attribute", source="networkx graph")
-            src.append(index[s]); inp.append(int(data["input"])); dst.append(index[d])
+                raise bad(f"{where} has no 'input' attribute")
+            u = data["input"]
+            if isinstance(u, str):
+                if u not in named_inputs:
+                    if fixed_names:
+                        raise bad(f"{where}: input {u!r} is not in the graph's input_names {list(input_names)}")
+                    named_inputs[u] = len(named_inputs)
+                kinds.add("name")
+                u = named_inputs[u]
+            elif _is_int(u) and u >= 0:
+                kinds.add("index")
+                u = int(u)
+            else:
+                raise bad(f"{where}: 'input' must be an input index (an integer at least 0) or an input name "
+                          f"(a string), got {u!r}")
+            if kinds == {"name", "index"} and not fixed_names:
+                raise bad(f"{where}: inputs are given both as names and as indices; give the graph "
+                          "an 'input_names' list to say which index each name has")
+            src.append(index[s]); inp.append(u); dst.append(index[d]); ends.append((s, d))
         ap_names = list(ap if ap is not None else g.graph.get("ap", []))
         labels: dict[str, list[int]] = {a: [] for a in ap_names}
         for v, data in g.nodes(data=True):
-            for a in data.get("labels", ()):
+            labs = data.get("labels", ())
+            if isinstance(labs, str) or not all(isinstance(a, str) for a in labs):
+                raise bad(f"node {v!r}: attribute 'labels' must be a list of proposition names, got {labs!r}")
+            for a in labs:
                 if a not in labels:
                     if ap is not None or "ap" in g.graph:
-                        raise SystemFormatError(f"node {v!r} has label {a!r}, not a known proposition", source="networkx graph")
+                        raise bad(f"node {v!r} has label {a!r}, not a known proposition")
                     labels[a] = []
                 labels[a].append(index[v])
-        m = n_inputs if n_inputs is not None else g.graph.get("inputs", (max(inp) + 1) if inp else 0)
+        m_names = len(input_names) if fixed_names else len(named_inputs)
+        m = n_inputs if n_inputs is not None else g.graph.get("inputs", max([m_names, *(u + 1 for u in inp)]))
+        if not _is_int(m) or m < 0:
+            raise bad(f"graph attribute 'inputs' must be a whole number, got {m!r}")
+        for (s, d), u in zip(ends, inp):
+            if u >= m:
+                raise bad(f"edge {s!r} -> {d!r}: input {u} is not below the number of inputs {m}")
+        if named_inputs and m != len(named_inputs):
+            raise bad(f"the graph has {m} inputs but names {len(named_inputs)} of them")
         init = [index[v] for v, d in g.nodes(data=True) if d.get("initial")] or None
-        return cls.from_edges(len(nodes), m, src, inp, dst, labels, list(labels), init,
-                              g.graph.get("name", "system"), names)
+        try:
+            return cls.from_edges(len(nodes), m, src, inp, dst, labels, list(labels), init,
+                                  g.graph.get("name", "system"), names,
+                                  list(named_inputs) if named_inputs else None)
+        except SystemFormatError:
+            raise
+        except InvalidArgument as exc:
+            raise bad(str(exc)) from None
 
 
 def _forward_attr(name: str, index: int) -> property:
