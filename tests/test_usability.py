@@ -111,8 +111,9 @@ def test_witness_dir_writes_at_most_max_witnesses_files_named_by_cell(scenario, 
     d = tmp_path / "w"
     code, lines = _run(capsys, ["check", scenario, "--witness-dir", d, "--max-witnesses", 3])
     assert code == 1
-    files = sorted(p.name for p in d.iterdir())
+    files = sorted(p.name for p in d.glob("witness-*.json"))
     assert files == ["witness-cell-0.5_0.5.json", "witness-cell-0.5_1.5.json", "witness-cell-0.5_2.5.json"]
+    assert len(list(d.iterdir())) == 4  # and the one system file they refer to
     assert any(ln.startswith("witnesses: 3 files in ") and "--max-witnesses 3 of" in ln for ln in lines)
     assert main(["replay", *(str(d / f) for f in files)]) == 0
     out = capsys.readouterr().out
@@ -121,11 +122,11 @@ def test_witness_dir_writes_at_most_max_witnesses_files_named_by_cell(scenario, 
     d2 = tmp_path / "w2"
     main(["check", scenario, "--witness-dir", str(d2)])
     capsys.readouterr()
-    assert len(list(d2.iterdir())) == 10
+    assert len(list(d2.glob("witness-*.json"))) == 10
     d3 = tmp_path / "w3"
     main(["check", scenario, "--witness-dir", str(d3), "--max-witnesses", "0", "--json"])
     rec = json.loads(capsys.readouterr().out)
-    assert len(list(d3.iterdir())) == len(rec["violations"]) == sum("witness" in v for v in rec["violations"])
+    assert len(list(d3.glob("witness-*.json"))) == len(rec["violations"]) == sum("witness" in v for v in rec["violations"])
 
 
 def test_witness_files_are_named_by_state_name(tmp_path, capsys):
@@ -373,3 +374,57 @@ def test_networkx_errors_name_the_node_or_edge(edit, message):
         CTS.from_networkx(g)
     assert message in str(exc.value) and "networkx graph" in str(exc.value)
     assert isinstance(exc.value, ValueError)
+
+
+# ------------------------------------------------------------------ witnesses refer to a large system
+def test_large_systems_are_written_once_and_referred_to_by_hash(scenario, tmp_path, capsys):
+    import hashlib
+
+    from tests.test_schemas import validator
+
+    d = tmp_path / "w"
+    assert main(["check", scenario, "--witness-dir", str(d), "--max-witnesses", "4"]) == 1
+    capsys.readouterr()
+    (sysfile,) = d.glob("system-*.json")
+    witnesses = sorted(d.glob("witness-*.json"))
+    assert len(witnesses) == 4
+    raw = sysfile.read_bytes()
+    for w in witnesses:
+        data = json.loads(w.read_text())
+        assert data["system"] == {"file": sysfile.name, "sha256": hashlib.sha256(raw).hexdigest()}
+        assert w.stat().st_size < 5000 and not list(validator("witness").iter_errors(data))
+    assert sysfile.name == f"system-{hashlib.sha256(raw).hexdigest()[:16]}.json"
+    assert main(["replay", *map(str, witnesses)]) == 0
+    capsys.readouterr()
+    # the same run again reuses the directory; another formula is refused
+    assert main(["check", scenario, "--witness-dir", str(d), "--max-witnesses", "4"]) == 1
+    capsys.readouterr()
+    assert _error_line(capsys, ["check", scenario, "-f", "F goal", "--witness-dir", str(d)]).count(
+        "already holds a witness of formula") == 1
+    # a changed system file is refused in one line, and so is a missing one
+    sysfile.write_bytes(raw.replace(b'"name": "usability_demo"', b'"name": "other"'))
+    assert raw != sysfile.read_bytes()
+    assert "is not the system the witness was written for" in _error_line(capsys, ["replay", str(witnesses[0])])
+    sysfile.unlink()
+    assert "field 'system': cannot read" in _error_line(capsys, ["replay", str(witnesses[0])])
+
+
+def test_small_systems_stay_embedded(tmp_path, capsys):
+    d = tmp_path / "w"
+    assert main(["check", "rooms", "-f", "home U out", "--witness-dir", str(d)]) == 1
+    assert [p.name for p in d.iterdir()] == ["witness-hall.json"]
+    assert json.loads((d / "witness-hall.json").read_text())["system"]["states"][0] == "hall"
+
+
+def test_a_system_reference_must_be_read_beside_its_file(tmp_path):
+    from tltcheck.errors import WitnessError
+    from tltcheck.exact.witness import replay_witness
+
+    base = {"format": "tltcheck.witness/1", "formula": "Fa", "controller": {"kind": "none"}, "kind": "lasso",
+            "initial": 0, "prefix": [], "cycle": [{"state": 0, "input": 0}]}
+    with pytest.raises(WitnessError, match="read the witness from its file"):
+        replay_witness({**base, "system": {"file": "system-x.json", "sha256": "0" * 64}})
+    p = tmp_path / "w.json"
+    p.write_text(json.dumps({**base, "system": {"file": "../system-x.json", "sha256": "0" * 64}}))
+    with pytest.raises(WitnessError, match="must be a file name beside the witness"):
+        replay_witness(p)

@@ -55,6 +55,9 @@ def register(sub) -> None:
 DEFAULT_MAX_VIOLATIONS = 5
 #: witness files --witness-dir writes unless --max-witnesses says otherwise
 DEFAULT_MAX_WITNESSES = 10
+#: a system whose JSON is larger than this (bytes) is written once beside the witnesses, which
+#: refer to it by name and SHA-256, instead of being embedded in every witness file
+EMBED_LIMIT = 64 * 1024
 #: a set of at most this many states is listed in the summary; a larger one is counted
 LISTED_SET = 12
 #: states of a violation's path shown in the summary before the middle is elided
@@ -95,11 +98,18 @@ def _refuse_foreign_witnesses(directory: str, res) -> None:
     from ..errors import OutputError
     from ..logic import canonical_text
 
-    mine = (canonical_text(res.formula), res.controller, res.system.to_dict())
+    from ..exact.witness import is_system_ref
+
+    mine = (canonical_text(res.formula), res.controller)
     for p in sorted(Path(directory).glob("witness-*.json")):
         try:
             data = json.loads(p.read_text(encoding="utf-8"))
-            theirs = (data.get("formula"), data.get("controller"), data.get("system"))
+            theirs = (data.get("formula"), data.get("controller"))
+            # the same system, whether embedded or referred to by hash
+            same_system = (data.get("system") == res.system_ref() if is_system_ref(data.get("system"))
+                           else data.get("system") == res.system.to_dict())
+            if not same_system:
+                theirs = (theirs[0], None)
         except (OSError, ValueError, RecursionError, AttributeError):
             theirs = None
         if theirs != mine:
@@ -161,7 +171,7 @@ def _write_witness_files(args, res, system, ab, violating: list[int]) -> dict:
         bar = tqdm(total=len(chosen), desc="witnesses", unit="file", leave=False)
     try:
         return res.write_witnesses(args.witness_dir, chosen, filenames=witness_filenames(system, ab, chosen),
-                                   progress=bar.update if bar is not None else None)
+                                   progress=bar.update if bar is not None else None, embed_limit=EMBED_LIMIT)
     finally:
         if bar is not None:
             bar.close()

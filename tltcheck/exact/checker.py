@@ -172,8 +172,9 @@ class CheckResult:
         rec.update(w.to_dict())
         return rec
 
-    def _witness_header(self) -> dict:
-        """What every witness file of this result shares (the system is serialised once, not per file)."""
+    def _witness_header(self, system_part: Any = None) -> dict:
+        """What every witness file of this result shares: the system itself, or ``system_part``
+        (a reference to a system file) in its place."""
         from .. import __version__
 
         return {
@@ -182,12 +183,32 @@ class CheckResult:
             "spot": spot.version(),
             "formula": canonical_text(self.formula),
             "controller": self.controller,
-            "system": self.system.to_dict(),
+            "system": self.system.to_dict() if system_part is None else system_part,
         }
+
+    def system_file(self) -> tuple[str, bytes]:
+        """The system as the file a witness may refer to: ``(name, bytes)``, the name
+        ``system-<first 16 hex digits of the bytes' SHA-256>.json``."""
+        import hashlib
+
+        got = self.__dict__.get("_system_file")
+        if got is None:
+            raw = (json.dumps(to_jsonable(self.system.to_dict())) + "\n").encode("utf-8")
+            got = (f"system-{hashlib.sha256(raw).hexdigest()[:16]}.json", raw)
+            self.__dict__["_system_file"] = got
+        return got
+
+    def system_ref(self) -> dict:
+        """The ``system`` field of a witness that refers to :meth:`system_file` beside it."""
+        import hashlib
+
+        name, raw = self.system_file()
+        return {"file": name, "sha256": hashlib.sha256(raw).hexdigest()}
 
     def write_witnesses(self, directory: str | Path, states: Iterable[int] | None = None, *,
                         filenames: Mapping[int, str] | None = None,
-                        progress: Callable[[int], None] | None = None) -> dict[int, Path]:
+                        progress: Callable[[int], None] | None = None,
+                        embed_limit: int | None = None) -> dict[int, Path]:
         """Write one witness file per witness (or per state of ``states``).
 
         Parameters
@@ -200,6 +221,11 @@ class CheckResult:
             The file name of each start state (default ``witness-<x0>.json``).
         progress : callable, optional
             Called with 1 after each file (e.g. a progress bar's ``update``).
+        embed_limit : int, optional
+            A system whose JSON is larger than this many bytes is written once, as
+            :meth:`system_file` in ``directory``, and each witness refers to it by
+            name and SHA-256 (replay refuses it if the file changed); default: always
+            embed the system in every file.
 
         Returns
         -------
@@ -217,7 +243,13 @@ class CheckResult:
                 if head is None:
                     # the header (the system above all) is made JSON once: serialising the whole
                     # system again for every file made a 400-cell check take minutes
-                    head = json.dumps(to_jsonable(self._witness_header()))[:-1]
+                    part = None
+                    if embed_limit is not None:
+                        name, raw = self.system_file()
+                        if len(raw) > embed_limit:
+                            write_text_atomic(directory / name, raw)
+                            part = self.system_ref()
+                    head = json.dumps(to_jsonable(self._witness_header(part)))[:-1]
                 name = (filenames or {}).get(w.initial, f"witness-{w.initial}.json")
                 p = directory / name
                 body = json.dumps(to_jsonable(w.to_dict()))

@@ -269,6 +269,47 @@ def _load_witness(witness: str | Path | Mapping) -> tuple[dict, str]:
     return data, str(path)
 
 
+#: the keys of a witness's reference to a system file beside it (instead of the system itself)
+SYSTEM_REF_KEYS = frozenset({"file", "sha256"})
+
+
+def is_system_ref(value: Any) -> bool:
+    """Whether a witness's ``system`` field refers to a file (``{"file", "sha256"}``)."""
+    return isinstance(value, Mapping) and set(value) == SYSTEM_REF_KEYS
+
+
+def _witness_system(value: Any, source: str, bad: Callable[[str], WitnessError]) -> CTS:
+    """The system of a witness: embedded, or a ``{"file": NAME, "sha256": HEX}`` reference to a
+    system file in the witness's own directory, read only if its bytes have that hash."""
+    import hashlib
+
+    if not is_system_ref(value):
+        try:
+            return CTS.from_dict(value, source=f"{source} (field 'system')")
+        except SystemFormatError as exc:
+            raise WitnessError(str(exc)) from None
+    name, digest = value["file"], value["sha256"]
+    if not isinstance(name, str) or not name or Path(name).name != name or name in (".", ".."):
+        raise bad(f"field 'system.file' must be a file name beside the witness, got {name!r}")
+    if not isinstance(digest, str):
+        raise bad(f"field 'system.sha256' must be a hex string, got {digest!r}")
+    if source == "<witness>":
+        raise bad(f"field 'system' refers to the file {name!r}: read the witness from its file, beside it")
+    path = Path(source).parent / name
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise bad(f"field 'system': cannot read {path}: {exc.strerror or exc}") from None
+    got = hashlib.sha256(raw).hexdigest()
+    if got != digest:
+        raise bad(f"field 'system': {path} is not the system the witness was written for "
+                  f"(SHA-256 {got[:16]}..., the witness names {digest[:16]}...)")
+    try:
+        return CTS.from_dict(json.loads(raw), source=str(path))
+    except ValueError as exc:  # SystemFormatError is a ValueError too
+        raise WitnessError(str(exc) if isinstance(exc, SystemFormatError) else f"{path}: not JSON: {exc}") from None
+
+
 def _validate(data: dict, source: str) -> tuple[CTS, spot.formula, list[dict], list[dict]]:
     def bad(msg: str) -> WitnessError:
         return WitnessError(f"{source}: {msg}")
@@ -278,10 +319,7 @@ def _validate(data: dict, source: str) -> tuple[CTS, spot.formula, list[dict], l
     for key in ("system", "formula", "controller", "kind", "initial", "prefix", "cycle"):
         if key not in data:
             raise bad(f"missing required field {key!r}")
-    try:
-        system = CTS.from_dict(data["system"], source=f"{source} (field 'system')")
-    except SystemFormatError as exc:
-        raise WitnessError(str(exc)) from None
+    system = _witness_system(data["system"], source, bad)
     if not isinstance(data["formula"], str):
         raise bad("field 'formula' must be a string")
     try:

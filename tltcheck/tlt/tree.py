@@ -28,7 +28,7 @@ Examples
 ([True, True, True], 'until')
 >>> print(t.render())
 Y={0,1,2}  U  Fa
-  Y={0,1,2}  leaf  1
+  Y={0,1,2}  leaf  true
   Y={2}  leaf  a
 """
 
