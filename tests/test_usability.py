@@ -428,3 +428,12 @@ def test_a_system_reference_must_be_read_beside_its_file(tmp_path):
     p.write_text(json.dumps({**base, "system": {"file": "../system-x.json", "sha256": "0" * 64}}))
     with pytest.raises(WitnessError, match="must be a file name beside the witness"):
         replay_witness(p)
+
+
+def test_the_measured_reach_avoid_example_is_the_400_cell_grid():
+    from pathlib import Path
+
+    from tltcheck.abstraction.scenario import load_scenario
+
+    sc = load_scenario(Path(__file__).resolve().parents[1] / "examples" / "reach_avoid_400.toml")
+    assert sc.grid().n_cells == 400 and sc.formula == "!obstacle U target"
