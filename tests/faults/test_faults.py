@@ -109,7 +109,8 @@ def test_killed_compare_resumes_to_the_uninterrupted_result(tmp_path):
 
 
 def test_a_concurrent_second_run_is_refused_at_once(tmp_path):
-    cfg = campaign(tmp_path, "busy", cases=400)
+    # long enough that the first run is still going when the second starts (cases run at 50-100 a second now)
+    cfg = campaign(tmp_path, "busy", cases=20000)
     res = tmp_path / "out" / "busy" / "results.jsonl"
     first = start(["campaign", cfg, "--no-progress"])
     try:
