@@ -449,12 +449,30 @@ class _Worker:
         self.started = time.monotonic()
         self.processes = 0  # case processes this worker forked
         self.retired: dict[str, int] = {}  # why case processes were not given another case
+        # commands go out from a thread of their own: a payload larger than the pipe's buffer
+        # (a comparison pair's abstraction) blocks its sender until the worker reads it, which the
+        # worker does only after its current case, whose record it may be blocked writing to us
+        import queue
+
+        self._outbox: queue.SimpleQueue = queue.SimpleQueue()
+        self._sender = threading.Thread(target=self._send_all, name="tltcheck-worker-commands", daemon=True)
+        self._sender.start()
+
+    def _send_all(self) -> None:
+        while True:
+            msg = self._outbox.get()
+            if msg is None:
+                return
+            try:
+                self.commands.send_bytes(msg)
+            except (OSError, ValueError):  # the worker is gone (or killed): the run's loop sees it
+                return
 
     def send(self, index: int, payload: Any) -> None:
         if not self.queue:
             self.started = time.monotonic()
         self.queue.append(index)
-        self.commands.send_bytes(_INDEX.pack(index) + pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL))
+        self._outbox.put(_INDEX.pack(index) + pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL))
 
     @property
     def deadline(self) -> float:
@@ -498,6 +516,8 @@ class _Worker:
         if self.proc.is_alive():
             self.proc.kill()
         self.proc.join()
+        self._outbox.put(None)
+        self._sender.join(timeout=5)
         self.commands.close()
         self.out.close()
 
