@@ -48,7 +48,7 @@ MUTANTS = HERE / "mutants.toml"
 REQUIRED = ("id", "area", "file", "find", "replace", "kind", "why")
 #: The part of the code a mutant lives in (``area``); ``kind`` is free text: what sort of bug it is.
 AREAS = ("operators", "tree", "controller", "monitor", "game", "checker", "abstraction", "dynamics",
-         "properties", "system", "logic", "modelcheck", "rules")
+         "properties", "system", "logic", "modelcheck", "rules", "runner")
 
 
 class MutantError(ValueError):
@@ -132,7 +132,9 @@ def check_applies(mutants: list[Mutant], root: Path = REPO) -> list[str]:
 def _tracked_files(root: Path) -> list[str]:
     out = subprocess.run(["git", "ls-files", "-co", "--exclude-standard", "-z"], cwd=root,
                          capture_output=True, check=True).stdout.decode()
-    return [f for f in out.split("\0") if f and not f.startswith(("reports/", ".venv/"))]
+    # the committed benchmark records stay: tests read them (test_runner guards the campaign's ratios)
+    return [f for f in out.split("\0") if f and not f.startswith(".venv/")
+            and (not f.startswith("reports/") or f.startswith("reports/benchmarks/"))]
 
 
 def make_scratch(root: Path, into: Path) -> Path:
