@@ -8,17 +8,18 @@ Campaigns (:mod:`tltcheck.harness.campaign`) and comparisons
 (:mod:`tltcheck.harness.compare`) are *jobs*: cases ``0..n-1``, each turned
 into one JSON record.
 
-*Isolation and reproducibility.* Every case runs in a process of its own,
+*Isolation and reproducibility.* Every case runs in a *case process*
 forked from a clean *worker*: a process forked once per worker slot from
 :mod:`multiprocessing`'s ``forkserver`` (a fresh interpreter that imported
 tltcheck and Spot and warmed up, with a fixed ``PYTHONHASHSEED``), which
-builds the job and then only forks, one case process per case, and never
-makes a formula of a case itself. Spot's translation depends on the formulas
-a process made before (and on BuDDy's node numbering and on heap
-addresses), so every case starting from a copy of the same process image
-is what makes its record a function of the case alone. A worker costs one
-process start per run; a case costs one ``os.fork`` (docs/campaigns.md
-measures the alternatives).
+builds the job and then only forks and never makes a formula of a case
+itself. Spot's translation depends on the formulas a process made before
+(and on BuDDy's node numbering), so every case starts from the worker's
+state: in a fresh case process, or in one that ran earlier cases and is
+checked to be back in that state (:mod:`tltcheck.harness.clean`; one that
+is not retires and the worker forks another). A worker costs one process
+start per run; a case costs a clean-state check, or one ``os.fork``
+(docs/campaigns.md measures the alternatives).
 
 *Bounds.* A case has an address-space limit, a timer that raises
 :class:`CaseTimeout` between Python steps, and a hard deadline after which
@@ -91,8 +92,9 @@ __all__ = [
 ]
 
 #: Modules the fork server imports before it forks any case (so that every
-#: case starts from the same, already-imported state).
-PRELOAD = ("resource", "tltcheck.harness.bddstart", "numpy", "scipy.sparse", "spot", "tltcheck.harness.campaign", "tltcheck.harness.compare",
+#: case starts from the same, already-imported state); bddstart before Spot: it starts BuDDy small.
+PRELOAD = ("resource", "tltcheck.harness.bddstart", "numpy", "scipy.sparse", "spot", "tltcheck.harness.campaign",
+           "tltcheck.harness.compare",
            "tltcheck.harness.properties", "tltcheck.exact.checker", "tltcheck.exact.game", "tltcheck.tlt.tree",
            "tltcheck.tlt.controller", "tltcheck.gridworld", "tltcheck.abstraction.dynamics",
            "tltcheck.abstraction.grid", "tltcheck.abstraction.regions", "tltcheck.abstraction.relation",
@@ -277,7 +279,7 @@ class _Host:
                 "signal": signal.Signals(sig).name if sig else None}
 
 
-def _fork_host(job: Any, clean: Any, msg: bytes, commands, me: int) -> _Host:
+def _fork_host(job: Any, clean: "CleanState", msg: bytes, commands, me: int) -> _Host:
     from multiprocessing.connection import Pipe
 
     reader, writer = Pipe(duplex=False)
