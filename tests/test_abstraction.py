@@ -14,6 +14,7 @@ from conftest import examples
 from tltcheck.tlt import operators
 from tltcheck.abstraction import (Abstraction, Grid, InputSet, Region, build_transitions, cached_transitions, scots_points,
                                   polarize)
+from tltcheck.abstraction import store
 from tltcheck.abstraction.dynamics import GrowthBoundModel, get_model, model_names, register_model
 from tltcheck.errors import InvalidArgument, ScenarioError
 from tltcheck.protocol import MaskController
@@ -332,13 +333,24 @@ def test_reach_avoid_reads_obstacles_conservatively():
 
 
 # ------------------------------------------------------------------ persistence
-def test_save_load_round_trip_and_checksum(tmp_path):
+@pytest.mark.parametrize("factored", [True, False])
+def test_save_load_round_trip_and_checksum(tmp_path, factored):
     ab = built("unicycle")
+    if not factored:  # the same boxes, kept per pair
+        from tltcheck.abstraction.transitions import build_boxes
+
+        model, grid, inputs, dist = CONFIGS["unicycle"]
+        rel, _ = build_boxes(model, grid, inputs, dist, factored=False)
+        ab = Abstraction(ab.model, ab.grid, ab.inputs, ab.disturbance, ab.measurement_error, rel, {},
+                         ab.label_tolerance, ab.name, dict(ab.info))
+    assert (ab.relation.factors is not None) == factored
     ab.regions = {"box": Region.boxes([[-1, 1, -1, 1]], dims=[0, 1])}
     path = ab.save(tmp_path / "u.npz")
     meta = json.loads(path.with_suffix(".json").read_text())
     assert meta["format"] == "tltcheck.abstraction/2" and meta["key"] == ab.key
+    assert store._npz_of_cache(path)
     back = Abstraction.load(path, expect_key=ab.key)
+    assert (back.relation.factors is not None) == factored
     assert not back.relation.materialised  # the boxes are stored, not the successor lists
     assert np.array_equal(back.indptr, ab.indptr) and np.array_equal(back.succ, ab.succ)
     assert back.system.ap == ab.system.ap
@@ -348,10 +360,16 @@ def test_save_load_round_trip_and_checksum(tmp_path):
     # corrupt the arrays: the checksum catches it
     with np.load(path) as z:
         arrays = {k: z[k].copy() for k in z.files}
-    arrays["sizes"][0, 0] += 1
+    arrays["sizes" if not factored else "sizes2"].reshape(-1)[0] += 1
     np.savez(path, **arrays)
     with pytest.raises(ScenarioError, match="checksum"):
         Abstraction.load(path)
+    # a table of the wrong shape (the checksum not checked): named, not a crash
+    if factored:
+        arrays["sizes2"] = arrays["sizes2"][:-1]
+        np.savez(path, **arrays)
+        with pytest.raises(ScenarioError, match="per-class tables"):
+            Abstraction.load(path, verify=False)
 
 
 def test_cache_reuses_and_keys_on_parameters(tmp_path):

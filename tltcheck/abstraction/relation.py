@@ -55,7 +55,7 @@ from typing import Sequence
 
 import numpy as np
 
-__all__ = ["GridRelation", "box_dtype", "CHUNK_TRANSITIONS"]
+__all__ = ["GridRelation", "BoxFactors", "box_dtype", "CHUNK_TRANSITIONS"]
 
 #: Default bound on the transitions materialised at once by the kernels (their
 #: temporaries are a few arrays of this length).
@@ -153,6 +153,290 @@ def _corner_indices(f: np.ndarray, sz: np.ndarray, ext: tuple[int, ...], upper_s
         stack.append((lo[k] if acc is None else acc + lo[k], k + 1, uppers))
 
 
+def _expand(starts: np.ndarray, lens: np.ndarray) -> np.ndarray:
+    """The positions ``starts[i], ..., starts[i] + lens[i] - 1`` for every ``i``, concatenated."""
+    total = int(lens.sum())
+    if total == 0:
+        return np.zeros(0, dtype=np.int64)
+    ends = np.cumsum(lens)
+    pos = np.repeat(starts.astype(np.int64) - (ends - lens), lens)
+    pos += np.arange(total, dtype=np.int64)
+    return pos
+
+
+def _csr(keys: np.ndarray, values: np.ndarray, n_keys: int, dtype) -> tuple[np.ndarray, np.ndarray]:
+    """``(ptr, vals)``: ``values`` grouped by ``keys`` (``0..n_keys-1``), in their order within a key."""
+    order = np.argsort(keys, kind="stable")
+    ptr = np.zeros(n_keys + 1, dtype=np.int64)
+    np.cumsum(np.bincount(keys, minlength=n_keys), out=ptr[1:])
+    return ptr, values[order].astype(dtype)
+
+
+class BoxFactors:
+    """The boxes of a relation that is translation invariant along some dimensions,
+    stored per class: the symmetry kept in the relation, not only in the fill pass.
+
+    A pair ``(x, u)`` belongs to the row ``r = class(x) * n_inputs + u``, ``class(x)``
+    the C-order index of ``x``'s coordinates along the *variant* dimensions (all of
+    them when none is invariant: one class). Its box is a product of one interval
+    per dimension, and each interval depends on the row and, along an invariant
+    dimension ``k``, on ``x_k`` alone (the image bound shifted by the cell's faces,
+    then cut by the grid's faces: :func:`~tltcheck.abstraction.transitions.build_boxes`).
+    So per dimension ``k`` the table of first index, size and leave flag has shape
+    ``(rows, shape[k])`` along an invariant dimension, ``(rows,)`` along a variant
+    one; a pair's box is one gather a dimension, and it may leave when it does
+    along some dimension. The cells next to the grid's boundary, where the cut
+    clips the interval or raises the flag, are the entries of their own ``x_k``:
+    nothing is approximated, each box is the one the per-pair fill computes.
+
+    Parameters
+    ----------
+    shape : sequence of int
+    n_inputs : int
+    invariant : sequence of int
+        The invariant dimensions.
+    first, sizes, leaves : list of ndarray
+        Per dimension, the tables above.
+
+    Examples
+    --------
+    >>> f = BoxFactors((4,), 1, [0], [np.array([[0, 0, 1, 3]])], [np.array([[2, 3, 3, 1]])],
+    ...                [np.array([[False, False, False, True]])])
+    >>> first, sizes, leaves = f.boxes(np.arange(4))
+    >>> first.ravel().tolist(), sizes.ravel().tolist(), leaves.tolist()
+    ([0, 0, 1, 3], [2, 3, 3, 1], [False, False, False, True])
+    """
+
+    def __init__(self, shape: Sequence[int], n_inputs: int, invariant: Sequence[int], first: list, sizes: list,
+                 leaves: list):
+        self.shape = tuple(int(v) for v in shape)
+        self.dim = len(self.shape)
+        self.n_inputs = int(n_inputs)
+        self.invariant = tuple(sorted(int(k) for k in invariant))
+        self.variant = tuple(k for k in range(self.dim) if k not in self.invariant)
+        self.var_shape = tuple(self.shape[k] for k in self.variant)
+        self.n_classes = int(np.prod(self.var_shape)) if self.variant else 1
+        self.n_rows = self.n_classes * self.n_inputs
+        self.strides = _strides(self.shape)
+        self.var_strides = _strides(self.var_shape)
+        dt = box_dtype(self.shape)
+        self.first, self.sizes, self.leaves = [], [], []
+        for k in range(self.dim):
+            want = (self.n_rows, self.shape[k]) if k in self.invariant else (self.n_rows,)
+            f, sz, lv = (np.asarray(a[k]) for a in (first, sizes, leaves))
+            if f.shape != want or sz.shape != want or lv.shape != want:
+                raise ValueError(f"the factor tables of dimension {k} must have shape {want}")
+            self.first.append(np.ascontiguousarray(f, dtype=dt))
+            self.sizes.append(np.ascontiguousarray(sz, dtype=dt))
+            self.leaves.append(np.ascontiguousarray(lv, dtype=bool))
+        self._inverse: dict[bool, tuple] = {}
+
+    def nbytes(self) -> int:
+        total = sum(a.nbytes for t in (self.first, self.sizes, self.leaves) for a in t)
+        for var_part, inv_parts in self._inverse.values():
+            total += sum(a.nbytes for part in (var_part, *inv_parts) for a in part)
+        return total
+
+    def _coords(self, pairs: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
+        """The row of every pair and its cell's index per dimension."""
+        m = self.n_inputs
+        cells = pairs // m
+        row = pairs - cells * m  # the input, then the class is added in
+        idx = [(cells // self.strides[k]) % self.shape[k] for k in range(self.dim)]
+        if self.variant:
+            cls = idx[self.variant[0]] * self.var_strides[0]
+            for j, k in enumerate(self.variant[1:], 1):
+                cls += idx[k] * self.var_strides[j]
+            row += cls * m
+        return row, idx
+
+    def boxes_range(self, a: int, b: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`boxes` of the pairs ``a..b-1``: the cells' coordinates computed once
+        a cell (not once a pair), then one gather a dimension and table."""
+        m = self.n_inputs
+        if b <= a:
+            return self.boxes(np.zeros(0, dtype=np.int64))
+        c0, c1 = a // m, (b - 1) // m + 1
+        cells = np.arange(c0, c1, dtype=np.int64)
+        idx = [(cells // self.strides[k]) % self.shape[k] for k in range(self.dim)]
+        cls = np.zeros(len(cells), dtype=np.int64)
+        for j, k in enumerate(self.variant):
+            cls += idx[k] * self.var_strides[j]
+        cut = slice(a - c0 * m, b - c0 * m)
+        row = (cls[:, None] * m + np.arange(m, dtype=np.int64)[None, :]).reshape(-1)[cut]
+        dt = box_dtype(self.shape)
+        first = np.empty((b - a, self.dim), dtype=dt)
+        sizes = np.empty((b - a, self.dim), dtype=dt)
+        leaves = np.zeros(b - a, dtype=bool)
+        for k in range(self.dim):
+            if k in self.invariant:
+                at = row * self.shape[k]
+                at += np.repeat(idx[k], m)[cut]
+            else:
+                at = row
+            first[:, k] = np.take(self.first[k].reshape(-1), at)
+            sizes[:, k] = np.take(self.sizes[k].reshape(-1), at)
+            leaves |= np.take(self.leaves[k].reshape(-1), at)
+        return first, sizes, leaves
+
+    def boxes(self, pairs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(first, sizes, leaves)`` of the given cell pairs (int64 pair indices)."""
+        row, idx = self._coords(pairs)
+        dt = box_dtype(self.shape)
+        first = np.empty((len(pairs), self.dim), dtype=dt)
+        sizes = np.empty((len(pairs), self.dim), dtype=dt)
+        leaves = np.zeros(len(pairs), dtype=bool)
+        for k in range(self.dim):
+            at = row * self.shape[k] + idx[k] if k in self.invariant else row
+            first[:, k] = self.first[k].reshape(-1)[at]
+            sizes[:, k] = self.sizes[k].reshape(-1)[at]
+            leaves |= self.leaves[k].reshape(-1)[at]
+        return first, sizes, leaves
+
+    # ------------------------------------------------------------ predecessors
+    def inverse(self, with_leaving: bool) -> tuple:
+        """The predecessor tables, per part of the box (built once per flag, kept):
+        ``(vptr, vrow)``: for every variant coordinate tuple ``y`` (C order), the rows whose
+        variant intervals all hold ``y``; and per invariant dimension ``k``, ``(ptr, xs)``:
+        for every ``(row, y_k)`` (key ``row * shape[k] + y_k``), the ``x_k`` whose interval
+        holds ``y_k``, increasing. Without ``with_leaving`` the entries of a leaving
+        interval are left out (a pair that may leave is listed under the outside state
+        only), and so are empty intervals always."""
+        got = self._inverse.get(with_leaving)
+        if got is not None:
+            return got
+        rows = np.arange(self.n_rows, dtype=np.int64)
+        ok = np.ones(self.n_rows, dtype=bool)
+        for k in self.variant:
+            ok &= self.sizes[k] > 0
+            if not with_leaving:
+                ok &= ~self.leaves[k]
+        # the variant part: each kept row under every cell of its variant box
+        keys = np.zeros(int(ok.sum()), dtype=np.int64)
+        vals = rows[ok]
+        for j, k in enumerate(self.variant):
+            f = self.first[k][vals].astype(np.int64)
+            sz = self.sizes[k][vals].astype(np.int64)
+            rep = np.repeat(np.arange(len(vals)), sz)
+            inner = np.arange(len(rep), dtype=np.int64) - np.repeat(np.cumsum(sz) - sz, sz)
+            keys = keys[rep] + (f[rep] + inner) * self.var_strides[j]
+            vals = vals[rep]
+        pair_dt = np.int32 if self.n_rows < 2**31 else np.int64
+        var_part = _csr(keys, vals, self.n_classes, pair_dt)
+        inv_parts = []
+        for k in self.invariant:
+            n = self.shape[k]
+            sz = self.sizes[k].astype(np.int64)
+            keep = sz > 0
+            if not with_leaving:
+                keep &= ~self.leaves[k]
+            r, x = np.nonzero(keep)  # row-major: x increasing within a row
+            f = self.first[k][r, x].astype(np.int64)
+            lens = sz[r, x]
+            rep = np.repeat(np.arange(len(r)), lens)
+            inner = np.arange(len(rep), dtype=np.int64) - np.repeat(np.cumsum(lens) - lens, lens)
+            key = r[rep] * n + f[rep] + inner
+            inv_parts.append(_csr(key, x[rep], self.n_rows * n, np.int32))
+        got = self._inverse[with_leaving] = (var_part, tuple(inv_parts))
+        return got
+
+    def predecessors(self, cells: np.ndarray, with_leaving: bool) -> np.ndarray:
+        """The pairs with a successor in each of ``cells`` (cell indices; a cell's
+        predecessors once per cell, so a pair appears as often as its box meets
+        ``cells``), in no particular order, as int64: the predecessor lists, generated
+        from the tables instead of read from a stored index."""
+        cells = np.asarray(cells, dtype=np.int64).reshape(-1)
+        m = self.n_inputs
+        idx = [(cells // self.strides[k]) % self.shape[k] for k in range(self.dim)]
+        (vptr, vrow), inv_parts = self.inverse(with_leaving)
+        yv = np.zeros(len(cells), dtype=np.int64)
+        for j, k in enumerate(self.variant):
+            yv += idx[k] * self.var_strides[j]
+        lens = vptr[yv + 1] - vptr[yv]
+        item = np.repeat(np.arange(len(cells), dtype=np.int64), lens)
+        row = vrow[_expand(vptr[yv], lens)].astype(np.int64)
+        del yv, lens
+        # the source pair so far: its input and its cell's variant coordinates (its class's)
+        pair = self.row_pair[row]
+        last = len(self.invariant) - 1
+        for i, (k, (ptr, xs)) in enumerate(zip(self.invariant, inv_parts)):
+            key = row * self.shape[k]
+            key += idx[k][item]
+            starts = ptr[key]
+            lens = ptr[key + 1]
+            lens -= starts
+            del key
+            pos = _expand(starts, lens)
+            rep = np.repeat(np.arange(len(row), dtype=np.int64), lens)
+            del starts, lens
+            pair = pair[rep]
+            if i < last:
+                row, item = row[rep], item[rep]
+            del rep
+            step = xs[pos].astype(np.int64)
+            step *= self.strides[k] * m
+            pair += step
+            del pos, step
+        return pair
+
+    def counts(self) -> tuple[int, int]:
+        """``(transitions, leaving pairs)`` of the whole relation, from the tables: a row's
+        pairs are its class's cells times the invariant coordinates, and both the box volume
+        and "leaves along no dimension" are products over the dimensions, so their sums over
+        a row's pairs are products of per-dimension sums."""
+        vol = np.ones(self.n_rows, dtype=np.int64)
+        stays = np.ones(self.n_rows, dtype=np.int64)  # the row's pairs that leave along no dimension
+        for k in range(self.dim):
+            sz = self.sizes[k].astype(np.int64)
+            if k in self.invariant:
+                vol *= sz.sum(axis=1)
+                stays *= np.count_nonzero(~self.leaves[k], axis=1)
+            else:
+                vol *= sz
+                stays *= ~self.leaves[k]
+        per_row = int(np.prod([self.shape[k] for k in self.invariant])) if self.invariant else 1
+        leaving = self.n_rows * per_row - int(stays.sum())
+        return int(vol.sum()) + leaving, leaving
+
+    @cached_property
+    def row_pair(self) -> np.ndarray:
+        """For every row, the pair of the class's cell with index 0 along the invariant
+        dimensions (a row's pairs are it shifted along them)."""
+        m = self.n_inputs
+        rows = np.arange(self.n_rows, dtype=np.int64)
+        cls = rows // m
+        cell = np.zeros(self.n_rows, dtype=np.int64)
+        for j, k in enumerate(self.variant):
+            cell += (cls // self.var_strides[j]) % self.var_shape[j] * self.strides[k]
+        return cell * m + rows % m
+
+    def indegree(self, with_leaving: bool, max_classes: int = 1 << 12) -> np.ndarray | None:
+        """Every cell's number of predecessor entries (:meth:`predecessors` of it alone),
+        from the tables: per variant coordinate tuple, the sum over its rows of the product
+        of the per-dimension counts (an ``einsum``). None when there are more than
+        ``max_classes`` classes (a loop step a class would cost more than a pass over the pairs)."""
+        if self.n_classes > max_classes:
+            return None
+        (vptr, vrow), inv_parts = self.inverse(with_leaving)
+        counts = [np.diff(ptr).reshape(self.n_rows, self.shape[k]) for k, (ptr, _) in zip(self.invariant, inv_parts)]
+        inv_shape = tuple(self.shape[k] for k in self.invariant)
+        out = np.zeros((self.n_classes,) + inv_shape, dtype=np.int64)
+        letters = "abcdefghijklmnopqrstuvwxy"[:len(self.invariant)]
+        spec = ",".join("z" + c for c in letters) + "->" + letters
+        for c in range(self.n_classes):
+            rows = vrow[vptr[c]:vptr[c + 1]]
+            if not len(rows):
+                continue
+            if not self.invariant:
+                out[c] = len(rows)
+            else:
+                out[c] = np.einsum(spec, *[cnt[rows] for cnt in counts])
+        # (class = variant coordinates, invariant coordinates) -> the grid's C order
+        full = out.reshape(self.var_shape + inv_shape)
+        order = list(self.variant) + list(self.invariant)
+        return np.ascontiguousarray(np.transpose(full, np.argsort(order))).reshape(-1)
+
+
 class GridRelation:
     """``Post`` of a grid abstraction as one index box per (cell, input) pair.
 
@@ -174,8 +458,9 @@ class GridRelation:
         :class:`~tltcheck.system.CTS` does.
     """
 
-    def __init__(self, shape: Sequence[int], n_inputs: int, first: np.ndarray, sizes: np.ndarray,
-                 leaves: np.ndarray):
+    def __init__(self, shape: Sequence[int], n_inputs: int, first: np.ndarray | None = None,
+                 sizes: np.ndarray | None = None, leaves: np.ndarray | None = None,
+                 factors: "BoxFactors | None" = None):
         self.shape = tuple(int(v) for v in shape)
         self.dim = len(self.shape)
         self.n_inputs = int(n_inputs)
@@ -186,9 +471,18 @@ class GridRelation:
         self.strides = _strides(self.shape)
         dt = box_dtype(self.shape)
         cell_pairs = self.n_cells * self.n_inputs
-        self.first = np.ascontiguousarray(first, dtype=dt).reshape(cell_pairs, self.dim)
-        self.sizes = np.ascontiguousarray(sizes, dtype=dt).reshape(cell_pairs, self.dim)
-        self.leaves = np.ascontiguousarray(leaves, dtype=bool).reshape(cell_pairs)
+        #: the per-class tables (:class:`BoxFactors`) when the relation is stored that way
+        self.factors = factors
+        if factors is None:
+            if first is None or sizes is None or leaves is None:
+                raise ValueError("a GridRelation needs its boxes (first, sizes, leaves) or their factors")
+            self._first = np.ascontiguousarray(first, dtype=dt).reshape(cell_pairs, self.dim)
+            self._sizes = np.ascontiguousarray(sizes, dtype=dt).reshape(cell_pairs, self.dim)
+            self._leaves = np.ascontiguousarray(leaves, dtype=bool).reshape(cell_pairs)
+        else:
+            if factors.shape != self.shape or factors.n_inputs != self.n_inputs:
+                raise ValueError("the factors are of another grid or input set")
+            self._first = self._sizes = self._leaves = None
         self._reverse: dict[bool, tuple[np.ndarray, np.ndarray]] = {}
         self._forward: tuple[np.ndarray, np.ndarray] | None = None
         self._last_state: tuple | None = None  # state_successors of the last state asked
@@ -196,6 +490,54 @@ class GridRelation:
         #: CPU seconds spent building predecessor indices so far (SCOTS builds its
         #: predecessor lists in its abstraction phase; ``solve-scenario`` reports this)
         self.index_cpu_seconds = 0.0
+
+    # ------------------------------------------------------------ the boxes
+    def _rows(self, a: int, b: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(first, sizes, leaves)`` of the pairs ``a..b-1`` (cell pairs only): views of
+        the stored boxes, or derived from the factors for the call."""
+        if self.factors is None:
+            return self._first[a:b], self._sizes[a:b], self._leaves[a:b]
+        return self.factors.boxes_range(a, b)
+
+    def _at(self, pairs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(first, sizes, leaves)`` of the given cell pairs (any order)."""
+        if self.factors is None:
+            return self._first[pairs], self._sizes[pairs], self._leaves[pairs]
+        return self.factors.boxes(np.asarray(pairs, dtype=np.int64).reshape(-1))
+
+    def _whole(self, i: int) -> np.ndarray:
+        if self.factors is None:
+            return (self._first, self._sizes, self._leaves)[i]
+        got = self.__dict__.get("_materialised")
+        if got is None:  # every pair's box at once: for consumers of the arrays (the cache file, tests)
+            got = self.__dict__["_materialised"] = self._rows(0, self.n_cells * self.n_inputs)
+        return got[i]
+
+    @property
+    def first(self) -> np.ndarray:
+        """First index per dimension of every cell pair's box, shape ``(n_cells * n_inputs, dim)``
+        (materialised from the factors on first use when the relation is factored: the
+        kernels of this class never read it whole)."""
+        return self._whole(0)
+
+    @property
+    def sizes(self) -> np.ndarray:
+        """Size per dimension of every cell pair's box (as :attr:`first`)."""
+        return self._whole(1)
+
+    @property
+    def leaves(self) -> np.ndarray:
+        """Whether each cell pair may leave the working space (as :attr:`first`)."""
+        return self._whole(2)
+
+    @cached_property
+    def leaving_pairs(self) -> np.ndarray:
+        """The pairs that may leave (the outside state's predecessors), increasing."""
+        if self.factors is None:
+            return np.flatnonzero(self._leaves).astype(self.pair_dtype)
+        P = self.n_cells * self.n_inputs
+        parts = [np.flatnonzero(self._rows(a, min(P, a + CHUNK_PAIRS))[2]) + a for a in range(0, P, CHUNK_PAIRS)]
+        return (np.concatenate(parts) if parts else np.zeros(0, np.int64)).astype(self.pair_dtype)
 
     # ------------------------------------------------------------ sizes
     @property
@@ -207,17 +549,27 @@ class GridRelation:
         for a in range(0, P, CHUNK_PAIRS):
             b = min(P, a + CHUNK_PAIRS)
             o = out[a:b]
-            np.copyto(o, self.sizes[a:b, 0])
+            _, sizes, leaves = self._rows(a, b)
+            np.copyto(o, sizes[:, 0])
             for k in range(1, self.dim):  # column by column (a reduction along a short axis is slow)
-                o *= self.sizes[a:b, k]
-            o += self.leaves[a:b]
+                o *= sizes[:, k]
+            o += leaves
         return out
 
     @cached_property
+    def n_leaving(self) -> int:
+        """How many pairs may leave."""
+        if self.factors is not None:
+            return self.factors.counts()[1]
+        return int(np.count_nonzero(self._leaves))
+
+    @cached_property
     def n_transitions(self) -> int:
+        if self.factors is not None:
+            return self.factors.counts()[0]
         P = self.n_cells * self.n_inputs
-        return sum(int(_prod_cols(self.sizes[a:a + CHUNK_PAIRS].astype(np.int64)).sum())
-                   for a in range(0, P, CHUNK_PAIRS)) + int(np.count_nonzero(self.leaves))
+        return sum(int(_prod_cols(self._rows(a, min(P, a + CHUNK_PAIRS))[1].astype(np.int64)).sum())
+                   for a in range(0, P, CHUNK_PAIRS)) + len(self.leaving_pairs)
 
     @property
     def materialised(self) -> bool:
@@ -234,7 +586,12 @@ class GridRelation:
 
     def nbytes(self) -> int:
         """Bytes held: the boxes, the flags, and whatever derived array was built."""
-        total = self.first.nbytes + self.sizes.nbytes + self.leaves.nbytes
+        if self.factors is None:
+            total = self._first.nbytes + self._sizes.nbytes + self._leaves.nbytes
+        else:
+            total = self.factors.nbytes() + sum(a.nbytes for a in self.__dict__.get("_materialised", ()))
+        if "leaving_pairs" in self.__dict__ and self.factors is not None:
+            total += self.leaving_pairs.nbytes
         for r in self._reverse.values():
             total += r[0].nbytes + r[1].nbytes
         if self._forward is not None:
@@ -248,10 +605,10 @@ class GridRelation:
         dt = self.succ_dtype
         if p >= self.n_cells * self.n_inputs:
             return np.zeros(0, dtype=dt)
-        f = self.first[p].astype(np.int64)
-        sz = self.sizes[p].astype(np.int64)
+        f, sz, lv = self._at(np.array([p]))
+        f, sz = f[0].astype(np.int64), sz[0].astype(np.int64)
         cells = (f * self.strides).sum() + _offsets(sz, self.strides, np.int64) if sz.all() else np.zeros(0, np.int64)
-        if self.leaves[p]:
+        if lv[0]:
             cells = np.append(cells, self.outside)
         return cells.astype(dt)
 
@@ -264,8 +621,8 @@ class GridRelation:
         dt = self.succ_dtype
         cell = np.flatnonzero(pairs < self.n_cells * self.n_inputs)  # the outside state's pairs are empty
         pc = pairs[cell]
-        sizes = self.sizes[pc].astype(np.int64)
-        leaves = self.leaves[pc]
+        firsts, sizes, leaves = self._at(pc)
+        sizes = sizes.astype(np.int64)
         inside = np.prod(sizes, axis=1)
         lens = np.zeros(len(pairs), dtype=np.int64)
         lens[cell] = inside + leaves
@@ -273,7 +630,7 @@ class GridRelation:
         out = np.empty(int(lens.sum()), dtype=dt)
         nz = np.flatnonzero(inside)
         if len(nz):
-            base_cell = (self.first[pc[nz]].astype(np.int64) * self.strides).sum(axis=1).astype(dt)
+            base_cell = (firsts[nz].astype(np.int64) * self.strides).sum(axis=1).astype(dt)
             for sel, shape in _shape_groups(sizes[nz]):
                 offs = _offsets(shape, self.strides, dt)
                 pos = base[nz[sel], None] + np.arange(len(offs), dtype=np.int64)[None, :]
@@ -307,16 +664,15 @@ class GridRelation:
         if x >= self.n_cells:  # the outside state has no successors
             out = np.zeros(0, dtype=np.int64), np.zeros(0, dtype=self.succ_dtype)
         else:
-            sl = slice(x * m, x * m + m)
-            sizes = self.sizes[sl]
+            firsts, sizes, leaves = self._rows(x * m, x * m + m)
             grids, offs = self._bounding(tuple(sizes.max(axis=0).tolist()))
             keep = np.empty((m, offs.size), dtype=bool)
-            keep[:, -1] = self.leaves[sl]  # the last column: the outside state, after every cell of its row
+            keep[:, -1] = leaves  # the last column: the outside state, after every cell of its row
             inner = keep[:, :-1]
             inner[:] = True
             for k in range(self.dim):
                 inner &= grids[k][None, :] < sizes[:, k, None]
-            cells = (self.first[sl].astype(np.int64) @ self.strides)[:, None] + offs[None, :]
+            cells = (firsts.astype(np.int64) @ self.strides)[:, None] + offs[None, :]
             cells[:, -1] = self.outside
             rows = np.broadcast_to(np.arange(m, dtype=np.int64)[:, None], keep.shape)
             out = rows[keep], cells[keep].astype(self.succ_dtype)
@@ -346,12 +702,13 @@ class GridRelation:
         P = self.n_cells * self.n_inputs
         for a in range(0, P, CHUNK_PAIRS):
             b = min(P, a + CHUNK_PAIRS)
-            sizes = self.sizes[a:b].astype(np.int64)
+            firsts, sizes, _ = self._rows(a, b)
+            sizes = sizes.astype(np.int64)
             nz = np.flatnonzero(_prod_cols(sizes))
             if not len(nz):
                 continue
             cells = (a + nz) // self.n_inputs
-            first = self.first[a:b][nz].astype(np.int64)
+            first = firsts[nz].astype(np.int64)
             for k in range(self.dim):
                 xk = (cells // self.strides[k]) % self.shape[k]
                 below[k] = max(below[k], int((xk - first[:, k]).max()))
@@ -413,9 +770,10 @@ class GridRelation:
                 # (32 bits: every coordinate is below the grid's shape); an empty clip: no hit
                 a, b = [], []
                 ok = np.ones(len(pairs), dtype=bool)
+                pf, ps, _ = self._at(pairs)
                 for k in range(d):
-                    f = self.first[pairs, k].astype(np.int32)
-                    last = f + self.sizes[pairs, k].astype(np.int32) - 1  # an empty box: last < first
+                    f = pf[:, k].astype(np.int32)
+                    last = f + ps[:, k].astype(np.int32) - 1  # an empty box: last < first
                     ak = np.maximum(f, np.int32(lo[k])) - np.int32(lo[k])
                     bk = np.minimum(last, np.int32(hi[k])) - np.int32(lo[k])
                     ok &= bk >= ak
@@ -427,7 +785,7 @@ class GridRelation:
                 else:
                     parts.append(self._hits_in_box(pairs, ok, a, b, idx, lo, hi))
         if np.any(states == self.outside):
-            parts.append(np.flatnonzero(self.leaves).astype(np.int64))
+            parts.append(self.leaving_pairs.astype(np.int64))
         if not parts:
             return np.zeros(0, dtype=np.int64)
         return np.unique(np.concatenate(parts)) if len(parts) > 1 else parts[0]
@@ -487,9 +845,8 @@ class GridRelation:
             # as many pairs as fit in chunk_transitions (at least one)
             e = int(np.searchsorted(indptr, indptr[s] + chunk_transitions, side="right")) - 1
             e = min(max(e, s + 1), s + chunk_pairs, n_cell_pairs)
-            first = self.first[s:e].astype(np.int64)
-            sizes = self.sizes[s:e].astype(np.int64)
-            leaves = self.leaves[s:e]
+            first, sizes, leaves = self._rows(s, e)
+            first, sizes = first.astype(np.int64), sizes.astype(np.int64)
             inside = np.prod(sizes, axis=1)
             base = indptr[s:e] - indptr[s]
             chunk = succ[indptr[s]:indptr[e]]  # a view: written in place
@@ -504,6 +861,58 @@ class GridRelation:
             s = e
         self._forward = (indptr, succ)
         return self._forward
+
+    # ------------------------------------------------------------ predecessors on the fly
+    #: :meth:`generates_predecessors` holds from this many transitions on: below it the
+    #: stored index is small and, read by several fixpoints, cheaper (docs/abstraction.md).
+    GENERATE_MIN_TRANSITIONS = 1 << 24
+
+    def generates_predecessors(self) -> bool:
+        """Whether the fixpoints should generate predecessors from the factors
+        (:meth:`predecessors_of`) instead of reading a stored index: the relation is
+        factored, holds at least :attr:`GENERATE_MIN_TRANSITIONS` transitions, and no
+        index has been built (one that exists is read)."""
+        return (self.factors is not None and not self._reverse
+                and self.n_transitions >= self.GENERATE_MIN_TRANSITIONS)
+
+    def indegree(self, with_leaving: bool) -> np.ndarray:
+        """The length of every state's list in :meth:`reverse` (``with_leaving``) or
+        :meth:`push_reverse`, without building either (int64; kept: one number a state)."""
+        got = self.__dict__.setdefault("_indegree", {}).get(with_leaving)
+        if got is not None:
+            return got
+        from .parallel import run_blocks, split_range, threads
+
+        t0 = time.process_time()
+        out = np.empty(self.n_states, dtype=np.int64)
+        cells = None if self.factors is None else self.factors.indegree(with_leaving)
+        if cells is not None:
+            out[:self.n_cells] = cells
+        else:  # a difference array over every pair's box
+            P = self.n_cells * self.n_inputs
+            blocks = split_range(0, P, threads(), align=self.BLOCK_ALIGN) or [(0, 0)]
+            parts = run_blocks(lambda a, b: self._block_indegree(a, b, with_leaving, None), blocks)
+            out[:self.n_cells] = parts[0]
+            for d in parts[1:]:
+                out[:self.n_cells] += d
+        out[self.n_cells] = self.n_leaving
+        self.index_cpu_seconds += time.process_time() - t0
+        self._indegree[with_leaving] = out
+        return out
+
+    def predecessors_of(self, states: np.ndarray, with_leaving: bool) -> np.ndarray:
+        """The entries of ``states``' lists in :meth:`reverse` (``with_leaving``) or
+        :meth:`push_reverse`, concatenated in no particular order (int64): generated
+        from the factors, nothing stored (a factored relation only)."""
+        if self.factors is None:
+            raise ValueError("predecessors are generated from a factored relation only")
+        states = np.asarray(states, dtype=np.int64).reshape(-1)
+        inside = states < self.n_cells
+        out = self.factors.predecessors(states[inside] if not inside.all() else states, with_leaving)
+        n_out = len(states) - int(np.count_nonzero(inside))
+        if n_out:  # the outside state's list: the pairs that may leave
+            out = np.concatenate([out] + [self.leaving_pairs.astype(np.int64)] * n_out)
+        return out
 
     # ------------------------------------------------------------ reverse CSR
     def push_reverse(self) -> tuple[np.ndarray, np.ndarray]:
@@ -534,7 +943,7 @@ class GridRelation:
 
     def reverse(self) -> tuple[np.ndarray, np.ndarray]:
         """The full predecessor CSR: pair ``p`` is listed under every ``y ∈ Post(p)``."""
-        if False in self._reverse and not self.leaves.any():
+        if False in self._reverse and not self.n_leaving:
             return self._reverse[False]  # nothing leaves: the two are the same
         return self._reverse_csr(True)
 
@@ -567,7 +976,7 @@ class GridRelation:
         P = n * self.n_inputs
         blocks = split_range(0, P, threads(), align=self.BLOCK_ALIGN) or [(0, 0)]
         indegs = run_blocks(lambda a, b: self._block_indegree(a, b, with_leaving, keep_pair), blocks)
-        leaving = np.flatnonzero(self.leaves if keep_pair is None else self.leaves & keep_pair).astype(self.pair_dtype)
+        leaving = self.leaving_pairs if keep_pair is None else self.leaving_pairs[keep_pair[self.leaving_pairs]]
         del keep_pair
         rindptr = np.zeros(self.n_states + 1, dtype=np.int64)
         total = indegs[0].copy() if len(indegs) > 1 else indegs[0]
@@ -599,9 +1008,9 @@ class GridRelation:
         diff = np.zeros(int(np.prod(ext)), dtype=np.int64)
         for a in range(a0, a1, CHUNK_PAIRS):
             b = min(a1, a + CHUNK_PAIRS)
-            f = self.first[a:b]
-            sz = self.sizes[a:b].copy()
-            drop = None if with_leaving else self.leaves[a:b]
+            f, sz, lv = self._rows(a, b)
+            sz = sz.copy()
+            drop = None if with_leaving else lv
             if keep_pair is not None:
                 drop = ~keep_pair[a:b] if drop is None else drop | ~keep_pair[a:b]
             if drop is not None:
@@ -682,18 +1091,18 @@ class GridRelation:
         column a dimension) of the non-empty boxes of pairs ``a..b-1``
         (without the pairs that may leave unless ``with_leaving``, and
         without the pairs of states outside ``sources`` if given)."""
-        sz = self.sizes[a:b]
+        firsts, sz, lv = self._rows(a, b)
         keep = sz[:, 0] > 0
         for k in range(1, self.dim):
             keep &= sz[:, k] > 0
         if not with_leaving:
-            keep &= ~self.leaves[a:b]
+            keep &= ~lv
         if sources is not None:
             m = self.n_inputs
             x0, x1 = a // m, (b - 1) // m + 1
             keep &= np.repeat(sources[x0:x1], m)[a - x0 * m:b - x0 * m]
         rows = np.flatnonzero(keep)
-        return rows, self.first[a:b][rows].astype(self._idx_dtype), sz[rows].astype(self._idx_dtype)
+        return rows, firsts[rows].astype(self._idx_dtype), sz[rows].astype(self._idx_dtype)
 
     @cached_property
     def _idx_dtype(self) -> type:
@@ -718,11 +1127,12 @@ class GridRelation:
         for a in range(0, P, CHUNK_PAIRS):
             b = min(P, a + CHUNK_PAIRS)
             acc = out[a:b]
-            for idx, neg in _corner_indices(self.first[a:b], self.sizes[a:b], ext, upper_sign=False):
+            firsts, sizes, leaves = self._rows(a, b)
+            for idx, neg in _corner_indices(firsts, sizes, ext, upper_sign=False):
                 if neg:
                     acc -= table[idx]
                 else:
                     acc += table[idx]
             if mask[self.outside]:
-                acc += self.leaves[a:b]
+                acc += leaves
         return out

@@ -174,9 +174,49 @@ def _npz_of_cache(path: Path) -> bool:
 
     try:
         with zipfile.ZipFile(path) as z:
-            return set(z.namelist()) == _ARRAYS
+            names = set(z.namelist())
     except (OSError, zipfile.BadZipFile, ValueError):
         return False
+    d = (len(names) - 1) // 3
+    return names == _ARRAYS or names == _factor_names(d)
+
+
+def _factor_names(d: int) -> set[str]:
+    """The members of an entry whose relation is stored per class (:class:`~tltcheck.abstraction.relation.BoxFactors`)."""
+    return {"invariant.npy"} | {f"{a}{k}.npy" for a in ("first", "sizes", "leaves") for k in range(d)}
+
+
+def _relation_arrays(rel: GridRelation) -> dict[str, np.ndarray]:
+    """What the cache file holds: the boxes per pair, or the per-class tables."""
+    f = rel.factors
+    if f is None:
+        return {"first": rel.first, "sizes": rel.sizes, "leaves": rel.leaves}
+    out = {"invariant": np.asarray(f.invariant, dtype=np.int64)}
+    for a in ("first", "sizes", "leaves"):
+        for k in range(f.dim):
+            out[f"{a}{k}"] = getattr(f, a)[k]
+    return out
+
+
+def _relation_of(arrays: dict[str, np.ndarray], grid: Grid, inputs: InputSet, where: Path) -> GridRelation:
+    """The relation of a cache file's arrays (:func:`_relation_arrays`), or a ScenarioError naming the file."""
+    n_pairs = grid.n_cells * len(inputs)
+    if "first" in arrays:
+        first, sizes, leaves = arrays["first"], arrays["sizes"], arrays["leaves"]
+        if first.shape != (n_pairs, grid.dim) or sizes.shape != first.shape or leaves.shape != (n_pairs,):
+            raise ScenarioError(f"{where}: the arrays do not have the shape of {n_pairs} pairs of {grid.dim} dimensions")
+        return GridRelation(grid.shape, len(inputs), first, sizes, leaves)
+    from .relation import BoxFactors
+
+    try:
+        tables = [[arrays[f"{a}{k}"] for k in range(grid.dim)] for a in ("first", "sizes", "leaves")]
+        inv = [int(k) for k in arrays["invariant"]]
+        if sorted(set(inv)) != inv or any(not 0 <= k < grid.dim for k in inv):
+            raise ValueError("the invariant dimensions are not distinct dimensions of the grid")
+        factors = BoxFactors(grid.shape, len(inputs), inv, *tables)
+    except (KeyError, ValueError) as exc:
+        raise ScenarioError(f"{where}: the per-class tables do not fit the grid: {exc}") from None
+    return GridRelation(grid.shape, len(inputs), factors=factors)
 
 
 def _json_of_cache(path: Path) -> bool:
@@ -325,7 +365,7 @@ class Abstraction:
         """Sizes and parameters as a JSON-ready record."""
         rel = self.relation
         deg = rel.post_len
-        leaving = int(np.count_nonzero(rel.leaves))
+        leaving = rel.n_leaving
         return {
             "name": self.name,
             "model": self.model.spec(),
@@ -362,9 +402,10 @@ class Abstraction:
         refuse_link(path.with_suffix(".json"))
         tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
         rel = self.relation
+        arrays = _relation_arrays(rel)
         try:
             with open(tmp, "xb") as fh:
-                np.savez(fh, first=rel.first, sizes=rel.sizes, leaves=rel.leaves)
+                np.savez(fh, **arrays)
                 fh.flush()
             os.replace(tmp, path)
         except BaseException as exc:
@@ -381,7 +422,7 @@ class Abstraction:
             **({"cache_key": cache_key} if cache_key else {}),
             "key": self.key,
             "params": self.params(),
-            "checksum": _checksum(rel.first, rel.sizes, rel.leaves),
+            "checksum": _checksum_of(arrays),
             "name": self.name,
             "regions": {r: reg.spec() for r, reg in sorted(self.regions.items())},
             "label_tolerance": self.label_tolerance,
@@ -424,19 +465,18 @@ class Abstraction:
 
         try:
             with np.load(path, allow_pickle=False) as z:
-                first, sizes, leaves = z["first"], z["sizes"], z["leaves"]
+                arrays = {name: z[name] for name in z.files}
+            if "first" in arrays:
+                arrays = {name: arrays[name] for name in ("first", "sizes", "leaves")}
         except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
             # a truncated, empty or bit-flipped file (zipfile raises BadZipFile or EOFError)
             raise ScenarioError(f"{path}: cannot read abstraction arrays: {type(exc).__name__}: {exc}") from None
-        if verify and _checksum(first, sizes, leaves) != meta.get("checksum"):
+        if verify and _checksum_of(arrays) != meta.get("checksum"):
             raise ScenarioError(f"{path}: the arrays do not match the checksum in {mpath.name}")
         model = get_model(params["model"]["name"], **params["model"]["params"])
         grid = Grid.from_spec(params["grid"])
         inputs = InputSet(np.asarray(params["inputs"], dtype=np.float64))
-        n_pairs = grid.n_cells * len(inputs)
-        if first.shape != (n_pairs, grid.dim) or sizes.shape != first.shape or leaves.shape != (n_pairs,):
-            raise ScenarioError(f"{path}: the arrays do not have the shape of {n_pairs} pairs of {grid.dim} dimensions")
-        rel = GridRelation(grid.shape, len(inputs), first, sizes, leaves)
+        rel = _relation_of(arrays, grid, inputs, path)
         dist = params["disturbance"]
         dist = None if not np.any(dist) else (np.asarray(dist[0]), np.asarray(dist[1]))
         regions = {r: region_from_spec(s) for r, s in meta.get("regions", {}).items()}
@@ -445,6 +485,12 @@ class Abstraction:
         if ab.key != meta["key"]:  # the rebuilt objects must describe the same transitions
             raise ScenarioError(f"{mpath}: parameters do not round-trip (key mismatch)")
         return ab
+
+
+def _checksum_of(arrays: dict[str, np.ndarray]) -> str:
+    """The checksum of a cache file's arrays: the boxes in their order, the tables by name."""
+    names = ("first", "sizes", "leaves") if "first" in arrays else sorted(arrays)
+    return _checksum(*(arrays[k] for k in names))
 
 
 def _checksum(*arrays: np.ndarray) -> str:

@@ -52,7 +52,7 @@ import numpy as np
 from .dynamics import Model
 from .grid import Grid, InputSet, scots_points
 from .regions import Region, polarize, region_props
-from .relation import CHUNK_TRANSITIONS, GridRelation, box_dtype
+from .relation import CHUNK_TRANSITIONS, BoxFactors, GridRelation, box_dtype
 from ..errors import InvalidArgument
 
 __all__ = [
@@ -213,6 +213,43 @@ def _boxes_into(imager: _Imager, pairs: np.ndarray, first_out: np.ndarray, sizes
         sizes_out[:, k] = end
 
 
+def _factor_tables(imager: _Imager) -> BoxFactors | None:
+    """The boxes of every pair as per-class tables (:class:`~tltcheck.abstraction.relation.BoxFactors`),
+    from the imager's table, or None when it has none or a bound is not finite (then the
+    per-pair fill reports the pair).
+
+    Along an invariant dimension ``k`` the pair's bound is the table's displacement plus
+    the faces of its cell's index ``x_k``: computed here for every ``(row, x_k)`` with the
+    very additions :meth:`_Imager.images` makes for each pair, then cut by the faces as
+    :func:`_boxes_into` cuts it. Each pair's box is a product of these intervals, so the
+    tables give, pair for pair, the boxes of the per-pair fill."""
+    if imager.table is None:
+        return None
+    disp_lo, disp_hi = imager.table
+    if not (np.isfinite(disp_lo).all() and np.isfinite(disp_hi).all()):
+        return None
+    g = imager.grid
+    inv = set(int(k) for k in imager.inv)
+    dt = box_dtype(g.shape)
+    firsts, sizes, leaves = [], [], []
+    for k, f in enumerate(g.faces):
+        if k in inv:
+            lo = disp_lo[:, k][:, None] + f[None, :-1]
+            hi = disp_hi[:, k][:, None] + f[None, 1:]
+        else:
+            lo, hi = disp_lo[:, k].copy(), disp_hi[:, k].copy()
+        if not (np.isfinite(lo).all() and np.isfinite(hi).all()):
+            return None
+        first = np.searchsorted(f[1:], lo, side="left")
+        end = np.searchsorted(f[:-1], hi, side="right")
+        end -= first
+        np.maximum(end, 0, out=end)
+        firsts.append(first.astype(dt))
+        sizes.append(end.astype(dt))
+        leaves.append((lo < f[0]) | (hi > f[-1]))
+    return BoxFactors(g.shape, len(imager.inputs), sorted(inv), firsts, sizes, leaves)
+
+
 def _progress(total: int, desc: str, enabled: bool | None):
     if enabled is None:
         enabled = total >= 1_000_000
@@ -226,7 +263,8 @@ def _progress(total: int, desc: str, enabled: bool | None):
 
 def build_boxes(model: Model, grid: Grid, inputs: InputSet, disturbance=None,
                 measurement_error: Any = "scots", chunk_pairs: int = 1 << 18,
-                progress: bool | None = None, symmetry: bool = True) -> tuple[GridRelation, dict]:
+                progress: bool | None = None, symmetry: bool = True, factored: bool = True
+                ) -> tuple[GridRelation, dict]:
     """The relation of the abstraction as index boxes (the fill pass).
 
     One pass over the (cell, input) pairs in chunks evaluates the model and
@@ -247,6 +285,12 @@ def build_boxes(model: Model, grid: Grid, inputs: InputSet, disturbance=None,
         Use the model's translation invariance (one evaluation per class and
         input, shifted per pair); ``False`` evaluates the model for every
         pair, as a tool without the symmetry does (for comparisons).
+    factored : bool
+        With the symmetry, store the relation as its per-class tables
+        (:class:`~tltcheck.abstraction.relation.BoxFactors`: a few hundred KiB
+        for SCOTS's vehicle, whatever the grid's extent along the invariant
+        dimensions) instead of a box per pair; ``False`` keeps a box per pair
+        (the same boxes). A model without the symmetry is stored per pair.
 
     Returns
     -------
@@ -267,6 +311,10 @@ def build_boxes(model: Model, grid: Grid, inputs: InputSet, disturbance=None,
     n, m = grid.n_cells, len(inputs)
     n_pairs = n * m
     imager = _Imager(model, grid, inputs, w_lo, w_hi, z, **({} if symmetry else {"table_limit": 0}))
+    factors = _factor_tables(imager) if factored else None
+    if factors is not None:
+        rel = GridRelation(grid.shape, m, factors=factors)
+        return rel, {"pairs_leaving": rel.n_leaving, "model_evaluations": int(imager.n_model_rows)}
     bar = _progress(n_pairs, "abstraction", progress)
     idtype = box_dtype(grid.shape)
     box_first = np.empty((n_pairs, d), dtype=idtype)

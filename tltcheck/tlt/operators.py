@@ -177,6 +177,19 @@ class _Frontiers:
     def __init__(self, system: CTS, sources: np.ndarray, full: bool = False):
         self.system = system
         self.sources, self.full = sources, full
+        # a factored grid relation generates the lists from its tables instead of
+        # storing them (4 bytes an entry), when it is large (docs/abstraction.md)
+        rel = system.relation
+        self.generated = (rel is not None and callable(getattr(rel, "generates_predecessors", None))
+                          and "push_reverse" not in system.__dict__ and "reverse" not in system.__dict__
+                          and rel.generates_predecessors())
+
+    def prepare(self) -> None:
+        """Build what the pushes read (the index, or the in-degrees of the generated lists)."""
+        if self.generated:
+            self.system.relation.indegree(self.full)
+        else:
+            self._index  # noqa: B018
 
     @cached_property
     def _index(self) -> tuple[np.ndarray, np.ndarray]:
@@ -201,8 +214,17 @@ class _Frontiers:
         return np.empty(s.n_states, dtype=np.int64 if s.n_transitions >= 2**31 else np.int32)
 
     def degrees(self, frontier: np.ndarray) -> np.ndarray:
-        """The length of each frontier state's list in the push index."""
+        """The length of each frontier state's predecessor list."""
+        if self.generated:
+            return self.system.relation.indegree(self.full)[frontier]
         return self.rindptr[frontier + 1] - self.rindptr[frontier]
+
+    def gather(self, part: np.ndarray) -> np.ndarray:
+        """The predecessor lists of the states of ``part``, concatenated (the generated
+        ones in another order than the index's: the fixpoints count them, in any order)."""
+        if self.generated:
+            return self.system.relation.predecessors_of(part, self.full)
+        return _gather(self.rindptr, self.rpair, part)
 
     def pull(self, frontier: np.ndarray, deg: np.ndarray | None = None) -> bool:
         indeg = int((self.degrees(frontier) if deg is None else deg).sum())
@@ -243,7 +265,7 @@ def reach(system: CTS, omega1: np.ndarray, omega2: np.ndarray) -> ReachResult:
     layer = np.full(n, -1, dtype=np.int32)
     frontier = np.flatnonzero(omega2)
     if len(frontier):
-        fr.rindptr  # noqa: B018 - the index first: its build is the peak of memory, without the counters
+        fr.prepare()  # the index first: its build is the peak of memory, without the counters
     post_len = system.post_len
     # a counter per pair of its successors not yet in the set (16 bits when they fit)
     remaining = post_len.astype(np.int16 if not len(post_len) or int(post_len.max()) < 2**15 else np.int32)
@@ -280,7 +302,7 @@ def _next_layer(system: CTS, fr: "_Frontiers", frontier: np.ndarray, remaining: 
         return np.flatnonzero(newly.reshape(n, m).any(axis=1) & ~blocked)
     found = []
     for part in fr.blocks(frontier, deg):
-        pairs = _gather(fr.rindptr, fr.rpair, part)
+        pairs = fr.gather(part)
         # np.take and np.compress: three times faster than fancy and boolean indexing here
         pairs = np.compress(~np.take(blocked, pairs // m), pairs)
         # distinct pairs and multiplicities by a sort (no pair-sized scratch array)
@@ -333,7 +355,7 @@ def rci(system: CTS, omega: np.ndarray) -> np.ndarray:
         else:
             found = []
             for part in fr.blocks(frontier):
-                pairs = _gather(fr.rindptr, fr.rpair, part)
+                pairs = fr.gather(part)
                 pairs = np.unique(pairs[good[pairs]])  # a sort: no pair-sized scratch array
                 good[pairs] = False  # before the next piece: a pair is counted once
                 states = pairs // m

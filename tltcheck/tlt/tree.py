@@ -485,6 +485,9 @@ def _pairs_into(system: CTS, states: np.ndarray) -> np.ndarray:
         got = rel.pairs_hitting(states)
         if got is not None:
             return got
+        if callable(getattr(rel, "generates_predecessors", None)) and "push_reverse" not in system.__dict__ \
+                and rel.generates_predecessors():
+            return np.unique(rel.predecessors_of(states, False))
     rindptr, rpair = system.push_reverse
     return np.unique(_gather(rindptr, rpair, states))
 

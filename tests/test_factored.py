@@ -1,0 +1,163 @@
+"""The relation stored per class (relation.BoxFactors) against the per-pair fill on random
+grids and models, and the predecessors generated from it against the stored index.
+
+The reference is the same fill pass with the boxes kept per pair (``factored=False``),
+whose kernels tests/test_relation.py checks against lists enumerated cell by cell: every
+derived array of the factored relation must be that of the per-pair one, byte for byte,
+and the fixpoints that generate predecessors must give the sets and layers of the
+fixpoints that read the stored index."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+from conftest import examples
+
+from tltcheck.abstraction import relation as relmod
+from tltcheck.abstraction.dynamics import Model
+from tltcheck.abstraction.grid import Grid, InputSet
+from tltcheck.abstraction.relation import GridRelation
+from tltcheck.abstraction.transitions import build_boxes
+from tltcheck.system import CTS
+from tltcheck.tlt import operators
+
+
+class ShiftModel(Model):
+    """``x_k+ = x_k + B_k·x_var + c_k·u`` along an invariant dimension ``k`` (no other
+    invariant coordinate enters), ``x_k+ = a_k·x_k + B_k·x_var + c_k·u`` along a variant one
+    (only variant coordinates enter), plus the disturbance: translation invariant along the
+    invariant dimensions; the image of a box by interval arithmetic (exact for a linear map)."""
+
+    name = "test_shift"
+    input_dim = 1
+
+    def __init__(self, dim, invariant, a, B, c):
+        self.state_dim = dim
+        self.invariant_dims = tuple(invariant)
+        self.A = np.zeros((dim, dim))
+        var = [k for k in range(dim) if k not in invariant]
+        for k in range(dim):
+            if k in invariant:
+                self.A[k, k] = 1.0
+            for j in var:
+                self.A[k, j] = B[k][j]
+            if k in var:
+                self.A[k, k] = a[k]
+        self.c = np.asarray(c, dtype=float)
+
+    def image_box(self, lo, hi, u, w_lo, w_hi):
+        cen, rad = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        mid = cen @ self.A.T + u[:, :1] * self.c
+        r = rad @ np.abs(self.A).T
+        return mid - r + w_lo, mid + r + w_hi
+
+
+@st.composite
+def configs(draw):
+    d = draw(st.integers(1, 3))
+    invariant = sorted(draw(st.sets(st.integers(0, d - 1), min_size=1)))
+    eta = [draw(st.sampled_from([0.25, 0.5, 1.0])) for _ in range(d)]
+    counts = [draw(st.integers(1, 5)) for _ in range(d)]
+    lo = [draw(st.sampled_from([-1.0, 0.0, 0.5])) for _ in range(d)]
+    grid = Grid.from_bounds(lo, [lo[k] + counts[k] * eta[k] for k in range(d)], eta)
+    coef = st.sampled_from([-0.5, 0.0, 0.25, 1.0])
+    a = [draw(st.sampled_from([0.5, 1.0, -1.0])) for _ in range(d)]
+    B = [[draw(coef) for _ in range(d)] for _ in range(d)]
+    c = [draw(st.sampled_from([-1.0, 0.0, 0.5, 1.5])) for _ in range(d)]
+    model = ShiftModel(d, invariant, a, B, c)
+    inputs = InputSet(np.array(draw(st.lists(st.sampled_from([-1.0, -0.5, 0.0, 0.5, 1.0]), min_size=1, max_size=3,
+                                             unique=True)))[:, None])
+    w = draw(st.sampled_from([0.0, 0.05, 0.3]))
+    return model, grid, inputs, ([-w] * d, [w] * d)
+
+
+def pair_of(model, grid, inputs, dist):
+    fac, info_f = build_boxes(model, grid, inputs, dist, chunk_pairs=7)
+    per, info_p = build_boxes(model, grid, inputs, dist, chunk_pairs=7, factored=False)
+    assert fac.factors is not None and per.factors is None
+    assert info_f == info_p
+    return fac, per
+
+
+def as_lists(rindptr, rpair):
+    return [rpair[rindptr[y]:rindptr[y + 1]].tolist() for y in range(len(rindptr) - 1)]
+
+
+@pytest.fixture
+def small_chunks(monkeypatch):
+    monkeypatch.setattr(relmod, "CHUNK_PAIRS", 3)
+    monkeypatch.setattr(GridRelation, "BLOCK_ALIGN", 2)
+
+
+FIXTURE_OK = [HealthCheck.function_scoped_fixture]
+
+
+@settings(max_examples=examples(150), deadline=None, suppress_health_check=FIXTURE_OK)
+@given(cfg=configs(), data=st.data())
+def test_the_factored_relation_is_the_per_pair_fill(cfg, data, small_chunks):
+    fac, per = pair_of(*cfg)
+    # the boxes themselves, pair for pair, and what is counted from them
+    assert fac.first.tobytes() == per.first.tobytes() and fac.sizes.tobytes() == per.sizes.tobytes()
+    assert fac.leaves.tobytes() == per.leaves.tobytes()
+    assert fac.post_len.tolist() == per.post_len.tolist()
+    assert fac.n_transitions == per.n_transitions and fac.n_leaving == per.n_leaving
+    assert fac.leaving_pairs.tolist() == per.leaving_pairs.tolist()
+    P = per.n_cells * per.n_inputs
+    pairs = np.array(data.draw(st.lists(st.integers(0, per.n_pairs - 1), max_size=12)), dtype=np.int64)
+    assert [a.tolist() for a in fac.successors(pairs)] == [a.tolist() for a in per.successors(pairs)]
+    for p in pairs:
+        assert fac.post(p).tolist() == per.post(p).tolist()
+    x = data.draw(st.integers(0, per.n_states - 1))
+    assert [a.tolist() for a in fac.state_successors(x)] == [a.tolist() for a in per.state_successors(x)]
+    a, b = sorted(data.draw(st.tuples(st.integers(0, P), st.integers(0, P))))
+    assert all(u.tobytes() == v.tobytes() for u, v in zip(fac.factors.boxes_range(a, b), per._rows(a, b)))
+    mask = np.array(data.draw(st.lists(st.booleans(), min_size=per.n_states, max_size=per.n_states)))
+    assert fac.hits_per_pair(mask).tolist() == per.hits_per_pair(mask).tolist()
+    assert [u.tolist() for u in fac.box_reach] == [u.tolist() for u in per.box_reach]
+    # the derived lists, built from the factored rows
+    assert [u.tobytes() for u in fac.forward()] == [u.tobytes() for u in per.forward()]
+    assert [u.tobytes() for u in fac.push_reverse()] == [u.tobytes() for u in per.push_reverse()]
+    assert [u.tobytes() for u in fac.reverse()] == [u.tobytes() for u in per.reverse()]
+
+
+@settings(max_examples=examples(150), deadline=None, suppress_health_check=FIXTURE_OK)
+@given(cfg=configs(), data=st.data(), einsum=st.booleans())
+def test_generated_predecessors_are_the_stored_lists(cfg, data, einsum, small_chunks):
+    fac, per = pair_of(*cfg)
+    for with_leaving in (False, True):
+        lists = as_lists(*per._reverse_csr(with_leaving))
+        if not einsum:  # the in-degrees by the difference array over the boxes
+            fac.factors.indegree = lambda wl, max_classes=0, f=fac.factors.indegree: f(wl, max_classes)
+        assert fac.indegree(with_leaving).tolist() == [len(ys) for ys in lists]
+        states = np.array(data.draw(st.lists(st.integers(0, per.n_states - 1), max_size=8)), dtype=np.int64)
+        got = fac.predecessors_of(states, with_leaving)
+        assert got.dtype == np.int64
+        assert sorted(got.tolist()) == sorted(p for y in states for p in lists[y])
+        for y in range(per.n_states):
+            assert sorted(fac.predecessors_of(np.array([y]), with_leaving).tolist()) == lists[y]
+    assert not fac._reverse  # nothing was stored on the factored side
+
+
+@settings(max_examples=examples(150), deadline=None)
+@given(cfg=configs(), data=st.data(), pull=st.sampled_from([0, 10**9]), block=st.sampled_from([1, 1 << 20]))
+def test_fixpoints_generating_predecessors_are_those_reading_the_index(cfg, data, pull, block):
+    fac, per = pair_of(*cfg)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(operators._Frontiers, "PULL_FRACTION", pull)  # 0: always push; 10**9: always pull
+        mp.setattr(operators._Frontiers, "PUSH_BLOCK", block)
+        mp.setattr(GridRelation, "GENERATE_MIN_TRANSITIONS", 0)
+        gen, ref = CTS.from_relation(fac), CTS.from_relation(per)
+        assert operators._Frontiers(gen, np.ones(gen.n_states, bool)).generated
+        assert not operators._Frontiers(ref, np.ones(ref.n_states, bool)).generated
+        n = per.n_states
+        a, b, c = (np.array(data.draw(st.lists(st.booleans(), min_size=n, max_size=n))) for _ in range(3))
+        b_out = b.copy()
+        b_out[per.outside] = True  # the full lists: a pair that may leave can join
+        for target in (b, b_out):
+            r1, r2 = operators.reach(gen, a, target), operators.reach(ref, a, target)
+            assert r1.mask.tolist() == r2.mask.tolist() and r1.layer.tolist() == r2.layer.tolist()
+        assert operators.rci(gen, c).tolist() == operators.rci(ref, c).tolist()
+        assert operators.live(gen).tolist() == operators.live(ref).tolist()
+        assert not fac._reverse and not fac.materialised  # generated: no index, no forward lists
