@@ -68,8 +68,8 @@ def test_run_measured_kills_at_the_timeout_and_reports_a_failed_exec():
 def test_bench_rejects_a_missing_scots_dir_and_unknown_options(tmp_path):
     from tltcheck.cli import main
 
-    assert main(["bench", "scots", "--scots-bin", str(tmp_path), "--out-dir", str(tmp_path)]) == 2
-    assert main(["bench", "game", "--scots-bin", str(tmp_path), "--out-dir", str(tmp_path)]) == 2
+    assert main(["bench", "scots", "--scots-bin", str(tmp_path), "--out", str(tmp_path)]) == 2
+    assert main(["bench", "game", "--scots-bin", str(tmp_path), "--out", str(tmp_path)]) == 2
 
 
 @pytest.mark.slow
@@ -77,7 +77,7 @@ def test_bench_scots_alone_on_dcdc(tmp_path, capsys):
     """Without --scots-bin: tltcheck alone, and the record says so (quick: dcdc, one round)."""
     from tltcheck.cli import main
 
-    assert main(["bench", "scots", "--quick", "--out-dir", str(tmp_path)]) == 0
+    assert main(["bench", "scots", "--quick", "--out", str(tmp_path)]) == 0
     rec = json.loads((tmp_path / "scots.json").read_text())
     fig = rec["figures"]
     assert fig["scots_bin"] is None and "tltcheck alone" in fig["note"]

@@ -766,7 +766,7 @@ def test_check_cli(tmp_path):
     system = CTS.from_edges(4, 2, [0, 0, 1, 1, 2, 3], [0, 1, 0, 1, 0, 0], [1, 2, 0, 3, 2, 3],
                             {"a": [2], "b": [3]}, ("a", "b"))
     system.save(tmp_path / "sys.json")
-    r = _cli("check", tmp_path / "sys.json", "--formula", "F a | F b", "--json", "--witness-dir", tmp_path / "w")
+    r = _cli("check", tmp_path / "sys.json", "--formula", "F a | F b", "--json", "--out", tmp_path / "w")
     assert r.returncode == 1, r.stderr
     out = json.loads(r.stdout)
     assert (out["root"], out["certified"], out["exact"]) == ([0, 1, 2, 3], [2, 3], [0, 1, 2, 3])

@@ -42,9 +42,9 @@ def test_output_paths_that_cannot_be_written(tmp_path, capsys):
     d.mkdir()
     blocker = tmp_path / "afile"
     blocker.write_text("x")
-    assert f"{d}: cannot write file: it is a directory" in _err(capsys, ["tlt", SYSTEM, "-f", "F a", "--dot", d])
+    assert f"{d}: cannot write file: it is a directory" in _err(capsys, ["tlt", SYSTEM, "-f", "F a", "--out", d])
     assert f"{blocker}: cannot write directory" in _err(capsys, ["export", SYSTEM, "-f", "F a", "--game", blocker / "g.gm"])
-    assert f"{blocker}" in _err(capsys, ["campaign", SMOKE, "--output", blocker, "--cases", "1", "--no-progress"])
+    assert f"{blocker}" in _err(capsys, ["campaign", SMOKE, "--out", blocker, "--cases", "1", "--no-progress"])
     assert sorted(p.name for p in tmp_path.iterdir()) == ["adir", "afile"]
     assert list(d.iterdir()) == []  # no temporary file left behind
 
@@ -57,19 +57,19 @@ def test_huge_state_count_is_one_line(tmp_path, capsys):
 
 def test_campaign_bad_options(tmp_path, capsys):
     out = tmp_path / "out"
-    assert "--connect-timeout" in _err(capsys, ["campaign", SMOKE, "--connect-timeout", "-1", "--output", out])
-    line = _err(capsys, ["campaign", SMOKE, "--scheduler", "garbage", "--output", out, "--no-progress"])
+    assert "--connect-timeout" in _err(capsys, ["campaign", SMOKE, "--connect-timeout", "-1", "--out", out])
+    line = _err(capsys, ["campaign", SMOKE, "--scheduler", "garbage", "--out", out, "--no-progress"])
     assert "cannot reach the Dask scheduler at garbage" in line
 
 
 def test_period_and_series_options(tmp_path, capsys):
     out = tmp_path / "out"
-    assert "--period must be a positive number" in _err(capsys, ["run", "lane_change", "--period", "0", "--out-dir", out])
+    assert "--period must be a positive number" in _err(capsys, ["run", "lane_change", "--period", "0", "--out", out])
     assert "--period must be a positive number" in _err(capsys, ["bench", "adaptive-update", "--period", "-5",
-                                                                 "--out-dir", out])
-    line = _err(capsys, ["bench", "adaptive-update", "--cells", "1e5,2e6", "--out-dir", out])
+                                                                 "--out", out])
+    line = _err(capsys, ["bench", "adaptive-update", "--cells", "1e5,2e6", "--out", out])
     assert "--cells takes a list of small, 1e5, 3e5, 1e6" in line
-    assert "takes no option --cells" in _err(capsys, ["bench", "game", "--cells", "1e5", "--out-dir", out])
+    assert "takes no option --cells" in _err(capsys, ["bench", "game", "--cells", "1e5", "--out", out])
     assert not out.exists()
 
 
@@ -77,7 +77,7 @@ def test_compare_bad_options_and_empty_corpus(tmp_path, capsys):
     corpus = tmp_path / "c.toml"
     corpus.write_text(f'format = "tltcheck.corpus/1"\n[[systems]]\nkind = "file"\npath = "{SYSTEM}"\n')
     assert "--max-pairs must be at least 1" in _err(capsys, ["compare", corpus, "--max-pairs", "-1"])
-    line = _err(capsys, ["compare", corpus, "--output", tmp_path / "out", "--no-progress"])
+    line = _err(capsys, ["compare", corpus, "--out", tmp_path / "out", "--no-progress"])
     assert f"{corpus}: the corpus has no (system, formula) pairs" in line
     assert not (tmp_path / "out").exists()
 
@@ -150,7 +150,7 @@ def test_case_process_exits_when_its_parent_is_gone():
 def test_run_resumes_after_an_interruption(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(ROOT)
     out = tmp_path / "run"
-    argv = ["run", "example4", "--realizations", "2", "--steps", "20", "--no-figures", "--out-dir", out]
+    argv = ["run", "example4", "--realizations", "2", "--steps", "20", "--no-figures", "--out", out]
     assert main([str(a) for a in argv]) == 0
     lines = (out / "runs.jsonl").read_bytes().splitlines(keepends=True)
     assert len(lines) == 2

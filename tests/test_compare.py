@@ -115,7 +115,7 @@ def test_run_resumes_without_duplicates_and_refuses_another_corpus(tmp_path):
 def test_compare_command_writes_results_and_report(tmp_path, capsys):
     jpath = tmp_path / "tiny.json"
     jpath.write_text(json.dumps(CORPUS))
-    code = main(["compare", str(jpath), "--output", str(tmp_path), "--workers", "1", "--no-progress"])
+    code = main(["compare", str(jpath), "--out", str(tmp_path), "--workers", "1", "--no-progress"])
     assert code == 0
     d = tmp_path / "compare" / "tiny"
     assert (d / "results.jsonl").exists() and (d / "report.html").exists() and (d / "report.json").exists()

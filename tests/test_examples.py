@@ -55,25 +55,25 @@ def test_the_model_by_plugin_option_and_without_it(tl, tmp_path):
 
 
 def test_the_model_from_compare_and_run(tl, tmp_path):
-    out = tl("compare", f"{EX}/corpus.toml", "--output", tmp_path, "--no-progress", "--no-report")
-    assert "2 of 2 pairs compared (ok 2); over-claims: 0" in out
+    out = tl("compare", f"{EX}/corpus.toml", "--out", tmp_path, "--no-progress", "--no-report")
+    assert "2 of the corpus's 2 (system, formula) pairs compared (ran 2); over-claims: 0" in out
     recs = [json.loads(x) for x in (tmp_path / "compare" / "plugin-damped2d" / "results.jsonl").read_text().splitlines()]
     assert {r["system"] for r in recs} == {"damped2d"} and all(r["plugins"]["damped2d"].startswith("sha256:") for r in recs)
     assert all(sorted(r["plugins"]) == ["bounded", "damped2d"] for r in recs)
     assert all({x.get("rules", "paper") for x in r["runs"]} == {"paper", "bounded"} for r in recs)
-    out = tl("run", f"{EX}/adaptive.toml", "--out-dir", tmp_path / "run", "--no-figures", "--verify")
+    out = tl("run", f"{EX}/adaptive.toml", "--out", tmp_path / "run", "--no-figures", "--verify")
     assert "target: reached by 3 of 3 realizations" in out and "verified on the abstraction: certified" in out
     assert json.loads((tmp_path / "run" / "run.json").read_text())["plugins"][0]["name"] == "damped2d"
     out = tl("run", f"{EX}/adaptive.toml", "--rules", "bounded", "--plugin", f"{EX}/bounded.py",
-             "--out-dir", tmp_path / "run-bounded", "--no-figures")
+             "--out", tmp_path / "run-bounded", "--no-figures")
     assert "target: reached by 3 of 3 realizations" in out
 
 
 def test_the_property_and_the_rule_set_from_campaign(tl, tmp_path):
-    out = tl("campaign", f"{EX}/campaign.toml", "--output", tmp_path, "--no-progress")
-    assert "12/12 cases (ok 12)" in out
+    out = tl("campaign", f"{EX}/campaign.toml", "--out", tmp_path, "--no-progress")
+    assert "12 of 12 cases done (ran 12)" in out
     assert "root_excludes_deadlocks          bounded              holds 12" in out  # the two plug-ins together
-    summary = json.loads(tl("campaign", f"{EX}/campaign.toml", "--output", tmp_path, "--summary", "--json"))
+    summary = json.loads(tl("campaign", f"{EX}/campaign.toml", "--out", tmp_path, "--summary", "--json"))
     assert summary["cases_done"] == 12
     meta = json.loads((tmp_path / "plugin-deadlocks" / "campaign.json").read_text())
     assert [p["name"] for p in meta["plugins"]] == ["deadlocks", "bounded"]

@@ -164,7 +164,7 @@ def test_3_the_fingerprint_covers_the_tltcheck_and_spot_versions(monkeypatch):
 # ----------------------------------------------------------- 4. replay
 def test_4_replay_derives_the_formula_from_the_witness_itself(tmp_path, capsys):
     d = tmp_path / "w"
-    assert main(["check", str(SYSTEM), "-f", "G F a", "--witness-dir", str(d)]) == 1
+    assert main(["check", str(SYSTEM), "-f", "G F a", "--out", str(d)]) == 1
     capsys.readouterr()
     w = json.loads((d / "witness-1.json").read_text())
     assert w["controller"]["formula"] == "GFa"
@@ -405,12 +405,12 @@ def test_19_abstract_out_names_what_it_writes(tmp_path, capsys):
 
 def test_21_a_reused_witness_dir_does_not_mix_formulas(tmp_path, capsys):
     d = tmp_path / "w"
-    assert main(["check", str(SYSTEM), "-f", "G F a", "--witness-dir", str(d)]) == 1
-    assert main(["check", str(SYSTEM), "-f", "G F a", "--witness-dir", str(d)]) == 1  # the same run again
+    assert main(["check", str(SYSTEM), "-f", "G F a", "--out", str(d)]) == 1
+    assert main(["check", str(SYSTEM), "-f", "G F a", "--out", str(d)]) == 1  # the same run again
     capsys.readouterr()
     before = sorted(p.name for p in d.iterdir())
-    line = one_line_error(capsys, ["check", SYSTEM, "-f", "F G a", "--witness-dir", d])
-    assert "--witness-dir already holds a witness of formula 'GFa'" in line
+    line = one_line_error(capsys, ["check", SYSTEM, "-f", "F G a", "--out", d])
+    assert "--out already holds a witness of formula 'GFa'" in line
     assert sorted(p.name for p in d.iterdir()) == before
 
 
@@ -450,19 +450,19 @@ def test_25_1_a_concurrent_run_is_refused_and_every_record_is_fingerprinted(tmp_
 
     monkeypatch.chdir(ROOT)
     out = tmp_path / "D"
-    assert main([*RUN, "--out-dir", str(out)]) == 0
+    assert main([*RUN, "--out", str(out)]) == 0
     capsys.readouterr()
     recs = [json.loads(line) for line in (out / "runs.jsonl").read_text().splitlines()]
     assert [r["index"] for r in recs] == [0, 1] and len({r["fingerprint"] for r in recs}) == 1
     before = (out / "runs.jsonl").read_bytes()
     with FileLock(str(out / ".lock")):  # as a run writing the directory holds it
-        line = one_line_error(capsys, [*RUN, "--seed", "1000", "--out-dir", out])
+        line = one_line_error(capsys, [*RUN, "--seed", "1000", "--out", out])
     assert "another tltcheck run is writing this directory" in line
     # a run with another seed into the same directory mixes nothing: refused in one line, --fresh starts over
-    line = one_line_error(capsys, [*RUN, "--seed", "1000", "--out-dir", out])
+    line = one_line_error(capsys, [*RUN, "--seed", "1000", "--out", out])
     assert "runs.jsonl holds 2 record(s) of another configuration or version" in line and "--fresh" in line
     assert (out / "runs.jsonl").read_bytes() == before
-    assert main([*RUN, "--seed", "1000", "--out-dir", str(out), "--fresh"]) == 0
+    assert main([*RUN, "--seed", "1000", "--out", str(out), "--fresh"]) == 0
     assert [json.loads(x)["seed"] for x in (out / "runs.jsonl").read_text().splitlines()] == [1000, 1001]
     capsys.readouterr()
 
@@ -470,14 +470,14 @@ def test_25_1_a_concurrent_run_is_refused_and_every_record_is_fingerprinted(tmp_
 def test_25_3_a_missing_or_corrupt_run_json_discards_nothing(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(ROOT)
     out = tmp_path / "D"
-    assert main([*RUN, "--out-dir", str(out)]) == 0
+    assert main([*RUN, "--out", str(out)]) == 0
     before = (out / "runs.jsonl").read_bytes()
     (out / "run.json").unlink()
-    assert main([*RUN, "--out-dir", str(out)]) == 0  # the records carry their fingerprint: resumed
+    assert main([*RUN, "--out", str(out)]) == 0  # the records carry their fingerprint: resumed
     assert "all 2 realizations already done" in capsys.readouterr().err
     assert (out / "runs.jsonl").read_bytes() == before
     (out / "run.json").write_text('{"format": "tltcheck.adaptive-run-progress/1", "fing')
-    assert f"{out / 'run.json'}: not valid JSON" in one_line_error(capsys, [*RUN, "--out-dir", out])
+    assert f"{out / 'run.json'}: not valid JSON" in one_line_error(capsys, [*RUN, "--out", out])
     assert (out / "runs.jsonl").read_bytes() == before and (out / "run.json").read_text().endswith("fing")
 
 
@@ -495,20 +495,20 @@ def test_25_4_results_files_are_never_opened_through_a_link(tmp_path, capsys, mo
     out = tmp_path / "D"
     out.mkdir()
     (out / "runs.jsonl").symlink_to(victim)
-    assert "runs.jsonl: is a symbolic link" in one_line_error(capsys, [*RUN, "--out-dir", out])
+    assert "runs.jsonl: is a symbolic link" in one_line_error(capsys, [*RUN, "--out", out])
     with pytest.raises(OutputError, match="is a symbolic link"):
         append_jsonl(out / "runs.jsonl", {"index": 0})
     (out / "runs.jsonl").unlink()
     (out / ".lock").unlink(missing_ok=True)
     (out / ".lock").symlink_to(victim)  # the lock file is opened with O_TRUNC: never through a link either
-    assert ".lock: is a symbolic link" in one_line_error(capsys, [*RUN, "--out-dir", out])
+    assert ".lock: is a symbolic link" in one_line_error(capsys, [*RUN, "--out", out])
     assert victim.read_text() == "user text without a final newline"  # neither cut, emptied nor appended to
 
 
 def test_25_5_run_figures_are_written_atomically_as_a_set_and_never_through_a_link(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(ROOT)
     out = tmp_path / "D"
-    argv = [a for a in RUN if a != "--no-figures"] + ["--out-dir", str(out)]
+    argv = [a for a in RUN if a != "--no-figures"] + ["--out", str(out)]
     assert main(argv) == 0
     capsys.readouterr()
     names = ["figures.html", "realization0.png", "summary.json", "tasks.png", "trajectories.png"]

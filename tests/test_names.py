@@ -191,7 +191,7 @@ def test_deadlock_warning_on_stderr(tmp_path, capsys):
 def test_witness_steps_carry_names(tmp_path, capsys):
     path = _write(tmp_path, NAMED)
     # the set variant lets the hall "stay" forever (the hall is in R(home, out)): a lasso
-    assert main(["check", path, "--formula", "home U out", "--json", "--witness-dir", str(tmp_path / "w")]) == 1
+    assert main(["check", path, "--formula", "home U out", "--json", "--out", str(tmp_path / "w")]) == 1
     rec = json.loads(capsys.readouterr().out)
     assert [v["initial"] for v in rec["violations"]] == [0]
     steps = rec["violations"][0]["prefix"] + rec["violations"][0]["cycle"]

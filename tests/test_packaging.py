@@ -155,7 +155,7 @@ def test_the_wheel_carries_the_corpus_and_the_metadata(tmp_path):
 
 def test_without_the_dask_extra_scheduler_fails_in_one_line_naming_it(tmp_path, monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "distributed", None)  # as if dask[distributed] were not installed
-    code = main(["campaign", "smoke", "--cases", "1", "--output", str(tmp_path), "--no-progress",
+    code = main(["campaign", "smoke", "--cases", "1", "--out", str(tmp_path), "--no-progress",
                  "--scheduler", "tcp://127.0.0.1:1"])
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and "pip install 'tltcheck[dask]'" in err, err
@@ -182,7 +182,7 @@ def test_off_a_terminal_no_progress_bar_and_a_rerun_says_it_resumes(tmp_path):
     corpus.write_text('format = "tltcheck.corpus/1"\nname = "tiny"\n[compare]\nuntil = ["set"]\n'
                       'selection = ["any"]\nworkers = 1\n[[systems]]\nkind = "file"\n'
                       f'path = "{resolve("system", "rooms")}"\nformulas = ["home U out", "F out", "G home"]\n')
-    cmd = [sys.executable, "-m", "tltcheck", "compare", str(corpus), "--output", str(tmp_path / "out"), "--no-report"]
+    cmd = [sys.executable, "-m", "tltcheck", "compare", str(corpus), "--out", str(tmp_path / "out"), "--no-report"]
     first = subprocess.run(cmd + ["--max-pairs", "2"], capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert first.returncode == 0, first.stderr
     assert "\r" not in first.stderr and "resuming" not in first.stderr

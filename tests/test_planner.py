@@ -172,7 +172,7 @@ def test_cli_run_writes_records_and_figures(tmp_path):
     from tltcheck.cli import main
 
     out = tmp_path / "lc"
-    assert main(["run", "lane_change", "--realizations", "2", "--out-dir", str(out)]) == 0
+    assert main(["run", "lane_change", "--realizations", "2", "--out", str(out)]) == 0
     lines = (out / "runs.jsonl").read_text().splitlines()
     assert len(lines) == 2 and json.loads(lines[1])["realization"] == 1
     summ = json.loads((out / "summary.json").read_text())

@@ -119,7 +119,7 @@ def test_the_bench_check_fails_loudly_below_half(tmp_path, capsys):
         "smoke/runner_vs_raw: 0.29 is under half of the committed 0.6"]
     bad = tmp_path / "game.json"
     bad.write_text(json.dumps({"benchmark": "game", "figures": {}}))
-    assert main(["bench", "campaign", "--quick", "--against", str(bad), "--out-dir", str(tmp_path)]) == 2
+    assert main(["bench", "campaign", "--quick", "--against", str(bad), "--out", str(tmp_path)]) == 2
     assert "not a record of benchmark 'campaign'" in capsys.readouterr().err
 
 

@@ -60,7 +60,7 @@ def test_every_builtin_file_validates(kind, path):
 def generated(tmp_path_factory):
     """Witness files and results records, written by the commands that write them."""
     d = tmp_path_factory.mktemp("gen")
-    assert main(["check", "rooms", "--formula", "home U out", "--witness-dir", str(d / "w")]) == 1
+    assert main(["check", "rooms", "--formula", "home U out", "--out", str(d / "w")]) == 1
     camp = d / "c.toml"
     camp.write_text(f'[campaign]\nname = "g"\ncases = 3\nworkers = 1\noutput = "{d}"\n[system]\nmax_states = 3\n'
                     '[check]\nproperties = ["root_subset_winning", "witnesses_replay"]\nuntil = ["set"]\n'

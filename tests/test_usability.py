@@ -1,5 +1,5 @@
 """Issue 24, usable beyond the toy: ``check`` prints a summary that scales (counts, violations
-by kind, the first few violations by name or cell centre), ``--witness-dir`` writes at most
+by kind, the first few violations by name or cell centre), ``--out`` writes at most
 ``--max-witnesses`` files named by state."""
 
 from __future__ import annotations
@@ -109,7 +109,7 @@ def test_counts_are_checked(option, value, message, capsys):
 
 def test_witness_dir_writes_at_most_max_witnesses_files_named_by_cell(scenario, tmp_path, capsys):
     d = tmp_path / "w"
-    code, lines = _run(capsys, ["check", scenario, "--witness-dir", d, "--max-witnesses", 3])
+    code, lines = _run(capsys, ["check", scenario, "--out", d, "--max-witnesses", 3])
     assert code == 1
     files = sorted(p.name for p in d.glob("witness-*.json"))
     assert files == ["witness-cell-0.5_0.5.json", "witness-cell-0.5_1.5.json", "witness-cell-0.5_2.5.json"]
@@ -120,18 +120,18 @@ def test_witness_dir_writes_at_most_max_witnesses_files_named_by_cell(scenario, 
     assert out.count("replays and violates the formula") == 3
     # the default is 10 files; 0 writes every one
     d2 = tmp_path / "w2"
-    main(["check", scenario, "--witness-dir", str(d2)])
+    main(["check", scenario, "--out", str(d2)])
     capsys.readouterr()
     assert len(list(d2.glob("witness-*.json"))) == 10
     d3 = tmp_path / "w3"
-    main(["check", scenario, "--witness-dir", str(d3), "--max-witnesses", "0", "--json"])
+    main(["check", scenario, "--out", str(d3), "--max-witnesses", "0", "--json"])
     rec = json.loads(capsys.readouterr().out)
     assert len(list(d3.glob("witness-*.json"))) == len(rec["violations"]) == sum("witness" in v for v in rec["violations"])
 
 
 def test_witness_files_are_named_by_state_name(tmp_path, capsys):
     d = tmp_path / "w"
-    assert main(["check", "rooms", "-f", "home U out", "--witness-dir", str(d)]) == 1
+    assert main(["check", "rooms", "-f", "home U out", "--out", str(d)]) == 1
     assert [p.name for p in d.iterdir()] == ["witness-hall.json"]
     assert "-> " + str(d / "witness-hall.json") in capsys.readouterr().out
 
@@ -383,7 +383,7 @@ def test_large_systems_are_written_once_and_referred_to_by_hash(scenario, tmp_pa
     from tests.test_schemas import validator
 
     d = tmp_path / "w"
-    assert main(["check", scenario, "--witness-dir", str(d), "--max-witnesses", "4"]) == 1
+    assert main(["check", scenario, "--out", str(d), "--max-witnesses", "4"]) == 1
     capsys.readouterr()
     (sysfile,) = d.glob("system-*.json")
     witnesses = sorted(d.glob("witness-*.json"))
@@ -397,9 +397,9 @@ def test_large_systems_are_written_once_and_referred_to_by_hash(scenario, tmp_pa
     assert main(["replay", *map(str, witnesses)]) == 0
     capsys.readouterr()
     # the same run again reuses the directory; another formula is refused
-    assert main(["check", scenario, "--witness-dir", str(d), "--max-witnesses", "4"]) == 1
+    assert main(["check", scenario, "--out", str(d), "--max-witnesses", "4"]) == 1
     capsys.readouterr()
-    assert _error_line(capsys, ["check", scenario, "-f", "F goal", "--witness-dir", str(d)]).count(
+    assert _error_line(capsys, ["check", scenario, "-f", "F goal", "--out", str(d)]).count(
         "already holds a witness of formula") == 1
     # a changed system file is refused in one line, and so is a missing one
     sysfile.write_bytes(raw.replace(b'"name": "usability_demo"', b'"name": "other"'))
@@ -411,7 +411,7 @@ def test_large_systems_are_written_once_and_referred_to_by_hash(scenario, tmp_pa
 
 def test_small_systems_stay_embedded(tmp_path, capsys):
     d = tmp_path / "w"
-    assert main(["check", "rooms", "-f", "home U out", "--witness-dir", str(d)]) == 1
+    assert main(["check", "rooms", "-f", "home U out", "--out", str(d)]) == 1
     assert [p.name for p in d.iterdir()] == ["witness-hall.json"]
     assert json.loads((d / "witness-hall.json").read_text())["system"]["states"][0] == "hall"
 

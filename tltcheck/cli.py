@@ -27,14 +27,19 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-#: Commands that bound their own work (every case in its own bounded process) or
-#: measure it (benchmarks); every other command runs under --time-limit and
-#: --memory-limit (docs/limits.md).
-SELF_BOUNDED = ("campaign", "compare", "bench")
+#: Commands whose every case runs in its own bounded process (--case-time-limit,
+#: --case-memory-limit); --time-limit bounds the whole command, by default not at all
+#: (a campaign runs as long as its cases take). Every other command runs under
+#: --time-limit and --memory-limit (tltcheck docs limits).
+PER_CASE = ("campaign", "compare")
+#: ``bench``'s default bound on the whole command (a benchmark's series takes minutes); it has
+#: no default memory bound (a benchmark measures memory, up to 4 GiB at its largest size)
+BENCH_TIME_LIMIT = 3600.0
 
 
 def build_parser() -> argparse.ArgumentParser:
     from . import __version__
+    from .commands import add_old_spellings
     from .limits import DEFAULT_MEMORY_LIMIT, DEFAULT_TIME_LIMIT
 
     parser = _Parser(prog="tltcheck", description="Verification testbed for Temporal Logic Tree control synthesis.",
@@ -50,14 +55,27 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--plugin", action="append", default=[], metavar="MODULE_OR_FILE",
                        help="load a plug-in first: a module name or a .py file registering models, properties "
                             "or rule sets (repeatable; docs/extending.md)")
-    for name, p in sub.choices.items():
-        if name in SELF_BOUNDED:
+    for p in _leaves(sub):  # after the command's name, as its own options (tltcheck cache info --time-limit 5)
+        name = p.prog.split()[1]
+        g = p.add_argument_group("bounds (tltcheck docs limits)")
+        if name in PER_CASE:
+            g.add_argument("--time-limit", type=float, default=None, metavar="SECONDS",
+                           help="stop the whole command after this many seconds (default: no limit; finished "
+                                "results are kept and a run again resumes)")
+            g.add_argument("--case-time-limit", type=float, metavar="SECONDS",
+                           help=f"bound of one case: override {name}.time_limit of the file")
+            g.add_argument("--case-memory-limit", type=int, metavar="MIB",
+                           help=f"bound of one case: override {name}.memory_limit of the file")
+            add_old_spellings(g, "--case-memory-limit", "case_memory_limit", ["--memory-limit"], type=int)
+            p.set_defaults(bounded=True, memory_limit=0)
             continue
-        g = p.add_argument_group("bounds (docs/limits.md)")
-        g.add_argument("--time-limit", type=float, default=DEFAULT_TIME_LIMIT, metavar="SECONDS",
-                       help=f"stop after this many seconds (default {DEFAULT_TIME_LIMIT:g}; 0: no limit)")
-        g.add_argument("--memory-limit", type=int, default=DEFAULT_MEMORY_LIMIT, metavar="MIB",
-                       help=f"address space the computation may grow by (default {DEFAULT_MEMORY_LIMIT}; 0: no limit)")
+        default_time = BENCH_TIME_LIMIT if name == "bench" else DEFAULT_TIME_LIMIT
+        default_memory = 0 if name == "bench" else DEFAULT_MEMORY_LIMIT
+        g.add_argument("--time-limit", type=float, default=default_time, metavar="SECONDS",
+                       help=f"stop the whole command after this many seconds (default {default_time:g}; 0: no limit)")
+        g.add_argument("--memory-limit", type=int, default=default_memory, metavar="MIB",
+                       help=f"address space the computation may grow by (default {default_memory or 'none'}; "
+                            "0: no limit)")
         p.set_defaults(bounded=True)
     return parser
 
@@ -94,8 +112,15 @@ def main(argv: list[str] | None = None) -> int:
         from .limits import ResourceLimitError, mib_flag, run_bounded, seconds_flag
 
         try:
-            tl = seconds_flag(args.time_limit, "--time-limit")
+            tl = seconds_flag(args.time_limit or 0, "--time-limit")
             ml = mib_flag(args.memory_limit, "--memory-limit")
+            if args.command in PER_CASE:  # every case is bounded in its own process: a timer here
+                from .commands import warn_whole_time_limit
+                from .limits import deadline_in_process
+
+                warn_whole_time_limit(args)
+                with deadline_in_process(tl):
+                    return _dispatch(args)
             if ml:  # the memory limit is on growth beyond the libraries, as in campaigns
                 wants = getattr(args, "uses_scipy", True)  # a command may say it never imports SciPy
                 if wants(args) if callable(wants) else wants:
@@ -127,7 +152,12 @@ def _dispatch(args) -> int:
         return 2
     except BrokenPipeError:  # pragma: no cover - e.g. piping into head
         return 0
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
+        from .limits import TimeUp
+
+        if isinstance(exc, TimeUp):  # a whole-command --time-limit, stopped as Ctrl-C stops it
+            print(f"tltcheck {args.command}: error: {exc}", file=sys.stderr)
+            return 2
         # long runs append every finished record as it comes, so nothing finished is lost
         print(f"tltcheck {args.command}: interrupted (finished results are kept; run again to resume)",
               file=sys.stderr)

@@ -66,6 +66,48 @@ class ResourceLimitError(TltcheckError):
     """A computation went past its time or memory bound and was stopped."""
 
 
+class TimeUp(KeyboardInterrupt):
+    """The whole-command ``--time-limit`` of a command whose every case is bounded in its own
+    process (``campaign``, ``compare``) ran out: raised in the main thread by a timer and
+    handled as Ctrl-C is (the workers are stopped, finished results are kept), then
+    reported as the time limit. A ``BaseException``, so that no ``except Exception`` swallows it."""
+
+
+def deadline_in_process(seconds: float):
+    """A context manager raising :class:`TimeUp` in the main thread after ``seconds`` (0: never).
+
+    >>> import time
+    >>> with deadline_in_process(0):
+    ...     pass
+    >>> try:
+    ...     with deadline_in_process(0.05):
+    ...         time.sleep(1)
+    ... except TimeUp as exc:
+    ...     print(exc)
+    stopped after the time limit of 0.05 s (finished results are kept: run again to resume; raise it with --time-limit)
+    """
+    import contextlib
+
+    @contextlib.contextmanager
+    def bound():
+        if not seconds:
+            yield
+            return
+
+        def on_alarm(signum, frame):
+            raise TimeUp(f"stopped after the time limit of {seconds:g} s (finished results are kept: run again "
+                         "to resume; raise it with --time-limit)")
+
+        old = signal.signal(signal.SIGALRM, on_alarm)
+        signal.setitimer(signal.ITIMER_REAL, seconds)
+        try:
+            yield
+        finally:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.signal(signal.SIGALRM, old)
+    return bound()
+
+
 def limit(name: str) -> int:
     """The limit ``name`` of :data:`LIMITS`, from its environment variable if set.
 

@@ -40,11 +40,11 @@ PY = sys.executable
 def _cmd(kind: str, out: Path, cases: int, realizations: int = 100) -> tuple[list[str], Path, int]:
     if kind == "run":
         return (["run", "example4", "--realizations", str(realizations), "--steps", "120", "--seed", "0",
-                 "--out-dir", str(out / "example4"), "--no-figures"], out / "example4" / "runs.jsonl", realizations)
+                 "--out", str(out / "example4"), "--no-figures"], out / "example4" / "runs.jsonl", realizations)
     if kind == "compare":
-        return (["compare", "corpus/compare/small.toml", "--output", str(out), "--no-progress", "--no-report"],
+        return (["compare", "corpus/compare/small.toml", "--out", str(out), "--no-progress", "--no-report"],
                 out / "compare" / "small" / "results.jsonl", 579)
-    return (["campaign", "smoke", "--cases", str(cases), "--output", str(out), "--no-progress"],
+    return (["campaign", "smoke", "--cases", str(cases), "--out", str(out), "--no-progress"],
             out / "smoke" / "results.jsonl", cases)
 
 

@@ -98,11 +98,11 @@ def test_killed_compare_resumes_to_the_uninterrupted_result(tmp_path):
     res = tmp_path / "out" / "compare" / "tiny" / "results.jsonl"
     for k in (2, 6):
         tag = uuid.uuid4().hex
-        proc = start(["compare", c, "--output", tmp_path / "out", "--no-progress", "--no-report"], tag=tag)
+        proc = start(["compare", c, "--out", tmp_path / "out", "--no-progress", "--no-report"], tag=tag)
         kill_when(proc, res, k)
         assert not wait_gone(tag)
-    assert run(["compare", c, "--output", tmp_path / "out", "--no-progress", "--no-report"]).returncode == 0
-    assert run(["compare", c, "--output", tmp_path / "clean", "--no-progress", "--no-report"]).returncode == 0
+    assert run(["compare", c, "--out", tmp_path / "out", "--no-progress", "--no-report"]).returncode == 0
+    assert run(["compare", c, "--out", tmp_path / "clean", "--no-progress", "--no-report"]).returncode == 0
     got = records(res)
     want = records(tmp_path / "clean" / "compare" / "tiny" / "results.jsonl")
     assert got == want  # not only the verdicts: the whole records, measurements aside
@@ -156,7 +156,7 @@ def _heavy_corpus(tmp_path, n=500):
 def test_a_pair_spot_cannot_finish_neither_hangs_compare_nor_ignores_ctrl_c(tmp_path):
     c = _heavy_corpus(tmp_path)
     t0 = time.monotonic()
-    r = run(["compare", c, "--output", tmp_path / "out", "--no-progress", "--no-report"], timeout=120)
+    r = run(["compare", c, "--out", tmp_path / "out", "--no-progress", "--no-report"], timeout=120)
     assert r.returncode == 0, r.stderr
     assert time.monotonic() - t0 < 60
     recs = records(tmp_path / "out" / "compare" / "heavy" / "results.jsonl")
@@ -164,7 +164,7 @@ def test_a_pair_spot_cannot_finish_neither_hangs_compare_nor_ignores_ctrl_c(tmp_
     assert recs[1]["formula"].startswith("Fp0 & Fp1") and recs[1]["system"] == "wide"
     # Ctrl-C while the heavy pair runs: out within a second, the finished pair kept
     tag = uuid.uuid4().hex
-    proc = start(["compare", c, "--output", tmp_path / "again", "--no-progress", "--no-report"], tag=tag)
+    proc = start(["compare", c, "--out", tmp_path / "again", "--no-progress", "--no-report"], tag=tag)
     kill_when(proc, tmp_path / "again" / "compare" / "heavy" / "results.jsonl", 1, signal.SIGINT)
     assert proc.returncode == 130
     assert not wait_gone(tag, 5)

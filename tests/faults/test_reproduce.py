@@ -26,7 +26,7 @@ def test_two_fresh_compare_runs_are_byte_identical(tmp_path):
     for k in (1, 2):
         out = tmp_path / f"run{k}"
         # run 2 in a different order of arrival: one worker instead of two
-        r = run(["compare", corpus, "--output", out, "--no-progress", "--no-report", "--max-pairs", "40",
+        r = run(["compare", corpus, "--out", out, "--no-progress", "--no-report", "--max-pairs", "40",
                  "--workers", str(k)])
         assert r.returncode == 0, r.stderr
         outs.append(canonical_results(out / "compare" / "small" / "results.jsonl"))
@@ -38,7 +38,7 @@ def test_two_fresh_campaign_runs_are_byte_identical(tmp_path):
     for k in (1, 2):
         out = tmp_path / f"run{k}"
         # this seed finds over-claims early: the shrunk failure files are compared too
-        r = run(["campaign", "quality-overclaim", "--output", out, "--no-progress", "--cases", "12", "--seed", "7",
+        r = run(["campaign", "quality-overclaim", "--out", out, "--no-progress", "--cases", "12", "--seed", "7",
                  "--workers", str(k)])
         assert r.returncode == 0, r.stderr
         outs.append(canonical_results(out / "quality-overclaim" / "results.jsonl"))

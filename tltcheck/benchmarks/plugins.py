@@ -119,12 +119,12 @@ def plugin_startup(quick: bool = False, rounds: int | None = None) -> dict:
                 raise RuntimeError("examples/plugins/campaign.toml changed: bench plugins cannot strip its plug-ins")
             (tmp / "without.toml").write_text(without)
             for which in ("with", "without"):  # the results --summary reads
-                subprocess.run(tl + ["campaign", str(tmp / f"{which}.toml"), "--output", str(tmp / which),
+                subprocess.run(tl + ["campaign", str(tmp / f"{which}.toml"), "--out", str(tmp / which),
                                      "--no-progress"], env=base, cwd=tmp, check=True, capture_output=True)
             variants["campaign --summary, built-ins only"] = (
-                tl + ["campaign", str(tmp / "without.toml"), "--output", str(tmp / "without"), "--summary"], base)
+                tl + ["campaign", str(tmp / "without.toml"), "--out", str(tmp / "without"), "--summary"], base)
             variants["campaign --summary, a plug-in property and rule set"] = (
-                tl + ["campaign", str(tmp / "with.toml"), "--output", str(tmp / "with"), "--summary"], base)
+                tl + ["campaign", str(tmp / "with.toml"), "--out", str(tmp / "with"), "--summary"], base)
             pairs["campaign --summary, a plug-in property and rule set"] = "campaign --summary, built-ins only"
             variants["corpus list --plugin the two examples"] = (
                 tl + ["corpus", "list", "--plugin", str(_EXAMPLES / "damped2d.py"),

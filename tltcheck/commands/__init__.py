@@ -7,6 +7,7 @@ index or a name, and printing states by name.
 
 from __future__ import annotations
 
+import argparse
 import sys
 from typing import TYPE_CHECKING, Iterable
 
@@ -17,6 +18,58 @@ if TYPE_CHECKING:  # pragma: no cover
 SYSTEM_HELP = "system file (tltcheck.cts/1 JSON), or a built-in system by name (tltcheck corpus list)"
 FORMULA_HELP = "LTL formula in Spot's syntax, e.g. 'F goal & G !wall' (docs/semantics.md §2)"
 STATE_HELP = "a state, by index or by name"
+
+
+#: old spellings already warned about in this process (each warns once)
+_WARNED: set[str] = set()
+
+
+def warn_once(key: str, message: str) -> None:
+    """``tltcheck: warning: MESSAGE`` on stderr, the first time ``key`` comes up in this process."""
+    if key in _WARNED:
+        return
+    _WARNED.add(key)
+    import warnings
+
+    from ..errors import TltcheckWarning
+
+    warnings.warn(message, TltcheckWarning, stacklevel=3)
+
+
+class OldSpelling(argparse.Action):
+    """A hidden old spelling of an option (``--out-dir`` for ``--out``): it sets the new
+    option's value and warns once that the option is now spelt ``new``."""
+
+    def __init__(self, option_strings, dest, new: str = "", **kwargs):
+        kwargs.setdefault("default", argparse.SUPPRESS)
+        super().__init__(option_strings, dest, **kwargs)
+        self.new = new
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        warn_once(option_string or self.dest,
+                  f"{option_string} is now {self.new} (the old spelling still works; docs/cli.md)")
+        setattr(namespace, self.dest, values)
+
+
+def add_old_spellings(p, new: str, dest: str, old: Iterable[str], **kwargs) -> None:
+    """Hidden options ``old`` that set ``dest`` as ``new`` does, each warning once."""
+    for o in old:
+        p.add_argument(o, dest=dest, action=OldSpelling, new=new, help=argparse.SUPPRESS, **kwargs)
+
+
+def add_out_argument(p, what: str, *, old: Iterable[str] = (), metavar: str = "PATH", default=None) -> None:
+    """``--out PATH``: where the command writes (``what`` says whether a file or a directory, and
+    what goes there); ``old`` spellings stay as hidden aliases that warn once (docs/cli.md)."""
+    p.add_argument("--out", metavar=metavar, default=default, help=what)
+    add_old_spellings(p, "--out", "out", old)
+
+
+def warn_whole_time_limit(args) -> None:
+    """``campaign``/``compare --time-limit`` bounded one case before it bounded the whole command:
+    say so once when it is given without ``--case-time-limit``."""
+    if getattr(args, "time_limit", None) is not None and getattr(args, "case_time_limit", None) is None:
+        warn_once("--time-limit", f"{args.command} --time-limit bounds the whole command; the bound of one "
+                                  "case is --case-time-limit (before, --time-limit was that; docs/cli.md)")
 
 
 def load_system_arg(path: str) -> "CTS":
@@ -65,6 +118,32 @@ def state_label(system: "CTS", abstraction=None):
             return "outside"
         return "(" + ",".join(f"{c:.6g}" for c in centres[x]) + ")"
     return label
+
+
+def with_names(system: "CTS", rec: dict, states: Iterable[str] = (), inputs: Iterable[str] = ()) -> dict:
+    """``rec`` with names beside indices, the one convention of every command's JSON (docs/cli.md):
+    for each key of ``states`` (``inputs``) holding a state (input) index or a list of them,
+    ``KEY_name`` or ``KEY_names`` holding the names, in the same order; unchanged where the
+    system has no names.
+
+    >>> from tltcheck.system import CTS
+    >>> s = CTS.from_dict({"format": "tltcheck.cts/1", "states": ["a", "b"], "inputs": ["u"],
+    ...                    "transitions": [["a", "u", ["b"]], ["b", "u", ["b"]]]})
+    >>> with_names(s, {"root": [1], "state": 0}, states=("root", "state"))
+    {'root': [1], 'state': 0, 'root_names': ['b'], 'state_name': 'a'}
+    """
+    out = dict(rec)
+    for keys, has, name_of in ((states, system.state_names, system.state_name),
+                               (inputs, system.input_names, system.input_name)):
+        if not has:
+            continue
+        for k in keys:
+            v = rec.get(k)
+            if isinstance(v, list):
+                out[f"{k}_names"] = [name_of(int(x)) for x in v]
+            elif v is not None and not isinstance(v, (bool, str, dict)):
+                out[f"{k}_name"] = name_of(int(v))
+    return out
 
 
 def with_plugins(rec: dict) -> dict:

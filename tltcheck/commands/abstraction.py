@@ -30,7 +30,8 @@ def register(sub) -> None:
     p = sub.add_parser("abstract", help="build (or load from the cache) a scenario's abstraction and print its size")
     p.add_argument("scenario", help=SCENARIO_HELP)
     p.add_argument("--no-cache", action="store_true", help=NO_CACHE_HELP)
-    p.add_argument("--out", help="also save the abstraction to this .npz path (plus its .json sidecar)")
+    p.add_argument("--out", metavar="FILE",
+                   help="a file: also save the abstraction to this .npz path (plus its .json sidecar)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     # the grid abstraction and the tree engine never import SciPy: the CLI does not load it
     # before the memory bound (0.3 s and 30 MiB of a run), the exact engine does
@@ -75,7 +76,8 @@ def register(sub) -> None:
                    help="how the disturbance is drawn from its box: uniform, its vertices, or zero (default: uniform)")
     p.add_argument("--until", choices=UNTIL, default=None, help=UNTIL_HELP)
     add_rules_argument(p)
-    p.add_argument("--out", help="write the runs to this JSON file (default: reports/simulations/SCENARIO.json)")
+    p.add_argument("--out", metavar="FILE",
+                   help="a file: write the runs to it as JSON (default reports/simulations/SCENARIO.json)")
     p.add_argument("--no-cache", action="store_true", help=NO_CACHE_HELP)
     p.add_argument("--json", action="store_true", help="print the summary as a JSON record")
     p.add_argument("--threads", type=int, help=THREADS_HELP)
@@ -160,7 +162,7 @@ def run_abstract(args) -> int:
     rec = {"scenario": sc.name, **ab.summary(), "cached": cached, "seconds": round(secs, 3),
            "peak_rss_mib": round(_peak_mib(), 1)}
     if args.json:
-        print(json.dumps(with_plugins(rec), indent=1))
+        print(json.dumps(with_plugins(rec)))
     else:
         src = "loaded from the cache" if cached else "built"
         print(f"{sc.name}: {rec['cells']} cells (+ outside), {rec['inputs']} inputs, {rec['transitions']} transitions "

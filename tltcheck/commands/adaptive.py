@@ -25,7 +25,7 @@ from pathlib import Path
 from . import with_plugins
 
 
-from . import add_rules_argument
+from . import add_out_argument, add_rules_argument
 
 
 def register(sub) -> None:
@@ -34,7 +34,8 @@ def register(sub) -> None:
     p.add_argument("--realizations", type=int, help="disturbance realizations (default: the scenario's, else 1)")
     p.add_argument("--seed", type=int, help="seed of the first realization (default: the scenario's, else 0)")
     p.add_argument("--steps", type=int, help="step budget per realization (default: the scenario's, else 200)")
-    p.add_argument("--out-dir", help="default: reports/<scenario>")
+    add_out_argument(p, "a directory: where the records and figures go (default reports/SCENARIO)",
+                     old=["--out-dir"], metavar="DIR")
     p.add_argument("--verify", action="store_true",
                    help="also check the adaptive closed loop exactly on the abstraction from the start cell")
     p.add_argument("--no-figures", action="store_true", help="write the records only, no PNG figures")
@@ -93,7 +94,7 @@ def run(args) -> int:
         raise InvalidArgument(f"--period must be a positive number of milliseconds, not {args.period}")
     tag = spec.controller.get("rule_set")
     # another rule set's run goes to its own directory: the store refuses to mix them anyway
-    out = Path(args.out_dir) if args.out_dir else Path("reports") / (
+    out = Path(args.out) if args.out else Path("reports") / (
         spec.name if tag in (None, "paper") else f"{spec.name}-{tag}")
     # the same store as campaigns and comparisons (docs/limits.md §4): one writer, fingerprinted
     # records, a resume that keeps exactly the finished realizations of this very run

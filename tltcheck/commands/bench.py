@@ -4,14 +4,16 @@ from __future__ import annotations
 
 import json
 
+from . import add_out_argument
+
 
 def register(sub) -> None:
     p = sub.add_parser("bench", help="run a named benchmark (see --list)")
     p.add_argument("name", nargs="?", help="benchmark name (see --list)")
     p.add_argument("--list", action="store_true", help="list the benchmarks")
     p.add_argument("--quick", action="store_true", help="small sizes, for smoke tests")
-    p.add_argument("--out-dir", default="reports/benchmarks",
-                   help="where the record NAME.json is written (default: reports/benchmarks)")
+    add_out_argument(p, "a directory: where the record NAME.json is written (default reports/benchmarks)",
+                     old=["--out-dir"], metavar="DIR", default="reports/benchmarks")
     p.add_argument("--scots-bin", help="scots: directory with SCOTS v0.2's vehicle and dcdc binaries "
                                        "(without it, tltcheck runs alone)")
     p.add_argument("--scots-src", help="scots: SCOTS v0.2's source tree (src/, utils/, examples/); the benchmark "
@@ -30,7 +32,7 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the figures (or the list) as JSON")
     p.add_argument("--against", metavar="RECORD",
                    help="a committed record of the same benchmark: exit 1 if a ratio it guards fell below half "
-                        "(read before the run; use --out-dir elsewhere to keep it)")
+                        "(read before the run; use --out elsewhere to keep it)")
     p.set_defaults(func=run)
 
 
@@ -48,7 +50,7 @@ def run(args) -> int:
     if args.name not in registry():
         raise InvalidArgument(f"unknown benchmark {args.name!r} (see tltcheck bench --list)")
     committed = _committed(args.against, args.name) if args.against else None
-    record = run_benchmark(args.name, args.out_dir, quick=args.quick, scots_bin=args.scots_bin, rounds=args.rounds,
+    record = run_benchmark(args.name, args.out, quick=args.quick, scots_bin=args.scots_bin, rounds=args.rounds,
                            scots_src=args.scots_src, refine=args.refine, no_symmetry=args.no_symmetry,
                            period=args.period, cells=args.cells)
     if args.json:

@@ -5,12 +5,12 @@ from __future__ import annotations
 import json
 
 
-from . import add_rules_argument, checked_rule_names
+from . import add_out_argument, add_rules_argument, checked_rule_names
 
 
 def register(sub) -> None:
     p = sub.add_parser("campaign", help="run or resume a property-based soundness campaign (TOML config)",
-                       description="Run or resume a campaign (results in <output>/<name>/results.jsonl), "
+                       description="Run or resume a campaign (results in OUT/NAME/results.jsonl), "
                                    "or re-run one stored failing case with --replay.")
     p.add_argument("config", nargs="?",
                    help="campaign file, or a built-in campaign by name: smoke, paper-rules, ... (tltcheck corpus list)")
@@ -23,9 +23,8 @@ def register(sub) -> None:
                         "state runs the next one; the records are the same: docs/campaigns.md)")
     p.add_argument("--cases", type=int, help="override campaign.cases")
     p.add_argument("--seed", type=int, help="override campaign.seed")
-    p.add_argument("--output", help="override campaign.output (default reports)")
-    p.add_argument("--time-limit", type=float, metavar="SECONDS", help="override campaign.time_limit (per case)")
-    p.add_argument("--memory-limit", type=int, metavar="MIB", help="override campaign.memory_limit (per case)")
+    add_out_argument(p, "a directory: override campaign.output (default reports); results go to OUT/NAME/",
+                     old=["--output"], metavar="DIR")
     p.add_argument("--fresh", action="store_true", help="discard earlier results of this campaign")
     p.add_argument("--summary", action="store_true", help="print the summary of the results so far, run nothing")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -55,8 +54,8 @@ def run(args) -> int:
         raise InvalidArgument("give a campaign file (or --replay FILE)")
     if not args.connect_timeout > 0:
         raise InvalidArgument(f"--connect-timeout must be a positive number of seconds, not {args.connect_timeout}")
-    overrides = {"workers": args.workers, "cases": args.cases, "seed": args.seed, "output": args.output,
-                 "time_limit": args.time_limit, "memory_limit": args.memory_limit}
+    overrides = {"workers": args.workers, "cases": args.cases, "seed": args.seed, "output": args.out,
+                 "time_limit": args.case_time_limit, "memory_limit": args.case_memory_limit}
     cfg = load_config(args.config, overrides)
     if args.rules:
         import dataclasses
@@ -66,7 +65,7 @@ def run(args) -> int:
         summary = summarize(cfg, read_results(cfg.results_path))
     else:
         summary = run_campaign(cfg, scheduler=args.scheduler, connect_timeout=args.connect_timeout, progress=not args.no_progress, fresh=args.fresh)
-    print(json.dumps(summary, indent=1) if args.json else format_summary(summary))
+    print(json.dumps(summary) if args.json else format_summary(summary))
     return 0
 
 

@@ -18,7 +18,7 @@ import argparse
 import json
 import sys
 
-from . import UNTIL_HELP, add_rules_argument, resolve_rules, states_text, variant_text, with_plugins
+from . import UNTIL_HELP, add_out_argument, add_rules_argument, resolve_rules, states_text, variant_text, with_names, with_plugins
 
 
 def register(sub) -> None:
@@ -27,6 +27,8 @@ def register(sub) -> None:
                                   "scenario file or built-in scenario name (the formula is then read by polarity)")
     p.add_argument("--formula", "-f", help="LTL formula (Spot syntax); for a scenario, default: its specification")
     p.add_argument("--solver", choices=["ours", "spot"], default="ours", help="solver of the exact winning set")
+    p.add_argument("--no-exact", action="store_true",
+                   help="do not solve the exact game: only the closed loop is checked (exact is null in --json)")
     p.add_argument("--until", choices=["set", "layered"], default=None, help=UNTIL_HELP)
     p.add_argument("--selection", choices=["any", "time-optimal", "first", "lexicographic"], default="any",
                    help="which inputs of the control set the closed loop may use (default: any: all of them)")
@@ -36,10 +38,10 @@ def register(sub) -> None:
                    metavar="N", help=f"text output: show the first N violations (default {DEFAULT_MAX_VIOLATIONS})")
     p.add_argument("--all", action="store_true", dest="show_all",
                    help="text output: list every state of each set and every violation")
-    p.add_argument("--witness-dir", metavar="DIR",
-                   help="write a witness file per violation into DIR (at most --max-witnesses), named by state")
+    add_out_argument(p, "a directory: write a witness file per violation into it (at most --max-witnesses), "
+                        "named by state", old=["--witness-dir"], metavar="DIR")
     p.add_argument("--max-witnesses", type=_count("--max-witnesses"), default=DEFAULT_MAX_WITNESSES, metavar="N",
-                   help=f"with --witness-dir: write the witnesses of the first N violations "
+                   help=f"with --out: write the witnesses of the first N violations "
                         f"(default {DEFAULT_MAX_WITNESSES}; 0: all of them)")
     p.set_defaults(func=run_check)
 
@@ -53,7 +55,7 @@ def register(sub) -> None:
 
 #: violations the text output shows unless --max-violations or --all says otherwise
 DEFAULT_MAX_VIOLATIONS = 5
-#: witness files --witness-dir writes unless --max-witnesses says otherwise
+#: witness files check --out writes unless --max-witnesses says otherwise
 DEFAULT_MAX_WITNESSES = 10
 #: a system whose JSON is larger than this (bytes) is written once beside the witnesses, which
 #: refer to it by name and SHA-256, instead of being embedded in every witness file
@@ -91,7 +93,7 @@ def _ranges(states: list[int]) -> str:
 
 
 def _refuse_foreign_witnesses(directory: str, res) -> None:
-    """A reused --witness-dir must not mix witnesses of different runs: refuse one that holds
+    """A reused --out directory must not mix witnesses of different runs: refuse one that holds
     a witness of another formula, controller or system (same ones are overwritten)."""
     from pathlib import Path
 
@@ -114,7 +116,7 @@ def _refuse_foreign_witnesses(directory: str, res) -> None:
             theirs = None
         if theirs != mine:
             what = f"formula {theirs[0]!r}" if theirs and theirs[0] != mine[0] else "another controller or system"
-            raise OutputError(f"{p}: --witness-dir already holds a witness of {what}; "
+            raise OutputError(f"{p}: --out already holds a witness of {what}; "
                               "use an empty directory (witnesses of different runs would mix)")
 
 
@@ -162,7 +164,7 @@ def witness_filenames(system, ab, states: list[int]) -> dict[int, str]:
 
 def _write_witness_files(args, res, system, ab, violating: list[int]) -> dict:
     """The witness files of the first --max-witnesses violations, with a progress bar on a terminal."""
-    _refuse_foreign_witnesses(args.witness_dir, res)
+    _refuse_foreign_witnesses(args.out, res)
     chosen = violating if args.max_witnesses == 0 else violating[: args.max_witnesses]
     bar = None
     if sys.stderr.isatty() and len(chosen) > 1:
@@ -170,7 +172,7 @@ def _write_witness_files(args, res, system, ab, violating: list[int]) -> dict:
 
         bar = tqdm(total=len(chosen), desc="witnesses", unit="file", leave=False)
     try:
-        return res.write_witnesses(args.witness_dir, chosen, filenames=witness_filenames(system, ab, chosen),
+        return res.write_witnesses(args.out, chosen, filenames=witness_filenames(system, ab, chosen),
                                    progress=bar.update if bar is not None else None, embed_limit=EMBED_LIMIT)
     finally:
         if bar is not None:
@@ -194,14 +196,14 @@ def run_check(args) -> int:
     rules = resolve_rules(args)
     ctrl = TreeController(system, f, selection=args.selection, rules=rules)
     root = np.asarray(ctrl.root, dtype=bool)
-    exact = np.asarray(solve_game(system, f, solver=args.solver).winning, dtype=bool)
+    exact = None if args.no_exact else np.asarray(solve_game(system, f, solver=args.solver).winning, dtype=bool)
     # every state is checked (so certified ⊆ root is itself tested); witnesses only for the root
     res = check_closed_loop(system, f, ctrl, witness_starts=root)
     violating = np.flatnonzero(root & ~res.certified).tolist()
-    paths = _write_witness_files(args, res, system, ab, violating) if args.witness_dir else {}
+    paths = _write_witness_files(args, res, system, ab, violating) if args.out else {}
     violations = []
     for x in violating:
-        v = res.witness_for(x).to_dict()
+        v = with_names(system, res.witness_for(x).to_dict(), states=("initial",))
         if x in paths:
             v["witness"] = str(paths[x])
         violations.append(v)
@@ -211,10 +213,11 @@ def run_check(args) -> int:
         "controller": res.controller,
         "root": mask_to_list(root),
         "certified": res.certified_states,
-        "exact": mask_to_list(exact),
+        "exact": None if exact is None else mask_to_list(exact),
         "violations": violations,
         "stats": res.stats,
     }
+    record = with_names(system, record, states=("root", "certified", "exact"))
     if args.json:
         print(json.dumps(with_plugins(to_jsonable(record))))
         return 1 if violations else 0
@@ -235,7 +238,7 @@ def run_check(args) -> int:
     print(f"formula    {display_text(f)}  ({variant_text(rules, args.selection)})")
     print(f"root       {shown_set(record['root'])}")
     print(f"certified  {shown_set(record['certified'])}")
-    print(f"exact      {shown_set(record['exact'])}")
+    print(f"exact      {'not solved (--no-exact)' if exact is None else shown_set(record['exact'])}")
     print(f"closed loop: {res.stats['configurations']} configurations, "
           f"{res.stats['product_nodes']} product nodes")
     if not violations:
@@ -252,7 +255,7 @@ def run_check(args) -> int:
         print(f"... and {len(violations) - limit} more violations (--max-violations N or --all shows them, "
               "--json lists all)")
     if paths:
-        print(f"witnesses: {len(paths)} files in {args.witness_dir}"
+        print(f"witnesses: {len(paths)} files in {args.out}"
               + (f" (--max-witnesses {args.max_witnesses} of {len(violations)})" if len(paths) < len(violations)
                  else ""))
     return 1
@@ -285,13 +288,14 @@ def _replay_one(path: str, as_json: bool) -> bool:
                   f"{'is still violated' if again else 'no longer fails'}")
         return again
     rep = replay_witness(path)
+    names = data.get("system", {}).get("states") if isinstance(data.get("system"), dict) else None
+    name = (names[rep.initial] if isinstance(names, list) and isinstance(rep.initial, int)
+            and 0 <= rep.initial < len(names) and isinstance(names[rep.initial], str) else None)
     if as_json:
-        print(json.dumps(rep.to_dict()))
+        print(json.dumps(rep.to_dict() | ({"initial_name": name} if name is not None else {})))
     else:
         verdict = "replays and violates the formula" if rep.ok else "does NOT show a violation"
-        names = data.get("system", {}).get("states") if isinstance(data.get("system"), dict) else None
-        who = (f"{names[rep.initial]} ({rep.initial})" if isinstance(names, list) and isinstance(rep.initial, int)
-               and 0 <= rep.initial < len(names) else rep.initial)
+        who = f"{name} ({rep.initial})" if name is not None else rep.initial
         print(f"{path}: {rep.kind} witness from state {who} {verdict}"
               f" (controller {'checked' if rep.controller_checked else 'not rebuilt: system and formula only'})")
         for c in rep.checked:

@@ -9,8 +9,8 @@ import numpy as np
 
 from ..errors import InvalidArgument
 from ..logic import display_text
-from . import (FORMULA_HELP, STATE_HELP, SYSTEM_HELP, UNTIL_HELP, add_rules_argument, load_system_arg, resolve_rules,
-               states_text, with_plugins)
+from . import (FORMULA_HELP, add_out_argument, STATE_HELP, SYSTEM_HELP, UNTIL_HELP, add_rules_argument, load_system_arg, resolve_rules,
+               states_text, with_names, with_plugins)
 
 
 def register(sub) -> None:
@@ -29,7 +29,7 @@ def register(sub) -> None:
     p = sub.add_parser("tlt", help="print the Temporal Logic Tree of a formula")
     p.add_argument("system", help=SYSTEM_HELP)
     p.add_argument("--formula", "-f", required=True, help=FORMULA_HELP)
-    p.add_argument("--dot", metavar="FILE", help="also write the tree as Graphviz DOT")
+    add_out_argument(p, "a file: also write the tree to it as Graphviz DOT", old=["--dot"], metavar="FILE")
     add_rules_argument(p)
     p.add_argument("--json", action="store_true", help="print the tree as JSON")
     p.set_defaults(func=cmd_tlt)
@@ -152,9 +152,8 @@ def solve_record(system, formula, engine: str, solver: str = "ours", rules=None)
         "winning": np.flatnonzero(mask).tolist(),
         "size": int(mask.sum()),
         "seconds": time.perf_counter() - t0,
-        **({"winning_names": system.state_names_of(np.flatnonzero(mask))} if system.state_names else {}),
         **extra,
-    }
+    } | ({"winning_names": system.state_names_of(np.flatnonzero(mask))} if system.state_names else {})
 
 
 def cmd_solve(args) -> int:
@@ -175,7 +174,9 @@ def cmd_tlt(args) -> int:
     system = _load(args.system)
     tree = build_tree(system, args.formula, rules=resolve_rules(args))
     if args.json:
-        print(json.dumps(tree.to_dict()))
+        rec = with_names(system, tree.to_dict(), states=("root",))
+        rec["nodes"] = [with_names(system, n, states=("set",)) for n in rec["nodes"]]
+        print(json.dumps(rec))
     else:
         print(tree.render())
         if tree.rules.name != "paper":
@@ -185,10 +186,10 @@ def cmd_tlt(args) -> int:
             cut = [n for n in tree.subtrees() if n.cut]
             for n in cut:
                 print(f"cut to the empty set (its rule loses the under-approximation): {n.formula}")
-    if args.dot:
+    if args.out:
         from ..records import write_text_atomic
 
-        write_text_atomic(args.dot, tree.to_dot())
+        write_text_atomic(args.out, tree.to_dot())
     return 0
 
 
@@ -212,16 +213,12 @@ def cmd_control(args) -> int:
     u0 = offered[0] if offered else 0
     nxt = canonical_text(ctl.update(task, x, u0, x) if offered or ctl.rule_set.name == "paper"
                          else ctl.monitor.progress(task, system.label_of(x)))
-    rec = {**d.to_dict(), "progressed_task": nxt, "label": sorted(system.label_of(x))}
-    if system.state_names:
-        rec["state_name"] = system.state_name(x)
-    if system.input_names:
-        rec["control_set_names"] = [system.input_name(u) for u in d.control_set]
-        rec["inputs_names"] = [system.input_name(u) for u in d.inputs]
+    rec = with_names(system, {**d.to_dict(), "progressed_task": nxt, "label": sorted(system.label_of(x))},
+                     states=("state",), inputs=("control_set", "inputs"))
     if args.json:
         print(json.dumps(rec))
     else:
-        status = f"stuck ({d.reason})" if d.stuck else "ok"
+        status = f"stuck ({d.reason})" if d.stuck else "not stuck"
         names = lambda us: "{" + ", ".join(system.input_name(u) for u in us) + "}"  # noqa: E731
         print(f"state {system.state_name(x)} task {display_text(d.task)}: {status}")
         print(f"control set: {names(d.control_set)}")

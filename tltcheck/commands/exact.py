@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import json
 
-from . import SYSTEM_HELP
+from . import SYSTEM_HELP, with_names
 
 
 def register(sub) -> None:
@@ -62,13 +62,13 @@ def run_export(args) -> int:
     if args.arena:
         _write(args.arena, arena_hoa_text(result))
         written["arena"] = args.arena
-    record = result.to_dict() | {"written": written}
+    record = with_names(system, result.to_dict() | {"written": written}, states=("winning",))
     if args.json:
         print(json.dumps(record))
     else:
         s = record["sizes"]
         print(f"{result.formula}: {s['automaton_states']} automaton states, {s['vertices']} vertices, "
-              f"{s['edges']} edges; {len(record['winning'])}/{record['states']} states winning")
+              f"{s['edges']} edges; {len(record['winning'])} of {record['states']} states winning")
         for what, path in written.items():
             print(f"written {what}: {path}")
     return 0
@@ -81,10 +81,11 @@ def run_modelcheck(args) -> int:
     from . import load_system_arg
 
     system = load_system_arg(args.system)  # warns about deadlocks
-    rec = model_check(system, parse(args.formula, system.ap))
+    rec = with_names(system, model_check(system, parse(args.formula, system.ap)),
+                     states=("universal", "all_paths", "existential"))
     if args.json:
         print(json.dumps(rec))
     else:
         for name in ("universal", "all_paths", "existential"):
-            print(f"{name:12s} {len(rec[name])}/{rec['states']}: {states_text(system, rec[name])}")
+            print(f"{name:12s} {len(rec[name])} of {rec['states']} states: {states_text(system, rec[name])}")
     return 0

@@ -4,16 +4,17 @@ from __future__ import annotations
 
 import json
 
-from . import add_rules_argument, checked_rule_names
+from . import add_out_argument, add_rules_argument, checked_rule_names
 
 
 def register(sub) -> None:
     p = sub.add_parser("compare", help="differential run: TLT method against the automaton baseline over a corpus",
                        description="For every (system, formula) pair of the corpus, compare the tree's root set and "
                                    "the certified sets of every variant with the exact winning set; results in "
-                                   "<output>/compare/<corpus>/results.jsonl (resumable). Then writes the report.")
+                                   "OUT/compare/CORPUS/results.jsonl (resumable). Then writes the report.")
     p.add_argument("corpus", help="corpus file, or a built-in corpus by name: small, whole (tltcheck corpus list)")
-    p.add_argument("--output", help="override compare.output (default reports)")
+    add_out_argument(p, "a directory: override compare.output (default reports); results go to "
+                        "OUT/compare/CORPUS/", old=["--output"], metavar="DIR")
     p.add_argument("--workers", type=int, help="override compare.workers")
     p.add_argument("--one-case-per-process", action="store_true",
                    help="fork a fresh process for every case (by default a case process back in its clean "
@@ -21,8 +22,6 @@ def register(sub) -> None:
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on a Dask distributed cluster")
     p.add_argument("--fresh", action="store_true", help="discard earlier results of this corpus")
     p.add_argument("--max-pairs", type=int, help="stop after this many new pairs")
-    p.add_argument("--time-limit", type=float, metavar="SECONDS", help="override compare.time_limit (per pair)")
-    p.add_argument("--memory-limit", type=int, metavar="MIB", help="override compare.memory_limit (per pair)")
     p.add_argument("--no-report", action="store_true", help="do not write the report next to the results")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (there is none off a terminal anyway)")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON record")
@@ -33,7 +32,8 @@ def register(sub) -> None:
                        description="Read results.jsonl files (or directories holding one) and write report.html, "
                                    "report.json and report.md.")
     r.add_argument("results", nargs="+", help="results.jsonl files or their directories")
-    r.add_argument("--out", default="reports/report", help="output directory (default reports/report)")
+    add_out_argument(r, "a directory: where report.html, report.json and report.md go (default reports/report)",
+                     metavar="DIR", default="reports/report")
     r.add_argument("--title", default="tltcheck soundness report", help="the report's title")
     r.add_argument("--json", action="store_true", help="print report.json instead of the Markdown report")
     r.set_defaults(func=run_report_cmd)
@@ -41,7 +41,8 @@ def register(sub) -> None:
     j = sub.add_parser("junit", help="JUnit XML of campaign properties, for CI",
                        description="One test case per property and variant; exit 1 if any failed.")
     j.add_argument("results", nargs="+", help="campaign results.jsonl files or their directories")
-    j.add_argument("--out", default="reports/junit.xml", help="output file (default reports/junit.xml)")
+    add_out_argument(j, "a file: the JUnit XML (default reports/junit.xml)", metavar="FILE",
+                     default="reports/junit.xml")
     j.add_argument("--json", action="store_true", help="print the counts per property as JSON")
     j.set_defaults(func=run_junit_cmd)
 
@@ -67,13 +68,13 @@ def run_compare_cmd(args) -> int:
     if args.rules:
         corpus.compare["rules"] = checked_rule_names(args.rules)
 
-    if args.time_limit is not None:
-        if seconds_flag(args.time_limit, "--time-limit") == 0:
-            raise InvalidArgument("--time-limit must be positive for compare (every pair is bounded)")
-        corpus.compare["time_limit"] = float(args.time_limit)
-    if args.memory_limit is not None:
-        corpus.compare["memory_limit"] = mib_flag(args.memory_limit, "--memory-limit")
-    summary = run_compare(corpus, output=args.output, workers=args.workers, scheduler=args.scheduler,
+    if args.case_time_limit is not None:
+        if seconds_flag(args.case_time_limit, "--case-time-limit") == 0:
+            raise InvalidArgument("--case-time-limit must be positive for compare (every pair is bounded)")
+        corpus.compare["time_limit"] = float(args.case_time_limit)
+    if args.case_memory_limit is not None:
+        corpus.compare["memory_limit"] = mib_flag(args.case_memory_limit, "--case-memory-limit")
+    summary = run_compare(corpus, output=args.out, workers=args.workers, scheduler=args.scheduler,
                           fresh=args.fresh, progress=not args.no_progress, max_new=args.max_pairs)
     if not args.no_report:
         from pathlib import Path
@@ -84,9 +85,12 @@ def run_compare_cmd(args) -> int:
     if args.json:
         print(json.dumps(summary))
         return 0
-    statuses = ", ".join(f"{k} {v}" for k, v in sorted(summary["statuses"].items()))
-    print(f"{summary['corpus']}: {summary['done']} of {summary['pairs']} pairs compared ({statuses}); "
-          f"over-claims: {summary['over_claims']}")
+    from ..report.fmt import statuses_text
+
+    statuses = statuses_text(dict(sorted(summary["statuses"].items())))
+    print(f"{summary['corpus']}: {summary['done']} of the corpus's {summary['pairs']} (system, formula) pairs "
+          f"compared ({statuses}); over-claims: {summary['over_claims']} (pairs whose root set is not inside "
+          "the exact winning set)")
     print(f"results: {summary['results']}")
     if "report" in summary:
         print(f"report: {summary['report']}")
@@ -98,7 +102,8 @@ def run_report_cmd(args) -> int:
 
     out = write_report(args.results, args.out, title=args.title)
     if args.json:
-        print(open(out["json"], encoding="utf-8").read().strip())
+        # one line, as every command's JSON (the file itself is indented for reading)
+        print(json.dumps(json.loads(open(out["json"], encoding="utf-8").read())))
         return 0
     print(open(out["md"], encoding="utf-8").read(), end="")
     print(f"report: {out['html']}")

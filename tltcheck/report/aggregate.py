@@ -83,11 +83,11 @@ def replay_command(system_file: str, formula: str, until: str, selection: str, r
     """The shell commands that reproduce a comparison witness from the system saved as ``system_file``.
 
     >>> replay_command("system.json", "F a", "set", "any")
-    "tltcheck check system.json --formula 'F a' --until set --selection any --witness-dir witness; tltcheck replay witness/witness-*.json"
+    "tltcheck check system.json --formula 'F a' --until set --selection any --out witness; tltcheck replay witness/witness-*.json"
     """
     extra = f" --rules {shlex.quote(rules)}" if rules else ""
     return (f"tltcheck check {shlex.quote(system_file)} --formula {shlex.quote(formula)} --until {shlex.quote(until)} "
-            f"--selection {shlex.quote(selection)}{extra} --witness-dir witness; tltcheck replay witness/witness-*.json")
+            f"--selection {shlex.quote(selection)}{extra} --out witness; tltcheck replay witness/witness-*.json")
 
 
 def _campaign_cells(rec: dict) -> list[tuple[str, str, dict]]:

@@ -5,7 +5,7 @@ applies to), shows the system with the run on it
 (:func:`tltcheck.report.graphs.witness_graph`) and the run as a table with
 the task at each step, and gives everything needed to reproduce it: the
 system as JSON to copy into ``system.json`` and the exact commands
-(``tltcheck check … --witness-dir witness; tltcheck replay …``, or for a
+(``tltcheck check … --out witness; tltcheck replay …``, or for a
 campaign's stored failure ``tltcheck replay FILE``).
 
 Examples

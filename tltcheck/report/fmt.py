@@ -19,8 +19,8 @@ Examples
 ('0.123', '1,234,567', '1')
 >>> pct(3, 7), seconds(0.000123), seconds(2.5)
 ('42.9%', '123 µs', '2.5 s')
->>> counts_text({"ok": 2232, "timeout": 3})
-'ok 2,232, timeout 3'
+>>> counts_text({"holds": 2232, "violated": 3})
+'holds 2,232, violated 3'
 >>> e('<script>')
 '&lt;script&gt;'
 """
@@ -32,7 +32,7 @@ import math
 import re
 from typing import Any, Mapping
 
-__all__ = ["e", "num", "pct", "seconds", "speed_words", "counts_text", "OKABE_ITO", "VERDICTS", "VERDICT_COLOUR",
+__all__ = ["e", "num", "pct", "seconds", "speed_words", "counts_text", "statuses_text", "OKABE_ITO", "VERDICTS", "VERDICT_COLOUR",
            "VERDICT_TEXT", "phi_key"]
 
 #: Okabe–Ito: orange, sky blue, bluish green, yellow, blue, vermillion, reddish purple, black.
@@ -112,8 +112,18 @@ def speed_words(ratio: float | None) -> str:
 
 
 def counts_text(counts: Mapping[str, int]) -> str:
-    """``ok 2,232, timeout 3`` (``none`` when empty)."""
+    """``holds 2,232, violated 3`` (``none`` when empty)."""
     return ", ".join(f"{k} {num(v)}" for k, v in counts.items()) or "none"
+
+
+def statuses_text(counts: Mapping[str, int]) -> str:
+    """Case statuses as text: a record's status ``ok`` is said ``ran`` (the case ran to its end,
+    whatever its verdict: docs/cli.md), the others as they are.
+
+    >>> statuses_text({"ok": 2232, "timeout": 3})
+    'ran 2,232, timeout 3'
+    """
+    return counts_text({("ran" if k == "ok" else k): v for k, v in counts.items()})
 
 
 _SUB = str.maketrans("0123456789", "₀₁₂₃₄₅₆₇₈₉")

@@ -62,7 +62,7 @@ from ..records import to_jsonable, write_files_atomic
 from .aggregate import CLASS_ORDER, REPORT_FORMAT, build_report
 from .campaign import campaign_section
 from .cards import badge, render_card
-from .fmt import VERDICTS, counts_text, e, num, pct, speed_words
+from .fmt import VERDICTS, counts_text, statuses_text, e, num, pct, speed_words
 from .markdown import render_markdown
 from .results import load_results
 from .svg import grid_map, histogram, scatter
@@ -92,7 +92,7 @@ def _summary(rep: Mapping) -> list[str]:
     h = ["<h2>Summary</h2><ul>"]
     if n:
         ok = st.get("compare", {}).get("ok", 0)
-        h.append(f"<li><b>{e(num(n))}</b> (system, formula) pairs compared: {e(counts_text(st.get('compare', {})))}"
+        h.append(f"<li><b>{e(num(n))}</b> (system, formula) pairs compared: {e(statuses_text(st.get('compare', {})))}"
                  + ("" if ok == n else f" ({e(pct(ok, n))} with a result)") + ".</li>")
         oc = rep.get("pairs_over_claiming", 0)
         by = rep.get("over_claims_by_class", {})
@@ -112,7 +112,7 @@ def _summary(rep: Mapping) -> list[str]:
             h.append(f"<li>Peak memory per pair: median {e(num(pk['median']))} MiB, max {e(num(pk['max']))} MiB "
                      "(with the imported libraries).</li>")
     if st.get("campaign"):
-        h.append(f"<li>Campaign cases: {e(counts_text(st['campaign']))}.</li>")
+        h.append(f"<li>Campaign cases: {e(statuses_text(st['campaign']))}.</li>")
     h.append("</ul>")
     return h
 

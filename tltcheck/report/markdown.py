@@ -7,7 +7,7 @@ Examples
 ...     "exact": {"n": 1, "seconds": 0.01}, "tree": {"n": 1, "seconds": 0.002}, "over_claim": None,
 ...     "runs": [{"until": "set", "selection": "any", "verdict": "sound", "certified_over_winning": 1.0}]}])
 >>> print(render_markdown(rep).splitlines()[2])
-- pairs compared: 1 (ok 1)
+- pairs compared: 1 (ran 1)
 >>> "tree 5× faster" in render_markdown(rep)
 True
 """
@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from typing import Mapping
 
-from .fmt import VERDICTS, counts_text, num, pct, seconds, speed_words, visible
+from .fmt import VERDICTS, counts_text, statuses_text, num, pct, seconds, speed_words, visible
 
 __all__ = ["render_markdown"]
 
@@ -41,7 +41,7 @@ def render_markdown(rep: Mapping) -> str:
     st = rep.get("statuses", {})
     n = rep.get("pairs_compared", 0)
     if n:
-        lines.append(f"- pairs compared: {num(n)} ({counts_text(st.get('compare', {}))})")
+        lines.append(f"- pairs compared: {num(n)} ({statuses_text(st.get('compare', {}))})")
         oc = rep.get("pairs_over_claiming", 0)
         lines.append(f"- pairs whose root set over-claims (root ⊄ W): {num(oc)} ({pct(oc, n)})")
         for c, d in rep.get("over_claims_by_class", {}).items():
@@ -77,7 +77,7 @@ def render_markdown(rep: Mapping) -> str:
     lines += rules_markdown(rep.get("rule_sets"))
     camp = rep.get("campaign")
     if camp:
-        lines += ["", f"Campaign: {num(camp['cases'])} cases ({counts_text(st.get('campaign', {}))}); "
+        lines += ["", f"Campaign: {num(camp['cases'])} cases ({statuses_text(st.get('campaign', {}))}); "
                       f"{num(camp['failed_cases'])} failing, {num(camp['distinct_failures'])} distinct shrunk failures; "
                       f"median {seconds(camp['seconds'].get('median'))} per case.", ""]
         for p, row in sorted(camp["properties"].items()):
