@@ -647,11 +647,10 @@ def summarize(cfg: CampaignConfig, results: Mapping[int, dict]) -> dict:
 
 def format_summary(summary: dict) -> str:
     """The summary as a plain-text table."""
-    from ..report.fmt import statuses_text
-
+    # a status ok is said ran: the case ran to its end, whatever its verdict (docs/cli.md)
     lines = [f"campaign {summary['campaign']} (seed {summary['seed']}): "
              f"{summary['cases_done']} of {summary['cases_planned']} cases done ("
-             + statuses_text(dict(sorted(summary["statuses"].items()))) + ")"]
+             + ", ".join(f"{'ran' if k == 'ok' else k} {v}" for k, v in sorted(summary["statuses"].items())) + ")"]
     for prop, variants in summary["properties"].items():
         for variant, cell in sorted(variants.items()):
             counts = ", ".join(f"{k} {v}" for k, v in sorted(cell.items()))
