@@ -186,7 +186,7 @@ def test_off_a_terminal_no_progress_bar_and_a_rerun_says_it_resumes(tmp_path):
     first = subprocess.run(cmd + ["--max-pairs", "2"], capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert first.returncode == 0, first.stderr
     assert "\r" not in first.stderr and "resuming" not in first.stderr
-    assert "tiny: 2 of 3 pairs compared" in first.stdout
+    assert "tiny: 2 of the corpus's 3 (system, formula) pairs compared" in first.stdout
     again = subprocess.run(cmd, capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert again.returncode == 0 and "tiny: resuming: 2 of 3 done" in again.stderr and "\r" not in again.stderr
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=300, cwd=tmp_path)
