@@ -226,7 +226,7 @@ def test_9_spot_on_the_cli_runs_under_a_time_limit(tmp_path, command):
                         "--time-limit", "1.5"], capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and time.monotonic() - t0 < 120  # Spot alone would not finish: the limit stopped it
     assert r.stderr.strip() == (f"tltcheck {command[0]}: error: stopped after the time limit of 1.5 s "
-                                "(raise it with --time-limit; docs/limits.md)")
+                                "(raise it with --time-limit; tltcheck docs limits)")
 
 
 def _default_sigint():
@@ -289,7 +289,7 @@ def test_9_the_memory_limit_is_a_one_line_error(tmp_path):
     r = subprocess.run([PY, "-m", "tltcheck.cli", "check", str(system), "-f", f, "--memory-limit", "1"],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
-    assert "(the limit is 1 MiB: raise it with --memory-limit; docs/limits.md)" in r.stderr
+    assert "(the limit is 1 MiB: raise it with --memory-limit; tltcheck docs limits)" in r.stderr
 
 
 def test_9_bad_limit_flags(capsys):

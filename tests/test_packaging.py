@@ -41,8 +41,8 @@ def test_every_package_is_listed_for_the_wheel():
     # a new package missing from the list would be missing from every installed copy
     on_disk = {".".join(p.parent.relative_to(ROOT).parts) for p in (ROOT / "tltcheck").rglob("__init__.py")}
     listed = set(PYPROJECT["tool"]["setuptools"]["packages"])
-    assert listed == on_disk | {"tltcheck._corpus"}
-    assert PYPROJECT["tool"]["setuptools"]["package-dir"] == {"tltcheck._corpus": "corpus"}
+    assert listed == on_disk | {"tltcheck._corpus", "tltcheck._docs"}
+    assert PYPROJECT["tool"]["setuptools"]["package-dir"] == {"tltcheck._corpus": "corpus", "tltcheck._docs": "docs"}
 
 
 def test_package_data_patterns_cover_the_corpus():
@@ -52,6 +52,12 @@ def test_package_data_patterns_cover_the_corpus():
     assert files
     missing = [str(f) for f in files if not any(f.match(pat) and len(f.parts) == len(Path(pat).parts) for pat in pats)]
     assert not missing, f"corpus files no package-data pattern ships: {missing}"
+
+
+def test_package_data_patterns_cover_the_docs():
+    pats = PYPROJECT["tool"]["setuptools"]["package-data"]["tltcheck._docs"]
+    files = [p.relative_to(ROOT / "docs") for p in (ROOT / "docs").rglob("*") if p.is_file()]
+    assert files and all(any(f.match(pat) and len(f.parts) == 1 for pat in pats) for f in files)
 
 
 def test_runtime_dependencies_include_hypothesis():
@@ -146,6 +152,8 @@ def test_the_wheel_carries_the_corpus_and_the_metadata(tmp_path):
     names = set(zipfile.ZipFile(wheel).namelist())
     corpus = {str(p.relative_to(ROOT / "corpus")) for p in (ROOT / "corpus").rglob("*") if p.is_file()}
     assert {f"tltcheck/_corpus/{c}" for c in corpus} <= names
+    docs = {p.name for p in (ROOT / "docs").glob("*.md")}
+    assert docs and {f"tltcheck/_docs/{d}" for d in docs} <= names
     assert "tltcheck/py.typed" in names and "tltcheck/__main__.py" in names
     meta = next(n for n in names if n.endswith(".dist-info/METADATA"))
     text = zipfile.ZipFile(wheel).read(meta).decode()

@@ -44,7 +44,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser = _Parser(prog="tltcheck", description="Verification testbed for Temporal Logic Tree control synthesis.",
                      epilog="Built-in systems, scenarios, corpora and campaigns: tltcheck corpus list. "
-                            "Semantics: docs/semantics.md in the source distribution.")
+                            "Semantics: tltcheck docs semantics; every page of the docs: tltcheck docs.")
     parser.add_argument("--version", action="version", version=f"tltcheck {__version__}",
                         help="print the version and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
@@ -54,7 +54,7 @@ def build_parser() -> argparse.ArgumentParser:
     for p in _leaves(sub):
         p.add_argument("--plugin", action="append", default=[], metavar="MODULE_OR_FILE",
                        help="load a plug-in first: a module name or a .py file registering models, properties "
-                            "or rule sets (repeatable; docs/extending.md)")
+                            "or rule sets (repeatable; tltcheck docs extending)")
     for p in _leaves(sub):  # after the command's name, as its own options (tltcheck cache info --time-limit 5)
         name = p.prog.split()[1]
         g = p.add_argument_group("bounds (tltcheck docs limits)")
@@ -169,12 +169,12 @@ def _dispatch(args) -> int:
         return 2
     except MemoryError as exc:
         limit = getattr(args, "memory_limit", 0)
-        bound = f" (the limit is {limit} MiB: raise it with --memory-limit; docs/limits.md)" if limit else ""
+        bound = f" (the limit is {limit} MiB: raise it with --memory-limit; tltcheck docs limits)" if limit else ""
         print(f"tltcheck {args.command}: error: out of memory{': ' + str(exc) if str(exc) else ''}{bound}",
               file=sys.stderr)
         return 2
     except RecursionError:
-        print(f"tltcheck {args.command}: error: input nested too deeply to process (docs/limits.md)", file=sys.stderr)
+        print(f"tltcheck {args.command}: error: input nested too deeply to process (tltcheck docs limits)", file=sys.stderr)
         return 2
     return int(code or 0)
 

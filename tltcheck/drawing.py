@@ -23,7 +23,7 @@ import shutil
 import subprocess
 from typing import Sequence
 
-__all__ = ["dot_quote", "dot_svg", "fallback_svg", "svg"]
+__all__ = ["dot_quote", "dot_svg", "fallback_svg", "svg", "html_card", "shown_states"]
 
 #: how long ``dot`` may take on a picture before the fallback is drawn instead
 DOT_TIMEOUT_S = 10.0
@@ -139,3 +139,31 @@ def fallback_svg(nodes: Sequence[tuple[str, str]], edges: Sequence[tuple[int, in
 def svg(dot: str, nodes: Sequence[tuple[str, str]], edges: Sequence[tuple[int, int, str]], layout: str = "circle") -> str:
     """Graphviz's picture of ``dot`` if ``dot`` is installed, else :func:`fallback_svg`."""
     return dot_svg(dot) or fallback_svg(nodes, edges, layout)
+
+
+#: states an HTML card lists before it says how many more there are
+CARD_STATES = 24
+
+
+def shown_states(names: Sequence[str]) -> str:
+    """Names for a card: the first :data:`CARD_STATES`, then how many more.
+
+    >>> shown_states(["a", "b"])
+    'a b'
+    >>> shown_states([str(i) for i in range(30)]).endswith("… and 6 more")
+    True
+    """
+    names = [str(n) for n in names]
+    head = " ".join(names[:CARD_STATES])
+    return head + (f" … and {len(names) - CARD_STATES} more" if len(names) > CARD_STATES else "") or "–"
+
+
+def html_card(title: str, rows: Sequence[tuple[str, str]]) -> str:
+    """A small HTML table for Jupyter's ``_repr_html_``: a title and (label, value) rows, escaped.
+
+    >>> html_card("CheckResult", [("formula", "a <-> b")])
+    '<table><caption><b>CheckResult</b></caption><tr><th style="text-align:left">formula</th><td style="text-align:left">a &lt;-&gt; b</td></tr></table>'
+    """
+    body = "".join(f'<tr><th style="text-align:left">{html.escape(k)}</th>'
+                   f'<td style="text-align:left">{html.escape(v)}</td></tr>' for k, v in rows)
+    return f"<table><caption><b>{html.escape(title)}</b></caption>{body}</table>"

@@ -21,7 +21,7 @@ Examples
 >>> check_size("states", 10**12, "max_states")
 Traceback (most recent call last):
 ...
-tltcheck.limits.SizeLimitError: 1000000000000 states is over the limit of 10000000 (set TLTCHECK_MAX_STATES to raise it; docs/limits.md)
+tltcheck.limits.SizeLimitError: 1000000000000 states is over the limit of 10000000 (set TLTCHECK_MAX_STATES to raise it; tltcheck docs limits)
 """
 
 from __future__ import annotations
@@ -135,7 +135,7 @@ def check_size(what: str, n: int, name: str, where: str = "") -> None:
     if n > lim:
         env = LIMITS[name][1]
         raise SizeLimitError(f"{where + ': ' if where else ''}{n} {what} is over the limit of {lim} "
-                             f"(set {env} to raise it; docs/limits.md)")
+                             f"(set {env} to raise it; tltcheck docs limits)")
 
 
 def check_depth(depth: int, where: str = "formula") -> None:
@@ -228,7 +228,7 @@ def run_bounded(call: Callable[[], int], *, time_limit: float, memory_limit: int
     >>> run_bounded(lambda: time.sleep(5), time_limit=0.2, memory_limit=0)
     Traceback (most recent call last):
     ...
-    tltcheck.limits.ResourceLimitError: stopped after the time limit of 0.2 s (raise it with --time-limit; docs/limits.md)
+    tltcheck.limits.ResourceLimitError: stopped after the time limit of 0.2 s (raise it with --time-limit; tltcheck docs limits)
     """
     if not time_limit and not memory_limit:
         return call()
@@ -262,7 +262,7 @@ def run_bounded(call: Callable[[], int], *, time_limit: float, memory_limit: int
         except (MemoryError, ImportError, OSError) as exc:
             # under an address-space limit a module that cannot be mapped is out of memory too
             what = " ".join(str(exc).split())[:200]
-            bound = f" (the limit is {memory_limit} MiB: raise it with --memory-limit; docs/limits.md)" \
+            bound = f" (the limit is {memory_limit} MiB: raise it with --memory-limit; tltcheck docs limits)" \
                 if memory_limit else ""
             print(f"tltcheck: error: out of memory: {type(exc).__name__}: {what}{bound}", file=sys.stderr)
             code = 2
@@ -290,7 +290,7 @@ def run_bounded(call: Callable[[], int], *, time_limit: float, memory_limit: int
             if time.monotonic() > deadline:
                 _kill(pid)
                 raise ResourceLimitError(f"stopped after the time limit of {time_limit:g} s "
-                                         "(raise it with --time-limit; docs/limits.md)")
+                                         "(raise it with --time-limit; tltcheck docs limits)")
             waiter(min(0.25, max(0.0, deadline - time.monotonic())))
     except BaseException:
         _kill(pid)
@@ -309,7 +309,7 @@ def run_bounded(call: Callable[[], int], *, time_limit: float, memory_limit: int
                 sys.stderr.write(err_text)
     if os.WIFSIGNALED(status):
         sig = signal.Signals(os.WTERMSIG(status)).name
-        mem = f" (the limit is {memory_limit} MiB: raise it with --memory-limit; docs/limits.md)" \
+        mem = f" (the limit is {memory_limit} MiB: raise it with --memory-limit; tltcheck docs limits)" \
             if memory_limit else ""
         raise ResourceLimitError(f"the computation died of {sig}{mem}")
     return os.WEXITSTATUS(status)

@@ -134,7 +134,7 @@ def parse(text: str, ap: Iterable[str] | None = None) -> spot.formula:
     if depth > limit("max_depth"):
         # the tree, the monitor and the checker recurse on the formula: refuse before the stack overflows
         raise FormulaError(f"the formula is nested {depth} levels deep, over the limit of {limit('max_depth')} "
-                           "(set TLTCHECK_MAX_DEPTH to raise it; docs/limits.md)")
+                           "(set TLTCHECK_MAX_DEPTH to raise it; tltcheck docs limits)")
     if ap is not None:
         known = tuple(ap)
         for a in atoms(f):

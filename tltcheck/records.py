@@ -280,7 +280,7 @@ def read_data_file(path: str | Path, error: type[Exception], kind: str | None = 
         except json.JSONDecodeError as exc:
             raise error(f"{path}: not valid JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}") from None
         except RecursionError:
-            raise error(f"{path}: not valid JSON: nested too deeply (docs/limits.md)") from None
+            raise error(f"{path}: not valid JSON: nested too deeply (tltcheck docs limits)") from None
         except ValueError as exc:  # e.g. an integer of more than 4300 digits
             raise error(f"{path}: not valid JSON: {exc}") from None
     try:
@@ -288,6 +288,6 @@ def read_data_file(path: str | Path, error: type[Exception], kind: str | None = 
     except tomllib.TOMLDecodeError as exc:
         raise error(f"{path}: not valid TOML: {exc}") from None
     except RecursionError:
-        raise error(f"{path}: not valid TOML: nested too deeply (docs/limits.md)") from None
+        raise error(f"{path}: not valid TOML: nested too deeply (tltcheck docs limits)") from None
     except ValueError as exc:  # e.g. an integer of more than 4300 digits
         raise error(f"{path}: not valid TOML: {exc}") from None

@@ -24,7 +24,8 @@ from pathlib import Path
 
 from .errors import ScenarioError, SystemFormatError, TltcheckError
 
-__all__ = ["KINDS", "corpus_root", "builtin", "resolve", "listing", "SCHEMA_KINDS", "schema"]
+__all__ = ["KINDS", "corpus_root", "builtin", "resolve", "listing", "SCHEMA_KINDS", "schema", "docs_root",
+           "doc_topics", "doc_text"]
 
 #: kind -> (folder under corpus/, what it is, the error a failed lookup raises)
 KINDS: dict[str, tuple[str, str, type[TltcheckError]]] = {
@@ -174,3 +175,54 @@ def schema(kind: str) -> dict:
     if kind not in SCHEMA_KINDS:
         raise InvalidArgument(f"no schema for {kind!r}; kinds: {', '.join(SCHEMA_KINDS)}")
     return json.loads((Path(__file__).resolve().parent / "schemas" / f"{kind}.schema.json").read_text(encoding="utf-8"))
+
+
+def docs_root() -> Path:
+    """The directory of the docs: ``tltcheck/_docs`` in an installed wheel, ``docs/`` beside the
+    package in a source checkout or an editable install (as :func:`corpus_root`)."""
+    here = Path(__file__).resolve().parent
+    for cand in (here / "_docs", here.parent / "docs"):
+        if (cand / "cli.md").is_file():
+            return cand
+    spec = importlib.util.find_spec("tltcheck._docs")
+    for loc in (spec.submodule_search_locations or []) if spec else []:
+        if (Path(loc) / "cli.md").is_file():
+            return Path(loc)
+    raise TltcheckError(f"the docs are missing (looked in {here / '_docs'} and {here.parent / 'docs'}); "
+                        "reinstall tltcheck")
+
+
+def doc_topics() -> dict[str, tuple[Path, str]]:
+    """Every page of the docs by topic (its file name without ``.md``): ``(path, title)``, the
+    title its first heading.
+
+    >>> doc_topics()["limits"][1]
+    'Limits: nothing lost, nothing mixed, nothing unbounded'
+    """
+    out = {}
+    for p in sorted(docs_root().glob("*.md")):
+        first = next((ln for ln in p.read_text(encoding="utf-8").splitlines() if ln.startswith("# ")), "# " + p.stem)
+        out[p.stem] = (p, first[2:].strip())
+    return out
+
+
+def doc_text(topic: str) -> str:
+    """The text of one page (``limits``, ``semantics``, ...); an unknown topic is an
+    :class:`~tltcheck.errors.InvalidArgument` listing them, with the closest as a hint.
+
+    >>> doc_text("limits").startswith("# Limits")
+    True
+    >>> doc_text("limit")
+    Traceback (most recent call last):
+    ...
+    tltcheck.errors.InvalidArgument: no such topic 'limit' (did you mean 'limits'?); topics: abstraction, adaptive, architecture, campaigns, checker, cli, decisions, extending, findings, game, limits, reports, rules, scenarios, semantics, testing
+    """
+    from .arguments import did_you_mean
+    from .errors import InvalidArgument
+
+    topics = doc_topics()
+    name = str(topic).removesuffix(".md").removeprefix("docs/")
+    if name not in topics:
+        raise InvalidArgument(f"no such topic {topic!r}{did_you_mean(name, list(topics))}; "
+                              f"topics: {', '.join(topics)}")
+    return topics[name][0].read_text(encoding="utf-8")

@@ -203,7 +203,7 @@ def read_system(path: str | Path) -> CTS:
     except json.JSONDecodeError as exc:
         raise SystemFormatError(f"not valid JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}", source=str(path)) from None
     except RecursionError:
-        raise SystemFormatError("not valid JSON: nested too deeply (docs/limits.md)", source=str(path)) from None
+        raise SystemFormatError("not valid JSON: nested too deeply (tltcheck docs limits)", source=str(path)) from None
     except ValueError as exc:  # an integer of more than 4300 digits
         raise SystemFormatError(f"not valid JSON: {exc}", source=str(path)) from None
     return parse_system(data, str(path))

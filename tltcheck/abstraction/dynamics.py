@@ -232,12 +232,15 @@ class GrowthBoundModel(Model):
     """
 
     def disturbance_gain(self) -> np.ndarray:
+        """``D``, the gain of the disturbance per state component (default: ones)."""
         return np.ones(self.state_dim)
 
     def nominal(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``F(x, u)`` row by row (``x``: states x state_dim, ``u``: states x input_dim)."""
         raise NotImplementedError
 
     def growth(self, r: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``β(r, u)``: a bound on ``|F(x, u) - F(y, u)|`` for ``|x - y| ≤ r``, componentwise."""
         raise NotImplementedError
 
     def step(self, x: np.ndarray, u: np.ndarray, w: np.ndarray | None = None) -> np.ndarray:

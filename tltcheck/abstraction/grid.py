@@ -85,6 +85,8 @@ class Grid:
     @classmethod
     def from_bounds(cls, lower: Sequence[float], upper: Sequence[float], eta: Sequence[float] | float,
                     align: str = "tile") -> "Grid":
+        """The grid of cells ``eta`` wide over ``[lower, upper]``; ``align`` is ``tile`` or
+        ``scots`` (the class's description)."""
         lower = np.asarray(lower, dtype=np.float64).ravel()
         upper = np.asarray(upper, dtype=np.float64).ravel()
         d = len(lower)
@@ -135,8 +137,13 @@ class Grid:
     # ------------------------------------------------------------ geometry
     @property
     def dim(self) -> int:
+        """The number of dimensions."""
         return len(self.faces)
 
+
+    def __repr__(self) -> str:
+        box = " x ".join(f"[{f[0]:g}, {f[-1]:g}]" for f in self.faces)
+        return f"Grid({'x'.join(map(str, self.shape))} cells over {box})"
     @cached_property
     def shape(self) -> tuple[int, ...]:
         return tuple(len(f) - 1 for f in self.faces)
@@ -159,6 +166,7 @@ class Grid:
 
     @property
     def upper(self) -> np.ndarray:
+        """Upper corner of the covered box."""
         return np.array([f[-1] for f in self.faces])
 
     def multi_index(self, cells: np.ndarray | int) -> np.ndarray:
@@ -174,6 +182,11 @@ class Grid:
         return lo, hi
 
     def centers(self, cells: np.ndarray | int) -> np.ndarray:
+        """The centres of ``cells`` (one row per cell).
+
+        >>> Grid.from_bounds([0, 0], [2, 2], 1).centers([0, 3]).tolist()
+        [[0.5, 0.5], [1.5, 1.5]]
+        """
         lo, hi = self.cell_box(cells)
         return 0.5 * (lo + hi)
 
@@ -219,6 +232,7 @@ class Grid:
 
     @classmethod
     def from_spec(cls, spec: Mapping[str, Any]) -> "Grid":
+        """The grid of a scenario's ``[states]`` table (``lower``, ``upper``, ``eta``, ``align``)."""
         return cls.from_bounds(spec["lower"], spec["upper"], spec["eta"], spec.get("align", "tile"))
 
 
@@ -276,4 +290,10 @@ class InputSet:
 
     @property
     def dim(self) -> int:
+        """The input dimension."""
         return self.points.shape[1]
+
+    def __repr__(self) -> str:
+        lo, hi = self.points.min(axis=0), self.points.max(axis=0)
+        box = " x ".join(f"[{a:g}, {b:g}]" for a, b in zip(lo, hi))
+        return f"InputSet({len(self.points)} inputs in {box})"

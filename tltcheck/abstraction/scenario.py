@@ -8,7 +8,7 @@ naming the file and the field. Format ``tltcheck.scenario/1``::
     format = "tltcheck.scenario/1"
     name = "vehicle_maze"                     # optional, default: file stem
     description = "..."                       # optional
-    plugins = ["mymodel.py"]                  # optional: plug-ins to load first (docs/extending.md)
+    plugins = ["mymodel.py"]                  # optional: plug-ins to load first (tltcheck docs extending)
 
     [model]                                   # required
     name = "scots_vehicle"

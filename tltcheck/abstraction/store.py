@@ -295,8 +295,14 @@ class Abstraction:
                    float(label_tolerance), name, info)
 
     # ------------------------------------------------------------ queries
+    def __repr__(self) -> str:
+        shape = "x".join(map(str, self.grid.shape))
+        return (f"Abstraction({self.name!r}: {self.n_cells} cells ({shape} grid) + outside, {len(self.inputs)} inputs, "
+                f"{self.n_transitions} transitions, regions {sorted(self.regions)})")
+
     @property
     def n_cells(self) -> int:
+        """The number of grid cells (states ``0..n_cells-1``; state ``n_cells`` is outside)."""
         return self.grid.n_cells
 
     @property
@@ -306,6 +312,7 @@ class Abstraction:
 
     @property
     def n_transitions(self) -> int:
+        """The number of (cell, input, successor) transitions."""
         return self.relation.n_transitions
 
     @property
@@ -319,9 +326,13 @@ class Abstraction:
         return self.relation.forward()[1]
 
     def post(self, cell: int, u: int) -> np.ndarray:
+        """``Post(cell, u)``: the successor states (sorted indices; the outside state when the
+        image leaves the grid)."""
         return self.relation.post(int(cell) * len(self.inputs) + int(u))
 
     def params(self) -> dict:
+        """What the transitions depend on (model, grid, inputs, disturbance, measurement error):
+        the content the cache key hashes."""
         return transition_params(self.model, self.grid, self.inputs, self.disturbance, self.measurement_error)
 
     @property

@@ -16,7 +16,7 @@ cases per second, the runner's rate over the raw rate (``runner_vs_raw``),
 two workers over one, and the runner's cost per case and worker
 (``overhead_ms``). ``ratios`` holds the figures that
 ``tltcheck bench campaign --against RECORD`` compares with a committed
-record (docs/campaigns.md, "Throughput").
+record (tltcheck docs campaigns, "Throughput").
 """
 
 from __future__ import annotations

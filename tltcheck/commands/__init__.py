@@ -16,7 +16,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 #: help text of the options every system command shares
 SYSTEM_HELP = "system file (tltcheck.cts/1 JSON), or a built-in system by name (tltcheck corpus list)"
-FORMULA_HELP = "LTL formula in Spot's syntax, e.g. 'F goal & G !wall' (docs/semantics.md §2)"
+FORMULA_HELP = "LTL formula in Spot's syntax, e.g. 'F goal & G !wall' (tltcheck docs semantics §2)"
 STATE_HELP = "a state, by index or by name"
 
 
@@ -47,7 +47,7 @@ class OldSpelling(argparse.Action):
 
     def __call__(self, parser, namespace, values, option_string=None):
         warn_once(option_string or self.dest,
-                  f"{option_string} is now {self.new} (the old spelling still works; docs/cli.md)")
+                  f"{option_string} is now {self.new} (the old spelling still works; tltcheck docs cli)")
         setattr(namespace, self.dest, values)
 
 
@@ -69,7 +69,7 @@ def warn_whole_time_limit(args) -> None:
     say so once when it is given without ``--case-time-limit``."""
     if getattr(args, "time_limit", None) is not None and getattr(args, "case_time_limit", None) is None:
         warn_once("--time-limit", f"{args.command} --time-limit bounds the whole command; the bound of one "
-                                  "case is --case-time-limit (before, --time-limit was that; docs/cli.md)")
+                                  "case is --case-time-limit (before, --time-limit was that; tltcheck docs cli)")
 
 
 def load_system_arg(path: str) -> "CTS":
@@ -79,7 +79,7 @@ def load_system_arg(path: str) -> "CTS":
     system = load_system(path)
     warning = system.deadlock_warning()
     if warning:
-        print(f"tltcheck: warning: {system.name}: {warning} (docs/semantics.md §1)", file=sys.stderr)
+        print(f"tltcheck: warning: {system.name}: {warning} (tltcheck docs semantics §1)", file=sys.stderr)
     return system
 
 
@@ -155,7 +155,7 @@ def with_plugins(rec: dict) -> dict:
     return {**rec, "plugins": dict(used)} if used else rec
 
 
-RULES_HELP = ("the TLT construction (rule set, docs/rules.md): paper (the method under test, default), "
+RULES_HELP = ("the TLT construction (rule set, tltcheck docs rules): paper (the method under test, default), "
               "guarded (the authors' approximation directions), sound (certified = root), "
               "or MODULE:ATTRIBUTE for one's own")
 UNTIL_HELP = ("until variant, a parameter of the rule set: set (stay in R(Y_p, Y_q)) or layered (go down one "

@@ -44,7 +44,7 @@ def register(sub) -> None:
                    help="tlt: the tree's root set; automaton: the exact parity-game winning set")
     p.add_argument("--formula", help="another formula over the scenario's regions (default: its specification)")
     p.add_argument("--semantics", choices=SEMANTICS, default="tltcheck",
-                   help="tltcheck (default): docs/semantics.md, leaves cut to Live, so a run must be able to "
+                   help="tltcheck (default): tltcheck docs semantics, leaves cut to Live, so a run must be able to "
                         "continue forever; scots: as SCOTS v0.2 solves its games, no Live cut (reaching the "
                         "target ends the obligation; safety is the largest controlled invariant subset); tlt engine only")
     p.add_argument("--no-cache", action="store_true", help=NO_CACHE_HELP)

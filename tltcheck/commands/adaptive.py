@@ -178,9 +178,9 @@ def _run_locked(args, spec, store, done, n, seed, steps, out) -> int:
         t1 = time.perf_counter()
         res = verify(ctl, spec.verify_formula(), [c0])
         summary["verification"] = {"formula": spec.verify_formula(), "start_cell": c0,
-                                   "certified": c0 in res.certified_states, "stats": res.stats,
+                                   "certified": bool(res.certified[c0]), "stats": res.stats,
                                    "seconds": round(time.perf_counter() - t1, 3),
-                                   "witness": None if c0 in res.certified_states else res.witness_record(c0)}
+                                   "witness": None if res.certified[c0] else res.witness_record(c0)}
     if args.no_figures:
         write_json_atomic(out / "summary.json", summary)
     else:  # the summary and the figures are one set, replaced as a unit

@@ -20,7 +20,7 @@ def register(sub) -> None:
     p.add_argument("--workers", type=int, help="override campaign.workers")
     p.add_argument("--one-case-per-process", action="store_true",
                    help="fork a fresh process for every case (by default a case process back in its clean "
-                        "state runs the next one; the records are the same: docs/campaigns.md)")
+                        "state runs the next one; the records are the same: tltcheck docs campaigns)")
     p.add_argument("--cases", type=int, help="override campaign.cases")
     p.add_argument("--seed", type=int, help="override campaign.seed")
     add_out_argument(p, "a directory: override campaign.output (default reports); results go to OUT/NAME/",

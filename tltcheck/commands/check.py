@@ -212,7 +212,7 @@ def run_check(args) -> int:
         "formula": str(f),
         "controller": res.controller,
         "root": mask_to_list(root),
-        "certified": res.certified_states,
+        "certified": mask_to_list(res.certified),
         "exact": None if exact is None else mask_to_list(exact),
         "violations": violations,
         "stats": res.stats,

@@ -18,7 +18,7 @@ def register(sub) -> None:
     p.add_argument("--workers", type=int, help="override compare.workers")
     p.add_argument("--one-case-per-process", action="store_true",
                    help="fork a fresh process for every case (by default a case process back in its clean "
-                        "state runs the next one; the records are the same: docs/campaigns.md)")
+                        "state runs the next one; the records are the same: tltcheck docs campaigns)")
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run on a Dask distributed cluster")
     p.add_argument("--fresh", action="store_true", help="discard earlier results of this corpus")
     p.add_argument("--max-pairs", type=int, help="stop after this many new pairs")

@@ -11,7 +11,7 @@ def register(sub) -> None:
     p = sub.add_parser("schema", help="print the JSON Schema of a file format",
                        description="Prints the JSON Schema (draft 2020-12) of one of tltcheck's file formats: "
                                    + ", ".join(SCHEMA_KINDS) + ". The loaders check more than a schema can say "
-                                   "(docs/scenarios.md).")
+                                   "(tltcheck docs scenarios).")
     p.add_argument("kind", choices=SCHEMA_KINDS, help="the file format")
     p.add_argument("--json", action="store_true", help="print the schema on one line (it is JSON either way)")
     p.set_defaults(func=cmd_schema, uses_scipy=False)

@@ -157,11 +157,31 @@ class CheckResult:
                 f"{n} witness{'es' if n != 1 else ''})")
 
     @property
-    def certified_states(self) -> list[int]:
-        return np.flatnonzero(self.certified).tolist()
+    def certified_states(self) -> list[str] | list[int]:
+        """The certified states, by name where the system names its states, else by index
+        (``np.flatnonzero(result.certified)`` is always the indices)."""
+        xs = np.flatnonzero(self.certified).tolist()
+        return self.system.state_names_of(xs) if self.system.state_names else xs
 
-    def witness_for(self, x0: int) -> Witness | None:
-        return next((w for w in self.witnesses if w.initial == int(x0)), None)
+    def witness_for(self, x0: int | str) -> Witness | None:
+        """The witness of start ``x0`` (an index or a name), or None when it has none
+        (certified, not checked, or not among ``witness_starts``)."""
+        x = self.system.state_index(x0) if isinstance(x0, str) else int(x0)
+        return next((w for w in self.witnesses if w.initial == x), None)
+
+    def _repr_html_(self) -> str:
+        from ..drawing import html_card, shown_states
+
+        s = self.system
+        kinds = {k: sum(w.kind == k for w in self.witnesses) for k in ("lasso", "stuck")}
+        return html_card(repr(self).split("(", 1)[0], [
+            ("formula", canonical_text(self.formula)),
+            ("controller", " ".join(f"{k}={v}" for k, v in self.controller.items() if k in ("kind", "until", "selection"))),
+            ("certified", f"{int(self.certified.sum())} of {int(self.checked.sum())} checked: "
+                          + shown_states(s.state_names_of(np.flatnonzero(self.certified).tolist()))),
+            ("witnesses", f"{len(self.witnesses)} ({kinds['lasso']} lasso, {kinds['stuck']} stuck): "
+                          + shown_states(s.state_names_of([w.initial for w in self.witnesses]))),
+        ])
 
     def witness_record(self, x0: int | Witness, _header: dict | None = None) -> dict:
         """The self-contained witness file for start ``x0``."""
@@ -260,6 +280,8 @@ class CheckResult:
         return out
 
     def to_dict(self) -> dict:
+        """JSON-ready record: ``formula``, ``controller``, ``checked`` and ``certified``
+        (state indices), ``violations`` (:meth:`Witness.to_dict` of each witness), ``stats``."""
         return to_jsonable({
             "formula": canonical_text(self.formula),
             "controller": self.controller,
@@ -434,7 +456,12 @@ def check_closed_loop(
         :func:`describe_controller`).
     witness_starts : iterable of int or boolean mask, optional
         Build witnesses only for these start states (default: every start
-        that is not certified). The verdicts do not depend on it.
+        that is not certified). The verdicts do not depend on it. The
+        command ``tltcheck check`` passes the controller's root set here, so
+        that it reports the violations of the claim only (a root state that
+        is not certified); the default also explains the uncertified states
+        outside the root (on ``rooms`` with ``home U out``: 2 witnesses, where
+        ``check`` reports 1)
     max_witnesses : int, optional
         Build witnesses for at most this many of those starts (the smallest
         states first); ``stats["violation_kinds"]`` still counts the kind of

@@ -224,9 +224,19 @@ class GameResult:
     arena: Any = None
     solver: str = "ours"
     counts: dict = field(default_factory=dict)
+    #: the system's state names (empty when it has none), for :attr:`winning_states`
+    state_names: tuple = ()
+
+    @property
+    def winning_states(self) -> list[str] | list[int]:
+        """The states of W, by name where the system names its states, else by index."""
+        xs = np.flatnonzero(self.winning).tolist()
+        return [self.state_names[x] for x in xs] if self.state_names else xs
 
     @property
     def sizes(self) -> dict:
+        """``automaton_states``, ``automaton_edges``, ``colours``, ``letters``, and the
+        arena's ``controller_vertices``, ``vertices`` and ``edges``."""
         out = {
             "automaton_states": self.automaton.n_states,
             "automaton_edges": int(self.automaton.aut.num_edges()),
@@ -244,6 +254,17 @@ class GameResult:
         s = self.sizes
         return (f"GameResult({self.formula!r}: W = {int(self.winning.sum())} of {len(self.winning)} states; "
                 f"{s['automaton_states']} automaton states, {s['vertices']} vertices, {s['edges']} edges)")
+
+    def _repr_html_(self) -> str:
+        from ..drawing import html_card, shown_states
+
+        s = self.sizes
+        return html_card("GameResult", [
+            ("formula", self.formula),
+            ("W", f"{int(self.winning.sum())} of {len(self.winning)} states: " + shown_states(self.winning_states)),
+            ("game", f"{s['automaton_states']} automaton states, {s['vertices']} vertices, {s['edges']} edges "
+                     f"(solver {self.solver})"),
+        ])
 
     def strategy(self) -> AutomatonStrategy:
         """A finite-memory controller winning from every state of W."""
@@ -378,7 +399,8 @@ def _solve_ours(system: CTS, f: spot.formula, pa: ParityAutomaton, reachable_onl
     counts = {"controller_vertices": int(Gc.sum()), "vertices": int(Gc.sum() + Gd.sum()), "edges": g.n_edges(Gc, Gd)}
     timings = {"translate": t1 - t0, "product": t2 - t1, "solve": t3 - t2, "total": t3 - t0}
     return GameResult(canonical_text(f), winning, won.controller, pa, None, choice, system.n_inputs, timings,
-                      solver="ours", counts=counts)
+                      solver="ours", counts=counts,
+                      state_names=tuple(system.state_names or ()))
 
 
 def _solve_spot(system: CTS, f: spot.formula, pa: ParityAutomaton, builder: str, reachable_only: bool,
@@ -418,7 +440,8 @@ def _solve_spot(system: CTS, f: spot.formula, pa: ParityAutomaton, builder: str,
     timings = {"translate": t1 - t0, "product": t2 - t1, "arena": t3 - t2, "arena_text": t_text,
                "solve": t4 - t3, "total": t4 - t0}
     return GameResult(canonical_text(f), winning, vwin, pa, game, choice, system.n_inputs, timings,
-                      arena if keep_arena else None, solver="spot")
+                      arena if keep_arena else None, solver="spot",
+                      state_names=tuple(system.state_names or ()))
 
 
 def _check_edge_numbering(arena: Any, game: GameArena) -> np.ndarray:

@@ -167,11 +167,35 @@ class Witness:
 
     @property
     def prefix_states(self) -> list[int]:
+        """The states of the prefix, in order (indices)."""
         return [s["state"] for s in self.prefix]
 
     @property
     def cycle_states(self) -> list[int]:
+        """The states of the cycle, in order (indices; empty for ``stuck``)."""
         return [s["state"] for s in self.cycle]
+
+    def _names(self, steps: list[dict]) -> list[str]:
+        return [str(s.get("state_name", s["state"])) for s in steps]
+
+    def __repr__(self) -> str:
+        path = " ".join(self._names(self.prefix))
+        if self.kind == "lasso":
+            path = f"{path} ({' '.join(self._names(self.cycle))})^w".strip()
+        else:
+            path = f"{path} stuck: {self.reason}"
+        if len(path) > 120:
+            path = path[:117] + "..."
+        return f"Witness({self.kind} from {self.initial}: {path})"
+
+    def _repr_html_(self) -> str:
+        from ..drawing import html_card
+
+        rows = [("kind", self.kind), ("initial", str(self.initial)),
+                ("prefix", " ".join(self._names(self.prefix)) or "–")]
+        rows.append(("cycle", " ".join(self._names(self.cycle)) + " (repeated forever)") if self.kind == "lasso"
+                    else ("stuck", self.reason))
+        return html_card("Witness", rows)
 
     def to_dict(self) -> dict:
         """The violation record of the ``check`` command."""
@@ -209,7 +233,14 @@ class ReplayResult:
     problems: list[str]
     checked: list[str] = field(default_factory=list)
 
+    def __repr__(self) -> str:
+        verdict = "replays and violates" if self.ok else "does not show a violation"
+        return (f"ReplayResult({self.kind} from {self.initial}: {verdict}; {len(self.checked)} checks, "
+                f"{len(self.problems)} problems)")
+
     def to_dict(self) -> dict:
+        """JSON-ready record: every attribute (``ok``, ``replays``, ``violates``, ``controller_checked``,
+        ``kind``, ``initial``, ``problems``, ``checked``)."""
         return to_jsonable(self.__dict__)
 
 

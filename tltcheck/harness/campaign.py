@@ -157,9 +157,9 @@ def _generator_spec(source: str, sect: str, data: Any, registry: Mapping[str, Ca
                 raise _fail(source, f"{where}.{k}", f"must be a finite number, got {v!r}")
             if isinstance(v, int) and not isinstance(v, bool) and abs(v) > MAX_KNOB:
                 raise _fail(source, f"{where}.{k}", f"{v} is over the limit of {MAX_KNOB} for a generator knob "
-                                                    "(docs/limits.md)")
+                                                    "(tltcheck docs limits)")
             if isinstance(v, (list, tuple)) and len(v) > MAX_KNOB:
-                raise _fail(source, f"{where}.{k}", f"{len(v)} entries, over the limit of {MAX_KNOB} (docs/limits.md)")
+                raise _fail(source, f"{where}.{k}", f"{len(v)} entries, over the limit of {MAX_KNOB} (tltcheck docs limits)")
         # draw once (bounded by MAX_KNOB): a bad knob value is reported now, naming the section
         try:
             registry[gen](RandomSource.for_case(0, 0), **e)
@@ -391,7 +391,7 @@ def load_config(path: str | Path, overrides: Mapping[str, Any] | None = None) ->
     if not given:
         # an empty file (or one of other sections only) is no campaign: it would run 100 default cases
         raise ScenarioError(f"{path}: no [campaign] table: a campaign file names at least its [campaign] "
-                            "(name, cases, seed, ...; docs/campaigns.md)")
+                            "(name, cases, seed, ...; tltcheck docs campaigns)")
     return cfg
 
 

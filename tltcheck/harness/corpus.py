@@ -18,7 +18,7 @@ the file; ``corpus/compare/`` holds the project's corpora::
     format = "tltcheck.corpus/1"
     name = "small"                      # optional, default: the file stem
     description = "..."                 # optional
-    plugins = ["mymodel.py"]            # optional: plug-ins to load first (docs/extending.md)
+    plugins = ["mymodel.py"]            # optional: plug-ins to load first (tltcheck docs extending)
 
     [compare]                           # optional: how the pairs are run
     until = ["set", "layered"]
@@ -555,9 +555,9 @@ def _system_entries_plain(v: _V, i: int, e: Any, base: Path) -> list[SystemSpec]
                 raise v.fail(f"{fld}.knobs.{k}", f"must be a finite number, got {x!r}")
             if isinstance(x, int) and not isinstance(x, bool) and abs(x) > most:
                 raise v.fail(f"{fld}.knobs.{k}", f"{x} is over the limit of {most} for a generator knob "
-                                                 "(set TLTCHECK_MAX_KNOB to raise it; docs/limits.md)")
+                                                 "(set TLTCHECK_MAX_KNOB to raise it; tltcheck docs limits)")
             if isinstance(x, list) and len(x) > most:
-                raise v.fail(f"{fld}.knobs.{k}", f"{len(x)} entries, over the limit of {most} (docs/limits.md)")
+                raise v.fail(f"{fld}.knobs.{k}", f"{len(x)} entries, over the limit of {most} (tltcheck docs limits)")
 
         try:  # draw once, so a bad knob value is reported here, naming the field
             draw_system(RandomSource.for_case(0, 0, 0), **knobs)

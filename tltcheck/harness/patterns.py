@@ -80,13 +80,13 @@ def pattern_family(family: str, limit: int = 0) -> list[tuple[str, spot.formula]
     check_size(f"formulas of family {family!r}", limit, "max_family")
     if not limit and sgen.ltl_pattern_max(pid) == 0:  # LTL_AND_F, ...: a family without end
         raise InvalidArgument(f"pattern family {family!r} has no last formula: give per_family "
-                              f"(at most {most}: TLTCHECK_MAX_FAMILY; docs/limits.md)")
+                              f"(at most {most}: TLTCHECK_MAX_FAMILY; tltcheck docs limits)")
     out = []
     i = 1
     while not limit or i <= limit:
         if i > most:
             raise InvalidArgument(f"pattern family {family!r} has more than {most} formulas: give per_family "
-                                  "(at most TLTCHECK_MAX_FAMILY; docs/limits.md)")
+                                  "(at most TLTCHECK_MAX_FAMILY; tltcheck docs limits)")
         try:
             f = sgen.ltl_pattern(pid, i)
         except (RuntimeError, ValueError, IndexError):

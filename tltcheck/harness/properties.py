@@ -115,9 +115,12 @@ class PropertyResult:
 
     @property
     def violated(self) -> bool:
+        """Whether the status is ``violated`` (a soundness failure)."""
         return self.status == VIOLATED
 
     def to_dict(self) -> dict:
+        """JSON-ready record: ``property``, ``status``, and ``until``/``selection``,
+        ``witness``, ``detail`` where they are set."""
         out: dict[str, Any] = {"property": self.property, "status": self.status}
         if self.until is not None:
             out["until"] = self.until
@@ -160,6 +163,8 @@ class CaseContext:
     """
 
     def __init__(self, system: CTS, formula: str | spot.formula, rules: Any = None):
+        """The case (the parameters are the class's; ``rules`` names the rule set under test,
+        ``None`` the method under test, ``paper``)."""
         self.system = system
         self.formula = parse(formula, system.ap)
         self._cache: dict[Hashable, Any] = {}
@@ -271,7 +276,7 @@ def _exact_shape(g: spot.formula) -> bool:
 def exact_combination(formula: str | spot.formula) -> bool:
     """Whether ``certified = root = W`` is a theorem for ``formula`` under the
     ``layered`` variant, or the ``set`` variant with the ``time-optimal``
-    selection (docs/testing.md, "Where certified = root = W is a theorem").
+    selection (tltcheck docs testing, "Where certified = root = W is a theorem").
 
     True when the tree form is a ``&``/``|`` combination of state formulas
     and of *one* temporal subformula (possibly repeated) of the shapes

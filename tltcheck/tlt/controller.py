@@ -89,6 +89,7 @@ class Decision:
     reason: str = ""
 
     def to_dict(self) -> dict:
+        """JSON-ready record: ``state``, ``task``, ``inputs``, ``control_set``, ``stuck``, ``reason``."""
         return {"state": self.state, "task": self.task, "inputs": self.inputs,
                 "control_set": self.control_set, "stuck": self.stuck, "reason": self.reason}
 
@@ -130,6 +131,8 @@ class TreeController:
         priority: Iterable[str | spot.formula] = (),
         rules: RuleSet | str | None = None,
     ):
+        """Build the tree of ``formula`` on ``system`` under the rule set (the parameters are
+        the class's); every argument is checked here, each error naming it."""
         A.system(system)
         A.formula(formula)
         if until is not None and not isinstance(until, str):
@@ -185,9 +188,25 @@ class TreeController:
 
     # ------------------------------------------------------------ protocol
     def initial_memory(self, x0: int) -> spot.formula:
+        """The task at the start state ``x0``: the formula (the optional monitor rules applied).
+
+        >>> from tltcheck.system import load_system
+        >>> ctl = TreeController(load_system("rooms"), "home U out")
+        >>> str(ctl.initial_memory(0))
+        'home U out'
+        """
         return self.apply_rules(self.formula, x0)
 
     def control(self, x: int, memory: spot.formula) -> np.ndarray:
+        """The inputs offered at state ``x`` with task ``memory``: the control set of the task's
+        tree, narrowed by the selection (sorted input indices; empty when the loop is stuck).
+
+        >>> from tltcheck.system import load_system
+        >>> s = load_system("rooms")
+        >>> ctl = TreeController(s, "home U out", until="layered")
+        >>> [s.input_name(u) for u in ctl.control(0, ctl.initial_memory(0))]
+        ['go']
+        """
         key = (memory, int(x))
         got = self._cache.get(key)
         if got is None:
@@ -196,6 +215,14 @@ class TreeController:
         return got
 
     def update(self, memory: spot.formula, x: int, u: int, x_next: int) -> spot.formula:
+        """The task after the step ``x --u--> x_next`` with task ``memory``: the rule set's
+        update (for ``paper``, the progression of the task through the label of ``x``).
+
+        >>> from tltcheck.system import load_system
+        >>> ctl = TreeController(load_system("rooms"), "home U out")
+        >>> str(ctl.update(ctl.initial_memory(1), 1, 1, 2))
+        'home U out'
+        """
         return self.rule_set.next_task(self, memory, int(x), int(u), int(x_next))
 
     def __repr__(self) -> str:
@@ -373,6 +400,8 @@ class TreeController:
         return self.rule_set.claim(self.builder, self.builder.node(self.formula), self.monitor)
 
     def tree_of(self, task: spot.formula):
+        """The :class:`~tltcheck.tlt.tree.Tree` of ``task`` (built on first use, shared with
+        the controller's builder)."""
         from .tree import Tree
 
         return Tree(self.builder, self.builder.node(task))

@@ -2,7 +2,7 @@
 
 The method's authors, in a follow-up on the conjunction problem, check the
 approximation direction of every node and reject the trees that fail. This
-rule set does that node by node (docs/rules.md, "guarded"):
+rule set does that node by node (tltcheck docs rules, "guarded"):
 
 - every node carries the direction its set is guaranteed to have with
   respect to the states that can enforce its formula — ``exact`` or

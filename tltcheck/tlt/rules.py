@@ -108,6 +108,7 @@ class RuleSet:
     rci_of_state_formula: ClassVar[bool] = True
 
     def __init__(self, **params: Any):
+        """The rule set with ``params`` checked against :attr:`PARAMS` (defaults for the others)."""
         out: dict[str, Any] = {}
         for key, allowed in self.PARAMS.items():
             default = self.DEFAULTS[key] if key in self.DEFAULTS else (allowed[0] if allowed else None)

@@ -131,6 +131,7 @@ class TreeBuilder:
     """
 
     def __init__(self, system: CTS, cut_to_live: bool = True, rules: "RuleSet | str | None" = None):
+        """An empty memo table on ``system`` for the rule set (the parameters are the class's)."""
         self.system = system
         if rules is None:
             rules = rule_set(DEFAULT_RULES, cut_to_live=cut_to_live)
@@ -146,6 +147,9 @@ class TreeBuilder:
         #: how many subtrees were computed / taken over from a previous builder
         self.stats = {"built": 0, "reused": 0}
 
+
+    def __repr__(self) -> str:
+        return f"TreeBuilder({self.system.name!r}: rules {self.rules.name}, {len(self._memo)} subtrees)"
     def __len__(self) -> int:
         return len(self.nodes)
 
@@ -246,7 +250,20 @@ class Tree:
 
     @property
     def formula(self) -> spot.formula:
+        """The formula of the top node (in the tree's operators: ``F a`` is ``true U a``)."""
         return self.top.formula
+
+    @property
+    def root_states(self) -> list[str] | list[int]:
+        """The root set's states, by name where the system names its states, else by index.
+
+        >>> from tltcheck.system import load_system
+        >>> Tree.__name__, build_tree(load_system("rooms"), "home U out").root_states
+        ('Tree', ['hall', 'kitchen', 'garden'])
+        """
+        s = self.builder.system
+        xs = np.flatnonzero(self.root).tolist()
+        return s.state_names_of(xs) if s.state_names else xs
 
     def walk(self) -> Iterable[tuple[int, Node]]:
         """Depth-first ``(depth, node)`` pairs (shared subtrees repeated)."""
