@@ -56,7 +56,8 @@ def test_package_data_patterns_cover_the_corpus():
 
 def test_package_data_patterns_cover_the_docs():
     pats = PYPROJECT["tool"]["setuptools"]["package-data"]["tltcheck._docs"]
-    files = [p.relative_to(ROOT / "docs") for p in (ROOT / "docs").rglob("*") if p.is_file()]
+    # the pages, not the API reference's Sphinx sources (docs/api/)
+    files = [p.relative_to(ROOT / "docs") for p in (ROOT / "docs").glob("*") if p.is_file()]
     assert files and all(any(f.match(pat) and len(f.parts) == 1 for pat in pats) for f in files)
 
 
