@@ -148,6 +148,7 @@ def test_fixpoints_generating_predecessors_are_those_reading_the_index(cfg, data
         mp.setattr(operators._Frontiers, "PULL_FRACTION", pull)  # 0: always push; 10**9: always pull
         mp.setattr(operators._Frontiers, "PUSH_BLOCK", block)
         mp.setattr(GridRelation, "GENERATE_MIN_TRANSITIONS", 0)
+        mp.setattr(GridRelation, "GENERATE_BUDGET", float("inf"))
         gen, ref = CTS.from_relation(fac), CTS.from_relation(per)
         assert operators._Frontiers(gen, np.ones(gen.n_states, bool)).generated
         assert not operators._Frontiers(ref, np.ones(ref.n_states, bool)).generated
@@ -161,3 +162,75 @@ def test_fixpoints_generating_predecessors_are_those_reading_the_index(cfg, data
         assert operators.rci(gen, c).tolist() == operators.rci(ref, c).tolist()
         assert operators.live(gen).tolist() == operators.live(ref).tolist()
         assert not fac._reverse and not fac.materialised  # generated: no index, no forward lists
+
+
+@settings(max_examples=examples(100), deadline=None)
+@given(cfg=configs(), data=st.data())
+def test_the_systems_predecessors_are_the_reverse_lists_in_order(cfg, data):
+    """CTS.predecessors (what the exact side reads): generated, each state's list in the
+    index's order, state after state as asked; the same whether generated or read."""
+    fac, per = pair_of(*cfg)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(GridRelation, "GENERATE_MIN_TRANSITIONS", 0)
+        mp.setattr(GridRelation, "GENERATE_BUDGET", float("inf"))
+        gen, ref = CTS.from_relation(fac), CTS.from_relation(per)
+        assert gen.generates_predecessors()
+        assert gen.in_degree.tolist() == ref.in_degree.tolist()
+        states = np.array(data.draw(st.lists(st.integers(0, per.n_states - 1), max_size=10)), dtype=np.int64)
+        got = gen.predecessors(states)
+        assert got.dtype == np.int64 and got.tolist() == ref.predecessors(states).tolist()
+        rptr, rpair = per.reverse()
+        assert got.tolist() == [p for y in states for p in rpair[rptr[y]:rptr[y + 1]].tolist()]
+        assert not fac._reverse
+
+
+@pytest.mark.parametrize("formula", ["F target_in", "G obstacle_out", "obstacle_out U target_in", "G F target_in"])
+def test_the_exact_game_generating_predecessors_is_the_one_reading_them(formula, monkeypatch):
+    """The exact side's reverse steps on a factored relation: the same winning set and strategy."""
+    from tltcheck.abstraction import Abstraction, Region
+    from tltcheck.abstraction.dynamics import get_model
+    from tltcheck.exact.game import solve_game
+
+    model = get_model("single_integrator", dim=2, tau=1.0)
+    grid = Grid.from_bounds([0, 0], [4, 3], [0.5, 0.5])
+    inputs = InputSet.from_grid([-0.5, -0.5], [0.5, 0.5], [0.5, 0.5])
+    regions = {"target": Region.boxes([[3, 4, 2, 3]]), "obstacle": Region.boxes([[1.5, 2.5, 0, 2]])}
+    monkeypatch.setattr(GridRelation, "GENERATE_BUDGET", float("inf"))
+    out = []
+    for factored, threshold in ((True, 0), (False, 1 << 62)):
+        monkeypatch.setattr(GridRelation, "GENERATE_MIN_TRANSITIONS", threshold)
+        ab = Abstraction.build(model, grid, inputs, ([-0.1, -0.1], [0.1, 0.1]), regions=regions)
+        if not factored:
+            rel, _ = build_boxes(model, grid, inputs, ([-0.1, -0.1], [0.1, 0.1]), factored=False)
+            ab = Abstraction(ab.model, ab.grid, ab.inputs, ab.disturbance, ab.measurement_error, rel, ab.regions,
+                             ab.label_tolerance, ab.name, dict(ab.info))
+        system = ab.system
+        assert system.generates_predecessors() == factored
+        game = solve_game(system, formula)
+        out.append((game.winning.tolist(), game.sizes, None if game.choice is None else np.asarray(game.choice).tolist()))
+        assert (not ab.relation._reverse) == factored  # generated: no index stored
+    assert out[0] == out[1]
+    assert any(out[0][0]) or formula.startswith("G F")  # G F: nothing wins here (the target is a corner)
+
+
+def test_past_its_budget_a_relation_builds_the_index_and_reads_it(monkeypatch):
+    """Fixpoints that read the lists again and again: once the entries generated exceed
+    the budget, the next fixpoint builds the index and reads it; the sets stay the same."""
+    model = ShiftModel(2, [0], [1.0, 0.5], [[0.0, 0.25], [0.0, 0.0]], [0.5, 0.0])
+    grid = Grid.from_bounds([0, 0], [3, 2], [0.25, 0.25])
+    inputs = InputSet(np.array([[-1.0], [0.0], [1.0]]))
+    fac, per = pair_of(model, grid, inputs, ([-0.05] * 2, [0.05] * 2))
+    monkeypatch.setattr(GridRelation, "GENERATE_MIN_TRANSITIONS", 0)
+    monkeypatch.setattr(GridRelation, "GENERATE_BUDGET", 0.5)
+    monkeypatch.setattr(operators._Frontiers, "PULL_FRACTION", 0)  # always push: every list is read
+    gen, ref = CTS.from_relation(fac), CTS.from_relation(per)
+    omega = np.ones(gen.n_states, bool)
+    omega[gen.n_states // 3] = False
+    results = []
+    while fac.generates_predecessors():
+        results.append((operators.rci(gen, omega).tolist(), operators.rci(ref, omega).tolist()))
+        assert len(results) < 50 and not fac._reverse
+    assert results and fac.generated_entries > 0.5 * fac.n_transitions
+    results.append((operators.rci(gen, omega).tolist(), operators.rci(ref, omega).tolist()))
+    assert fac._reverse  # the last one built the index
+    assert all(a == b for a, b in results)

@@ -432,6 +432,45 @@ class CTS:
         csc = mat.tocsc()
         return csc.indptr.astype(np.int64, copy=False), csc.indices
 
+    def generates_predecessors(self) -> bool:
+        """Whether :meth:`predecessors` generates the lists from a relation source
+        (a factored grid relation past its size switch) instead of reading :attr:`reverse`."""
+        rel = self.relation
+        return (rel is not None and "reverse" not in self.__dict__
+                and callable(getattr(rel, "generates_predecessors", None)) and rel.generates_predecessors())
+
+    @cached_property
+    def in_degree(self) -> np.ndarray:
+        """The length of every state's list in :attr:`reverse` (int64), without building it
+        where the relation generates its predecessors.
+
+        >>> CTS.from_edges(2, 1, [0, 1], [0, 0], [1, 1]).in_degree.tolist()
+        [0, 2]
+        """
+        if self.generates_predecessors():
+            return self.relation.indegree(True)
+        return np.diff(self.reverse[0])
+
+    def predecessors(self, states: np.ndarray) -> np.ndarray:
+        """The lists of ``states`` in :attr:`reverse`, concatenated in that order (int64):
+        generated from the relation where it can (:meth:`generates_predecessors`), else read.
+
+        >>> CTS.from_edges(2, 1, [0, 1], [0, 0], [1, 1]).predecessors(np.array([1, 0, 1])).tolist()
+        [0, 1, 0, 1]
+        """
+        states = np.asarray(states, dtype=np.int64).reshape(-1)
+        if self.generates_predecessors():
+            return self.relation.predecessors_of(states, True, ordered=True)
+        rptr, rpair = self.reverse
+        starts = rptr[states]
+        lens = rptr[states + 1] - starts
+        total = int(lens.sum())
+        if not total:
+            return np.zeros(0, dtype=np.int64)
+        pos = np.repeat(starts - (np.cumsum(lens) - lens), lens)
+        pos += np.arange(total, dtype=np.int64)
+        return rpair[pos].astype(np.int64)
+
     @cached_property
     def push_reverse(self) -> tuple[np.ndarray, np.ndarray]:
         """The reverse CSR the fixpoints push over: :attr:`reverse`, except that

@@ -25,6 +25,20 @@ pair, and derives from it what the solvers read:
   ``CTS.succ`` or ``CTS.indptr`` (it is byte for byte what the fill pass
   wrote before boxes were kept).
 
+The boxes are stored one of two ways. Per pair (``first``, ``sizes``,
+``leaves``: a few bytes a pair), whatever the model. Or, for a model that is
+translation invariant along some dimensions, per class
+(:class:`BoxFactors`): a box is a product of one interval per dimension, and
+each interval depends only on the pair's class and input and, along an
+invariant dimension, on the cell's own coordinate there, so a table per
+dimension holds every box exactly (the cells at the grid's boundary are the
+table's entries of their own coordinate). Every kernel reads the boxes a
+chunk of pairs at a time (:meth:`GridRelation._rows`), so both ways give the
+same arrays; on the factored relation the fixpoints may also generate the
+predecessor lists from the tables (:meth:`GridRelation.predecessors_of`)
+instead of storing the 4-byte-an-entry index
+(:meth:`GridRelation.generates_predecessors` says when).
+
 The states are the cells ``0..n_cells-1`` (C order, the last dimension
 fastest) and the outside state ``n_cells``, which has no successors; pairs
 are ``x * n_inputs + u``. Every array of this module is bounded by the pairs
@@ -234,7 +248,7 @@ class BoxFactors:
     def nbytes(self) -> int:
         total = sum(a.nbytes for t in (self.first, self.sizes, self.leaves) for a in t)
         for var_part, inv_parts in self._inverse.values():
-            total += sum(a.nbytes for part in (var_part, *inv_parts) for a in part)
+            total += sum(a.nbytes for part in (var_part, *inv_parts) for a in part if a is not None)
         return total
 
     def _coords(self, pairs: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
@@ -336,15 +350,23 @@ class BoxFactors:
             rep = np.repeat(np.arange(len(r)), lens)
             inner = np.arange(len(rep), dtype=np.int64) - np.repeat(np.cumsum(lens) - lens, lens)
             key = r[rep] * n + f[rep] + inner
-            inv_parts.append(_csr(key, x[rep], self.n_rows * n, np.int32))
+            ptr, xs = _csr(key, x[rep], self.n_rows * n, np.int32)
+            # a translation's lists are runs of consecutive x_k (the interval's ends move with x_k):
+            # then each is kept as its first x_k, and generated without reading xs
+            same_key = np.ones(max(len(xs) - 1, 0), dtype=bool)
+            same_key[ptr[1:-1][(ptr[1:-1] > 0) & (ptr[1:-1] < len(xs))] - 1] = False
+            runs = bool(np.all(np.diff(xs.astype(np.int64))[same_key] == 1))
+            x0 = xs[np.minimum(ptr[:-1], max(len(xs) - 1, 0))].astype(np.int64) if runs and len(xs) else None
+            inv_parts.append((ptr, xs, x0 if runs else None))
         got = self._inverse[with_leaving] = (var_part, tuple(inv_parts))
         return got
 
-    def predecessors(self, cells: np.ndarray, with_leaving: bool) -> np.ndarray:
+    def predecessors(self, cells: np.ndarray, with_leaving: bool, with_item: bool = False):
         """The pairs with a successor in each of ``cells`` (cell indices; a cell's
         predecessors once per cell, so a pair appears as often as its box meets
         ``cells``), in no particular order, as int64: the predecessor lists, generated
-        from the tables instead of read from a stored index."""
+        from the tables instead of read from a stored index. With ``with_item``, also the
+        position in ``cells`` of the cell each entry is listed under: ``(pairs, items)``."""
         cells = np.asarray(cells, dtype=np.int64).reshape(-1)
         m = self.n_inputs
         idx = [(cells // self.strides[k]) % self.shape[k] for k in range(self.dim)]
@@ -359,25 +381,46 @@ class BoxFactors:
         # the source pair so far: its input and its cell's variant coordinates (its class's)
         pair = self.row_pair[row]
         last = len(self.invariant) - 1
-        for i, (k, (ptr, xs)) in enumerate(zip(self.invariant, inv_parts)):
+        for i, (k, (ptr, xs, x0)) in enumerate(zip(self.invariant, inv_parts)):
             key = row * self.shape[k]
             key += idx[k][item]
             starts = ptr[key]
             lens = ptr[key + 1]
             lens -= starts
+            step = np.int64(self.strides[k] * m)
+            if x0 is not None:  # runs: entry j of item i is base_i + (x0_i + j - start_i) * step
+                total = int(lens.sum())
+                base = x0[key]
+                base -= np.cumsum(lens) - lens
+                base *= step
+                base += pair
+                del key, starts
+                pair = np.arange(total, dtype=np.int64)
+                pair *= step
+                pair += np.repeat(base, lens)
+                del base
+                if i < last or with_item:
+                    rep = np.repeat(np.arange(len(row), dtype=np.int64), lens)
+                    item = item[rep]
+                    if i < last:
+                        row = row[rep]
+                    del rep
+                continue
             del key
             pos = _expand(starts, lens)
             rep = np.repeat(np.arange(len(row), dtype=np.int64), lens)
             del starts, lens
             pair = pair[rep]
+            if i < last or with_item:
+                item = item[rep]
             if i < last:
-                row, item = row[rep], item[rep]
+                row = row[rep]
             del rep
-            step = xs[pos].astype(np.int64)
-            step *= self.strides[k] * m
-            pair += step
-            del pos, step
-        return pair
+            shift = xs[pos].astype(np.int64)
+            shift *= step
+            pair += shift
+            del pos, shift
+        return (pair, item) if with_item else pair
 
     def counts(self) -> tuple[int, int]:
         """``(transitions, leaving pairs)`` of the whole relation, from the tables: a row's
@@ -418,7 +461,7 @@ class BoxFactors:
         if self.n_classes > max_classes:
             return None
         (vptr, vrow), inv_parts = self.inverse(with_leaving)
-        counts = [np.diff(ptr).reshape(self.n_rows, self.shape[k]) for k, (ptr, _) in zip(self.invariant, inv_parts)]
+        counts = [np.diff(ptr).reshape(self.n_rows, self.shape[k]) for k, (ptr, _, _) in zip(self.invariant, inv_parts)]
         inv_shape = tuple(self.shape[k] for k in self.invariant)
         out = np.zeros((self.n_classes,) + inv_shape, dtype=np.int64)
         letters = "abcdefghijklmnopqrstuvwxy"[:len(self.invariant)]
@@ -490,6 +533,8 @@ class GridRelation:
         #: CPU seconds spent building predecessor indices so far (SCOTS builds its
         #: predecessor lists in its abstraction phase; ``solve-scenario`` reports this)
         self.index_cpu_seconds = 0.0
+        #: predecessor entries generated so far (:meth:`predecessors_of`)
+        self.generated_entries = 0
 
     # ------------------------------------------------------------ the boxes
     def _rows(self, a: int, b: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -867,13 +912,20 @@ class GridRelation:
     #: stored index is small and, read by several fixpoints, cheaper (docs/abstraction.md).
     GENERATE_MIN_TRANSITIONS = 1 << 24
 
+    #: ... and until the entries generated so far exceed this many times the transitions:
+    #: a specification whose fixpoints read the lists again and again (nested ones) then
+    #: builds the index once and reads it (docs/abstraction.md, the measurements).
+    GENERATE_BUDGET = 4.0
+
     def generates_predecessors(self) -> bool:
-        """Whether the fixpoints should generate predecessors from the factors
+        """Whether a fixpoint starting now should generate predecessors from the factors
         (:meth:`predecessors_of`) instead of reading a stored index: the relation is
-        factored, holds at least :attr:`GENERATE_MIN_TRANSITIONS` transitions, and no
-        index has been built (one that exists is read)."""
+        factored, holds at least :attr:`GENERATE_MIN_TRANSITIONS` transitions, no index
+        has been built (one that exists is read), and the entries generated so far are at
+        most :attr:`GENERATE_BUDGET` times the transitions."""
         return (self.factors is not None and not self._reverse
-                and self.n_transitions >= self.GENERATE_MIN_TRANSITIONS)
+                and self.n_transitions >= self.GENERATE_MIN_TRANSITIONS
+                and self.generated_entries <= self.GENERATE_BUDGET * self.n_transitions)
 
     def indegree(self, with_leaving: bool) -> np.ndarray:
         """The length of every state's list in :meth:`reverse` (``with_leaving``) or
@@ -900,19 +952,41 @@ class GridRelation:
         self._indegree[with_leaving] = out
         return out
 
-    def predecessors_of(self, states: np.ndarray, with_leaving: bool) -> np.ndarray:
+    def predecessors_of(self, states: np.ndarray, with_leaving: bool, ordered: bool = False) -> np.ndarray:
         """The entries of ``states``' lists in :meth:`reverse` (``with_leaving``) or
-        :meth:`push_reverse`, concatenated in no particular order (int64): generated
-        from the factors, nothing stored (a factored relation only)."""
+        :meth:`push_reverse`, concatenated (int64): generated from the factors, nothing
+        stored (a factored relation only). In no particular order, or with ``ordered``
+        in the index's: state by state as given, each state's pairs increasing (one
+        sort more, for consumers whose choices follow the order)."""
         if self.factors is None:
             raise ValueError("predecessors are generated from a factored relation only")
         states = np.asarray(states, dtype=np.int64).reshape(-1)
-        inside = states < self.n_cells
-        out = self.factors.predecessors(states[inside] if not inside.all() else states, with_leaving)
-        n_out = len(states) - int(np.count_nonzero(inside))
-        if n_out:  # the outside state's list: the pairs that may leave
-            out = np.concatenate([out] + [self.leaving_pairs.astype(np.int64)] * n_out)
+        if ordered:
+            out = self._ordered_predecessors(states, with_leaving)
+        else:
+            inside = states < self.n_cells
+            out = self.factors.predecessors(states[inside] if not inside.all() else states, with_leaving)
+            n_out = len(states) - int(np.count_nonzero(inside))
+            if n_out:  # the outside state's list: the pairs that may leave
+                out = np.concatenate([out] + [self.leaving_pairs.astype(np.int64)] * n_out)
+        self.generated_entries += len(out)
         return out
+
+    def _ordered_predecessors(self, states: np.ndarray, with_leaving: bool) -> np.ndarray:
+        # one key a entry: the state's position in ``states`` above, the pair below
+        P = np.int64(self.n_pairs)
+        inside = np.flatnonzero(states < self.n_cells)
+        pair, item = self.factors.predecessors(states[inside], with_leaving, with_item=True)
+        key = inside[item] * P
+        key += pair
+        del pair, item
+        outside = np.flatnonzero(states >= self.n_cells)
+        if len(outside):
+            lv = self.leaving_pairs.astype(np.int64)
+            key = np.concatenate([key] + [lv + np.int64(o) * P for o in outside.tolist()])
+        key.sort()
+        key %= P
+        return key
 
     # ------------------------------------------------------------ reverse CSR
     def push_reverse(self) -> tuple[np.ndarray, np.ndarray]:

@@ -126,13 +126,14 @@ class ProductArena:
         pairs with ``x'`` among their successors (the system's reverse CSR), same ``q``."""
         if not len(c):
             return
-        rptr, rpair = self.system.reverse
+        s = self.system
+        deg = s.in_degree
         x = c // self.Q
-        weight = rptr[x + 1] - rptr[x]
+        weight = deg[x]
         for part in chunks_by_weight(c, weight):
             xp, q = np.divmod(part, self.Q)
-            lens = rptr[xp + 1] - rptr[xp]
-            out = rpair[expand_positions(rptr[xp], lens)].astype(np.int64)
+            lens = deg[xp]
+            out = s.predecessors(xp)
             out *= self.Q
             out += np.repeat(q, lens)
             yield out
@@ -264,11 +265,10 @@ class LayerArena:
         missing = np.flatnonzero(~Gc)
         if not len(missing):
             return out
-        rptr, rpair = s.reverse
-        lens = rptr[missing + 1] - rptr[missing]
+        lens = s.in_degree[missing]
         if int(lens.sum()) * self.PUSH_FRACTION < s.n_transitions:
             for part in chunks_by_weight(missing, lens):
-                pairs = rpair[expand_positions(rptr[part], rptr[part + 1] - rptr[part])]
+                pairs = s.predecessors(part)
                 vals, k = np.unique(pairs, return_counts=True)
                 out[vals] -= k.astype(np.int32)
             return out
@@ -300,9 +300,9 @@ class LayerArena:
         """The pairs with a successor among the states ``c`` (the reverse CSR)."""
         if not len(c):
             return
-        rptr, rpair = self.system.reverse
-        for part in chunks_by_weight(c, rptr[c + 1] - rptr[c]):
-            yield rpair[expand_positions(rptr[part], rptr[part + 1] - rptr[part])].astype(np.int64)
+        s = self.system
+        for part in chunks_by_weight(c, s.in_degree[c]):
+            yield s.predecessors(part)
 
     def c_preds(self, d: np.ndarray) -> Iterator[tuple[np.ndarray, np.ndarray]]:
         """The state of each pair of ``d``, where its move stays in the layer."""
