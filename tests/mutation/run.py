@@ -164,7 +164,8 @@ _FAILED = re.compile(r"^(FAILED|ERROR) (.+?)(?: - |$)")
 #: property tests against naive references and the planted cases kill most
 #: mutants within seconds, so a killed mutant does not wait for the whole tier.
 FIRST = ("tests/test_exactness.py", "tests/test_planted_properties.py", "tests/test_acceptance.py", "tests/test_rules.py",
-         "tests/test_operators.py", "tests/test_relation.py", "tests/test_tree.py", "tests/test_controller.py", "tests/test_monitor.py",
+         "tests/test_operators.py", "tests/test_relation.py", "tests/test_factored.py", "tests/test_tree.py",
+         "tests/test_controller.py", "tests/test_monitor.py",
          "tests/test_logic.py", "tests/test_game.py", "tests/test_checker.py", "tests/test_properties.py",
          "tests/test_abstraction.py")
 
