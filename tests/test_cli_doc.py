@@ -91,3 +91,25 @@ def test_witness_and_replay_words_are_in_the_doc(tmp_path, capsys):
     words = set(re.findall(r"[a-z][a-z_'-]*[a-z]", first.lower())) - {"hall", "witness-hall", "json"}
     words = {x for x in words if x not in str(tmp_path).lower()}
     assert not words - WORDS, sorted(words - WORDS)
+
+
+def _words(text: str, data: set[str]) -> set[str]:
+    text = re.sub(r"\S*/\S*", " ", text)
+    # whole words only (a hash such as bf2b387a is data)
+    return {w for w in re.findall(r"\b[a-z][a-z_'-]*[a-z]\b", text.lower()) if w not in data}
+
+
+def test_scenario_and_campaign_outputs_use_defined_words(tmp_path, capsys):
+    ex = str(Path(__file__).resolve().parents[1] / "examples" / "reach_avoid_400.toml")
+    data = {"reach_avoid_400", "obstacle", "target", "obstacle_in", "obstacle_out", "target_in", "target_out", "smoke", "small"}
+    runs = [["abstract", ex], ["solve-scenario", ex], ["check", ex],
+            ["simulate", ex, "--steps", "20", "--out", str(tmp_path / "s.json")],
+            ["campaign", "smoke", "--cases", "1", "--out", str(tmp_path), "--no-progress"],
+            ["compare", "small", "--max-pairs", "2", "--out", str(tmp_path), "--no-progress", "--no-report"]]
+    from tltcheck.harness.properties import PROPERTIES
+
+    data |= set(PROPERTIES)
+    for argv in runs:
+        main(argv)
+        missing = _words(capsys.readouterr().out, data) - WORDS
+        assert not missing, (argv[0], sorted(missing))
