@@ -129,3 +129,54 @@ def test_the_committed_campaign_record_guards_its_ratios(name):
     ratios = rec["figures"]["ratios"]
     assert set(ratios) == {"smoke/runner_vs_raw", "tree-game-check/runner_vs_raw"}
     assert all(0 < v for v in ratios.values())
+
+
+def test_commands_larger_than_a_pipe_cross_records_without_a_stall(tmp_path):
+    """Comparison pairs on a grid of 3,600 cells: each command (the pair and its system) is larger
+    than a pipe holds, so it goes out from the sender thread while the workers write records."""
+    import pickle
+
+    from tltcheck.harness.compare import CompareJob
+    from tltcheck.harness.corpus import load_corpus
+
+    p = tmp_path / "big.json"
+    p.write_text(json.dumps({
+        "format": "tltcheck.corpus/1", "name": "big",
+        "compare": {"until": ["set"], "selection": ["any"], "workers": 2, "time_limit": 120},
+        "formulas": {"families": ["dac"], "per_family": 6},
+        "systems": [{"kind": "grid", "name": "hall", "width": 60, "height": 60, "drift": False,
+                     "regions": {"a": [[59, 59]], "b": [[0, 30, 30, 30]], "c": [[10, 10, 12, 12]]}}]}))
+    job = CompareJob(load_corpus(p), tmp_path / "out")
+    n = len(job.corpus.pairs())
+    assert n >= 4 and len(pickle.dumps(job.case_payload(0))) > 2**17
+    got: dict = {}
+    stats: dict = {}
+    runner.run_local(job, range(n), lambda r: got.__setitem__(r["index"], r), workers=2, stats=stats)
+    assert sorted(got) == list(range(n))
+    assert {r["status"] for r in got.values()} == {"ok"}, [r.get("error") for r in got.values()]
+    assert all(got[i]["system"] == "hall" and got[i]["source"] == job.corpus.pairs()[i].source for i in range(n))
+    assert stats["processes"] == 2  # and the case processes were reused throughout
+
+
+def test_a_small_command_is_written_at_once_only_when_the_pipe_has_room():
+    """Commands a worker has not read yet are at most those of its unfinished cases: a command is
+    written from the run's thread only when it fits beside them, so that writing cannot block."""
+
+    class Pipe:
+        def __init__(self):
+            self.sent = []
+
+        def send_bytes(self, msg):
+            self.sent.append(len(msg))
+
+    w = runner._Worker.__new__(runner._Worker)
+    w.queue, w._sizes, w._handed, w._sent, w._capacity = [], {}, 0, 0, 4096
+    w.commands, w.started = Pipe(), 0.0
+    handed = []
+    w._outbox = type("Box", (), {"put": lambda self, m: handed.append(len(m))})()
+    w.send(0, b"a" * 100)
+    w.send(1, b"b" * 3000)  # 100 + 3000 (+ headers) fits in 4096
+    w.send(2, b"c" * 1000)  # would not fit beside them: to the thread
+    w.send(3, b"d" * 10)  # the thread holds a command: this one must not pass it
+    assert len(w.commands.sent) == 2 and len(handed) == 2
+    assert w.queue == [0, 1, 2, 3]

@@ -50,8 +50,18 @@ def make_dir(path: str | Path) -> Path:
     return path
 
 
+_PLAIN = frozenset((str, int, float, bool, type(None)))
+
+
 def to_jsonable(obj: Any) -> Any:
     """Convert numpy scalars and arrays, tuples, sets and dataclasses to JSON types."""
+    t = type(obj)  # the plain types first, exactly: a record is mostly these (runs once per record field)
+    if t in _PLAIN:
+        return obj
+    if t is dict:
+        return {k if type(k) is str else str(k): to_jsonable(v) for k, v in obj.items()}
+    if t is list:
+        return [to_jsonable(v) for v in obj]
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
         if hasattr(obj, "to_dict"):
             return to_jsonable(obj.to_dict())

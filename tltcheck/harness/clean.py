@@ -189,9 +189,16 @@ def _containers(modules: list[str]) -> list:
     return list(found.values())
 
 
-def _resident_mib() -> float:
-    with open("/proc/self/statm") as fh:
-        return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+_PAGE_MIB = os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
+def _resident_mib(fd: int | None = None) -> float:
+    """This process's resident size; ``fd``, if given, is ``/proc/self/statm`` opened by this process
+    (read again from its start: opening it costs more than the read)."""
+    if fd is None:
+        with open("/proc/self/statm", "rb") as fh:
+            return int(fh.read().split()[1]) * _PAGE_MIB
+    return int(os.pread(fd, 128, 0).split()[1]) * _PAGE_MIB
 
 
 class CleanState:
@@ -212,6 +219,7 @@ class CleanState:
         self.reusable = False
         self.reason: str | None = None
         self._spot: _Spot | None = None
+        self._statm: int | None = None  # /proc/self/statm, opened by the case process (fork_started)
 
     @classmethod
     def take(cls) -> "CleanState":
@@ -263,7 +271,9 @@ class CleanState:
 
     def fork_started(self) -> None:
         """In a freshly forked case process: growth is counted from here."""
-        self._start_mib = _resident_mib()
+        # /proc/self names the process that opens it: the case process opens its own
+        self._statm = os.open("/proc/self/statm", os.O_RDONLY | os.O_CLOEXEC)
+        self._start_mib = _resident_mib(self._statm)
 
     def restore(self) -> str | None:
         """After a case: empty what the case filled and check this process is back to the clean state.
@@ -289,7 +299,7 @@ class CleanState:
         for c, n in self._sizes:
             if len(c) != n:
                 return "the case added to a module's globals or to a table a module holds"
-        if _resident_mib() - self._start_mib > MAX_GROWTH_MIB:
+        if _resident_mib(self._statm) - self._start_mib > MAX_GROWTH_MIB:
             return f"the process grew by more than {MAX_GROWTH_MIB} MiB"
         return None
 

@@ -59,6 +59,7 @@ import importlib
 import json
 import os
 import pickle
+import select
 import signal
 import struct
 import sys
@@ -214,10 +215,34 @@ def superseded(rec: Mapping) -> bool:
 
 #: A command to a worker: the case's index, then its pickled payload.
 _INDEX = struct.Struct("<q")
+#: A frame is one byte naming its kind, then the pickled ``(index, body)``: a worker relays
+#: ``start`` and ``done`` frames by their first byte, without unpickling the record.
+_KINDS = {"start": b"s", "done": b"d", "end": b"e", "ready": b"r", "retire": b"x"}
+_KIND_OF = {v[0]: k for k, v in _KINDS.items()}
 
 
 def _send_frame(conn, kind: str, index: int, body: Any) -> None:
-    conn.send_bytes(pickle.dumps((kind, index, body), protocol=pickle.HIGHEST_PROTOCOL))
+    conn.send_bytes(_KINDS[kind] + pickle.dumps((index, body), protocol=pickle.HIGHEST_PROTOCOL))
+
+
+def _read_frame(data: bytes) -> tuple[str, int, Any]:
+    index, body = pickle.loads(memoryview(data)[1:])
+    return _KIND_OF[data[0]], index, body
+
+
+def _poller(*fds: int) -> "select.poll":
+    """A poll object watching ``fds`` for input, made once: ``Connection.poll`` and
+    ``multiprocessing.connection.wait`` build a selector on every call (tens of microseconds, a
+    dozen times a case)."""
+    p = select.poll()
+    for fd in fds:
+        p.register(fd, select.POLLIN)
+    return p
+
+
+def _poll_ms(seconds: float) -> int:
+    """A poll timeout in whole milliseconds, rounded up (rounding down would spin before a deadline)."""
+    return max(0, -int(-seconds * 1000 // 1))
 
 
 def _host_main(job: Any, clean: "CleanState", msg: bytes, commands, conn, worker_pid: int) -> None:
@@ -267,6 +292,8 @@ class _Host:
     def __init__(self, pid: int, commands, reader) -> None:
         self.pid, self.commands, self.reader = pid, commands, reader
         self.pidfd = os.pidfd_open(pid)
+        self.messages = _poller(reader.fileno())
+        self.either = _poller(reader.fileno(), self.pidfd)
 
     def close(self) -> dict:
         """Reap the process (it has exited or been killed); how it ended."""
@@ -303,8 +330,6 @@ def _worker_main(commands, out, snapshot: dict, server_pid: int) -> None:
     and kills it at the case's hard deadline. It never works on a case itself, so every case process
     it forks starts from the same state, and one that has run cases runs another only once it is back
     in that state (:mod:`tltcheck.harness.clean`)."""
-    from multiprocessing.connection import wait
-
     from .clean import CleanState
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the run's process decides when to stop
@@ -323,7 +348,7 @@ def _worker_main(commands, out, snapshot: dict, server_pid: int) -> None:
     host: _Host | None = None
     while True:
         # the payload is unpickled by the case process, not here: the worker's heap stays as it was
-        msg, index = _next_command(commands)
+        msg, index = _next_command(commands, host)
         if host is not None:
             try:
                 host.commands.send_bytes(msg)
@@ -334,7 +359,7 @@ def _worker_main(commands, out, snapshot: dict, server_pid: int) -> None:
         if host is None:
             host = _fork_host(job, clean, msg, commands, me)
         del msg
-        info = _watch_case(host, out, time.monotonic() + limit, wait)
+        info = _watch_case(host, out, time.monotonic() + limit)
         info["fresh"] = fresh
         if "retire" in info or "exitcode" in info:
             if "exitcode" not in info:
@@ -343,13 +368,19 @@ def _worker_main(commands, out, snapshot: dict, server_pid: int) -> None:
         _send_frame(out, "end", index, info)
 
 
-def _next_command(commands) -> tuple[bytes, int]:
-    """The next case a worker is sent (its message and index); the worker exits when the run closes the pipe."""
+def _next_command(commands, host: "_Host | None" = None) -> tuple[bytes, int]:
+    """The next case a worker is sent (its message and index). When the run closes the pipe, the
+    worker exits, after its idle case process (told the same way) has exited and been reaped, so that
+    the processes' times reach the fork server's children's times (``bench campaign`` reads them)."""
     try:
         msg = commands.recv_bytes()
     except (EOFError, OSError):
-        os._exit(0)
+        msg = b""
     if not msg:
+        if host is not None:
+            host.commands.close()
+            if host.either.poll(_poll_ms(WORKER_GRACE)):
+                os.waitpid(host.pid, 0)
         os._exit(0)
     (index,) = _INDEX.unpack_from(msg)
     return msg, index
@@ -363,31 +394,35 @@ def _refuse_cases(commands, out, error: str) -> None:
         _send_frame(out, "end", index, {"exitcode": 0, "signal": None, "killed": False})
 
 
-def _watch_case(host: _Host, out, deadline: float, wait) -> dict:
+def _watch_case(host: _Host, out, deadline: float) -> dict:
     """Relay the case's messages until its process says ``ready`` or ``retire``, exits, or the
     case's deadline passes; how the case ended (``exitcode`` and ``signal`` when the process is gone)."""
+    reader = host.reader.fileno()
+    relayed = (_KINDS["start"][0], _KINDS["done"][0])
     while True:
         remaining = deadline - time.monotonic()
         if remaining <= 0:
             os.kill(host.pid, signal.SIGKILL)
             return {**host.close(), "killed": True}
-        ready = wait([host.reader, host.pidfd], timeout=remaining)
-        if host.reader in ready:
+        ready = {fd for fd, _ in host.either.poll(_poll_ms(remaining))}
+        if reader in ready:
             try:
                 data = host.reader.recv_bytes()
             except (EOFError, OSError):  # closed, or a message cut short by the process's death
                 return {**host.close(), "killed": False}
-            kind, _, body = pickle.loads(data)
+            if data[0] in relayed:
+                out.send_bytes(data)
+                continue
+            kind, _, body = _read_frame(data)
             if kind == "ready":
                 return {"killed": False}
             if kind == "retire":
                 return {"retire": body, "killed": False}
-            out.send_bytes(data)
         elif host.pidfd in ready:
             try:  # messages sent just before the exit
-                while host.reader.poll():
+                while host.messages.poll(0):
                     data = host.reader.recv_bytes()
-                    if pickle.loads(data)[0] in ("start", "done"):
+                    if data[0] in relayed:
                         out.send_bytes(data)
             except (EOFError, OSError):
                 pass
@@ -445,6 +480,8 @@ class _Worker:
         cmd_r.close()
         out_w.close()
         self.commands, self.out = cmd_w, out_r
+        self.frames = _poller(out_r.fileno())
+        self._exit = _poller(self.proc.sentinel)
         self.limit = limit
         self.queue: list[int] = []  # cases sent, the first one running
         self.desc: dict[int, dict] = {}
@@ -454,8 +491,13 @@ class _Worker:
         # commands go out from a thread of their own: a payload larger than the pipe's buffer
         # (a comparison pair's abstraction) blocks its sender until the worker reads it, which the
         # worker does only after its current case, whose record it may be blocked writing to us
+        # (a small command, while the pipe holds little, is written at once: handing every command
+        # to the thread cost a thread switch a case)
         import queue
 
+        self._capacity = _pipe_capacity(cmd_w.fileno())
+        self._sizes: dict[int, int] = {}  # bytes of the commands of the cases in the queue
+        self._handed = self._sent = 0  # commands given to the thread, and sent by it (each written by one thread)
         self._outbox: queue.SimpleQueue = queue.SimpleQueue()
         self._sender = threading.Thread(target=self._send_all, name="tltcheck-worker-commands", daemon=True)
         self._sender.start()
@@ -469,12 +511,32 @@ class _Worker:
                 self.commands.send_bytes(msg)
             except (OSError, ValueError):  # the worker is gone (or killed): the run's loop sees it
                 return
+            self._sent += 1
 
     def send(self, index: int, payload: Any) -> None:
         if not self.queue:
             self.started = time.monotonic()
+        msg = _INDEX.pack(index) + pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL)
+        # unread bytes in the pipe are at most the commands of the cases not yet ended: if this one
+        # fits beside them, writing it cannot block (and nothing the thread holds may go first)
+        unread = sum(self._sizes.values()) + len(msg) + _FRAME_MARGIN * (len(self._sizes) + 1)
         self.queue.append(index)
-        self._outbox.put(_INDEX.pack(index) + pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL))
+        self._sizes[index] = len(msg)
+        if self._handed == self._sent and unread <= self._capacity:
+            try:
+                self.commands.send_bytes(msg)
+            except OSError:  # the worker is gone: the run's loop sees it
+                pass
+            return
+        self._handed += 1
+        self._outbox.put(msg)
+
+    def _ended(self) -> None:
+        self._sizes.pop(self.queue.pop(0), None)
+
+    def alive(self) -> bool:
+        """``proc.is_alive()``, without building a selector while the process runs."""
+        return not self._exit.poll(0) or self.proc.is_alive()
 
     @property
     def deadline(self) -> float:
@@ -484,8 +546,8 @@ class _Worker:
         """The final records of the cases that ended since the last call."""
         out = []
         try:
-            while self.out.poll():
-                kind, index, body = pickle.loads(self.out.recv_bytes())
+            while self.frames.poll(0):
+                kind, index, body = _read_frame(self.out.recv_bytes())
                 if kind == "end":
                     self.processes += bool(body.get("fresh"))
                     if body.get("retire"):
@@ -499,7 +561,7 @@ class _Worker:
                     rec = body
                 else:  # "end" without "done": the case died or was killed
                     rec = self._lost(job, index, body)
-                self.queue.pop(0)
+                self._ended()
                 self.desc.pop(index, None)
                 self.started = time.monotonic()
                 out.append(rec)
@@ -514,6 +576,14 @@ class _Worker:
         return {"index": index, "status": "crash", **desc, "exitcode": info.get("exitcode"),
                 "signal": info.get("signal")}
 
+    def close(self) -> None:
+        """End the worker after its run: it exits once its pipe is closed (killed after a grace)."""
+        self._outbox.put(None)
+        self._sender.join(timeout=5)
+        self.commands.close()
+        self.proc.join(timeout=WORKER_GRACE)
+        self.kill()
+
     def kill(self) -> None:
         if self.proc.is_alive():
             self.proc.kill()
@@ -522,6 +592,21 @@ class _Worker:
         self._sender.join(timeout=5)
         self.commands.close()
         self.out.close()
+
+
+#: Bytes a frame adds to its message (``Connection.send_bytes``'s header), counted generously.
+_FRAME_MARGIN = 16
+
+
+def _pipe_capacity(fd: int) -> int:
+    """Bytes that can be written to the pipe ``fd`` without blocking when it is empty; the least a
+    pipe holds (one page) where the size cannot be read."""
+    import fcntl
+
+    try:
+        return int(fcntl.fcntl(fd, getattr(fcntl, "F_GETPIPE_SZ", 1032)))
+    except OSError:
+        return 4096
 
 
 def _restart_server():
@@ -575,8 +660,6 @@ def run_local(job: Any, indices: Iterable[int], on_result: Callable[[dict], None
     ``stats``, if given, receives ``cases``, ``processes`` (case processes
     forked) and ``retired`` (why processes were not reused, with counts).
     """
-    from multiprocessing.connection import wait
-
     ctx = _context()
     server = _server_pid()
     snapshot = {**snapshot_of(job), "reuse": _reuse(reuse)}
@@ -593,6 +676,7 @@ def run_local(job: Any, indices: Iterable[int], on_result: Callable[[dict], None
     exhausted = False
     key = json.dumps(snapshot, sort_keys=True, default=str) if keep else None
     finished = False
+    watched: tuple[list[_Worker], Any] | None = None  # the busy workers and a poll object on their pipes
 
     def start_worker() -> _Worker:
         nonlocal ctx, server
@@ -675,12 +759,14 @@ def run_local(job: Any, indices: Iterable[int], on_result: Callable[[dict], None
                 busy = [w for w in pool if w.queue]
                 if not busy:
                     break
+                if watched is None or watched[0] != busy:
+                    watched = (busy, _poller(*[w.out.fileno() for w in busy], *[w.proc.sentinel for w in busy]))
                 timeout = max(0.0, min(min(w.deadline for w in busy) - time.monotonic(), 0.5))
-                wait([w.out for w in busy] + [w.proc.sentinel for w in busy], timeout=timeout)
+                watched[1].poll(_poll_ms(timeout))
                 for w in busy:
                     for rec in w.records(job):
                         result(rec)
-                    if not w.proc.is_alive():
+                    if not w.alive():
                         for rec in w.records(job):  # sent just before it died
                             result(rec)
                         lose(w, "crash")
@@ -695,6 +781,8 @@ def run_local(job: Any, indices: Iterable[int], on_result: Callable[[dict], None
                 if finished and key is not None and w.proc.is_alive():
                     with _IDLE_LOCK:
                         _IDLE.setdefault(key, []).append(w)
+                elif finished:
+                    w.close()
                 else:
                     w.kill()
 
