@@ -217,8 +217,12 @@ def superseded(rec: Mapping) -> bool:
 _INDEX = struct.Struct("<q")
 #: A frame is one byte naming its kind, then the pickled ``(index, body)``: a worker relays
 #: ``start`` and ``done`` frames by their first byte, without unpickling the record.
-_KINDS = {"start": b"s", "done": b"d", "end": b"e", "ready": b"r", "retire": b"x"}
+_KINDS = {"start": b"s", "done": b"d", "end": b"e", "ready": b"r", "retire": b"x", "bundle": b"b"}
 _KIND_OF = {v[0]: k for k, v in _KINDS.items()}
+_LENGTH = struct.Struct("<I")
+#: Seconds a case runs before its worker sends its ``start`` frame on its own; a shorter case's
+#: frames go to the run's process in one bundle with its ``end`` (one wake-up a case, not three).
+START_DELAY = 0.25
 
 
 def _send_frame(conn, kind: str, index: int, body: Any) -> None:
@@ -228,6 +232,23 @@ def _send_frame(conn, kind: str, index: int, body: Any) -> None:
 def _read_frame(data: bytes) -> tuple[str, int, Any]:
     index, body = pickle.loads(memoryview(data)[1:])
     return _KIND_OF[data[0]], index, body
+
+
+def _bundle(frames: list[bytes]) -> bytes:
+    """Several frames as one message, in order (each after its length)."""
+    return _KINDS["bundle"] + b"".join(_LENGTH.pack(len(f)) + f for f in frames)
+
+
+def _frames(data: bytes) -> list[bytes]:
+    """The frames of a message: itself, or those of a bundle."""
+    if data[:1] != _KINDS["bundle"]:
+        return [data]
+    out, view, at = [], memoryview(data), 1
+    while at < len(data):
+        (n,) = _LENGTH.unpack_from(view, at)
+        out.append(bytes(view[at + _LENGTH.size:at + _LENGTH.size + n]))
+        at += _LENGTH.size + n
+    return out
 
 
 def _poller(*fds: int) -> "select.poll":
@@ -359,13 +380,15 @@ def _worker_main(commands, out, snapshot: dict, server_pid: int) -> None:
         if host is None:
             host = _fork_host(job, clean, msg, commands, me)
         del msg
-        info = _watch_case(host, out, time.monotonic() + limit)
+        held: list[bytes] = []  # the case's frames not sent yet
+        info = _watch_case(host, out, time.monotonic() + limit, held)
         info["fresh"] = fresh
         if "retire" in info or "exitcode" in info:
             if "exitcode" not in info:
                 info.update(host.close())
             host = None
-        _send_frame(out, "end", index, info)
+        end = _KINDS["end"] + pickle.dumps((index, info), protocol=pickle.HIGHEST_PROTOCOL)
+        out.send_bytes(_bundle([*held, end]) if held else end)
 
 
 def _next_command(commands, host: "_Host | None" = None) -> tuple[bytes, int]:
@@ -394,24 +417,38 @@ def _refuse_cases(commands, out, error: str) -> None:
         _send_frame(out, "end", index, {"exitcode": 0, "signal": None, "killed": False})
 
 
-def _watch_case(host: _Host, out, deadline: float) -> dict:
+def _watch_case(host: _Host, out, deadline: float, held: list[bytes]) -> dict:
     """Relay the case's messages until its process says ``ready`` or ``retire``, exits, or the
-    case's deadline passes; how the case ended (``exitcode`` and ``signal`` when the process is gone)."""
+    case's deadline passes; how the case ended (``exitcode`` and ``signal`` when the process is gone).
+
+    The ``start`` and ``done`` frames are put in ``held``, to go out with the case's ``end``; those
+    of a case still running after :data:`START_DELAY` seconds go out at once (the run's process
+    then holds the case's description even if this worker dies)."""
     reader = host.reader.fileno()
     relayed = (_KINDS["start"][0], _KINDS["done"][0])
+    flush_at = time.monotonic() + START_DELAY
     while True:
-        remaining = deadline - time.monotonic()
+        now = time.monotonic()
+        remaining = deadline - now
         if remaining <= 0:
             os.kill(host.pid, signal.SIGKILL)
             return {**host.close(), "killed": True}
-        ready = {fd for fd, _ in host.either.poll(_poll_ms(remaining))}
+        if held and now >= flush_at:
+            for data in held:
+                out.send_bytes(data)
+            held.clear()
+        wake = min(remaining, flush_at - now) if held else remaining
+        ready = {fd for fd, _ in host.either.poll(_poll_ms(max(wake, 0.0)))}
         if reader in ready:
             try:
                 data = host.reader.recv_bytes()
             except (EOFError, OSError):  # closed, or a message cut short by the process's death
                 return {**host.close(), "killed": False}
             if data[0] in relayed:
-                out.send_bytes(data)
+                if time.monotonic() >= flush_at:
+                    out.send_bytes(data)  # (held is empty: the loop flushed it)
+                else:
+                    held.append(data)
                 continue
             kind, _, body = _read_frame(data)
             if kind == "ready":
@@ -423,7 +460,7 @@ def _watch_case(host: _Host, out, deadline: float) -> dict:
                 while host.messages.poll(0):
                     data = host.reader.recv_bytes()
                     if data[0] in relayed:
-                        out.send_bytes(data)
+                        held.append(data)
             except (EOFError, OSError):
                 pass
             return {**host.close(), "killed": False}
@@ -547,27 +584,31 @@ class _Worker:
         out = []
         try:
             while self.frames.poll(0):
-                kind, index, body = _read_frame(self.out.recv_bytes())
-                if kind == "end":
-                    self.processes += bool(body.get("fresh"))
-                    if body.get("retire"):
-                        self.retired[body["retire"]] = self.retired.get(body["retire"], 0) + 1
-                if not self.queue or index != self.queue[0]:
-                    continue  # a case this run already gave up on
-                if kind == "start":
-                    self.desc[index] = body
-                    continue
-                if kind == "done":
-                    rec = body
-                else:  # "end" without "done": the case died or was killed
-                    rec = self._lost(job, index, body)
-                self._ended()
-                self.desc.pop(index, None)
-                self.started = time.monotonic()
-                out.append(rec)
+                for frame in _frames(self.out.recv_bytes()):
+                    rec = self._frame(job, *_read_frame(frame))
+                    if rec is not None:
+                        out.append(rec)
         except (EOFError, OSError):
             pass
         return out
+
+    def _frame(self, job: Any, kind: str, index: int, body: Any) -> dict | None:
+        """Take one frame of this worker's; the final record of a case, if it ends one."""
+        if kind == "end":
+            self.processes += bool(body.get("fresh"))
+            if body.get("retire"):
+                self.retired[body["retire"]] = self.retired.get(body["retire"], 0) + 1
+        if not self.queue or index != self.queue[0]:
+            return None  # a case this run already gave up on, or the end of one recorded
+        if kind == "start":
+            self.desc[index] = body
+            return None
+        # "done"; or "end" without "done": the case died or was killed
+        rec = body if kind == "done" else self._lost(job, index, body)
+        self._ended()
+        self.desc.pop(index, None)
+        self.started = time.monotonic()
+        return rec
 
     def _lost(self, job: Any, index: int, info: dict) -> dict:
         desc = self.desc.get(index, {})
