@@ -220,9 +220,6 @@ _INDEX = struct.Struct("<q")
 _KINDS = {"start": b"s", "done": b"d", "end": b"e", "ready": b"r", "retire": b"x", "bundle": b"b"}
 _KIND_OF = {v[0]: k for k, v in _KINDS.items()}
 _LENGTH = struct.Struct("<I")
-#: Seconds a case runs before its worker sends its ``start`` frame on its own; a shorter case's
-#: frames go to the run's process in one bundle with its ``end`` (one wake-up a case, not three).
-START_DELAY = 0.25
 
 
 def _send_frame(conn, kind: str, index: int, body: Any) -> None:
@@ -421,34 +418,27 @@ def _watch_case(host: _Host, out, deadline: float, held: list[bytes]) -> dict:
     """Relay the case's messages until its process says ``ready`` or ``retire``, exits, or the
     case's deadline passes; how the case ended (``exitcode`` and ``signal`` when the process is gone).
 
-    The ``start`` and ``done`` frames are put in ``held``, to go out with the case's ``end``; those
-    of a case still running after :data:`START_DELAY` seconds go out at once (the run's process
-    then holds the case's description even if this worker dies)."""
+    The ``start`` frame goes out at once (the run's process then holds the case's description even
+    if this worker dies); the ``done`` frame is put in ``held``, to go out in one message with the
+    case's ``end`` (the run's process wakes twice a case, not three times)."""
     reader = host.reader.fileno()
-    relayed = (_KINDS["start"][0], _KINDS["done"][0])
-    flush_at = time.monotonic() + START_DELAY
+    start, done = _KINDS["start"][0], _KINDS["done"][0]
     while True:
-        now = time.monotonic()
-        remaining = deadline - now
+        remaining = deadline - time.monotonic()
         if remaining <= 0:
             os.kill(host.pid, signal.SIGKILL)
             return {**host.close(), "killed": True}
-        if held and now >= flush_at:
-            for data in held:
-                out.send_bytes(data)
-            held.clear()
-        wake = min(remaining, flush_at - now) if held else remaining
-        ready = {fd for fd, _ in host.either.poll(_poll_ms(max(wake, 0.0)))}
+        ready = {fd for fd, _ in host.either.poll(_poll_ms(remaining))}
         if reader in ready:
             try:
                 data = host.reader.recv_bytes()
             except (EOFError, OSError):  # closed, or a message cut short by the process's death
                 return {**host.close(), "killed": False}
-            if data[0] in relayed:
-                if time.monotonic() >= flush_at:
-                    out.send_bytes(data)  # (held is empty: the loop flushed it)
-                else:
-                    held.append(data)
+            if data[0] == start:
+                out.send_bytes(data)
+                continue
+            if data[0] == done:
+                held.append(data)
                 continue
             kind, _, body = _read_frame(data)
             if kind == "ready":
@@ -459,7 +449,9 @@ def _watch_case(host: _Host, out, deadline: float, held: list[bytes]) -> dict:
             try:  # messages sent just before the exit
                 while host.messages.poll(0):
                     data = host.reader.recv_bytes()
-                    if data[0] in relayed:
+                    if data[0] == start:
+                        out.send_bytes(data)
+                    elif data[0] == done:
                         held.append(data)
             except (EOFError, OSError):
                 pass
