@@ -59,6 +59,7 @@ True
 
 from __future__ import annotations
 
+import functools
 import json
 import time
 from collections import deque
@@ -106,7 +107,10 @@ CLOSED_LOOP_BUILDS = ("auto", "bulk", "per-configuration")
 
 
 # ------------------------------------------------------------------ automaton
+@functools.lru_cache(maxsize=32)
 def _negated_automaton(formula: spot.formula) -> spot.twa_graph:
+    """Spot's automaton of ``!formula`` (only read: a check of every until variant and selection of
+    one formula translates it once; a campaign's case process empties the table after each case)."""
     aut = spot.translate(spot.formula.Not(formula), "GeneralizedBuchi", "small", "high")
     if not aut.is_existential() or not (aut.acc().is_generalized_buchi() or aut.acc().is_t() or aut.acc().is_f()):
         raise AssertionError(f"Spot returned an automaton with acceptance {aut.acc()} for !({formula})")
