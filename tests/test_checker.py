@@ -266,6 +266,12 @@ def assert_witness_sound(result, x0, f, ctrl):
     rec = result.witness_record(x0)
     rep = replay_witness(json.loads(json.dumps(rec)), controller=ctrl)
     assert rep.ok, rep.problems
+    # the system parsed once for all the witnesses of a check: the same verdict, and one entry
+    systems: dict = {}
+    for _ in range(2):
+        again = replay_witness(json.loads(json.dumps(rec)), controller=ctrl, systems=systems)
+        assert (again.ok, again.problems) == (rep.ok, rep.problems)
+    assert len(systems) == 1
     if w.kind == "lasso":
         letters = [result.system.label_of(s["state"]) for s in w.prefix + w.cycle]
         assert not holds_on_lasso(f, letters, len(w.prefix))

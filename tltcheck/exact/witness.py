@@ -309,16 +309,24 @@ def is_system_ref(value: Any) -> bool:
     return isinstance(value, Mapping) and set(value) == SYSTEM_REF_KEYS
 
 
-def _witness_system(value: Any, source: str, bad: Callable[[str], WitnessError]) -> CTS:
+def _witness_system(value: Any, source: str, bad: Callable[[str], WitnessError],
+                    systems: dict[str, CTS] | None = None) -> CTS:
     """The system of a witness: embedded, or a ``{"file": NAME, "sha256": HEX}`` reference to a
-    system file in the witness's own directory, read only if its bytes have that hash."""
+    system file in the witness's own directory, read only if its bytes have that hash. An embedded
+    system already parsed from the same JSON text is taken from ``systems``, if given."""
     import hashlib
 
     if not is_system_ref(value):
+        key = json.dumps(value, sort_keys=True, default=repr) if systems is not None else None
+        if key is not None and key in systems:
+            return systems[key]
         try:
-            return CTS.from_dict(value, source=f"{source} (field 'system')")
+            parsed = CTS.from_dict(value, source=f"{source} (field 'system')")
         except SystemFormatError as exc:
             raise WitnessError(str(exc)) from None
+        if key is not None:
+            systems[key] = parsed
+        return parsed
     name, digest = value["file"], value["sha256"]
     if not isinstance(name, str) or not name or Path(name).name != name or name in (".", ".."):
         raise bad(f"field 'system.file' must be a file name beside the witness, got {name!r}")
@@ -341,7 +349,8 @@ def _witness_system(value: Any, source: str, bad: Callable[[str], WitnessError])
         raise WitnessError(str(exc) if isinstance(exc, SystemFormatError) else f"{path}: not JSON: {exc}") from None
 
 
-def _validate(data: dict, source: str) -> tuple[CTS, spot.formula, list[dict], list[dict]]:
+def _validate(data: dict, source: str,
+              systems: dict[str, CTS] | None = None) -> tuple[CTS, spot.formula, list[dict], list[dict]]:
     def bad(msg: str) -> WitnessError:
         return WitnessError(f"{source}: {msg}")
 
@@ -350,7 +359,7 @@ def _validate(data: dict, source: str) -> tuple[CTS, spot.formula, list[dict], l
     for key in ("system", "formula", "controller", "kind", "initial", "prefix", "cycle"):
         if key not in data:
             raise bad(f"missing required field {key!r}")
-    system = _witness_system(data["system"], source, bad)
+    system = _witness_system(data["system"], source, bad, systems)
     if not isinstance(data["formula"], str):
         raise bad("field 'formula' must be a string")
     try:
@@ -392,6 +401,7 @@ def replay_witness(
     controller_factory: Callable[[Mapping, CTS, spot.formula], Controller | None] = no_controller,
     *,
     controller: Controller | None = None,
+    systems: dict[str, CTS] | None = None,
 ) -> ReplayResult:
     """Re-walk a witness on its own system and check that it shows a violation.
 
@@ -404,6 +414,11 @@ def replay_witness(
     must be accepted for ``!φ`` (Spot); a stuck witness's last configuration
     must offer nothing or an input with no successor.
 
+    ``systems``, a dict the caller keeps across calls, holds the embedded
+    systems parsed so far, by their JSON text: the witnesses of one check
+    embed the same system, which is then parsed once (the same text parses
+    to the same system).
+
     Raises
     ------
     WitnessError
@@ -411,7 +426,7 @@ def replay_witness(
         verdict (``ok=False`` with the reasons in ``problems``).
     """
     data, source = _load_witness(witness)
-    system, f, prefix, cycle = _validate(data, source)
+    system, f, prefix, cycle = _validate(data, source, systems)
     kind, x0 = data["kind"], data["initial"]
     problems: list[str] = []
     desc = data["controller"]

@@ -538,6 +538,7 @@ def witnesses_replay(ctx: CaseContext, until: str = "set", selection: str = "any
     name = "witnesses_replay"
     res = ctx.check(until, selection)
     rebuilt: dict = {}
+    systems: dict = {}  # every witness of the check embeds the case's system: parsed once
 
     def factory(description, system, formula):
         # rebuilt from the file's description (not the checker's object),
@@ -548,7 +549,7 @@ def witnesses_replay(ctx: CaseContext, until: str = "set", selection: str = "any
         return rebuilt[key]
 
     for w in res.witnesses:
-        verdict = checker.replay_witness(res.witness_record(w), factory)
+        verdict = checker.replay_witness(res.witness_record(w), factory, systems=systems)
         if not verdict.ok:
             return PropertyResult(name, VIOLATED, until, selection, witness={
                 "state": int(w.initial), "witness": w.to_dict(), "problems": list(verdict.problems)})

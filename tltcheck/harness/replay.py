@@ -75,11 +75,12 @@ def controller_from_description(description: Mapping, system: CTS, formula: spot
     raise WitnessError(f"unknown controller kind {kind!r} in the witness (known: none, {', '.join(TREE_KINDS + GAME_KINDS)})")
 
 
-def replay_witness(witness: str | Path | Mapping, *, controller: Controller | None = None) -> ReplayResult:
+def replay_witness(witness: str | Path | Mapping, *, controller: Controller | None = None,
+                   systems: dict | None = None) -> ReplayResult:
     """:func:`tltcheck.exact.checker.replay_witness` with the controller rebuilt
     from the witness's description (:func:`controller_from_description`)
-    unless one is given."""
-    return _replay(witness, controller_from_description, controller=controller)
+    unless one is given; ``systems`` as there."""
+    return _replay(witness, controller_from_description, controller=controller, systems=systems)
 
 
 def _load_recorded_plugins(recs, path: Path) -> None:
