@@ -547,6 +547,21 @@ def _lasso_result():
     return system, ctrl, check_closed_loop(system, "F a", ctrl)
 
 
+def test_replays_sharing_parsed_systems_keep_each_system_apart():
+    """The memo of parsed systems is keyed by the system's content: a witness of another system
+    beside it in the same dict is replayed on its own system (here, one where its step is not a
+    transition)."""
+    system, ctrl, res = _lasso_result()
+    rec = res.witness_record(0)
+    other = json.loads(json.dumps(rec))
+    other["system"] = CTS.from_edges(3, 2, [0, 1, 2], [1, 0, 0], [0, 2, 2], {"a": [2]}, ("a",)).to_dict()
+    systems: dict = {}
+    assert replay_witness(rec, controller=ctrl, systems=systems).ok
+    assert not replay_witness(other, systems=systems).replays
+    assert replay_witness(rec, controller=ctrl, systems=systems).ok
+    assert len(systems) == 2
+
+
 def test_tampered_witnesses_do_not_replay():
     system, ctrl, res = _lasso_result()
     rec = res.witness_record(0)
