@@ -175,8 +175,12 @@ def test_a_small_command_is_written_at_once_only_when_the_pipe_has_room():
     handed = []
     w._outbox = type("Box", (), {"put": lambda self, m: handed.append(len(m))})()
     w.send(0, b"a" * 100)
-    w.send(1, b"b" * 3000)  # 100 + 3000 (+ headers) fits in 4096
-    w.send(2, b"c" * 1000)  # would not fit beside them: to the thread
-    w.send(3, b"d" * 10)  # the thread holds a command: this one must not pass it
+    w.send(1, b"b" * 2900)  # 100 + 2900 (+ headers) fits in 4096
+    assert len(w.commands.sent) == 2 and not handed
+    w.send(2, b"c" * 1500)  # would not fit beside them: to the thread
+    assert len(handed) == 1
+    w._ended()
+    w._ended()  # cases 0 and 1 ended: the pipe has room again, but the thread still holds case 2's
+    w.send(3, b"d" * 10)  # so this one must not pass it
     assert len(w.commands.sent) == 2 and len(handed) == 2
-    assert w.queue == [0, 1, 2, 3]
+    assert w.queue == [2, 3]
