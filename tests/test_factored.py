@@ -234,3 +234,24 @@ def test_past_its_budget_a_relation_builds_the_index_and_reads_it(monkeypatch):
     results.append((operators.rci(gen, omega).tolist(), operators.rci(ref, omega).tolist()))
     assert fac._reverse  # the last one built the index
     assert all(a == b for a, b in results)
+
+
+@pytest.mark.parametrize("pull", [0, 10**9])
+def test_generated_reach_into_the_outside_state_lists_the_leaving_pairs_under_their_cells(pull, monkeypatch):
+    """The outside state in the target: a pair that may leave joins once its cells are in,
+    which the push lists (a leaving pair under the outside state only) cannot see; the
+    generated lists must then be the full ones. Two cells of [0, 2], u = +1.2: cell 0's
+    image [1.2, 2.2] meets cell 1 and leaves, cell 1's image only leaves."""
+    model = ShiftModel(1, [0], [1.0], [[0.0]], [1.2])
+    fac, per = pair_of(model, Grid.from_bounds([0.0], [2.0], [1.0]), InputSet(np.array([[1.0]])), ([0.0], [0.0]))
+    assert fac.post(0).tolist() == [1, 2] and fac.post(1).tolist() == [2]
+    monkeypatch.setattr(GridRelation, "GENERATE_MIN_TRANSITIONS", 0)
+    monkeypatch.setattr(GridRelation, "GENERATE_BUDGET", float("inf"))
+    monkeypatch.setattr(operators._Frontiers, "PULL_FRACTION", pull)  # 0: always push; 10**9: always pull
+    gen, ref = CTS.from_relation(fac), CTS.from_relation(per)
+    everything = np.ones(3, bool)
+    target = np.array([False, True, True])
+    for s in (gen, ref):
+        r = operators.reach(s, everything, target)
+        assert r.mask.tolist() == [True, True, True] and r.layer.tolist() == [1, 0, 0]
+    assert not fac._reverse
