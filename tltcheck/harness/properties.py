@@ -501,6 +501,9 @@ def progression_matches_rebuild(ctx: CaseContext, until: str = "set", selection:
             "task": str(c.formula), "state": _first(c.root != ctx.root), "node": str(c.formula),
             "reason": "canonical initial task has another root set than the formula"})
     fresh: dict[spot.formula, dict] = {}
+    # a task's tree from scratch depends on the task and the rule set, not on the variant or the
+    # selection: built once per case for all four controllers
+    rebuilt_of: dict[str, dict] = ctx._get("rebuilt_node_sets", dict)
     seen: set = set()
     stack = [(int(x), c.initial_memory(int(x))) for x in np.flatnonzero(ctx.root)]
     truncated = False
@@ -514,7 +517,10 @@ def progression_matches_rebuild(ctx: CaseContext, until: str = "set", selection:
         seen.add((x, task))
         if task not in fresh:
             # compare every subtree the shared builder holds for this task
-            rebuilt = _node_sets(tree_mod.build_tree(s, spot.formula(str(task)), rules=ctx.rules))
+            text = str(task)
+            if text not in rebuilt_of:
+                rebuilt_of[text] = _node_sets(tree_mod.build_tree(s, spot.formula(text), rules=ctx.rules))
+            rebuilt = rebuilt_of[text]
             used = _node_sets(c.tree_of(task))
             for key, val in rebuilt.items():
                 if used.get(key) != val:
