@@ -113,3 +113,35 @@ def test_scenario_and_campaign_outputs_use_defined_words(tmp_path, capsys):
         main(argv)
         missing = _words(capsys.readouterr().out, data) - WORDS
         assert not missing, (argv[0], sorted(missing))
+
+
+#: Plain English words of the ``--help`` texts, which docs/cli.md need not define. A word of a
+#: help text that is neither in docs/cli.md nor here is a term the doc must define (add it to the
+#: doc's list of help words, or here only if it is plain English).
+PLAIN_HELP_WORDS = frozenset("""
+able action anyway arguments axis bar bare clearing comma-separated commit comparison comparisons
+computation construction continue delete directories discard draft drawn earlier either elsewhere
+evaluate fell fill found games held idle if ins installed instead interleaved judge leaves listed
+loaders loading location long longer maximum message milliseconds most much must needed needs new
+number off optional our override pages parameter pass plot plug point points positional progress
+property-based re-run reaching rebuilt registering reported resolve resolves resumable resume
+sampling save see sets ships show simulations small solves soon stay store take terminal tools
+update usage used uses verification wait wall way write
+""".split())
+
+
+def _help_words(text: str) -> set[str]:
+    # one word across a line break of the help's layout, possessives as their noun
+    flat = re.sub(r"-\s*\n\s*", "-", text.lower())
+    return {re.sub(r"'s$", "", w) for w in re.findall(r"[a-z][a-z'-]*[a-z]", flat)}
+
+
+def test_every_word_of_the_help_texts_is_in_the_doc_or_plain_english():
+    doc = _help_words(DOC)
+    unknown = {}
+    for name, p in COMMANDS.items():
+        for w in sorted(_help_words(p.format_help()) - doc - PLAIN_HELP_WORDS):
+            if "-" in w and all(part in doc or part in PLAIN_HELP_WORDS for part in w.split("-") if part):
+                continue  # a compound of known words (the layout may join them across a line)
+            unknown.setdefault(w, name)
+    assert not unknown, f"--help words docs/cli.md does not define (word: a command using it): {unknown}"
