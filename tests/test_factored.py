@@ -55,9 +55,9 @@ class ShiftModel(Model):
 
 
 @st.composite
-def configs(draw):
+def configs(draw, every_invariant: bool = False):
     d = draw(st.integers(1, 3))
-    invariant = sorted(draw(st.sets(st.integers(0, d - 1), min_size=1)))
+    invariant = list(range(d)) if every_invariant else sorted(draw(st.sets(st.integers(0, d - 1), min_size=1)))
     eta = [draw(st.sampled_from([0.25, 0.5, 1.0])) for _ in range(d)]
     counts = [draw(st.integers(1, 5)) for _ in range(d)]
     lo = [draw(st.sampled_from([-1.0, 0.0, 0.5])) for _ in range(d)]
@@ -120,6 +120,33 @@ def test_the_factored_relation_is_the_per_pair_fill(cfg, data, small_chunks):
     assert [u.tobytes() for u in fac.forward()] == [u.tobytes() for u in per.forward()]
     assert [u.tobytes() for u in fac.push_reverse()] == [u.tobytes() for u in per.push_reverse()]
     assert [u.tobytes() for u in fac.reverse()] == [u.tobytes() for u in per.reverse()]
+
+
+@settings(max_examples=examples(150), deadline=None)
+@given(cfg=st.booleans().flatmap(lambda every: configs(every_invariant=every)), data=st.data())
+def test_pairs_hitting_from_the_factors_is_the_per_pair_answer(cfg, data):
+    """The removal worklist's pairs into a region (issue 26) on the factored relation: with
+    every dimension invariant each dimension's clip is computed on its table and broadcast
+    (BoxFactors.clipped_subgrid), otherwise from the pairs' boxes; either way the pairs the
+    per-pair relation gives (tests/test_relation.py checks those against the lists), for
+    regions that fill their bounding box and regions that do not."""
+    fac, per = pair_of(*cfg)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(GridRelation, "HITTING_FRACTION", 1.0)
+        n = per.n_states
+        for _ in range(3):
+            if data.draw(st.booleans()):  # a box of cells (the fill shortcut)
+                lo = [data.draw(st.integers(0, s - 1)) for s in per.shape]
+                hi = [data.draw(st.integers(lo[k], per.shape[k] - 1)) for k in range(per.dim)]
+                grids = np.meshgrid(*[np.arange(lo[k], hi[k] + 1) for k in range(per.dim)], indexing="ij")
+                states = sum(g.ravel() * int(per.strides[k]) for k, g in enumerate(grids)).astype(np.int64)
+            else:
+                states = np.array(data.draw(st.lists(st.integers(0, n - 1), max_size=8)), dtype=np.int64)
+            got, want = fac.pairs_hitting(states), per.pairs_hitting(states)
+            assert got is not None and got.tolist() == want.tolist()
+    assert (fac.factors.clipped_subgrid(np.zeros(fac.dim, np.int64), np.array(fac.shape) - 1, np.zeros(fac.dim, np.int64),
+                                        np.array(fac.shape) - 1) is None) == bool(fac.factors.variant)
+    assert not fac.materialised
 
 
 @settings(max_examples=examples(150), deadline=None, suppress_health_check=FIXTURE_OK)

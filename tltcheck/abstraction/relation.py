@@ -441,6 +441,45 @@ class BoxFactors:
         leaving = self.n_rows * per_row - int(stays.sum())
         return int(vol.sum()) + leaving, leaving
 
+    def clipped_subgrid(self, src_lo: np.ndarray, src_hi: np.ndarray, lo: np.ndarray, hi: np.ndarray
+                        ) -> tuple[np.ndarray, list[np.ndarray], list[np.ndarray]] | None:
+        """The boxes of every pair of the sub-grid ``[src_lo, src_hi]`` (its cells in C
+        order, each cell's inputs in order) clipped to the box ``[lo, hi]``, when every
+        dimension is invariant (else ``None``): ``(ok, a, b)``, ``ok`` whether the clip is
+        non-empty and per dimension its first and last index relative to ``lo``.
+
+        With no variant dimension a pair's interval along ``k`` depends on its input and
+        ``x_k`` only, so each dimension's clip is computed on its table's slice (inputs ×
+        the sub-grid's side) and broadcast over the others: no per-pair gather, no
+        per-pair division (what :meth:`GridRelation.pairs_hitting` reads, issue 26).
+
+        Examples
+        --------
+        >>> f = BoxFactors((4,), 1, [0], [np.array([[0, 0, 1, 3]])], [np.array([[2, 3, 3, 1]])],
+        ...                [np.array([[False, False, False, True]])])
+        >>> ok, a, b = f.clipped_subgrid(np.array([0]), np.array([3]), np.array([2]), np.array([2]))
+        >>> ok.tolist(), a[0][ok].tolist(), b[0][ok].tolist()
+        ([False, True, True, False], [0, 0], [0, 0])
+        """
+        if self.variant:
+            return None
+        d, m = self.dim, self.n_inputs
+        full = tuple(int(src_hi[k] - src_lo[k] + 1) for k in range(d)) + (m,)
+        ok = np.ones(full, dtype=bool)
+        a, b = [], []
+        for k in range(d):
+            cut = slice(int(src_lo[k]), int(src_hi[k]) + 1)
+            f = self.first[k][:, cut].astype(np.int32).T  # (side, inputs)
+            last = f + self.sizes[k][:, cut].astype(np.int32).T - 1  # an empty box: last < first
+            ak = np.maximum(f, np.int32(lo[k])) - np.int32(lo[k])
+            bk = np.minimum(last, np.int32(hi[k])) - np.int32(lo[k])
+            view = [1] * d + [m]
+            view[k] = full[k]
+            ok &= (bk >= ak).reshape(view)
+            a.append(np.broadcast_to(ak.reshape(view), full).reshape(-1))
+            b.append(np.broadcast_to(bk.reshape(view), full).reshape(-1))
+        return ok.reshape(-1), a, b
+
     @cached_property
     def row_pair(self) -> np.ndarray:
         """For every row, the pair of the class's cell with index 0 along the invariant
@@ -813,17 +852,21 @@ class GridRelation:
                 pairs = (src[:, None] * m + np.arange(m, dtype=np.int64)[None, :]).ravel()
                 # each box clipped to the region's bounding box, in its coordinates, column by column
                 # (32 bits: every coordinate is below the grid's shape); an empty clip: no hit
-                a, b = [], []
-                ok = np.ones(len(pairs), dtype=bool)
-                pf, ps, _ = self._at(pairs)
-                for k in range(d):
-                    f = pf[:, k].astype(np.int32)
-                    last = f + ps[:, k].astype(np.int32) - 1  # an empty box: last < first
-                    ak = np.maximum(f, np.int32(lo[k])) - np.int32(lo[k])
-                    bk = np.minimum(last, np.int32(hi[k])) - np.int32(lo[k])
-                    ok &= bk >= ak
-                    a.append(ak)
-                    b.append(bk)
+                got = self.factors.clipped_subgrid(src_lo, src_hi, lo, hi) if self.factors is not None else None
+                if got is not None:  # per class: each dimension's clip on its table, broadcast
+                    ok, a, b = got
+                else:
+                    a, b = [], []
+                    ok = np.ones(len(pairs), dtype=bool)
+                    pf, ps, _ = self._at(pairs)
+                    for k in range(d):
+                        f = pf[:, k].astype(np.int32)
+                        last = f + ps[:, k].astype(np.int32) - 1  # an empty box: last < first
+                        ak = np.maximum(f, np.int32(lo[k])) - np.int32(lo[k])
+                        bk = np.minimum(last, np.int32(hi[k])) - np.int32(lo[k])
+                        ok &= bk >= ak
+                        a.append(ak)
+                        b.append(bk)
                 distinct = len(cells) if np.all(cells[1:] > cells[:-1]) else len(np.unique(cells))
                 if distinct == int(np.prod(hi - lo + 1)):
                     parts.append(pairs[ok])  # the region fills its bounding box: meeting it is a hit
