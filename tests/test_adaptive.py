@@ -247,16 +247,22 @@ def test_incremental_update_on_random_grids_with_random_obstacles(data):
     strengthen = data.draw(st.booleans(), label="strengthen")
     until = data.draw(st.sampled_from(["set", "layered"]), label="until")
     frac = data.draw(st.sampled_from([1.0, 0.0]), label="hitting fraction")
-    old = GridRelation.HITTING_FRACTION
-    GridRelation.HITTING_FRACTION = frac  # the boxes, or the push index
+    # the fixpoints generate the predecessor lists from the factors (a large relation's
+    # path), or read the push index the controller builds first
+    generate = data.draw(st.booleans(), label="generate")
+    old = GridRelation.HITTING_FRACTION, GridRelation.GENERATE_MIN_TRANSITIONS
+    GridRelation.HITTING_FRACTION = frac  # the boxes, or the predecessor lists
+    GridRelation.GENERATE_MIN_TRANSITIONS = 0 if generate else 1 << 62
     try:
         names = list(ab.regions)
         expl = Exploration(sensed, {r: region_props(r) for r in ("o1", "o2")},
                            {r: polarize(f"G !{r}", names) for r in ("o1", "o2")}, strengthen=strengthen)
         ctl = AdaptiveController(ab.system, polarize(f, names), Planner(expl), until=until)
         _walk_and_compare(ctl, data, data.draw(st.integers(0, ab.n_cells - 1), label="x0"), 8, ab.n_cells)
+        rel = ab.system.relation
+        assert bool(rel._reverse) != generate  # generated throughout, or the index built with the controller
     finally:
-        GridRelation.HITTING_FRACTION = old
+        GridRelation.HITTING_FRACTION, GridRelation.GENERATE_MIN_TRANSITIONS = old
 
 
 def test_unknown_regions_read_false_until_sensed():
@@ -301,13 +307,18 @@ def _derived(ctl: AdaptiveController, m) -> dict:
             "built": dict(env.builder.stats), "bulk": sorted(map(str, env.builder.__dict__.get("_bulk_arrays", {})))}
 
 
-def test_the_first_control_query_builds_nothing():
+@pytest.mark.parametrize("generate", [False, True], ids=["index", "generated"])
+def test_the_first_control_query_builds_nothing(generate, monkeypatch):
     """Issue 26: the first query of the online loop cost 1.6 s at 3·10^5 cells (it built the
     forward CSR, 934 M transitions at 10^6). After the controller, its initial memory and the
     sensing update, the queries build nothing more: the first costs what the tenth does,
-    state-local work only (counted here as structures, not timed)."""
+    state-local work only (counted here as structures, not timed). Both with the push index
+    built with the controller and with the lists generated from the factors (a large
+    relation's path: then no index at all)."""
+    from tltcheck.abstraction.relation import GridRelation
     from tltcheck.benchmarks.adaptive import _lane_abstraction, _lane_controller
 
+    monkeypatch.setattr(GridRelation, "GENERATE_MIN_TRANSITIONS", 0 if generate else 1 << 62)
     ab = _lane_abstraction(2.0, 0.5, (1.0, 0.5))
     ctl, masks = _lane_controller(ab)
     x0 = int(ab.quantize(np.array([[0.5, -2.5]]))[0])
@@ -327,6 +338,7 @@ def test_the_first_control_query_builds_nothing():
             assert m.task in ctl._ctl(m).builder._memo
             cells = np.flatnonzero(ctl.tree_of(m).root[: ab.n_cells])
     assert "a3" in m.known
+    assert bool(ab.relation._reverse) != generate
 
 
 # ------------------------------------------------------------ verification

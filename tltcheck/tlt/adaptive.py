@@ -114,7 +114,15 @@ class AdaptiveController:
         # (CTS.with_labels). The push index, not the full reverse CSR: on a grid abstraction
         # the two are distinct arrays of a transition each, and no fixpoint of these trees
         # reads the full one (its target never holds the outside state)
-        system.push_reverse  # noqa: B018
+        rel = system.relation
+        if rel is not None and callable(getattr(rel, "generates_predecessors", None)) and rel.generates_predecessors():
+            # a large factored relation: the fixpoints generate the lists instead (no index,
+            # a transition-sized build saved from the initial tree), and keep doing so for
+            # the relation's life: once the budget is spent the next fixpoint would build the
+            # index, and that fixpoint may be a sensing step's (issue 26: nothing lazy in a step)
+            rel.GENERATE_BUDGET = float("inf")
+        else:
+            system.push_reverse  # noqa: B018
         system.pair_nonempty  # noqa: B018
         self._root_env = self.env(frozenset(system.ap) - hidden, None)
 
