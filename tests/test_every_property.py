@@ -8,7 +8,7 @@ import re
 import pytest
 
 from tltcheck.harness.campaign import load_config, run_campaign
-from tltcheck.harness.properties import PROPERTIES
+from tltcheck.harness.properties import builtin_property_names
 from tltcheck.resources import builtin
 
 
@@ -19,7 +19,7 @@ def test_descriptions_say_what_the_campaign_runs(name):
     cfg = load_config(name)
     text = tomllib.loads(builtin("campaign")[name].read_text())["campaign"].get("description", "").lower()
     if "every property" in text or "all properties" in text:
-        assert set(cfg.properties) == set(PROPERTIES), f"{name} says every property, runs {cfg.properties}"
+        assert set(cfg.properties) == set(builtin_property_names()), f"{name} says every property, runs {cfg.properties}"
     m = re.search(r"\b(\d+) (?:soundness )?properties", text)
     if m:
         assert int(m.group(1)) == len(cfg.properties), f"{name}: {m.group(0)}, runs {len(cfg.properties)}"
@@ -28,15 +28,16 @@ def test_descriptions_say_what_the_campaign_runs(name):
 @pytest.mark.slow
 def test_every_property_holds_on_random_cases(tmp_path):
     # the exactness campaign names no properties: it runs every registered one; the sound
-    # rule set beside paper, for the properties of a rule set that claims certified = root
+    # rule set beside paper, for the properties of a rule set that claims certified = root.
+    # (tltcheck's own properties: other tests of the same process may have loaded plug-in ones)
     import dataclasses
 
     cfg = load_config("exactness", {"cases": 12, "output": str(tmp_path), "workers": 2})
     cfg = dataclasses.replace(cfg, rules=["paper", "sound"])
-    assert set(cfg.properties) == set(PROPERTIES)
+    assert set(cfg.properties) == set(builtin_property_names())
     summary = run_campaign(cfg, progress=False)
     assert summary["statuses"] == {"ok": 12}
-    for prop in PROPERTIES:
+    for prop in builtin_property_names():
         cells = summary["properties"][prop].values()
         assert not any(c.get("violated") or c.get("error") for c in cells), (prop, summary["properties"][prop])
         assert sum(c.get("holds", 0) for c in cells) > 0, f"{prop} never ran to a verdict: {cells}"
