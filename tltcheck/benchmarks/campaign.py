@@ -81,9 +81,8 @@ def _raw_rate(cfg, n: int, processes: int) -> tuple[float, float]:
         elapsed = time.perf_counter() - t0
     # the pool's processes are reaped when it closes: their CPU, less that of the warm-up, measured alone
     c1 = _tree_cpu()
-    cw = _tree_cpu()
     _raw_chunk(warm)
-    warm_cpu = _tree_cpu() - cw
+    warm_cpu = _tree_cpu() - c1
     return done / elapsed, 1000 * (c1 - c0 - processes * warm_cpu) / done
 
 

@@ -222,8 +222,12 @@ _KIND_OF = {v[0]: k for k, v in _KINDS.items()}
 _LENGTH = struct.Struct("<I")
 
 
+def _encode_frame(kind: str, index: int, body: Any) -> bytes:
+    return _KINDS[kind] + pickle.dumps((index, body), protocol=pickle.HIGHEST_PROTOCOL)
+
+
 def _send_frame(conn, kind: str, index: int, body: Any) -> None:
-    conn.send_bytes(_KINDS[kind] + pickle.dumps((index, body), protocol=pickle.HIGHEST_PROTOCOL))
+    conn.send_bytes(_encode_frame(kind, index, body))
 
 
 def _read_frame(data: bytes) -> tuple[str, int, Any]:
@@ -384,7 +388,7 @@ def _worker_main(commands, out, snapshot: dict, server_pid: int) -> None:
             if "exitcode" not in info:
                 info.update(host.close())
             host = None
-        end = _KINDS["end"] + pickle.dumps((index, info), protocol=pickle.HIGHEST_PROTOCOL)
+        end = _encode_frame("end", index, info)
         out.send_bytes(_bundle([*held, end]) if held else end)
 
 
