@@ -970,6 +970,12 @@ class GridRelation:
                 and self.n_transitions >= self.GENERATE_MIN_TRANSITIONS
                 and self.generated_entries <= self.GENERATE_BUDGET * self.n_transitions)
 
+    def keep_generating(self) -> None:
+        """From now on, for this relation's life, fixpoints generate the predecessor lists
+        however many they have generated (no index is built later: a caller whose every
+        fixpoint must stay within a step's time, the adaptive controller's sensing steps)."""
+        self.GENERATE_BUDGET = float("inf")
+
     def indegree(self, with_leaving: bool) -> np.ndarray:
         """The length of every state's list in :meth:`reverse` (``with_leaving``) or
         :meth:`push_reverse`, without building either (int64; kept: one number a state)."""

@@ -120,7 +120,7 @@ class AdaptiveController:
             # a transition-sized build saved from the initial tree), and keep doing so for
             # the relation's life: once the budget is spent the next fixpoint would build the
             # index, and that fixpoint may be a sensing step's (issue 26: nothing lazy in a step)
-            rel.GENERATE_BUDGET = float("inf")
+            rel.keep_generating()
         else:
             system.push_reverse  # noqa: B018
         system.pair_nonempty  # noqa: B018
